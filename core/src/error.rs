@@ -1,0 +1,105 @@
+//! Typed failures. An outcome such as "iteration limit reached" is not an
+//! error: it is a [`crate::solver::Status`] with the best iterate.
+
+use core::fmt;
+
+/// Every failure the core reports. Small and `Copy`, with static context.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Error {
+    /// A number that must be finite was NaN or infinite.
+    NonFinite {
+        /// What held the number.
+        what: &'static str,
+    },
+    /// A fixed-capacity buffer would overflow.
+    Capacity {
+        /// Which buffer.
+        what: &'static str,
+        /// Its capacity.
+        capacity: usize,
+    },
+    /// An input's bounds do not satisfy `u_min < u_max`.
+    BadBounds {
+        /// Index of the offending input.
+        input: usize,
+    },
+    /// A schedule has no intervals, or an input has none.
+    EmptySchedule,
+    /// A schedule is malformed (negative duration, unequal input durations,
+    /// input index out of range).
+    InvalidSchedule {
+        /// Why.
+        reason: &'static str,
+    },
+    /// A model parameter is out of its domain.
+    InvalidParameter {
+        /// The parameter.
+        name: &'static str,
+        /// Why it was refused.
+        reason: &'static str,
+    },
+    /// The acrobot's mass matrix is singular (or nearly so) for some angle.
+    SingularMassMatrix,
+    /// An unknown parameter name.
+    UnknownParameter,
+    /// The integrator's step size fell below its floor.
+    StepSizeUnderflow,
+    /// The integrator took more steps than allowed on one interval.
+    TooManySteps,
+    /// A user-supplied model (C callback, say) reported a failure.
+    Model {
+        /// The user's code.
+        code: i32,
+    },
+    /// Settings out of range.
+    InvalidSettings {
+        /// Which setting, and why.
+        reason: &'static str,
+    },
+    /// A trial's measurement is unusable (non-finite, too few samples,
+    /// inconsistent times).
+    BadMeasurement {
+        /// Why.
+        reason: &'static str,
+    },
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::NonFinite { what } => write!(f, "non-finite number in {what}"),
+            Error::Capacity { what, capacity } => {
+                write!(f, "{what} exceeds its capacity of {capacity}")
+            }
+            Error::BadBounds { input } => {
+                write!(f, "input {input}: bounds must satisfy u_min < u_max")
+            }
+            Error::EmptySchedule => write!(f, "the schedule is empty"),
+            Error::InvalidSchedule { reason } => write!(f, "invalid schedule: {reason}"),
+            Error::InvalidParameter { name, reason } => {
+                write!(f, "invalid parameter {name}: {reason}")
+            }
+            Error::SingularMassMatrix => {
+                write!(f, "the mass matrix is singular for these parameters")
+            }
+            Error::UnknownParameter => write!(f, "unknown parameter name"),
+            Error::StepSizeUnderflow => write!(f, "integrator step size underflow"),
+            Error::TooManySteps => write!(f, "integrator exceeded its step budget"),
+            Error::Model { code } => write!(f, "the model reported failure (code {code})"),
+            Error::InvalidSettings { reason } => write!(f, "invalid settings: {reason}"),
+            Error::BadMeasurement { reason } => write!(f, "unusable measurement: {reason}"),
+        }
+    }
+}
+
+impl core::error::Error for Error {}
+
+/// Returns `Err(NonFinite)` unless every entry is finite.
+pub fn check_finite<T: crate::Real>(values: &[T], what: &'static str) -> Result<(), Error> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::NonFinite { what })
+    }
+}

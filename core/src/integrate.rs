@@ -1,0 +1,441 @@
+//! Numerical integration.
+//!
+//! - [`Dopri5`]: the Dormand–Prince 5(4) embedded pair with adaptive steps.
+//!   It carries a companion matrix `M` beside the state, so one routine
+//!   integrates the state with its state-transition matrix (`Ṁ = J M`, the
+//!   first variation of eq. 10) and the state with its costate (`λ̇ = −Jᵀλ`,
+//!   eq. 5). Every call lands exactly on the end of the interval it is given.
+//! - [`Sensitivity`]: with [`Sensitivity::Variational`] the companion matrix
+//!   takes part in error control, so it is the state-transition matrix of
+//!   (10) to tolerance; with [`Sensitivity::DiscreteMap`] steps are chosen by
+//!   the state alone and the companion is, exactly, the derivative of the
+//!   discrete Runge–Kutta step map (eq. 13–14): the stages of the same
+//!   scheme applied to the variational equation are the chain rule through
+//!   the stages (step sizes held fixed).
+//! - [`rk4_step`]: one classical fixed-step RK4 step of the state alone, for
+//!   the microcontroller side.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::{Error, Real};
+
+/// Error tolerances and step limits of the adaptive integrator.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Tolerances {
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance.
+    pub atol: f64,
+    /// Smallest step allowed before [`Error::StepSizeUnderflow`].
+    pub h_min: f64,
+    /// Largest step allowed.
+    pub h_max: f64,
+    /// Step budget for one call (one interval).
+    pub max_steps: usize,
+}
+
+impl Default for Tolerances {
+    fn default() -> Self {
+        Self {
+            rtol: 1e-11,
+            atol: 1e-11,
+            h_min: 1e-12,
+            h_max: 1.0,
+            max_steps: 100_000,
+        }
+    }
+}
+
+impl Tolerances {
+    /// Checks that every field is finite and in range.
+    pub fn validate(&self) -> Result<(), Error> {
+        let ok = self.rtol.is_finite()
+            && self.atol.is_finite()
+            && self.rtol > 0.0
+            && self.atol > 0.0
+            && self.h_min.is_finite()
+            && self.h_max.is_finite()
+            && self.h_min > 0.0
+            && self.h_max > self.h_min
+            && self.max_steps > 0;
+        if ok {
+            Ok(())
+        } else {
+            Err(Error::InvalidSettings {
+                reason: "tolerances must be positive and finite, h_min < h_max, max_steps > 0",
+            })
+        }
+    }
+}
+
+/// How the companion matrix is integrated (see the module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Sensitivity {
+    /// The variational equation (10), itself integrated to tolerance.
+    #[default]
+    Variational,
+    /// The exact derivative of the discrete step map (14).
+    DiscreteMap,
+}
+
+/// What one integration call did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Stats {
+    /// Accepted steps.
+    pub accepted: usize,
+    /// Rejected steps.
+    pub rejected: usize,
+    /// Right-side evaluations.
+    pub evaluations: usize,
+}
+
+impl core::ops::AddAssign for Stats {
+    fn add_assign(&mut self, other: Self) {
+        self.accepted += other.accepted;
+        self.rejected += other.rejected;
+        self.evaluations += other.evaluations;
+    }
+}
+
+// Dormand–Prince 5(4) tableau.
+const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
+const A2: [f64; 1] = [0.2];
+const A3: [f64; 2] = [3.0 / 40.0, 9.0 / 40.0];
+const A4: [f64; 3] = [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0];
+const A5: [f64; 4] = [
+    19372.0 / 6561.0,
+    -25360.0 / 2187.0,
+    64448.0 / 6561.0,
+    -212.0 / 729.0,
+];
+const A6: [f64; 5] = [
+    9017.0 / 3168.0,
+    -355.0 / 33.0,
+    46732.0 / 5247.0,
+    49.0 / 176.0,
+    -5103.0 / 18656.0,
+];
+/// Fifth-order weights (also row 7 of the tableau: first same as last).
+const B: [f64; 6] = [
+    35.0 / 384.0,
+    0.0,
+    500.0 / 1113.0,
+    125.0 / 192.0,
+    -2187.0 / 6784.0,
+    11.0 / 84.0,
+];
+/// Fifth minus fourth order weights, for the error estimate.
+const E: [f64; 7] = [
+    71.0 / 57600.0,
+    0.0,
+    -71.0 / 16695.0,
+    71.0 / 1920.0,
+    -17253.0 / 339200.0,
+    22.0 / 525.0,
+    -1.0 / 40.0,
+];
+
+/// A state with its companion matrix.
+pub type Pair<T, const N: usize, const M: usize> = (SVector<T, N>, SMatrix<T, N, M>);
+
+/// The adaptive Dormand–Prince 5(4) integrator. It keeps the step size from
+/// one call to the next, so consecutive intervals start with a good step.
+#[derive(Clone, Copy, Debug)]
+pub struct Dopri5 {
+    tol: Tolerances,
+    sensitivity: Sensitivity,
+    h: f64,
+}
+
+impl Dopri5 {
+    /// A new integrator; validates the tolerances.
+    pub fn new(tol: Tolerances, sensitivity: Sensitivity) -> Result<Self, Error> {
+        tol.validate()?;
+        Ok(Self {
+            tol,
+            sensitivity,
+            h: 0.0,
+        })
+    }
+
+    /// The tolerances in use.
+    pub fn tolerances(&self) -> &Tolerances {
+        &self.tol
+    }
+
+    /// Forgets the carried step size (start of a new trajectory), so that a
+    /// trajectory's result does not depend on what was integrated before.
+    pub fn reset(&mut self) {
+        self.h = 0.0;
+    }
+
+    /// Integrates `(x, m)` from time `t0` over `duration ≥ 0` with the right
+    /// side `rhs(t, x, m) = (ẋ, ṁ)`, landing exactly on the end.
+    pub fn integrate<T, const N: usize, const M: usize, F>(
+        &mut self,
+        rhs: &mut F,
+        state: &mut Pair<T, N, M>,
+        t0: f64,
+        duration: T,
+    ) -> Result<Stats, Error>
+    where
+        T: Real,
+        F: FnMut(f64, &SVector<T, N>, &SMatrix<T, N, M>) -> Result<Pair<T, N, M>, Error>,
+    {
+        let mut stats = Stats::default();
+        let total = duration.to_f64();
+        if !total.is_finite() || total < 0.0 {
+            return Err(Error::NonFinite {
+                what: "integration interval",
+            });
+        }
+        if total == 0.0 {
+            return Ok(stats);
+        }
+        let with_companion = self.sensitivity == Sensitivity::Variational;
+        let mut k1 = rhs(t0, &state.0, &state.1)?;
+        stats.evaluations += 1;
+        if self.h <= 0.0 {
+            self.h = self.initial_step(state, &k1);
+        }
+        let mut t = 0.0_f64;
+        while t < total {
+            if stats.accepted + stats.rejected >= self.tol.max_steps {
+                return Err(Error::TooManySteps);
+            }
+            let remaining = total - t;
+            let mut h = self.h.min(self.tol.h_max);
+            // Land exactly on the end; avoid a sliver of a last step.
+            let last = h >= remaining * (1.0 - 1e-12) || remaining - h < 1e-3 * h;
+            if last {
+                h = remaining;
+            }
+            let (next, k7, err) = step(rhs, t0 + t, state, &k1, h, with_companion, &self.tol)?;
+            stats.evaluations += 6;
+            if !err.is_finite() {
+                return Err(Error::NonFinite {
+                    what: "integrated state",
+                });
+            }
+            if err <= 1.0 {
+                stats.accepted += 1;
+                t = if last { total } else { t + h };
+                *state = next;
+                k1 = k7;
+                let factor = if err == 0.0 {
+                    5.0
+                } else {
+                    (0.9 * libm::pow(err, -0.2)).clamp(0.2, 5.0)
+                };
+                // A shortened last step says nothing about the next one.
+                if !last || h >= self.h {
+                    self.h = h * factor;
+                }
+            } else {
+                stats.rejected += 1;
+                self.h = h * (0.9 * libm::pow(err, -0.2)).clamp(0.1, 0.9);
+                if self.h < self.tol.h_min {
+                    return Err(Error::StepSizeUnderflow);
+                }
+            }
+        }
+        Ok(stats)
+    }
+
+    fn initial_step<T: Real, const N: usize, const M: usize>(
+        &self,
+        state: &Pair<T, N, M>,
+        k1: &Pair<T, N, M>,
+    ) -> f64 {
+        // Hairer's rule of thumb, first part: h ≈ 0.01 ‖x‖ / ‖ẋ‖ in the
+        // tolerance-weighted norm.
+        let mut d0 = 0.0;
+        let mut d1 = 0.0;
+        for i in 0..N {
+            let sc = self.tol.atol + self.tol.rtol * state.0[i].to_f64().abs();
+            let v = state.0[i].to_f64() / sc;
+            d0 += v * v;
+            let v = k1.0[i].to_f64() / sc;
+            d1 += v * v;
+        }
+        let h = if d0 < 1e-10 || d1 < 1e-10 {
+            1e-6
+        } else {
+            0.01 * libm::sqrt(d0 / d1)
+        };
+        h.clamp(self.tol.h_min * 10.0, self.tol.h_max)
+    }
+}
+
+type StepResult<T, const N: usize, const M: usize> = (Pair<T, N, M>, Pair<T, N, M>, f64);
+
+fn combine<T: Real, const N: usize, const M: usize>(
+    state: &Pair<T, N, M>,
+    h: T,
+    ks: &[Pair<T, N, M>],
+    weights: &[f64],
+) -> Pair<T, N, M> {
+    let mut out = *state;
+    for (k, w) in ks.iter().zip(weights) {
+        if *w != 0.0 {
+            let hw = h * T::c(*w);
+            out.0.axpy(hw, &k.0, T::one());
+            out.1 += k.1 * hw;
+        }
+    }
+    out
+}
+
+#[allow(clippy::too_many_arguments)]
+fn step<T, const N: usize, const M: usize, F>(
+    rhs: &mut F,
+    t: f64,
+    y: &Pair<T, N, M>,
+    k1: &Pair<T, N, M>,
+    h_f64: f64,
+    with_companion: bool,
+    tol: &Tolerances,
+) -> Result<StepResult<T, N, M>, Error>
+where
+    T: Real,
+    F: FnMut(f64, &SVector<T, N>, &SMatrix<T, N, M>) -> Result<Pair<T, N, M>, Error>,
+{
+    let h = T::c(h_f64);
+    let mut ks: [Pair<T, N, M>; 7] = [*k1; 7];
+    let rows: [&[f64]; 5] = [&A2, &A3, &A4, &A5, &A6];
+    for (s, row) in rows.iter().enumerate() {
+        let ys = combine(y, h, &ks[..=s], row);
+        ks[s + 1] = rhs(t + C[s + 1] * h_f64, &ys.0, &ys.1)?;
+    }
+    let next = combine(y, h, &ks[..6], &B);
+    ks[6] = rhs(t + h_f64, &next.0, &next.1)?;
+    let err = combine(&(SVector::zeros(), SMatrix::zeros()), h, &ks, &E);
+    let mut sum = 0.0;
+    let mut count = 0usize;
+    let mut add = |e: T, a: T, b: T| {
+        let sc = tol.atol + tol.rtol * a.to_f64().abs().max(b.to_f64().abs());
+        let v = e.to_f64() / sc;
+        sum += v * v;
+        count += 1;
+    };
+    for i in 0..N {
+        add(err.0[i], y.0[i], next.0[i]);
+    }
+    if with_companion {
+        for i in 0..N * M {
+            add(err.1[i], y.1[i], next.1[i]);
+        }
+    }
+    Ok((next, ks[6], libm::sqrt(sum / count.max(1) as f64)))
+}
+
+/// One classical RK4 step of `ẋ = rhs(x)` with step `h`.
+pub fn rk4_step<T, const N: usize, F>(rhs: &mut F, x: &SVector<T, N>, h: T) -> Result<SVector<T, N>, Error>
+where
+    T: Real,
+    F: FnMut(&SVector<T, N>) -> Result<SVector<T, N>, Error>,
+{
+    let half = h * T::c(0.5);
+    let k1 = rhs(x)?;
+    let k2 = rhs(&(x + k1 * half))?;
+    let k3 = rhs(&(x + k2 * half))?;
+    let k4 = rhs(&(x + k3 * h))?;
+    let next = x + (k1 + (k2 + k3) * T::c(2.0) + k4) * (h / T::c(6.0));
+    if next.iter().all(|v| v.is_finite()) {
+        Ok(next)
+    } else {
+        Err(Error::NonFinite {
+            what: "integrated state",
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2, Vector2};
+
+    /// Harmonic oscillator: x(t) = R(t) x0 and Φ(t) = R(t), in closed form.
+    #[test]
+    fn dopri5_matches_closed_form_rotation_and_its_transition_matrix() {
+        for sensitivity in [Sensitivity::Variational, Sensitivity::DiscreteMap] {
+            let mut dp = Dopri5::new(Tolerances::default(), sensitivity).unwrap();
+            let jac = Matrix2::new(0.0, 1.0, -1.0, 0.0);
+            let mut rhs = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| Ok((jac * x, jac * m));
+            let mut s = (Vector2::new(1.0, 0.5), Matrix2::identity());
+            let t = 2.7;
+            dp.integrate(&mut rhs, &mut s, 0.0, t).unwrap();
+            let rot = Matrix2::new(t.cos(), t.sin(), -t.sin(), t.cos());
+            assert!((s.0 - rot * Vector2::new(1.0, 0.5)).amax() < 1e-9);
+            assert!((s.1 - rot).amax() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn discrete_map_companion_is_the_exact_derivative_of_the_step_map() {
+        // Nonlinear pendulum; finite differences of the *discrete* map with
+        // the same step sequence must match the companion to ~1e-8.
+        let f = |x: &Vector2<f64>| Vector2::new(x[1], -x[0].sin());
+        let j = |x: &Vector2<f64>| Matrix2::new(0.0, 1.0, -x[0].cos(), 0.0);
+        let tol = Tolerances {
+            rtol: 1e-6,
+            atol: 1e-6,
+            ..Tolerances::default()
+        };
+        let mut dp = Dopri5::new(tol, Sensitivity::DiscreteMap).unwrap();
+        let mut rhs = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| Ok((f(x), j(x) * m));
+        let x0 = Vector2::new(1.0, 0.2);
+        let mut s = (x0, Matrix2::identity());
+        dp.integrate(&mut rhs, &mut s, 0.0, 3.0).unwrap();
+        // Same step sequence: with the state alone in error control, a tiny
+        // perturbation does not change the accepted steps.
+        let h = 1e-7;
+        for c in 0..2 {
+            let mut dp2 = Dopri5::new(tol, Sensitivity::DiscreteMap).unwrap();
+            let mut xp = x0;
+            xp[c] += h;
+            let mut sp = (xp, Matrix2::identity());
+            dp2.integrate(&mut rhs, &mut sp, 0.0, 3.0).unwrap();
+            let mut dp3 = Dopri5::new(tol, Sensitivity::DiscreteMap).unwrap();
+            let mut xm = x0;
+            xm[c] -= h;
+            let mut sm = (xm, Matrix2::identity());
+            dp3.integrate(&mut rhs, &mut sm, 0.0, 3.0).unwrap();
+            let fd = (sp.0 - sm.0) / (2.0 * h);
+            assert!((fd - s.1.column(c)).amax() < 1e-7, "{fd} vs {}", s.1.column(c));
+        }
+    }
+
+    #[test]
+    fn bad_intervals_and_blowups_are_errors() {
+        let mut dp = Dopri5::new(Tolerances::default(), Sensitivity::Variational).unwrap();
+        let mut rhs = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| Ok((x * 1.0, *m));
+        let mut s = (Vector2::new(1.0, 1.0), Matrix2::identity());
+        assert!(dp.integrate(&mut rhs, &mut s, 0.0, f64::NAN).is_err());
+        assert!(dp.integrate(&mut rhs, &mut s, 0.0, -1.0).is_err());
+        let mut blow = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| Ok((x.map(|v| v * v * v), *m));
+        assert!(dp.integrate(&mut blow, &mut s, 0.0, 10.0).is_err());
+        assert!(Dopri5::new(
+            Tolerances {
+                rtol: f64::NAN,
+                ..Tolerances::default()
+            },
+            Sensitivity::Variational
+        )
+        .is_err());
+    }
+
+    #[test]
+    fn rk4_is_fourth_order() {
+        let mut f = |x: &Vector2<f64>| Ok(Vector2::new(x[1], -x[0]));
+        let mut run = |n: usize| {
+            let mut x = Vector2::new(1.0, 0.0);
+            for _ in 0..n {
+                x = rk4_step(&mut f, &x, 1.0 / n as f64).unwrap();
+            }
+            (x - Vector2::new(1f64.cos(), -(1f64.sin()))).amax()
+        };
+        let ratio = run(20) / run(40);
+        assert!((ratio - 16.0).abs() < 1.0, "ratio {ratio}");
+    }
+}

@@ -1,0 +1,67 @@
+//! # mintime-core
+//!
+//! Minimum-time bang-bang control of input-affine plants
+//! `ẋ = f(x) + Σ_j g_j(x) u_j` (paper eq. 1), after N. Sadegh and B. Driessen,
+//! *Minimum Time Trajectory Optimization and Learning*.
+//!
+//! The crate is `no_std` and allocates nothing: every size is a const
+//! generic, and running out of capacity is an [`Error::Capacity`] value.
+//!
+//! - [`model`]: the plant trait (`f`, `G`, the state Jacobian of `f + G u`,
+//!   input bounds); [`models`]: the acrobot and closed-form test plants.
+//! - [`integrate`]: Dormand–Prince 5(4) carrying the state-transition
+//!   matrix of eq. (10) (or the derivative of the discrete step map, eq. 14),
+//!   and a fixed-step RK4 for the microcontroller.
+//! - [`schedule`]: signed switching intervals `Δt` and their evaluation.
+//! - [`solver`]: the projected-gradient search of eq. (8) with the terminal
+//!   Jacobian of eq. (9)–(10), interval deletion and addition, and a faster
+//!   Newton (SQP) strategy.
+//! - [`pmp`]: the Pontryagin check of eq. (11), (5), (6) and the restart
+//!   schedule built from (6).
+#![cfg_attr(not(test), no_std)]
+#![deny(missing_docs)]
+
+pub mod error;
+pub mod integrate;
+pub mod linalg;
+pub mod model;
+pub mod models;
+pub mod pmp;
+pub mod schedule;
+pub mod solver;
+pub mod trajectory;
+
+pub use error::Error;
+pub use model::ControlAffine;
+pub use schedule::{Level, Schedule};
+
+/// The scalar type of models and integrators: `f64` on the host, `f32`
+/// where a single-precision FPU is all there is.
+pub trait Real: nalgebra::RealField + Copy {
+    /// Converts an `f64` constant.
+    fn c(value: f64) -> Self;
+    /// Back to `f64`, for reporting.
+    fn to_f64(self) -> f64;
+}
+
+impl Real for f64 {
+    #[inline]
+    fn c(value: f64) -> Self {
+        value
+    }
+    #[inline]
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Real for f32 {
+    #[inline]
+    fn c(value: f64) -> Self {
+        value as f32
+    }
+    #[inline]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}

@@ -1,0 +1,752 @@
+//! The acrobot of DeJong and Spong (paper.md, "Case study: the acrobot").
+//!
+//! A double pendulum with one torque `u` at the second joint, `|u| ≤ u_max`.
+//! State `x = [θ1, θ2, θ̇1, θ̇2]`, `θ1` measured from straight down and `θ2`
+//! relative to the first link. With `q = [θ1, θ2]` the equations of motion
+//! are `D(θ2) q̈ + h(q, q̇) + φ(q) = [0, u]ᵀ`, where
+//!
+//! ```text
+//! d11 = m1 lc1² + m2 (l1² + lc2² + 2 l1 lc2 cos θ2) + I1 + I2
+//! d12 = m2 (lc2² + l1 lc2 cos θ2) + I2
+//! d22 = m2 lc2² + I2
+//! h1  = −m2 l1 lc2 sin θ2 (θ̇2² + 2 θ̇1 θ̇2)
+//! h2  =  m2 l1 lc2 sin θ2 θ̇1²
+//! φ2  =  m2 lc2 g sin(θ1 + θ2)
+//! φ1  = (m1 lc1 + m2 l1) g sin θ1 + φ2
+//! ```
+//!
+//! so that, in the input-affine form of eq. (1),
+//! `f(x) = [θ̇1, θ̇2, D⁻¹(−h − φ)]` and `g(x) = [0, 0, D⁻¹ [0, 1]ᵀ]`.
+//! The general form is implemented (`lc2 ≠ 0` included), not only the
+//! nominal `lc2 = 0` case in which the coupling terms vanish.
+//!
+//! Writing `a = m1 lc1² + I1 + m2 l1²`, `b = m2 lc2² + I2`, `k = m2 l1 lc2`:
+//! `d11 = a + b + 2k cos θ2`, `d12 = b + k cos θ2`, `d22 = b` and
+//! `det D = a b − k² cos² θ2 ≥ a b − k²`, so `D` is positive definite for
+//! every `θ2` iff `b > 0` and `a b > k²`; [`Acrobot::new`] checks this.
+//!
+//! The state Jacobian (for the first variation (10) and the costate
+//! equation (5)) is analytic: with `q̈ = D⁻¹(τ − h − φ)`,
+//!
+//! ```text
+//! ∂q̈/∂θ1 = −D⁻¹ ∂φ/∂θ1
+//! ∂q̈/∂θ2 = −D⁻¹ (∂D/∂θ2 q̈ + ∂h/∂θ2 + ∂φ/∂θ2)
+//! ∂q̈/∂q̇  = −D⁻¹ ∂h/∂q̇
+//! ```
+//!
+//! The mass matrix is inverted in closed form (2 × 2), once per call.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::model::{ControlAffine, Parameters};
+use crate::{Error, Real};
+
+/// Physical parameters of the acrobot (SI units).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AcrobotParams {
+    /// Mass of link 1 (kg).
+    pub m1: f64,
+    /// Mass of link 2 (kg).
+    pub m2: f64,
+    /// Length of link 1 (m).
+    pub l1: f64,
+    /// Length of link 2 (m); it does not enter the dynamics.
+    pub l2: f64,
+    /// Distance from joint 1 to the centre of mass of link 1 (m).
+    pub lc1: f64,
+    /// Distance from joint 2 to the centre of mass of link 2 (m).
+    pub lc2: f64,
+    /// Moment of inertia of link 1 about its centre of mass (kg m²).
+    pub i1: f64,
+    /// Moment of inertia of link 2 about its centre of mass (kg m²).
+    pub i2: f64,
+    /// Gravitational acceleration (m/s²).
+    pub g: f64,
+    /// Torque bound: `|u| ≤ u_max` (N m).
+    pub u_max: f64,
+}
+
+impl AcrobotParams {
+    /// The paper's nominal parameters: `m1 = m2 = 1, l1 = l2 = 1, g = 9.81,
+    /// I1 = 1/6, I2 = 1/2, lc1 = 1/2, lc2 = 0, u_max = 3`.
+    pub const fn nominal() -> Self {
+        Self {
+            m1: 1.0,
+            m2: 1.0,
+            l1: 1.0,
+            l2: 1.0,
+            lc1: 0.5,
+            lc2: 0.0,
+            i1: 1.0 / 6.0,
+            i2: 0.5,
+            g: 9.81,
+            u_max: 3.0,
+        }
+    }
+
+    /// The paper's "actual" plant of the learning experiment: nominal with
+    /// both masses 40 % larger (`m1 = m2 = 1.4`).
+    pub const fn paper_plant() -> Self {
+        let mut p = Self::nominal();
+        p.m1 = 1.4;
+        p.m2 = 1.4;
+        p
+    }
+}
+
+impl Default for AcrobotParams {
+    fn default() -> Self {
+        Self::nominal()
+    }
+}
+
+impl Parameters for AcrobotParams {
+    const NAMES: &'static [&'static str] = &[
+        "m1", "m2", "l1", "l2", "lc1", "lc2", "i1", "i2", "g", "u_max",
+    ];
+
+    fn get(&self, name: &str) -> Option<f64> {
+        Some(match name {
+            "m1" => self.m1,
+            "m2" => self.m2,
+            "l1" => self.l1,
+            "l2" => self.l2,
+            "lc1" => self.lc1,
+            "lc2" => self.lc2,
+            "i1" => self.i1,
+            "i2" => self.i2,
+            "g" => self.g,
+            "u_max" => self.u_max,
+            _ => return None,
+        })
+    }
+
+    fn with(&self, name: &str, value: f64) -> Result<Self, Error> {
+        let mut p = *self;
+        let slot = match name {
+            "m1" => &mut p.m1,
+            "m2" => &mut p.m2,
+            "l1" => &mut p.l1,
+            "l2" => &mut p.l2,
+            "lc1" => &mut p.lc1,
+            "lc2" => &mut p.lc2,
+            "i1" => &mut p.i1,
+            "i2" => &mut p.i2,
+            "g" => &mut p.g,
+            "u_max" => &mut p.u_max,
+            _ => return Err(Error::UnknownParameter),
+        };
+        *slot = value;
+        Acrobot::<f64>::new(p)?;
+        Ok(p)
+    }
+}
+
+/// The acrobot plant: 4 states, 1 input (torque at joint 2).
+///
+/// Holds the validated parameters and the constants of the equations of
+/// motion in the scalar type `T`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Acrobot<T: Real> {
+    params: AcrobotParams,
+    /// `m1 lc1² + I1 + m2 l1²`.
+    a: T,
+    /// `m2 lc2² + I2` (= `d22`).
+    b: T,
+    /// `m2 l1 lc2`.
+    k: T,
+    /// `(m1 lc1 + m2 l1) g`.
+    g1: T,
+    /// `m2 lc2 g`.
+    g2: T,
+    u_max: T,
+}
+
+/// The quantities shared by the right side and its Jacobian.
+struct Solved<T> {
+    /// `sin θ2`, `cos θ2`.
+    s2: T,
+    c2: T,
+    /// `cos θ1`, `cos(θ1 + θ2)`.
+    c1: T,
+    c12: T,
+    /// Entries of `D`.
+    d11: T,
+    d12: T,
+    d22: T,
+    /// `1 / det D`.
+    inv_det: T,
+    /// `q̈`.
+    qdd1: T,
+    qdd2: T,
+}
+
+fn invalid(name: &'static str, reason: &'static str) -> Error {
+    Error::InvalidParameter { name, reason }
+}
+
+impl<T: Real> Acrobot<T> {
+    /// Validates the parameters and builds the model.
+    ///
+    /// Refuses non-finite values and `m1, m2, l1, l2, u_max ≤ 0` or
+    /// `lc1, lc2, i1, i2 < 0` with [`Error::InvalidParameter`], and a mass
+    /// matrix that is not positive definite for every `θ2`
+    /// (`b ≤ 0` or `a b − k² ≤ 10⁻¹² (a + b)²`, see the module docs) with
+    /// [`Error::SingularMassMatrix`].
+    pub fn new(params: AcrobotParams) -> Result<Self, Error> {
+        let p = params;
+        let all = [
+            ("m1", p.m1),
+            ("m2", p.m2),
+            ("l1", p.l1),
+            ("l2", p.l2),
+            ("lc1", p.lc1),
+            ("lc2", p.lc2),
+            ("i1", p.i1),
+            ("i2", p.i2),
+            ("g", p.g),
+            ("u_max", p.u_max),
+        ];
+        for (name, v) in all {
+            if !v.is_finite() {
+                return Err(invalid(name, "must be finite"));
+            }
+        }
+        for (name, v) in [("m1", p.m1), ("m2", p.m2), ("l1", p.l1), ("l2", p.l2)] {
+            if v <= 0.0 {
+                return Err(invalid(name, "must be positive"));
+            }
+        }
+        for (name, v) in [("lc1", p.lc1), ("lc2", p.lc2), ("i1", p.i1), ("i2", p.i2)] {
+            if v < 0.0 {
+                return Err(invalid(name, "must be non-negative"));
+            }
+        }
+        if p.u_max <= 0.0 {
+            return Err(invalid("u_max", "must be positive"));
+        }
+        let a = p.m1 * p.lc1 * p.lc1 + p.i1 + p.m2 * p.l1 * p.l1;
+        let b = p.m2 * p.lc2 * p.lc2 + p.i2;
+        let k = p.m2 * p.l1 * p.lc2;
+        let det_min = a * b - k * k;
+        // Written so that NaN from overflowing products is refused too.
+        let positive_definite =
+            b > 0.0 && det_min.is_finite() && det_min > 1e-12 * (a + b) * (a + b);
+        if !positive_definite {
+            return Err(Error::SingularMassMatrix);
+        }
+        Ok(Self {
+            params,
+            a: T::c(a),
+            b: T::c(b),
+            k: T::c(k),
+            g1: T::c((p.m1 * p.lc1 + p.m2 * p.l1) * p.g),
+            g2: T::c(p.m2 * p.lc2 * p.g),
+            u_max: T::c(p.u_max),
+        })
+    }
+
+    /// The parameters the model was built from.
+    pub fn params(&self) -> AcrobotParams {
+        self.params
+    }
+
+    /// Mass matrix, its inverse determinant and `q̈` at torque `u`.
+    #[inline(always)]
+    fn solve(&self, x: &SVector<T, 4>, u: T) -> Solved<T> {
+        let (th1, th2, w1, w2) = (x[0], x[1], x[2], x[3]);
+        let two = T::c(2.0);
+        let (s2, c2) = th2.sin_cos();
+        let (s1, c1) = th1.sin_cos();
+        let (s12, c12) = (th1 + th2).sin_cos();
+        let kc = self.k * c2;
+        let d22 = self.b;
+        let d12 = self.b + kc;
+        let d11 = self.a + self.b + two * kc;
+        let inv_det = T::one() / (d11 * d22 - d12 * d12);
+        let ks = self.k * s2;
+        let h1 = -ks * (w2 * w2 + two * w1 * w2);
+        let h2 = ks * w1 * w1;
+        let phi2 = self.g2 * s12;
+        let phi1 = self.g1 * s1 + phi2;
+        let r1 = -h1 - phi1;
+        let r2 = u - h2 - phi2;
+        let qdd1 = (d22 * r1 - d12 * r2) * inv_det;
+        let qdd2 = (d11 * r2 - d12 * r1) * inv_det;
+        Solved {
+            s2,
+            c2,
+            c1,
+            c12,
+            d11,
+            d12,
+            d22,
+            inv_det,
+            qdd1,
+            qdd2,
+        }
+    }
+
+    #[inline(always)]
+    fn jacobian_from(&self, x: &SVector<T, 4>, s: &Solved<T>) -> SMatrix<T, 4, 4> {
+        let (w1, w2) = (x[2], x[3]);
+        let two = T::c(2.0);
+        // D⁻¹ = inv_det [d22 −d12; −d12 d11].
+        let apply = |v1: T, v2: T| {
+            (
+                (s.d22 * v1 - s.d12 * v2) * s.inv_det,
+                (s.d11 * v2 - s.d12 * v1) * s.inv_det,
+            )
+        };
+        let ks = self.k * s.s2;
+        let kc = self.k * s.c2;
+        // ∂φ/∂θ1 and ∂φ/∂θ2.
+        let dphi2 = self.g2 * s.c12;
+        let dphi1_dth1 = self.g1 * s.c1 + dphi2;
+        // ∂D/∂θ2 q̈: ∂d11/∂θ2 = −2 k s2, ∂d12/∂θ2 = −k s2, ∂d22/∂θ2 = 0.
+        let dd_qdd1 = -two * ks * s.qdd1 - ks * s.qdd2;
+        let dd_qdd2 = -ks * s.qdd1;
+        // ∂h/∂θ2.
+        let dh1_dth2 = -kc * (w2 * w2 + two * w1 * w2);
+        let dh2_dth2 = kc * w1 * w1;
+        // ∂h/∂q̇.
+        let dh1_dw1 = -two * ks * w2;
+        let dh1_dw2 = -two * ks * (w1 + w2);
+        let dh2_dw1 = two * ks * w1;
+
+        let (a1, a2) = apply(-dphi1_dth1, -dphi2);
+        let (b1, b2) = apply(-(dd_qdd1 + dh1_dth2 + dphi2), -(dd_qdd2 + dh2_dth2 + dphi2));
+        let (c1, c2) = apply(-dh1_dw1, -dh2_dw1);
+        let (e1, e2) = apply(-dh1_dw2, T::zero());
+
+        let (o, l) = (T::zero(), T::one());
+        SMatrix::<T, 4, 4>::new(
+            o, o, l, o, //
+            o, o, o, l, //
+            a1, b1, c1, e1, //
+            a2, b2, c2, e2,
+        )
+    }
+}
+
+impl<T: Real> ControlAffine<T, 4, 1> for Acrobot<T> {
+    fn drift(&self, x: &SVector<T, 4>) -> Result<SVector<T, 4>, Error> {
+        let s = self.solve(x, T::zero());
+        Ok(SVector::<T, 4>::new(x[2], x[3], s.qdd1, s.qdd2))
+    }
+
+    fn input_matrix(&self, x: &SVector<T, 4>) -> Result<SMatrix<T, 4, 1>, Error> {
+        let kc = self.k * x[1].cos();
+        let d22 = self.b;
+        let d12 = self.b + kc;
+        let d11 = self.a + self.b + T::c(2.0) * kc;
+        let inv_det = T::one() / (d11 * d22 - d12 * d12);
+        Ok(SMatrix::<T, 4, 1>::new(
+            T::zero(),
+            T::zero(),
+            -d12 * inv_det,
+            d11 * inv_det,
+        ))
+    }
+
+    fn jacobian(&self, x: &SVector<T, 4>, u: &SVector<T, 1>) -> Result<SMatrix<T, 4, 4>, Error> {
+        let s = self.solve(x, u[0]);
+        Ok(self.jacobian_from(x, &s))
+    }
+
+    fn input_bounds(&self) -> (SVector<T, 1>, SVector<T, 1>) {
+        (
+            SVector::<T, 1>::new(-self.u_max),
+            SVector::<T, 1>::new(self.u_max),
+        )
+    }
+
+    fn dynamics(&self, x: &SVector<T, 4>, u: &SVector<T, 1>) -> Result<SVector<T, 4>, Error> {
+        let s = self.solve(x, u[0]);
+        Ok(SVector::<T, 4>::new(x[2], x[3], s.qdd1, s.qdd2))
+    }
+
+    fn dynamics_and_jacobian(
+        &self,
+        x: &SVector<T, 4>,
+        u: &SVector<T, 1>,
+    ) -> Result<(SVector<T, 4>, SMatrix<T, 4, 4>), Error> {
+        let s = self.solve(x, u[0]);
+        let xdot = SVector::<T, 4>::new(x[2], x[3], s.qdd1, s.qdd2);
+        Ok((xdot, self.jacobian_from(x, &s)))
+    }
+}
+
+/// The task's initial state: straight down at rest, `[0, 0, 0, 0]`.
+pub fn x0<T: Real>() -> SVector<T, 4> {
+    SVector::<T, 4>::zeros()
+}
+
+/// The task's target state: straight up at rest, `[π, 0, 0, 0]`.
+pub fn xf<T: Real>() -> SVector<T, 4> {
+    SVector::<T, 4>::new(T::pi(), T::zero(), T::zero(), T::zero())
+}
+
+/// The paper's initial guess of signed intervals,
+/// `1.95 [−0.5 1 −1 1 −1 1 −1 1 −1 1 −1 1 −0.5] / u_max` with `u_max = 3`
+/// (13 intervals, 7.8 s).
+pub fn paper_initial_guess() -> [f64; 13] {
+    let pattern = [
+        -0.5, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -0.5,
+    ];
+    pattern.map(|v| 1.95 * v / 3.0)
+}
+
+/// The paper's true optimal signed intervals for the actual plant
+/// ([`AcrobotParams::paper_plant`]), Table 1; `tf = 7.5512 s`.
+pub const PAPER_TRUE_OPTIMUM: [f64; 8] = [
+    -0.4093, 0.9676, -0.9648, 1.0291, -1.0267, 1.2080, -1.3748, 0.5709,
+];
+
+/// The paper's learned signed intervals (model nominal, plant actual),
+/// Table 1; `tf = 7.5930 s`.
+pub const PAPER_LEARNED: [f64; 8] = [
+    -0.3697, 0.9805, -1.0187, 1.0428, -1.0806, 1.2033, -1.3276, 0.5700,
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    type V4 = SVector<f64, 4>;
+    type V1 = SVector<f64, 1>;
+
+    fn params_strategy() -> impl Strategy<Value = AcrobotParams> {
+        (
+            (0.2f64..3.0, 0.2f64..3.0, 0.2f64..2.0, 0.2f64..2.0),
+            (0.0f64..1.0, 0.0f64..1.5, 0.01f64..1.0, 0.01f64..1.0),
+            (0.0f64..20.0, 0.5f64..5.0),
+        )
+            .prop_map(|((m1, m2, l1, l2), (lc1f, lc2, i1, i2), (g, u_max))| {
+                AcrobotParams {
+                    m1,
+                    m2,
+                    l1,
+                    l2,
+                    lc1: lc1f * l1,
+                    lc2,
+                    i1,
+                    i2,
+                    g,
+                    u_max,
+                }
+            })
+    }
+
+    fn state_strategy() -> impl Strategy<Value = V4> {
+        (-7.0f64..7.0, -7.0f64..7.0, -5.0f64..5.0, -5.0f64..5.0)
+            .prop_map(|(a, b, c, d)| V4::new(a, b, c, d))
+    }
+
+    fn with_lc2(lc2: f64) -> AcrobotParams {
+        AcrobotParams {
+            lc2,
+            ..AcrobotParams::nominal()
+        }
+    }
+
+    fn fd_jacobian(m: &Acrobot<f64>, x: &V4, u: &V1) -> SMatrix<f64, 4, 4> {
+        let mut j = SMatrix::<f64, 4, 4>::zeros();
+        for c in 0..4 {
+            let h = 1e-5 * (1.0 + x[c].abs());
+            let mut xp = *x;
+            let mut xm = *x;
+            xp[c] += h;
+            xm[c] -= h;
+            let d = (m.dynamics(&xp, u).unwrap() - m.dynamics(&xm, u).unwrap()) / (2.0 * h);
+            j.set_column(c, &d);
+        }
+        j
+    }
+
+    /// Total energy `½ q̇ᵀ D q̇ + V`, computed from Cartesian kinematics of
+    /// the two centres of mass (independent of the model's `D`).
+    fn energy(p: &AcrobotParams, x: &V4) -> f64 {
+        let (t1, t2, w1, w2) = (x[0], x[1], x[2], x[3]);
+        let v1 = (p.lc1 * t1.cos() * w1, p.lc1 * t1.sin() * w1);
+        let v2 = (
+            p.l1 * t1.cos() * w1 + p.lc2 * (t1 + t2).cos() * (w1 + w2),
+            p.l1 * t1.sin() * w1 + p.lc2 * (t1 + t2).sin() * (w1 + w2),
+        );
+        let kin = 0.5 * p.m1 * (v1.0 * v1.0 + v1.1 * v1.1)
+            + 0.5 * p.i1 * w1 * w1
+            + 0.5 * p.m2 * (v2.0 * v2.0 + v2.1 * v2.1)
+            + 0.5 * p.i2 * (w1 + w2) * (w1 + w2);
+        let pot =
+            -(p.m1 * p.lc1 + p.m2 * p.l1) * p.g * t1.cos() - p.m2 * p.lc2 * p.g * (t1 + t2).cos();
+        kin + pot
+    }
+
+    /// Lagrangian `T − V` from the Cartesian kinematics of the two centres
+    /// of mass (no reuse of the model's `D`, `h`, `φ`).
+    fn lagrangian(p: &AcrobotParams, q: [f64; 2], qd: [f64; 2]) -> f64 {
+        let x = V4::new(q[0], q[1], qd[0], qd[1]);
+        let (c1, c12) = (q[0].cos(), (q[0] + q[1]).cos());
+        let pot = -(p.m1 * p.lc1 + p.m2 * p.l1) * p.g * c1 - p.m2 * p.lc2 * p.g * c12;
+        // energy() = T + V.
+        energy(p, &x) - 2.0 * pot
+    }
+
+    fn rk4(m: &Acrobot<f64>, x: &V4, u: f64, dt: f64) -> V4 {
+        let u = V1::new(u);
+        let k1 = m.dynamics(x, &u).unwrap();
+        let k2 = m.dynamics(&(x + k1 * (dt / 2.0)), &u).unwrap();
+        let k3 = m.dynamics(&(x + k2 * (dt / 2.0)), &u).unwrap();
+        let k4 = m.dynamics(&(x + k3 * dt), &u).unwrap();
+        x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)
+    }
+
+    proptest! {
+        #[test]
+        fn jacobian_matches_finite_differences(
+            p in params_strategy(), x in state_strategy(), u in -5.0f64..5.0,
+        ) {
+            let m = Acrobot::<f64>::new(p).unwrap();
+            let u = V1::new(u);
+            let j = m.jacobian(&x, &u).unwrap();
+            let jfd = fd_jacobian(&m, &x, &u);
+            let scale = 1.0 + j.amax();
+            for (a, b) in j.iter().zip(jfd.iter()) {
+                prop_assert!((a - b).abs() <= 1e-6 * scale, "{j} vs {jfd}");
+            }
+        }
+
+        #[test]
+        fn dynamics_is_drift_plus_g_u(
+            p in params_strategy(), x in state_strategy(), u in -5.0f64..5.0,
+        ) {
+            let m = Acrobot::<f64>::new(p).unwrap();
+            let u = V1::new(u);
+            let f = m.dynamics(&x, &u).unwrap();
+            let split = m.drift(&x).unwrap() + m.input_matrix(&x).unwrap() * u;
+            prop_assert!((f - split).amax() <= 1e-12 * (1.0 + f.amax()));
+        }
+
+        #[test]
+        fn dynamics_and_jacobian_agrees(
+            p in params_strategy(), x in state_strategy(), u in -5.0f64..5.0,
+        ) {
+            let m = Acrobot::<f64>::new(p).unwrap();
+            let u = V1::new(u);
+            let (f, j) = m.dynamics_and_jacobian(&x, &u).unwrap();
+            prop_assert_eq!(f, m.dynamics(&x, &u).unwrap());
+            prop_assert_eq!(j, m.jacobian(&x, &u).unwrap());
+        }
+
+        #[test]
+        fn euler_lagrange_residual_vanishes(
+            p in params_strategy(), x in state_strategy(), u in -5.0f64..5.0,
+        ) {
+            let m = Acrobot::<f64>::new(p).unwrap();
+            let xd = m.dynamics(&x, &V1::new(u)).unwrap();
+            let (q, qd, qdd) = ([x[0], x[1]], [x[2], x[3]], [xd[2], xd[3]]);
+            // ∂L/∂q̇ (L is quadratic in q̇: central differences are exact
+            // up to rounding).
+            let dl_dqd = |q: [f64; 2], qd: [f64; 2], i: usize| {
+                let h = 1.0;
+                let (mut a, mut b) = (qd, qd);
+                a[i] += h;
+                b[i] -= h;
+                (lagrangian(&p, q, a) - lagrangian(&p, q, b)) / (2.0 * h)
+            };
+            let tau = [0.0, u];
+            let mut scale = 1.0;
+            let mut res = [0.0; 2];
+            for i in 0..2 {
+                let e = 1e-4;
+                let qp = [q[0] + e * qd[0], q[1] + e * qd[1]];
+                let qm = [q[0] - e * qd[0], q[1] - e * qd[1]];
+                let vp = [qd[0] + e * qdd[0], qd[1] + e * qdd[1]];
+                let vm = [qd[0] - e * qdd[0], qd[1] - e * qdd[1]];
+                let ddt = (dl_dqd(qp, vp, i) - dl_dqd(qm, vm, i)) / (2.0 * e);
+                let h = 1e-5;
+                let (mut a, mut b) = (q, q);
+                a[i] += h;
+                b[i] -= h;
+                let dl_dq = (lagrangian(&p, a, qd) - lagrangian(&p, b, qd)) / (2.0 * h);
+                res[i] = ddt - dl_dq - tau[i];
+                scale = f64::max(scale, ddt.abs().max(dl_dq.abs()));
+            }
+            prop_assert!(res[0].abs() <= 1e-5 * scale && res[1].abs() <= 1e-5 * scale,
+                "residual {res:?}, scale {scale}");
+        }
+
+        #[test]
+        fn parameters_round_trip(p in params_strategy(), v in 0.05f64..2.0) {
+            for name in AcrobotParams::NAMES {
+                let q = p.with(name, v).unwrap();
+                prop_assert_eq!(q.get(name), Some(v));
+            }
+        }
+    }
+
+    #[test]
+    fn energy_conserved_without_input() {
+        for lc2 in [0.0, 0.3, 0.5, 0.9] {
+            let p = with_lc2(lc2);
+            let m = Acrobot::<f64>::new(p).unwrap();
+            let mut x = V4::new(2.0, -1.0, 0.5, 1.5);
+            let e0 = energy(&p, &x);
+            let dt = 1e-3;
+            let mut worst: f64 = 0.0;
+            for _ in 0..3000 {
+                x = rk4(&m, &x, 0.0, dt);
+                worst = worst.max((energy(&p, &x) - e0).abs());
+            }
+            assert!(worst < 1e-8 * (1.0 + e0.abs()), "lc2 {lc2}: drift {worst}");
+        }
+    }
+
+    #[test]
+    fn energy_rate_is_input_power() {
+        // With u piecewise constant, ∫ u θ̇2 dt = Σ u Δθ2 exactly, so
+        // E(t) − E(0) = Σ u (θ2 at switch out − θ2 at switch in).
+        let p = AcrobotParams {
+            lc2: 0.6,
+            m2: 1.3,
+            i2: 0.2,
+            ..AcrobotParams::nominal()
+        };
+        let m = Acrobot::<f64>::new(p).unwrap();
+        let mut x = x0::<f64>();
+        let e0 = energy(&p, &x);
+        let mut work = 0.0;
+        let dt = 1e-3;
+        for (u, steps) in [(3.0, 800), (-3.0, 1200), (2.0, 1000)] {
+            let th2_in = x[1];
+            for _ in 0..steps {
+                x = rk4(&m, &x, u, dt);
+            }
+            work += u * (x[1] - th2_in);
+            let de = energy(&p, &x) - e0;
+            assert!(
+                (de - work).abs() < 1e-8 * (1.0 + e0.abs()),
+                "{de} vs {work}"
+            );
+        }
+        assert!(work.abs() > 0.1, "the test must actually inject energy");
+    }
+
+    #[test]
+    fn lc2_zero_reduces_to_decoupled_form() {
+        let m = Acrobot::<f64>::new(AcrobotParams::nominal()).unwrap();
+        let x = V4::new(0.7, -0.4, 1.1, 0.3);
+        let f = m.dynamics(&x, &V1::new(2.0)).unwrap();
+        // a = 1·¼ + 1/6 + 1 = 17/12, b = ½, k = 0: D = [a + b, b; b, b].
+        let (a, b) = (17.0 / 12.0, 0.5);
+        let r1 = -1.5 * 9.81 * 0.7f64.sin();
+        let r2 = 2.0;
+        let det = (a + b) * b - b * b;
+        let qdd1 = (b * r1 - b * r2) / det;
+        let qdd2 = ((a + b) * r2 - b * r1) / det;
+        assert!((f[2] - qdd1).abs() < 1e-12 && (f[3] - qdd2).abs() < 1e-12);
+        assert_eq!((f[0], f[1]), (1.1, 0.3));
+    }
+
+    #[test]
+    fn f32_agrees_with_f64() {
+        let p = with_lc2(0.4);
+        let m64 = Acrobot::<f64>::new(p).unwrap();
+        let m32 = Acrobot::<f32>::new(p).unwrap();
+        let x = V4::new(0.3, 1.2, -0.8, 2.0);
+        let (f, j) = m64.dynamics_and_jacobian(&x, &V1::new(1.5)).unwrap();
+        let (f32_, j32) = m32
+            .dynamics_and_jacobian(&x.map(|v| v as f32), &SVector::<f32, 1>::new(1.5))
+            .unwrap();
+        assert!((f - f32_.map(f64::from)).amax() < 1e-4 * (1.0 + f.amax()));
+        assert!((j - j32.map(f64::from)).amax() < 1e-4 * (1.0 + j.amax()));
+    }
+
+    #[test]
+    fn singular_mass_matrix_refused() {
+        let p = AcrobotParams {
+            i2: 0.0,
+            lc2: 0.0,
+            ..AcrobotParams::nominal()
+        };
+        assert_eq!(Acrobot::<f64>::new(p), Err(Error::SingularMassMatrix));
+        // One point mass on two joints: det D = k² sin² θ2, zero at θ2 = 0.
+        let p = AcrobotParams {
+            lc1: 0.0,
+            i1: 0.0,
+            i2: 0.0,
+            lc2: 0.5,
+            ..AcrobotParams::nominal()
+        };
+        assert_eq!(Acrobot::<f64>::new(p), Err(Error::SingularMassMatrix));
+        assert_eq!(
+            AcrobotParams::nominal().with("i2", 0.0),
+            Err(Error::SingularMassMatrix)
+        );
+    }
+
+    #[test]
+    fn bad_parameters_refused() {
+        let nominal = AcrobotParams::nominal();
+        let cases: [(&str, f64); 12] = [
+            ("m2", 0.0),
+            ("m1", -1.0),
+            ("l1", 0.0),
+            ("l2", 0.0),
+            ("lc1", -0.1),
+            ("lc2", -0.1),
+            ("i1", -0.1),
+            ("i2", -0.1),
+            ("u_max", 0.0),
+            ("g", f64::NAN),
+            ("m1", f64::NAN),
+            ("u_max", f64::INFINITY),
+        ];
+        for (name, v) in cases {
+            match nominal.with(name, v) {
+                Err(Error::InvalidParameter { name: got, .. }) => assert_eq!(got, name),
+                other => panic!("{name} = {v}: {other:?}"),
+            }
+        }
+        for name in AcrobotParams::NAMES {
+            assert!(matches!(
+                nominal.with(name, f64::NAN),
+                Err(Error::InvalidParameter { .. })
+            ));
+        }
+        assert_eq!(nominal.with("mass", 1.0), Err(Error::UnknownParameter));
+        assert_eq!(nominal.get("mass"), None);
+        // Overflowing products must not slip through as "positive definite".
+        let huge = AcrobotParams {
+            m2: 1e300,
+            lc2: 1e10,
+            ..nominal
+        };
+        assert!(Acrobot::<f64>::new(huge).is_err());
+    }
+
+    #[test]
+    fn paper_constants() {
+        assert_eq!(AcrobotParams::default(), AcrobotParams::nominal());
+        let plant = AcrobotParams::paper_plant();
+        assert_eq!((plant.m1, plant.m2), (1.4, 1.4));
+        assert_eq!(
+            plant.with("m1", 1.0).unwrap().with("m2", 1.0).unwrap(),
+            AcrobotParams::nominal()
+        );
+        let guess = paper_initial_guess();
+        let total: f64 = guess.iter().map(|v| v.abs()).sum();
+        assert!((total - 7.8).abs() < 1e-12);
+        assert!((guess[0] + 0.325).abs() < 1e-15 && (guess[1] - 0.65).abs() < 1e-15);
+        let tf: f64 = PAPER_TRUE_OPTIMUM.iter().map(|v| v.abs()).sum();
+        assert!((tf - 7.5512).abs() < 1e-3);
+        let tl: f64 = PAPER_LEARNED.iter().map(|v| v.abs()).sum();
+        assert!((tl - 7.5930).abs() < 1e-3);
+        assert_eq!(xf::<f64>(), V4::new(core::f64::consts::PI, 0.0, 0.0, 0.0));
+        assert_eq!(x0::<f32>(), SVector::<f32, 4>::zeros());
+        let m = Acrobot::<f64>::new(plant).unwrap();
+        assert_eq!(m.params(), plant);
+        assert_eq!(m.input_bounds(), (V1::new(-3.0), V1::new(3.0)));
+    }
+}

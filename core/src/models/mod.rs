@@ -1,0 +1,20 @@
+//! Built-in plants implementing [`ControlAffine`](crate::ControlAffine):
+//!
+//! - [`acrobot`]: the paper's case study (DeJong & Spong), 4 states, 1 input;
+//! - [`double_integrator`] and [`harmonic_oscillator`]: 2 states, 1 input,
+//!   with closed-form minimum-time solutions to test the solver against;
+//! - [`planar_double_integrator`]: 4 states, 2 inputs, for the paper's
+//!   several-inputs case.
+//!
+//! The acrobot's task data (`x0`, `xf`, the paper's initial guess and
+//! reported interval vectors) live in [`acrobot`].
+
+pub mod acrobot;
+pub mod double_integrator;
+pub mod harmonic_oscillator;
+pub mod planar_double_integrator;
+
+pub use acrobot::{Acrobot, AcrobotParams};
+pub use double_integrator::{double_integrator_min_time, DoubleIntegrator};
+pub use harmonic_oscillator::{oscillator_min_time_from_axis, HarmonicOscillator};
+pub use planar_double_integrator::PlanarDoubleIntegrator;

@@ -1,0 +1,591 @@
+//! The minimum-time search: minimise `w(Δt) = Σ|Δt_i|` subject to
+//! `e_f(Δt) = x(tf) − xf = 0` (and the equal-duration rows with several
+//! inputs) by the projected-gradient update (8), with the terminal Jacobian
+//! (9)–(10) from [`crate::trajectory`] and interval deletion and addition
+//! from [`active_set`].
+//!
+//! Two strategies:
+//! - [`Strategy::Paper`]: eq. (8) with the fixed gains `k_r`, `k_n`
+//!   (the paper's `0.05`, `0.0125`: [`Strategy::PAPER`]).
+//! - [`Strategy::Newton`] (default): the full minimum-norm feasibility step
+//!   plus a Newton step in the null space of `A` (see [`step`]), with a
+//!   backtracking line search on the merit `tf + μ‖e‖₁`, a second-order
+//!   correction against the Maratos effect, and a fraction-to-boundary rule
+//!   that lets an interval reach exactly zero (and be deleted).
+//!
+//! Outcomes are [`Status`] values with the final (or best) iterate;
+//! failures are [`Error`]s.
+
+pub mod active_set;
+pub mod step;
+
+use nalgebra::SVector;
+
+use crate::integrate::{Dopri5, Sensitivity, Tolerances};
+use crate::linalg::{Block, Column, RankTolerance};
+use crate::schedule::Schedule;
+use crate::trajectory::{evaluate, simulate, Evaluation};
+use crate::{ControlAffine, Error};
+use step::Linearization;
+
+/// How each step is computed.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum Strategy {
+    /// Eq. (8) with fixed gains, `1 ≥ k_r ≥ k_n > 0`.
+    Paper {
+        /// Gain on the feasibility correction `A⁺ e`.
+        k_r: f64,
+        /// Gain on the projected cost gradient.
+        k_n: f64,
+    },
+    /// Feasibility step plus null-space Newton step, line-searched.
+    Newton,
+}
+
+impl Strategy {
+    /// The paper's gains, `k_r = 0.05`, `k_n = 0.0125`.
+    pub const PAPER: Strategy = Strategy::Paper {
+        k_r: 0.05,
+        k_n: 0.0125,
+    };
+}
+
+/// Solver settings. `Settings::default()` is the Newton strategy;
+/// [`Settings::paper`] the paper's gains.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Settings {
+    /// Step strategy.
+    pub strategy: Strategy,
+    /// Integrator tolerances.
+    pub tolerances: Tolerances,
+    /// State-transition matrix by (10) or by the discrete map (14).
+    pub sensitivity: Sensitivity,
+    /// Iteration limit.
+    pub max_iterations: usize,
+    /// Converged when `‖e‖∞ ≤ feasibility_tol` ...
+    pub feasibility_tol: f64,
+    /// ... and `‖(I − A⁺A)∇w‖∞ ≤ optimality_tol`.
+    pub optimality_tol: f64,
+    /// Relative singular-value threshold of the pseudo-inverse.
+    pub rank_tol: RankTolerance,
+    /// Keep a trailing zero-length interval per input that may grow.
+    pub add_intervals: bool,
+    /// Restarts from the schedule of (6) when the Pontryagin check fails
+    /// (used by [`crate::pmp::solve_verified`]).
+    pub pmp_restarts: usize,
+    /// Forward-difference step for the Newton strategy's Hessian.
+    pub hessian_step: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            strategy: Strategy::Newton,
+            tolerances: Tolerances::default(),
+            sensitivity: Sensitivity::Variational,
+            max_iterations: 200,
+            feasibility_tol: 1e-11,
+            optimality_tol: 1e-8,
+            rank_tol: RankTolerance::default(),
+            add_intervals: true,
+            pmp_restarts: 3,
+            hessian_step: 1e-6,
+        }
+    }
+}
+
+impl Settings {
+    /// The paper's strategy and gains, with an iteration limit to match.
+    pub fn paper() -> Self {
+        Self {
+            strategy: Strategy::PAPER,
+            max_iterations: 20_000,
+            ..Self::default()
+        }
+    }
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.tolerances.validate()?;
+        if let Strategy::Paper { k_r, k_n } = self.strategy {
+            if !(k_r.is_finite() && k_n.is_finite() && 1.0 >= k_r && k_r >= k_n && k_n > 0.0) {
+                return Err(Error::InvalidSettings {
+                    reason: "gains must satisfy 1 ≥ k_r ≥ k_n > 0",
+                });
+            }
+        }
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !(positive(self.feasibility_tol)
+            && positive(self.optimality_tol)
+            && positive(self.rank_tol.0)
+            && positive(self.hessian_step)
+            && self.max_iterations > 0)
+        {
+            return Err(Error::InvalidSettings {
+                reason: "tolerances, rank threshold and Hessian step must be positive; max_iterations > 0",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// How a search ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Status {
+    /// Feasible and stationary within the tolerances.
+    Converged,
+    /// The iteration limit came first; the solution is the best iterate.
+    IterationLimit,
+    /// No acceptable step could be found; the solution is the last iterate.
+    Stalled,
+}
+
+impl Status {
+    /// A lower-case name, for reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Converged => "converged",
+            Status::IterationLimit => "iteration_limit",
+            Status::Stalled => "stalled",
+        }
+    }
+}
+
+/// A minimum-time problem: the model and the boundary states.
+#[derive(Clone, Copy, Debug)]
+pub struct Problem<'a, M, const N: usize> {
+    /// The plant model.
+    pub model: &'a M,
+    /// `x(0)`.
+    pub x0: SVector<f64, N>,
+    /// `x(tf)`.
+    pub xf: SVector<f64, N>,
+}
+
+/// The result of a search.
+#[derive(Clone, Debug)]
+pub struct Solution<const N: usize, const K: usize> {
+    /// How the search ended.
+    pub status: Status,
+    /// The schedule (zero-length intervals removed).
+    pub schedule: Schedule<K>,
+    /// Final time.
+    pub tf: f64,
+    /// `x(tf)` of the schedule.
+    pub terminal_state: SVector<f64, N>,
+    /// `‖e‖∞` (terminal error, and equal-duration rows with several inputs).
+    pub terminal_error: f64,
+    /// `‖(I − A⁺A)∇w‖∞` at the last linearisation.
+    pub projected_gradient: f64,
+    /// Iterations taken.
+    pub iterations: usize,
+    /// Trajectory passes (with and without the Jacobian).
+    pub trajectory_passes: usize,
+    /// Least-squares multipliers `ν` of the constraint rows.
+    pub multipliers: Column<K>,
+}
+
+/// The Newton strategy approaches with eq. (8) at these gains (four times
+/// the paper's: still inside the region where the flow of (8) is followed
+/// on the acrobot, where `(0.5, 0.1)` already strays to another stationary
+/// point) ...
+const APPROACH_GAINS: (f64, f64) = (0.2, 0.05);
+/// ... until `‖e‖∞` and `‖(I − A⁺A)∇w‖∞` are below these, then switches to
+/// Newton steps.
+const NEWTON_REGION: (f64, f64) = (1e-2, 1e-1);
+
+/// What the search loop keeps between iterations: allocated once.
+struct Workspace<const N: usize, const K: usize> {
+    eval: Evaluation<N, K>,
+    probe: Evaluation<N, K>,
+    integrator: Dopri5,
+    passes: usize,
+}
+
+fn max_abs<const K: usize>(v: &Column<K>, n: usize) -> f64 {
+    (0..n).map(|i| v[i].abs()).fold(0.0, f64::max)
+}
+
+fn sum_abs<const K: usize>(v: &Column<K>, n: usize) -> f64 {
+    (0..n).map(|i| v[i].abs()).sum()
+}
+
+/// Applies `α p` (free coordinates) to the schedule's durations, clamping
+/// at zero.
+fn apply<const K: usize>(schedule: &Schedule<K>, lin: &Linearization<K>, p: &Column<K>, alpha: f64) -> Schedule<K> {
+    let mut out = schedule.clone();
+    for (c, &i) in lin.free.iter().enumerate() {
+        let arc = &mut out.arcs_mut()[i];
+        arc.duration = (arc.duration + alpha * p[c]).max(0.0);
+    }
+    out
+}
+
+impl<const N: usize, const K: usize> Workspace<N, K> {
+    fn residual<M, const R: usize>(&mut self, problem: &Problem<'_, M, N>, s: &Schedule<K>) -> Result<Column<K>, Error>
+    where
+        M: ControlAffine<f64, N, R>,
+    {
+        self.passes += 1;
+        let x = simulate::<M, N, R, K>(problem.model, &problem.x0, s, &mut self.integrator)?;
+        let mut e = Column::<K>::zeros();
+        for r in 0..N {
+            e[r] = x[r] - problem.xf[r];
+        }
+        for j in 1..R {
+            e[N + j - 1] = s.tf_of(j) - s.tf_of(0);
+        }
+        Ok(e)
+    }
+
+    fn evaluate<M, const R: usize>(&mut self, problem: &Problem<'_, M, N>, s: &Schedule<K>) -> Result<(), Error>
+    where
+        M: ControlAffine<f64, N, R>,
+    {
+        self.passes += 1;
+        evaluate::<M, N, R, K>(problem.model, &problem.x0, &problem.xf, s, &mut self.integrator, None, &mut self.eval)
+    }
+
+    /// Forward-difference Hessian of the Lagrangian over the free intervals.
+    fn lagrangian_hessian<M, const R: usize>(
+        &mut self,
+        problem: &Problem<'_, M, N>,
+        s: &Schedule<K>,
+        lin: &Linearization<K>,
+        h: f64,
+    ) -> Result<Block<K>, Error>
+    where
+        M: ControlAffine<f64, N, R>,
+    {
+        let base = lin.lagrangian_gradient(&lin.jacobian);
+        let mut hess = Block::<K>::zeros();
+        for (c, &i) in lin.free.iter().enumerate() {
+            let mut perturbed = s.clone();
+            perturbed.arcs_mut()[i].duration += h;
+            self.passes += 1;
+            evaluate::<M, N, R, K>(
+                problem.model,
+                &problem.x0,
+                &problem.xf,
+                &perturbed,
+                &mut self.integrator,
+                None,
+                &mut self.probe,
+            )?;
+            let mut a = Block::<K>::zeros();
+            for (cc, &ii) in lin.free.iter().enumerate() {
+                for r in 0..lin.rows {
+                    a[(r, cc)] = self.probe.jacobian[(r, ii)];
+                }
+            }
+            let g = lin.lagrangian_gradient(&a);
+            for r in 0..lin.len() {
+                hess[(r, c)] = (g[r] - base[r]) / h;
+            }
+        }
+        for r in 0..lin.len() {
+            for c in (r + 1)..lin.len() {
+                let m = 0.5 * (hess[(r, c)] + hess[(c, r)]);
+                hess[(r, c)] = m;
+                hess[(c, r)] = m;
+            }
+        }
+        Ok(hess)
+    }
+}
+
+/// Chooses the free set.
+///
+/// Paper strategy: zero-length intervals that the step would push below
+/// zero are held, and the step recomputed, until consistent.
+///
+/// Newton strategy: zero-length intervals are held unless the iterate is
+/// nearly feasible and the bound's multiplier `∂L/∂d_i = ∇w_i + A_iᵀν` is
+/// negative, that is, lengthening the interval lowers the Lagrangian; the
+/// most negative one is released (one at a time, as an active-set method
+/// does).
+fn linearize_active<const N: usize, const K: usize>(
+    eval: &Evaluation<N, K>,
+    schedule: &Schedule<K>,
+    gains: Option<(f64, f64)>,
+    settings: &Settings,
+) -> Linearization<K> {
+    let mut held = [false; K];
+    if gains.is_none() {
+        for (i, arc) in schedule.arcs().iter().enumerate() {
+            held[i] = arc.duration == 0.0;
+        }
+        let lin = Linearization::new(eval, schedule, &active_set::free_mask(schedule, &held), settings.rank_tol);
+        let mut release = None;
+        let mut most = -RELEASE_THRESHOLD;
+        for (i, arc) in schedule.arcs().iter().enumerate() {
+            if !held[i] {
+                continue;
+            }
+            let mut g = if arc.input == 0 { 1.0 } else { 0.0 };
+            for r in 0..eval.rows {
+                g += eval.jacobian[(r, i)] * lin.multipliers[r];
+            }
+            if g < most {
+                most = g;
+                release = Some(i);
+            }
+        }
+        return match release {
+            Some(i) => {
+                held[i] = false;
+                Linearization::new(eval, schedule, &active_set::free_mask(schedule, &held), settings.rank_tol)
+            }
+            None => lin,
+        };
+    }
+    loop {
+        let free = active_set::free_mask(schedule, &held);
+        let lin = Linearization::new(eval, schedule, &free, settings.rank_tol);
+        let (k_r, k_n) = gains.unwrap_or((1.0, 1.0));
+        let p = lin.paper_step(k_r, k_n);
+        let mut changed = false;
+        for (c, &i) in lin.free.iter().enumerate() {
+            if schedule.arcs()[i].duration == 0.0 && p[c] < 0.0 {
+                held[i] = true;
+                changed = true;
+            }
+        }
+        if !changed {
+            return lin;
+        }
+    }
+}
+
+/// A held zero-length interval is released when its bound multiplier is
+/// below minus this.
+const RELEASE_THRESHOLD: f64 = 1e-6;
+
+/// What an observer of the search sees once per iteration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Progress {
+    /// Iteration number (0 before the first step).
+    pub iteration: usize,
+    /// Current final time.
+    pub tf: f64,
+    /// `‖e‖∞`.
+    pub terminal_error: f64,
+    /// `‖(I − A⁺A)∇w‖∞`.
+    pub projected_gradient: f64,
+    /// Intervals, trailing zero-length ones included.
+    pub intervals: usize,
+    /// Free intervals.
+    pub free: usize,
+}
+
+/// Searches for the minimum-time schedule from `initial`.
+pub fn solve<M, const N: usize, const R: usize, const K: usize>(
+    problem: &Problem<'_, M, N>,
+    initial: &Schedule<K>,
+    settings: &Settings,
+) -> Result<Solution<N, K>, Error>
+where
+    M: ControlAffine<f64, N, R>,
+{
+    solve_observed::<M, N, R, K>(problem, initial, settings, &mut |_| {})
+}
+
+/// [`solve`], calling `observer` once per iteration.
+pub fn solve_observed<M, const N: usize, const R: usize, const K: usize>(
+    problem: &Problem<'_, M, N>,
+    initial: &Schedule<K>,
+    settings: &Settings,
+    observer: &mut dyn FnMut(&Progress),
+) -> Result<Solution<N, K>, Error>
+where
+    M: ControlAffine<f64, N, R>,
+{
+    settings.validate()?;
+    crate::error::check_finite(problem.x0.as_slice(), "initial state")?;
+    crate::error::check_finite(problem.xf.as_slice(), "target state")?;
+    crate::model::validate_bounds(&problem.model.input_bounds())?;
+    initial.validate()?;
+    if initial.inputs() != R {
+        return Err(Error::InvalidSchedule {
+            reason: "schedule and model have different numbers of inputs",
+        });
+    }
+    if N + R - 1 > K {
+        return Err(Error::Capacity {
+            what: "constraint rows",
+            capacity: K,
+        });
+    }
+    let zero_of = |s: &Schedule<K>| 1e-12 * s.tf().max(1.0);
+    let mut schedule = if settings.add_intervals {
+        active_set::tidy(initial, zero_of(initial))?
+    } else {
+        initial.normalized()
+    };
+    let mut ws = Workspace::<N, K> {
+        eval: Evaluation::new(),
+        probe: Evaluation::new(),
+        integrator: Dopri5::new(settings.tolerances, settings.sensitivity)?,
+        passes: 0,
+    };
+    let mut mu: f64 = 1.0;
+    let mut best: Option<(f64, f64, Schedule<K>)> = None;
+    let mut status = Status::IterationLimit;
+    let mut iterations = 0;
+    let mut last = (0.0, 0.0, Column::<K>::zeros());
+    let mut newton_phase = false;
+    while iterations < settings.max_iterations {
+        ws.evaluate::<M, R>(problem, &schedule)?;
+        let feas = max_abs(&ws.eval.residual, ws.eval.rows);
+        let gains = match settings.strategy {
+            Strategy::Paper { k_r, k_n } => Some((k_r, k_n)),
+            Strategy::Newton if newton_phase => None,
+            Strategy::Newton => Some(APPROACH_GAINS),
+        };
+        let lin = linearize_active(&ws.eval, &schedule, gains, settings);
+        let opt = max_abs(&lin.projected_gradient, lin.len());
+        last = (feas, opt, lin.multipliers);
+        observer(&Progress {
+            iteration: iterations,
+            tf: schedule.tf(),
+            terminal_error: feas,
+            projected_gradient: opt,
+            intervals: schedule.len(),
+            free: lin.len(),
+        });
+        if best.as_ref().is_none_or(|(f, t, _)| feas < *f || (feas == *f && schedule.tf() < *t)) {
+            best = Some((feas, schedule.tf(), schedule.clone()));
+        }
+        if feas <= settings.feasibility_tol && opt <= settings.optimality_tol {
+            status = Status::Converged;
+            break;
+        }
+        if settings.strategy == Strategy::Newton
+            && !newton_phase
+            && feas <= NEWTON_REGION.0
+            && opt <= NEWTON_REGION.1
+        {
+            // Re-linearise with the Newton phase's active set.
+            newton_phase = true;
+            continue;
+        }
+        iterations += 1;
+        let next = match gains {
+            Some((k_r, k_n)) => apply(&schedule, &lin, &lin.paper_step(k_r, k_n), 1.0),
+            None => {
+                let hess = ws.lagrangian_hessian::<M, R>(problem, &schedule, &lin, settings.hessian_step)?;
+                let p = lin.newton_step(&hess);
+                match newton_line_search::<M, N, R, K>(&mut ws, problem, &schedule, &lin, &p, &mut mu)? {
+                    Some(s) => s,
+                    None => {
+                        status = Status::Stalled;
+                        break;
+                    }
+                }
+            }
+        };
+        schedule = if settings.add_intervals {
+            active_set::tidy(&next, zero_of(&next))?
+        } else {
+            next.normalized()
+        };
+    }
+    // The final iterate when converged or stalled; the best one otherwise.
+    if status == Status::IterationLimit {
+        if let Some((_, _, s)) = best {
+            schedule = s;
+            ws.evaluate::<M, R>(problem, &schedule)?;
+            let gains = match settings.strategy {
+                Strategy::Paper { k_r, k_n } => Some((k_r, k_n)),
+                Strategy::Newton => None,
+            };
+            let lin = linearize_active(&ws.eval, &schedule, gains, settings);
+            last = (
+                max_abs(&ws.eval.residual, ws.eval.rows),
+                max_abs(&lin.projected_gradient, lin.len()),
+                lin.multipliers,
+            );
+        }
+    }
+    let terminal_state = ws.eval.terminal;
+    Ok(Solution {
+        status,
+        tf: schedule.tf(),
+        schedule: schedule.normalized(),
+        terminal_state,
+        terminal_error: last.0,
+        projected_gradient: last.1,
+        iterations,
+        trajectory_passes: ws.passes,
+        multipliers: last.2,
+    })
+}
+
+/// Backtracking on `φ = tf + μ‖e‖₁` along `p`, limited to the boundary
+/// `d ≥ 0`, with one second-order correction at the full step.
+fn newton_line_search<M, const N: usize, const R: usize, const K: usize>(
+    ws: &mut Workspace<N, K>,
+    problem: &Problem<'_, M, N>,
+    schedule: &Schedule<K>,
+    lin: &Linearization<K>,
+    p: &Column<K>,
+    mu: &mut f64,
+) -> Result<Option<Schedule<K>>, Error>
+where
+    M: ControlAffine<f64, N, R>,
+{
+    let rows = ws.eval.rows;
+    let e1 = sum_abs(&ws.eval.residual, rows);
+    let slope_tf: f64 = (0..lin.len()).map(|c| lin.cost_gradient[c] * p[c]).sum();
+    let needed = if e1 > 0.0 && slope_tf > 0.0 {
+        2.0 * slope_tf / e1
+    } else {
+        0.0
+    };
+    *mu = mu.max(1.1 * max_abs(&lin.multipliers, rows) + 1e-3).max(needed);
+    let phi0 = schedule.tf() + *mu * e1;
+    let slope = slope_tf - *mu * e1;
+    let mut alpha_max: f64 = 1.0;
+    for (c, &i) in lin.free.iter().enumerate() {
+        if p[c] < 0.0 {
+            alpha_max = alpha_max.min(schedule.arcs()[i].duration / -p[c]);
+        }
+    }
+    let mut alpha = alpha_max;
+    for attempt in 0..40 {
+        let trial = apply(schedule, lin, p, alpha);
+        let accepted = match ws.residual::<M, R>(problem, &trial) {
+            Ok(e) => {
+                let phi = trial.tf() + *mu * sum_abs(&e, rows);
+                if phi <= phi0 + 1e-4 * alpha * slope {
+                    return Ok(Some(trial));
+                }
+                // Second-order correction: −A⁺ e at the trial point.
+                if attempt == 0 {
+                    let soc = lin.svd.solve(&e);
+                    let mut p2 = *p;
+                    for c in 0..lin.len() {
+                        p2[c] = alpha * p[c] - soc[c];
+                    }
+                    let corrected = apply(schedule, lin, &p2, 1.0);
+                    if let Ok(e2) = ws.residual::<M, R>(problem, &corrected) {
+                        let phi2 = corrected.tf() + *mu * sum_abs(&e2, rows);
+                        if phi2 <= phi0 + 1e-4 * alpha * slope {
+                            return Ok(Some(corrected));
+                        }
+                    }
+                }
+                false
+            }
+            // A trial the integrator cannot finish is simply too long a step.
+            Err(Error::NonFinite { .. } | Error::StepSizeUnderflow | Error::TooManySteps) => false,
+            Err(other) => return Err(other),
+        };
+        let _ = accepted;
+        alpha *= 0.5;
+        if alpha < 1e-12 {
+            break;
+        }
+    }
+    Ok(None)
+}

@@ -1,0 +1,422 @@
+//! Trajectories of a schedule, and the terminal Jacobian of eq. (9)–(10).
+//!
+//! The schedule is cut into *segments* on which every input is constant
+//! (the union of all inputs' switching instants up to `T = tf`). On each
+//! segment the state is integrated with its state-transition matrix
+//! `Φ_b` (eq. 10); the chain rule `P_b = Φ(T, τ_b) = P_{b+1} Φ_b` runs
+//! backwards from `P = I` at `T`.
+//!
+//! Lengthening interval `i` of input `j` by `δ` delays every later switch of
+//! that input by `δ`. A switch of input `j` at `s` from level `a` to level
+//! `b` contributes `w = Φ(T, s) g_j(x(s)) (a − b)`, and for input 0 (whose
+//! duration is `T`) the final time moves too, adding `ẋ(T)`. Hence
+//!
+//! ```text
+//! ∂x(T)/∂d_{j,i} = Σ_{k ≥ i} w_{j,k} + [j = 0] ẋ(T)
+//! ```
+//!
+//! which for one input telescopes to the paper's column
+//! `(∂x(tf)/∂x_i) ẋ_i` of eq. (9) (in durations `d = |Δt|`; the signed form
+//! multiplies by `sgn Δt_i`). With several inputs, `tf_j − tf_0 = 0` for
+//! `j ≥ 1` are appended as constraint rows (the equal-duration constraints);
+//! another input's switch that falls at or after `T` has no effect.
+//!
+//! [`MeasuredStates`] lets the same pass run along a *measured* trajectory
+//! (eq. 12): the model's `∂f/∂x` and `ẋ` are then evaluated at interpolated
+//! measured states instead of integrated ones.
+
+use heapless::Vec;
+use nalgebra::{SMatrix, SVector};
+
+use crate::integrate::{Dopri5, Stats};
+use crate::linalg::{Block, Column};
+use crate::schedule::Schedule;
+use crate::{ControlAffine, Error, Level};
+
+/// Relative tolerance under which two switching instants coincide.
+const TIE: f64 = 1e-12;
+
+/// A measured trajectory the terminal Jacobian can be evaluated along.
+pub trait MeasuredStates<const N: usize> {
+    /// The measured state at `t` (interpolated between samples).
+    fn state_at(&self, t: f64) -> SVector<f64, N>;
+    /// The measured terminal state.
+    fn terminal(&self) -> SVector<f64, N>;
+}
+
+/// The input vector for the given levels.
+pub fn input_vector<const R: usize>(
+    bounds: &(SVector<f64, R>, SVector<f64, R>),
+    levels: &[Level; R],
+) -> SVector<f64, R> {
+    SVector::from_fn(|j, _| levels[j].pick(bounds.0[j], bounds.1[j]))
+}
+
+/// One piece of a schedule on which every input is constant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment<const R: usize> {
+    /// Start time.
+    pub start: f64,
+    /// Duration (positive).
+    pub duration: f64,
+    /// Every input's level.
+    pub levels: [Level; R],
+}
+
+/// The segments of a schedule, and for every interval the index of the
+/// segment boundary at which it ends (`None`: at or past `T` for an input
+/// other than 0, so without effect).
+#[derive(Clone, Debug)]
+pub struct Plan<const R: usize, const K: usize> {
+    /// The segments, in time order.
+    pub segments: Vec<Segment<R>, K>,
+    /// Per interval (in schedule order): the boundary it ends on; boundary
+    /// `b` is the start of segment `b`, boundary `segments.len()` is `T`.
+    pub ends: Vec<Option<usize>, K>,
+    /// `T`, input 0's total duration.
+    pub tf: f64,
+}
+
+impl<const R: usize, const K: usize> Plan<R, K> {
+    /// Cuts a schedule into segments. Fails on a malformed schedule.
+    pub fn new(schedule: &Schedule<K>) -> Result<Self, Error> {
+        schedule.validate()?;
+        if schedule.inputs() != R {
+            return Err(Error::InvalidSchedule {
+                reason: "schedule and model have different numbers of inputs",
+            });
+        }
+        let tf = schedule.tf();
+        let tie = TIE * tf.max(1.0);
+        let mut times: Vec<f64, K> = Vec::new();
+        let mut ends: Vec<Option<usize>, K> = Vec::new();
+        // Arc end times, then the sorted, de-duplicated boundary set.
+        let mut arc_end: Vec<f64, K> = Vec::new();
+        for j in 0..R {
+            let mut t = 0.0;
+            for arc in schedule.arcs_of(j) {
+                t += arc.duration;
+                let _ = arc_end.push(t); // same length as the schedule
+            }
+        }
+        for (a, &t) in arc_end.iter().enumerate() {
+            let input = schedule.arcs()[a].input;
+            if t <= tie || (input != 0 && t >= tf - tie) || t > tf + tie {
+                continue;
+            }
+            let t = t.min(tf);
+            if !times.iter().any(|&b| (b - t).abs() <= tie) && (tf - t).abs() > tie {
+                times.push(t).map_err(|_| Error::Capacity {
+                    what: "segments",
+                    capacity: K,
+                })?;
+            }
+        }
+        times.sort_unstable_by(f64::total_cmp);
+        for (a, &t) in arc_end.iter().enumerate() {
+            let input = schedule.arcs()[a].input;
+            let end = if t <= tie {
+                Some(0)
+            } else if (tf - t).abs() <= tie || t > tf {
+                (input == 0).then_some(times.len() + 1)
+            } else {
+                times.iter().position(|&b| (b - t).abs() <= tie).map(|p| p + 1)
+            };
+            let _ = ends.push(end);
+        }
+        let mut segments: Vec<Segment<R>, K> = Vec::new();
+        let mut start = 0.0;
+        for b in 0..=times.len() {
+            let stop = if b < times.len() { times[b] } else { tf };
+            let mid = 0.5 * (start + stop);
+            let mut levels = [Level::Upper; R];
+            for (j, level) in levels.iter_mut().enumerate() {
+                *level = schedule.level_at(j, mid).unwrap_or(Level::Upper);
+            }
+            segments
+                .push(Segment {
+                    start,
+                    duration: stop - start,
+                    levels,
+                })
+                .map_err(|_| Error::Capacity {
+                    what: "segments",
+                    capacity: K,
+                })?;
+            start = stop;
+        }
+        // Ends were indexed as boundary positions + 1 over `times`; boundary
+        // 0 is t = 0, boundary p + 1 is times[p], the last is T.
+        for e in ends.iter_mut().flatten() {
+            *e = (*e).min(segments.len());
+        }
+        Ok(Self { segments, ends, tf })
+    }
+}
+
+/// Simulates a schedule from `x0`; returns the terminal state.
+pub fn simulate<M, const N: usize, const R: usize, const K: usize>(
+    model: &M,
+    x0: &SVector<f64, N>,
+    schedule: &Schedule<K>,
+    integrator: &mut Dopri5,
+) -> Result<SVector<f64, N>, Error>
+where
+    M: ControlAffine<f64, N, R>,
+{
+    let mut x = *x0;
+    simulate_sampled::<M, N, R, K>(model, x0, schedule, integrator, None, &mut |_, xs| {
+        x = *xs;
+    })?;
+    Ok(x)
+}
+
+/// Simulates a schedule from `x0`, calling `sample(t, x)` at `t = 0`, at
+/// every multiple of `period` (when given) and at `T`.
+pub fn simulate_sampled<M, const N: usize, const R: usize, const K: usize>(
+    model: &M,
+    x0: &SVector<f64, N>,
+    schedule: &Schedule<K>,
+    integrator: &mut Dopri5,
+    period: Option<f64>,
+    sample: &mut dyn FnMut(f64, &SVector<f64, N>),
+) -> Result<Stats, Error>
+where
+    M: ControlAffine<f64, N, R>,
+{
+    crate::error::check_finite(x0.as_slice(), "initial state")?;
+    if let Some(p) = period {
+        if !(p.is_finite() && p > 0.0) {
+            return Err(Error::InvalidSettings {
+                reason: "sample period must be positive and finite",
+            });
+        }
+    }
+    let plan = Plan::<R, K>::new(schedule)?;
+    let bounds = model.input_bounds();
+    crate::model::validate_bounds(&bounds)?;
+    integrator.reset();
+    let mut stats = Stats::default();
+    let mut state = (*x0, SMatrix::<f64, N, 0>::zeros());
+    sample(0.0, x0);
+    let mut next_sample = 1usize;
+    for seg in plan.segments.iter() {
+        let u = input_vector(&bounds, &seg.levels);
+        let mut rhs = |_: f64, x: &SVector<f64, N>, m: &SMatrix<f64, N, 0>| {
+            Ok((model.dynamics(x, &u)?, *m))
+        };
+        let stop = seg.start + seg.duration;
+        let mut t = seg.start;
+        if let Some(p) = period {
+            while (next_sample as f64) * p < stop - TIE * plan.tf.max(1.0) {
+                let ts = next_sample as f64 * p;
+                stats += integrator.integrate(&mut rhs, &mut state, t, ts - t)?;
+                t = ts;
+                sample(t, &state.0);
+                next_sample += 1;
+            }
+        }
+        stats += integrator.integrate(&mut rhs, &mut state, t, stop - t)?;
+    }
+    if period.is_some_and(|p| (next_sample as f64 * p - plan.tf).abs() <= TIE * plan.tf.max(1.0))
+    {
+        next_sample += 1;
+    }
+    let _ = next_sample;
+    sample(plan.tf, &state.0);
+    Ok(stats)
+}
+
+/// The terminal state, residual and terminal Jacobian of a schedule.
+#[derive(Clone, Debug)]
+pub struct Evaluation<const N: usize, const K: usize> {
+    /// `x(T)`, integrated or measured.
+    pub terminal: SVector<f64, N>,
+    /// Constraint residual: `x(T) − xf`, then `tf_j − tf_0` for `j ≥ 1`.
+    pub residual: Column<K>,
+    /// `∂(residual)/∂d`, rows as `residual`, one column per interval.
+    pub jacobian: Block<K>,
+    /// Rows in use: `N + R − 1`.
+    pub rows: usize,
+    /// Columns in use: the number of intervals.
+    pub cols: usize,
+    /// `Φ(T, 0)`, for the initial costate of eq. (11).
+    pub transition: SMatrix<f64, N, N>,
+    /// The final time `T`.
+    pub tf: f64,
+    /// Integrator work.
+    pub stats: Stats,
+}
+
+impl<const N: usize, const K: usize> Evaluation<N, K> {
+    /// An empty evaluation, to be filled by [`evaluate`].
+    pub fn new() -> Self {
+        Self {
+            terminal: SVector::zeros(),
+            residual: Column::zeros(),
+            jacobian: Block::zeros(),
+            rows: 0,
+            cols: 0,
+            transition: SMatrix::identity(),
+            tf: 0.0,
+            stats: Stats::default(),
+        }
+    }
+}
+
+impl<const N: usize, const K: usize> Default for Evaluation<N, K> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Computes the terminal state, the residual and the terminal Jacobian
+/// (9)–(10) of `schedule`, along the model's own trajectory from `x0` or,
+/// with `measured`, along a measured one (eq. 12).
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate<M, const N: usize, const R: usize, const K: usize>(
+    model: &M,
+    x0: &SVector<f64, N>,
+    xf: &SVector<f64, N>,
+    schedule: &Schedule<K>,
+    integrator: &mut Dopri5,
+    measured: Option<&dyn MeasuredStates<N>>,
+    out: &mut Evaluation<N, K>,
+) -> Result<(), Error>
+where
+    M: ControlAffine<f64, N, R>,
+{
+    crate::error::check_finite(x0.as_slice(), "initial state")?;
+    crate::error::check_finite(xf.as_slice(), "target state")?;
+    let rows = N + R - 1;
+    if rows > K || schedule.len() > K {
+        return Err(Error::Capacity {
+            what: "terminal Jacobian",
+            capacity: K,
+        });
+    }
+    let plan = Plan::<R, K>::new(schedule)?;
+    let bounds = model.input_bounds();
+    crate::model::validate_bounds(&bounds)?;
+    integrator.reset();
+    let nseg = plan.segments.len();
+    // States at boundaries and per-segment transition matrices.
+    let mut xs: Vec<SVector<f64, N>, K> = Vec::new();
+    let mut phis: Vec<SMatrix<f64, N, N>, K> = Vec::new();
+    let capacity = Error::Capacity {
+        what: "segments",
+        capacity: K,
+    };
+    let mut stats = Stats::default();
+    let mut x = *x0;
+    for seg in plan.segments.iter() {
+        xs.push(measured.map_or(x, |m| m.state_at(seg.start)))
+            .map_err(|_| capacity)?;
+        let u = input_vector(&bounds, &seg.levels);
+        let mut state = (x, SMatrix::<f64, N, N>::identity());
+        match measured {
+            None => {
+                let mut rhs = |_: f64, x: &SVector<f64, N>, m: &SMatrix<f64, N, N>| {
+                    let (dx, jac) = model.dynamics_and_jacobian(x, &u)?;
+                    Ok((dx, jac * m))
+                };
+                stats += integrator.integrate(&mut rhs, &mut state, seg.start, seg.duration)?;
+            }
+            Some(meas) => {
+                // Along the measurement: Φ̇ = J(x_m(t), u) Φ; the state part
+                // is unused and held still.
+                let mut rhs = |t: f64, _: &SVector<f64, N>, m: &SMatrix<f64, N, N>| {
+                    let jac = model.jacobian(&meas.state_at(t), &u)?;
+                    Ok((SVector::zeros(), jac * m))
+                };
+                stats += integrator.integrate(&mut rhs, &mut state, seg.start, seg.duration)?;
+            }
+        }
+        x = state.0;
+        phis.push(state.1).map_err(|_| capacity)?;
+    }
+    let terminal = measured.map_or(x, |m| m.terminal());
+    crate::error::check_finite(terminal.as_slice(), "terminal state")?;
+    // P_b = Φ(T, τ_b) = Φ(T, τ_{b+1}) Φ_b, backwards from P = I at T.
+    let mut transition_to_end: Vec<SMatrix<f64, N, N>, K> = Vec::new();
+    for _ in 0..nseg {
+        transition_to_end.push(SMatrix::identity()).map_err(|_| capacity)?;
+    }
+    let mut suffix = SMatrix::<f64, N, N>::identity();
+    for b in (0..nseg).rev() {
+        suffix *= phis[b];
+        transition_to_end[b] = suffix;
+    }
+    out.transition = suffix;
+    let boundary_state = |b: usize| -> SVector<f64, N> {
+        if b == nseg {
+            terminal
+        } else {
+            xs[b]
+        }
+    };
+    let transition_at = |b: usize| -> SMatrix<f64, N, N> {
+        if b == nseg {
+            SMatrix::identity()
+        } else {
+            transition_to_end[b]
+        }
+    };
+    // ẋ(T) with input 0 at its last interval's level and the others at
+    // their level on the last segment.
+    let mut end_levels = plan.segments[nseg - 1].levels;
+    if let Some(last) = schedule.arcs_of(0).last() {
+        end_levels[0] = last.level;
+    }
+    let v_end = model.dynamics(&terminal, &input_vector(&bounds, &end_levels))?;
+    out.jacobian = Block::zeros();
+    out.residual = Column::zeros();
+    for r in 0..N {
+        out.residual[r] = terminal[r] - xf[r];
+    }
+    for j in 0..R {
+        let range = schedule.range_of(j);
+        let arcs = &schedule.arcs()[range.clone()];
+        let mut acc = if j == 0 {
+            v_end
+        } else {
+            SVector::<f64, N>::zeros()
+        };
+        // Suffix sums from the last interval backwards.
+        for (k, arc) in arcs.iter().enumerate().rev() {
+            let global = range.start + k;
+            if k + 1 < arcs.len() {
+                if let Some(b) = plan.ends[global] {
+                    let next = arcs[k + 1].level;
+                    if next != arc.level {
+                        let xb = boundary_state(b);
+                        let g = model.input_matrix(&xb)?;
+                        let jump = arc.level.pick(bounds.0[j], bounds.1[j])
+                            - next.pick(bounds.0[j], bounds.1[j]);
+                        acc += transition_at(b) * g.column(j) * jump;
+                    }
+                }
+            }
+            for r in 0..N {
+                out.jacobian[(r, global)] = acc[r];
+            }
+            if j > 0 {
+                out.jacobian[(N + j - 1, global)] = 1.0;
+            } else {
+                for jj in 1..R {
+                    out.jacobian[(N + jj - 1, global)] = -1.0;
+                }
+            }
+        }
+        if j > 0 {
+            out.residual[N + j - 1] = schedule.tf_of(j) - schedule.tf_of(0);
+        }
+    }
+    out.terminal = terminal;
+    out.rows = rows;
+    out.cols = schedule.len();
+    out.tf = plan.tf;
+    out.stats = stats;
+    crate::error::check_finite(out.jacobian.as_slice(), "terminal Jacobian")?;
+    Ok(())
+}

@@ -1,0 +1,1 @@
+//! The std side of mintime.
