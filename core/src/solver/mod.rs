@@ -194,6 +194,11 @@ const APPROACH_GAINS: (f64, f64) = (0.2, 0.05);
 /// Newton steps.
 const NEWTON_REGION: (f64, f64) = (1e-2, 1e-1);
 
+/// Iterations without progress in feasibility after which the search is
+/// declared stalled: (paper gains, Newton strategy). The Newton strategy's
+/// approach gains cut the residual by about a fifth per iteration.
+const STALL_WINDOW: (usize, usize) = (200, 50);
+
 /// What the search loop keeps between iterations: allocated once.
 struct Workspace<const N: usize, const K: usize> {
     eval: Evaluation<N, K>,
@@ -434,6 +439,11 @@ where
     let mut iterations = 0;
     let mut last = (0.0, 0.0, Column::<K>::zeros());
     let mut newton_phase = false;
+    let mut window = (0usize, f64::INFINITY);
+    let stall_window = match settings.strategy {
+        Strategy::Paper { .. } => STALL_WINDOW.0,
+        Strategy::Newton => STALL_WINDOW.1,
+    };
     while iterations < settings.max_iterations {
         ws.evaluate::<M, R>(problem, &schedule)?;
         let feas = max_abs(&ws.eval.residual, ws.eval.rows);
@@ -455,6 +465,16 @@ where
         });
         if best.as_ref().is_none_or(|(f, t, _)| feas < *f || (feas == *f && schedule.tf() < *t)) {
             best = Some((feas, schedule.tf(), schedule.clone()));
+        }
+        // Stalled: infeasible, and the residual has not fallen by a
+        // thousandth over a window of iterations.
+        if feas > settings.feasibility_tol {
+            if feas < 0.999 * window.1 {
+                window = (iterations, feas);
+            } else if iterations - window.0 >= stall_window {
+                status = Status::Stalled;
+                break;
+            }
         }
         if feas <= settings.feasibility_tol && opt <= settings.optimality_tol {
             status = Status::Converged;
