@@ -23,6 +23,7 @@
 
 pub mod error;
 pub mod integrate;
+pub mod learn;
 pub mod linalg;
 pub mod model;
 pub mod models;

@@ -78,8 +78,9 @@ impl Arc {
 }
 
 /// A bang-bang schedule of up to `K` intervals in all, grouped by input in
-/// order (input 0's intervals first).
-#[derive(Clone, Debug, PartialEq)]
+/// order (input 0's intervals first). A deserialized schedule is not yet
+/// validated: call [`Schedule::validate`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Schedule<const K: usize> {
     arcs: Vec<Arc, K>,
     inputs: usize,

@@ -42,6 +42,42 @@ pub trait MeasuredStates<const N: usize> {
     fn state_at(&self, t: f64) -> SVector<f64, N>;
     /// The measured terminal state.
     fn terminal(&self) -> SVector<f64, N>;
+    /// The sample spacing: the transition matrix along the measurement is
+    /// integrated with fixed RK4 steps no longer than this (an adaptive step
+    /// would chase the measurement noise).
+    fn spacing(&self) -> f64;
+}
+
+/// Integrates `Φ̇ = J(x_m(t), u) Φ` over `[t0, t0 + duration]` with fixed
+/// RK4 steps of at most `h_max`.
+fn transition_along<M, const N: usize, const R: usize>(
+    model: &M,
+    measured: &dyn MeasuredStates<N>,
+    u: &SVector<f64, R>,
+    t0: f64,
+    duration: f64,
+    h_max: f64,
+) -> Result<SMatrix<f64, N, N>, Error>
+where
+    M: ControlAffine<f64, N, R>,
+{
+    let steps = libm::ceil(duration / h_max).max(1.0) as usize;
+    let h = duration / steps as f64;
+    let mut phi = SMatrix::<f64, N, N>::identity();
+    let jac = |t: f64| model.jacobian(&measured.state_at(t), u);
+    let mut j_start = jac(t0)?;
+    for k in 0..steps {
+        let t = t0 + k as f64 * h;
+        let j_mid = jac(t + 0.5 * h)?;
+        let j_end = jac(t + h)?;
+        let k1 = j_start * phi;
+        let k2 = j_mid * (phi + k1 * (0.5 * h));
+        let k3 = j_mid * (phi + k2 * (0.5 * h));
+        let k4 = j_end * (phi + k3 * h);
+        phi += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        j_start = j_end;
+    }
+    Ok(phi)
 }
 
 /// The input vector for the given levels.
@@ -323,13 +359,13 @@ where
                 stats += integrator.integrate(&mut rhs, &mut state, seg.start, seg.duration)?;
             }
             Some(meas) => {
-                // Along the measurement: Φ̇ = J(x_m(t), u) Φ; the state part
-                // is unused and held still.
-                let mut rhs = |t: f64, _: &SVector<f64, N>, m: &SMatrix<f64, N, N>| {
-                    let jac = model.jacobian(&meas.state_at(t), &u)?;
-                    Ok((SVector::zeros(), jac * m))
-                };
-                stats += integrator.integrate(&mut rhs, &mut state, seg.start, seg.duration)?;
+                let spacing = meas.spacing();
+                if !(spacing.is_finite() && spacing > 0.0) {
+                    return Err(Error::BadMeasurement {
+                        reason: "sample spacing must be positive",
+                    });
+                }
+                state.1 = transition_along(model, meas, &u, seg.start, seg.duration, spacing)?;
             }
         }
         x = state.0;
@@ -362,55 +398,63 @@ where
             transition_to_end[b]
         }
     };
-    // ẋ(T) with input 0 at its last interval's level and the others at
-    // their level on the last segment.
-    let mut end_levels = plan.segments[nseg - 1].levels;
-    if let Some(last) = schedule.arcs_of(0).last() {
-        end_levels[0] = last.level;
-    }
-    let v_end = model.dynamics(&terminal, &input_vector(&bounds, &end_levels))?;
     out.jacobian = Block::zeros();
     out.residual = Column::zeros();
     for r in 0..N {
         out.residual[r] = terminal[r] - xf[r];
     }
-    for j in 0..R {
+    // Switch contributions w of every interval's end (zero where the input
+    // does not switch or the switch has no effect).
+    let mut switch: Vec<SVector<f64, N>, K> = Vec::new();
+    for (a, arc) in schedule.arcs().iter().enumerate() {
+        let j = arc.input;
+        let next = schedule.arcs().get(a + 1).filter(|n| n.input == j);
+        let mut w = SVector::<f64, N>::zeros();
+        if let (Some(next), Some(b)) = (next, plan.ends[a]) {
+            if next.level != arc.level {
+                let g = model.input_matrix(&boundary_state(b))?;
+                let jump = arc.level.pick(bounds.0[j], bounds.1[j]) - next.level.pick(bounds.0[j], bounds.1[j]);
+                w = transition_at(b) * g.column(j) * jump;
+            }
+        }
+        switch.push(w).map_err(|_| capacity)?;
+    }
+    for (a, arc) in schedule.arcs().iter().enumerate() {
+        let j = arc.input;
         let range = schedule.range_of(j);
-        let arcs = &schedule.arcs()[range.clone()];
-        let mut acc = if j == 0 {
-            v_end
+        let column = if j == 0 {
+            // Eq. (9): Φ(T, t_i) ẋ_i with ẋ_i the right side at the end of
+            // interval i with its own input (at measured states along a
+            // measurement) and the other inputs as they are just after t_i,
+            // less the switches of the other inputs after t_i, which do not
+            // move with input 0's.
+            let b = plan.ends[a].unwrap_or(nseg);
+            let mut levels = plan.segments[b.min(nseg - 1)].levels;
+            levels[0] = arc.level;
+            let mut col = transition_at(b) * model.dynamics(&boundary_state(b), &input_vector(&bounds, &levels))?;
+            for (o, other) in schedule.arcs().iter().enumerate() {
+                if other.input != 0 && plan.ends[o].is_some_and(|bo| bo > b) {
+                    col -= switch[o];
+                }
+            }
+            col
         } else {
-            SVector::<f64, N>::zeros()
+            // Every later switch of input j moves with it.
+            (a..range.end).map(|k| switch[k]).sum()
         };
-        // Suffix sums from the last interval backwards.
-        for (k, arc) in arcs.iter().enumerate().rev() {
-            let global = range.start + k;
-            if k + 1 < arcs.len() {
-                if let Some(b) = plan.ends[global] {
-                    let next = arcs[k + 1].level;
-                    if next != arc.level {
-                        let xb = boundary_state(b);
-                        let g = model.input_matrix(&xb)?;
-                        let jump = arc.level.pick(bounds.0[j], bounds.1[j])
-                            - next.pick(bounds.0[j], bounds.1[j]);
-                        acc += transition_at(b) * g.column(j) * jump;
-                    }
-                }
-            }
-            for r in 0..N {
-                out.jacobian[(r, global)] = acc[r];
-            }
-            if j > 0 {
-                out.jacobian[(N + j - 1, global)] = 1.0;
-            } else {
-                for jj in 1..R {
-                    out.jacobian[(N + jj - 1, global)] = -1.0;
-                }
-            }
+        for r in 0..N {
+            out.jacobian[(r, a)] = column[r];
         }
         if j > 0 {
-            out.residual[N + j - 1] = schedule.tf_of(j) - schedule.tf_of(0);
+            out.jacobian[(N + j - 1, a)] = 1.0;
+        } else {
+            for jj in 1..R {
+                out.jacobian[(N + jj - 1, a)] = -1.0;
+            }
         }
+    }
+    for j in 1..R {
+        out.residual[N + j - 1] = schedule.tf_of(j) - schedule.tf_of(0);
     }
     out.terminal = terminal;
     out.rows = rows;

@@ -38,6 +38,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::learn::Identifiable;
 use crate::model::{ControlAffine, Parameters};
 use crate::{Error, Real};
 
@@ -374,6 +375,39 @@ impl<T: Real> ControlAffine<T, 4, 1> for Acrobot<T> {
         let s = self.solve(x, u[0]);
         let xdot = SVector::<T, 4>::new(x[2], x[3], s.qdd1, s.qdd2);
         Ok((xdot, self.jacobian_from(x, &s)))
+    }
+}
+
+/// The acrobot's dynamics are linear in five base parameters,
+/// `θ = [a, b, k, g1, g2]` with `a = m1 lc1² + I1 + m2 l1²`,
+/// `b = m2 lc2² + I2`, `k = m2 l1 lc2`, `g1 = (m1 lc1 + m2 l1) g`,
+/// `g2 = m2 lc2 g`: exactly what trajectories can identify (the physical
+/// parameters are not separately identifiable). A model built from base
+/// parameters reports, through [`Acrobot::params`], the physical parameters
+/// of the model it was derived from.
+impl Identifiable<4, 1, 5> for Acrobot<f64> {
+    fn parameters(&self) -> [f64; 5] {
+        [self.a, self.b, self.k, self.g1, self.g2]
+    }
+
+    fn with_parameters(&self, theta: &[f64; 5]) -> Result<Self, Error> {
+        let [a, b, k, g1, g2] = *theta;
+        for (name, v) in [("a", a), ("b", b), ("k", k), ("g1", g1), ("g2", g2)] {
+            if !v.is_finite() {
+                return Err(invalid(name, "must be finite"));
+            }
+        }
+        if !(a > 0.0 && b > 0.0 && a * b - k * k > 1e-12 * (a + b) * (a + b)) {
+            return Err(Error::SingularMassMatrix);
+        }
+        Ok(Self {
+            a,
+            b,
+            k,
+            g1,
+            g2,
+            ..*self
+        })
     }
 }
 

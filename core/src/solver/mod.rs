@@ -299,7 +299,9 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
     }
 }
 
-/// Chooses the free set.
+/// Linearises the problem at `eval` over the free intervals, choosing the
+/// free set; `gains` are the fixed gains of the step to come, `None` for a
+/// Newton step.
 ///
 /// Paper strategy: zero-length intervals that the step would push below
 /// zero are held, and the step recomputed, until consistent.
@@ -309,7 +311,7 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
 /// negative, that is, lengthening the interval lowers the Lagrangian; the
 /// most negative one is released (one at a time, as an active-set method
 /// does).
-fn linearize_active<const N: usize, const K: usize>(
+pub fn linearize<const N: usize, const K: usize>(
     eval: &Evaluation<N, K>,
     schedule: &Schedule<K>,
     gains: Option<(f64, f64)>,
@@ -383,6 +385,30 @@ pub struct Progress {
     pub free: usize,
 }
 
+/// One step of eq. (8) with fixed gains, interval deletion and addition
+/// included, from the linearisation [`linearize`] made with the same gains:
+/// the solver's paper strategy, and the learning update (12) when the
+/// evaluation was taken along a measured trajectory.
+pub fn fixed_gain_update<const K: usize>(
+    schedule: &Schedule<K>,
+    lin: &Linearization<K>,
+    k_r: f64,
+    k_n: f64,
+    settings: &Settings,
+) -> Result<Schedule<K>, Error> {
+    prepare(&apply(schedule, lin, &lin.paper_step(k_r, k_n), 1.0), settings)
+}
+
+/// Prepares a schedule for the search: deletion of zero-length intervals,
+/// merging, and the trailing intervals when `settings.add_intervals`.
+pub fn prepare<const K: usize>(schedule: &Schedule<K>, settings: &Settings) -> Result<Schedule<K>, Error> {
+    if settings.add_intervals {
+        active_set::tidy(schedule, 1e-12 * schedule.tf().max(1.0))
+    } else {
+        Ok(schedule.normalized())
+    }
+}
+
 /// Searches for the minimum-time schedule from `initial`.
 pub fn solve<M, const N: usize, const R: usize, const K: usize>(
     problem: &Problem<'_, M, N>,
@@ -421,12 +447,7 @@ where
             capacity: K,
         });
     }
-    let zero_of = |s: &Schedule<K>| 1e-12 * s.tf().max(1.0);
-    let mut schedule = if settings.add_intervals {
-        active_set::tidy(initial, zero_of(initial))?
-    } else {
-        initial.normalized()
-    };
+    let mut schedule = prepare(initial, settings)?;
     let mut ws = Workspace::<N, K> {
         eval: Evaluation::new(),
         probe: Evaluation::new(),
@@ -452,7 +473,7 @@ where
             Strategy::Newton if newton_phase => None,
             Strategy::Newton => Some(APPROACH_GAINS),
         };
-        let lin = linearize_active(&ws.eval, &schedule, gains, settings);
+        let lin = linearize(&ws.eval, &schedule, gains, settings);
         let opt = max_abs(&lin.projected_gradient, lin.len());
         last = (feas, opt, lin.multipliers);
         observer(&Progress {
@@ -491,7 +512,7 @@ where
         }
         iterations += 1;
         let next = match gains {
-            Some((k_r, k_n)) => apply(&schedule, &lin, &lin.paper_step(k_r, k_n), 1.0),
+            Some((k_r, k_n)) => fixed_gain_update(&schedule, &lin, k_r, k_n, settings)?,
             None => {
                 let hess = ws.lagrangian_hessian::<M, R>(problem, &schedule, &lin, settings.hessian_step)?;
                 let p = lin.newton_step(&hess);
@@ -504,11 +525,7 @@ where
                 }
             }
         };
-        schedule = if settings.add_intervals {
-            active_set::tidy(&next, zero_of(&next))?
-        } else {
-            next.normalized()
-        };
+        schedule = prepare(&next, settings)?;
     }
     // The final iterate when converged or stalled; the best one otherwise.
     if status == Status::IterationLimit {
@@ -519,7 +536,7 @@ where
                 Strategy::Paper { k_r, k_n } => Some((k_r, k_n)),
                 Strategy::Newton => None,
             };
-            let lin = linearize_active(&ws.eval, &schedule, gains, settings);
+            let lin = linearize(&ws.eval, &schedule, gains, settings);
             last = (
                 max_abs(&ws.eval.residual, ws.eval.rows),
                 max_abs(&lin.projected_gradient, lin.len()),

@@ -1,0 +1,166 @@
+//! Learning with the plant in the loop, eq. (12).
+//!
+//! Trials `c = 0, 1, …` run the bang-bang schedule `Δt^c` on the actual
+//! plant ([`plant::Plant`]), measure its trajectory `x_m^c(t)`
+//! ([`measurement::Measurement`]) and correct the schedule.
+//!
+//! - [`paper::PaperLearner`], the paper's learner:
+//!   `Δt^{c+1} = Δt^c − k_r A_c⁺ (x_m^c(tf) − xf) − k_n (I − A_c⁺A_c) ∇w^c`,
+//!   with `A_c` the model's Jacobian (9)–(10) evaluated **along the measured
+//!   trajectory** (the model's `∂f/∂x` and `ẋ_i` at measured states,
+//!   interpolated between samples), and interval deletion and addition as in
+//!   the solver. Its fixed point is feasible on the plant but optimal only
+//!   for the model's Jacobian: about 0.55 % slower than the plant's true
+//!   optimum in the paper's experiment. The numerical-derivative variant
+//!   ([`JacobianSource::Perturbation`]) takes `A_c` from perturbation trials
+//!   on the plant instead (one extra trial per interval per update).
+//! - [`exact::ExactLearner`] reaches the plant's true optimum from trials
+//!   alone (see its module for the reasoning): it identifies the model's
+//!   parameters from the measured trajectories ([`identify`]), re-solves the
+//!   minimum-time problem on the identified model with the target shifted
+//!   by the measured model bias, and repeats.
+//!
+//! A learner's state ([`LearnerState`]) is serializable, so a host can save
+//! it after every trial and resume. A measurement that fails validation
+//! (non-finite samples, wrong final time) is an error and changes nothing.
+
+pub mod exact;
+pub mod identify;
+pub mod measurement;
+pub mod paper;
+pub mod plant;
+
+use heapless::Vec;
+
+use crate::schedule::Schedule;
+use crate::solver::Settings;
+use crate::Error;
+pub use identify::{IdentifySettings, Identifiable};
+pub use measurement::Measurement;
+pub use plant::{Plant, SimulatedPlant};
+
+/// Where the paper learner's Jacobian comes from.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum JacobianSource {
+    /// The model's Jacobian along the measured trajectory (eq. 12).
+    Model,
+    /// Forward differences of the measured terminal state over
+    /// perturbation trials, each interval lengthened by `step` seconds.
+    Perturbation {
+        /// Perturbation of one interval (s).
+        step: f64,
+    },
+}
+
+/// Settings shared by the learners.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LearnSettings {
+    /// Solver settings: integrator tolerances, rank threshold, interval
+    /// addition; the exact learner's re-solves use them as they are.
+    pub solver: Settings,
+    /// The paper learner's gains `(k_r, k_n)`.
+    pub gains: (f64, f64),
+    /// The paper learner's Jacobian.
+    pub jacobian: JacobianSource,
+    /// Converged when the measured `‖x_m(tf) − xf‖∞` is below this ...
+    pub terminal_tol: f64,
+    /// ... and the step (paper: `‖(I − A_c⁺A_c)∇w‖∞`; exact: the largest
+    /// change of an interval) is below this.
+    pub step_tol: f64,
+    /// The exact learner's identification.
+    pub identify: IdentifySettings,
+}
+
+impl Default for LearnSettings {
+    fn default() -> Self {
+        Self {
+            solver: Settings::default(),
+            gains: (0.05, 0.0125),
+            jacobian: JacobianSource::Model,
+            terminal_tol: 1e-9,
+            step_tol: 1e-7,
+            identify: IdentifySettings::default(),
+        }
+    }
+}
+
+impl LearnSettings {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.solver.validate()?;
+        let (k_r, k_n) = self.gains;
+        if !(k_r.is_finite() && k_n.is_finite() && 1.0 >= k_r && k_r >= k_n && k_n > 0.0) {
+            return Err(Error::InvalidSettings {
+                reason: "learning gains must satisfy 1 ≥ k_r ≥ k_n > 0",
+            });
+        }
+        if let JacobianSource::Perturbation { step } = self.jacobian {
+            if !(step.is_finite() && step > 0.0) {
+                return Err(Error::InvalidSettings {
+                    reason: "perturbation step must be positive",
+                });
+            }
+        }
+        if !(self.terminal_tol.is_finite() && self.terminal_tol > 0.0 && self.step_tol.is_finite() && self.step_tol > 0.0) {
+            return Err(Error::InvalidSettings {
+                reason: "learning tolerances must be positive",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Everything a learner needs to continue: saved after every trial.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LearnerState<const K: usize> {
+    /// Trials recorded so far.
+    pub trial: usize,
+    /// The working schedule (trailing zero-length intervals included).
+    pub schedule: Schedule<K>,
+    /// Whether the last trial met the convergence test.
+    pub converged: bool,
+    /// The exact learner's identified parameters (running mean).
+    pub parameters: Vec<f64, 16>,
+    /// How many estimates the mean holds.
+    pub estimates: usize,
+}
+
+/// What one recorded trial gave.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrialOutcome {
+    /// Trial index (0-based).
+    pub trial: usize,
+    /// Final time of the schedule that ran.
+    pub tf: f64,
+    /// Its number of intervals.
+    pub intervals: usize,
+    /// `‖x_m(tf) − xf‖∞`.
+    pub terminal_error: f64,
+    /// `‖x_m(tf) − xf‖₁` (the paper's Table 1 norm).
+    pub terminal_error_l1: f64,
+    /// Paper learner: `‖(I − A_c⁺A_c)∇w‖∞`; exact: the largest change of an
+    /// interval made by this update.
+    pub step: f64,
+    /// Whether the schedule was updated (false for perturbation trials and
+    /// once converged).
+    pub updated: bool,
+    /// Whether the convergence test is met.
+    pub converged: bool,
+}
+
+/// A learner: which schedule to run next, and what to make of its
+/// measurement.
+pub trait Learner<const N: usize, const K: usize> {
+    /// The schedule the next trial must run (zero-length intervals removed).
+    fn next_schedule(&self) -> Schedule<K>;
+    /// Takes the measurement of the trial that ran [`Self::next_schedule`].
+    /// A bad measurement is an error and leaves the learner unchanged.
+    fn record<const S: usize>(&mut self, measurement: &Measurement<N, S>) -> Result<TrialOutcome, Error>;
+    /// The state to save.
+    fn state(&self) -> &LearnerState<K>;
+}
+
+/// `(‖v‖∞, ‖v‖₁)`.
+pub(crate) fn norms<const N: usize>(v: &nalgebra::SVector<f64, N>) -> (f64, f64) {
+    (v.amax(), v.iter().map(|x| x.abs()).sum())
+}
