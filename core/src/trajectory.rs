@@ -245,7 +245,9 @@ where
         let mut t = seg.start;
         if let Some(p) = period {
             while (next_sample as f64) * p < stop - TIE * plan.tf.max(1.0) {
-                let ts = next_sample as f64 * p;
+                // A sample within the tie tolerance of the previous
+                // segment's end is taken at this segment's start.
+                let ts = (next_sample as f64 * p).max(t);
                 stats += integrator.integrate(&mut rhs, &mut state, t, ts - t)?;
                 t = ts;
                 sample(t, &state.0);

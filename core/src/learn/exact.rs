@@ -16,7 +16,10 @@
 //!    ([`super::identify`]), and keeps the running mean of the estimates
 //!    (which averages measurement noise down over trials);
 //! 2. measures the remaining model bias at the schedule that ran,
-//!    `b = x_m(tf) − x_θ(tf)`;
+//!    `b = x̂_m(tf) − x_θ(tf)`, with the measured terminal state estimated
+//!    from the last samples of the trial (each carried to `tf` by the
+//!    identified model, then averaged: the noise of a single sample shrinks
+//!    by the square root of their number, and without noise it is exact);
 //! 3. re-solves the minimum-time problem on the identified model with the
 //!    target shifted by the bias, `x_θ(tf) = xf − b`, warm-started from the
 //!    schedule that ran (the Newton strategy, a few iterations).
@@ -29,7 +32,7 @@
 use heapless::Vec;
 use nalgebra::SVector;
 
-use super::identify::{identify, Identifiable};
+use super::identify::{identify, terminal_estimate, Identifiable};
 use super::{norms, LearnSettings, Learner, LearnerState, Measurement, TrialOutcome};
 use crate::integrate::Dopri5;
 use crate::schedule::Schedule;
@@ -66,6 +69,7 @@ where
             schedule: prepare(initial, &settings.solver)?,
             converged: false,
             parameters,
+            bias: Vec::new(),
             estimates: 0,
         };
         Self::resume(nominal, x0, xf, state, settings)
@@ -77,12 +81,13 @@ where
         crate::error::check_finite(x0.as_slice(), "initial state")?;
         crate::error::check_finite(xf.as_slice(), "target state")?;
         state.schedule.validate()?;
-        if state.parameters.len() != P {
+        if state.parameters.len() != P || !(state.bias.is_empty() || state.bias.len() == N) {
             return Err(Error::InvalidSchedule {
                 reason: "saved state holds the wrong number of parameters",
             });
         }
         crate::error::check_finite(&state.parameters, "identified parameters")?;
+        crate::error::check_finite(&state.bias, "model bias")?;
         Ok(Self {
             nominal,
             x0,
@@ -126,7 +131,11 @@ where
         // 2. The bias of the identified model at the schedule that ran.
         let mut integrator = Dopri5::new(self.settings.solver.tolerances, self.settings.solver.sensitivity)?;
         let predicted = simulate::<M, N, R, K>(&model, &self.x0, &ran, &mut integrator)?;
-        let bias = terminal - predicted;
+        // The terminal state is estimated from the last samples, each carried
+        // to tf by the identified model: the noise of one sample is averaged
+        // down without lagging behind the schedule.
+        let estimate_tf = terminal_estimate::<M, N, R, K, S>(&model, &ran, measurement, self.settings.identify.terminal_samples)?;
+        let bias = estimate_tf - predicted;
         // 3. Re-solve with the shifted target.
         let problem = Problem {
             model: &model,
@@ -151,6 +160,13 @@ where
         self.state.parameters.clear();
         for p in mean {
             let _ = self.state.parameters.push(p); // P ≤ 16, checked at construction
+        }
+        self.state.bias.clear();
+        for r in 0..N {
+            self.state.bias.push(bias[r]).map_err(|_| Error::Capacity {
+                what: "model bias",
+                capacity: 16,
+            })?;
         }
         self.state.estimates += 1;
         if !converged {

@@ -41,6 +41,9 @@ pub struct IdentifySettings {
     pub iterations: usize,
     /// Stop when the relative parameter change is below this.
     pub tolerance: f64,
+    /// Samples of the last constant-input stretch of a trial averaged into
+    /// the terminal-state estimate.
+    pub terminal_samples: usize,
 }
 
 impl Default for IdentifySettings {
@@ -49,6 +52,7 @@ impl Default for IdentifySettings {
             horizon: 4,
             iterations: 20,
             tolerance: 1e-12,
+            terminal_samples: 20,
         }
     }
 }
@@ -221,4 +225,42 @@ where
         }
     }
     Ok((theta, best))
+}
+
+/// The terminal state estimated from the last `count` samples that share
+/// the final segment's input: each is carried to `tf` by the model (RK4,
+/// two steps per sample interval) and the results are averaged.
+pub fn terminal_estimate<M, const N: usize, const R: usize, const K: usize, const S: usize>(
+    model: &M,
+    schedule: &Schedule<K>,
+    meas: &Measurement<N, S>,
+    count: usize,
+) -> Result<SVector<f64, N>, Error>
+where
+    M: ControlAffine<f64, N, R>,
+{
+    let plan = Plan::<R, K>::new(&schedule.normalized())?;
+    meas.validate(plan.tf)?;
+    let last = plan.segments[plan.segments.len() - 1];
+    let u = input_vector(&model.input_bounds(), &last.levels);
+    let times = meas.times();
+    let states = meas.states();
+    let n = times.len();
+    let mut sum = SVector::<f64, N>::zeros();
+    let mut used = 0usize;
+    for k in (0..n).rev() {
+        if used >= count.max(1) || times[k] < last.start - 1e-12 {
+            break;
+        }
+        let mut x = states[k];
+        let mut f = |x: &SVector<f64, N>| model.dynamics(x, &u);
+        for j in k..n - 1 {
+            let h = (times[j + 1] - times[j]) * 0.5;
+            x = rk4_step(&mut f, &x, h)?;
+            x = rk4_step(&mut f, &x, h)?;
+        }
+        sum += x;
+        used += 1;
+    }
+    Ok(sum / used.max(1) as f64)
 }

@@ -121,7 +121,9 @@ pub struct LearnerState<const K: usize> {
     pub converged: bool,
     /// The exact learner's identified parameters (running mean).
     pub parameters: Vec<f64, 16>,
-    /// How many estimates the mean holds.
+    /// The exact learner's last model bias `x̂_m(tf) − x_θ(tf)`.
+    pub bias: Vec<f64, 16>,
+    /// How many estimates the parameters' mean holds.
     pub estimates: usize,
 }
 

@@ -37,6 +37,7 @@ where
             schedule: prepare(initial, &settings.solver)?,
             converged: false,
             parameters: Vec::new(),
+            bias: Vec::new(),
             estimates: 0,
         };
         Self::resume(model, x0, xf, state, settings)
