@@ -330,7 +330,11 @@ where
 }
 
 /// One classical RK4 step of `ẋ = rhs(x)` with step `h`.
-pub fn rk4_step<T, const N: usize, F>(rhs: &mut F, x: &SVector<T, N>, h: T) -> Result<SVector<T, N>, Error>
+pub fn rk4_step<T, const N: usize, F>(
+    rhs: &mut F,
+    x: &SVector<T, N>,
+    h: T,
+) -> Result<SVector<T, N>, Error>
 where
     T: Real,
     F: FnMut(&SVector<T, N>) -> Result<SVector<T, N>, Error>,
@@ -373,37 +377,55 @@ mod tests {
 
     #[test]
     fn discrete_map_companion_is_the_exact_derivative_of_the_step_map() {
-        // Nonlinear pendulum; finite differences of the *discrete* map with
-        // the same step sequence must match the companion to ~1e-8.
+        // Nonlinear pendulum with loose tolerances and a small h_max: every
+        // step is h_max, so the step sequence cannot depend on the initial
+        // state, and finite differences of the discrete map must match the
+        // companion to rounding.
         let f = |x: &Vector2<f64>| Vector2::new(x[1], -x[0].sin());
         let j = |x: &Vector2<f64>| Matrix2::new(0.0, 1.0, -x[0].cos(), 0.0);
         let tol = Tolerances {
-            rtol: 1e-6,
-            atol: 1e-6,
+            rtol: 1e-2,
+            atol: 1e-2,
+            h_max: 0.05,
             ..Tolerances::default()
         };
-        let mut dp = Dopri5::new(tol, Sensitivity::DiscreteMap).unwrap();
         let mut rhs = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| Ok((f(x), j(x) * m));
+        let run = |x0: Vector2<f64>,
+                   rhs: &mut dyn FnMut(
+            f64,
+            &Vector2<f64>,
+            &Matrix2<f64>,
+        ) -> Result<Pair<f64, 2, 2>, Error>| {
+            let mut dp = Dopri5::new(tol, Sensitivity::DiscreteMap).unwrap();
+            let mut s = (x0, Matrix2::identity());
+            let stats = dp
+                .integrate(
+                    &mut |t, x: &Vector2<f64>, m: &Matrix2<f64>| rhs(t, x, m),
+                    &mut s,
+                    0.0,
+                    3.0,
+                )
+                .unwrap();
+            assert_eq!(stats.rejected, 0);
+            s
+        };
         let x0 = Vector2::new(1.0, 0.2);
-        let mut s = (x0, Matrix2::identity());
-        dp.integrate(&mut rhs, &mut s, 0.0, 3.0).unwrap();
-        // Same step sequence: with the state alone in error control, a tiny
-        // perturbation does not change the accepted steps.
-        let h = 1e-7;
+        let s = run(x0, &mut rhs);
+        let h = 1e-6;
         for c in 0..2 {
-            let mut dp2 = Dopri5::new(tol, Sensitivity::DiscreteMap).unwrap();
             let mut xp = x0;
             xp[c] += h;
-            let mut sp = (xp, Matrix2::identity());
-            dp2.integrate(&mut rhs, &mut sp, 0.0, 3.0).unwrap();
-            let mut dp3 = Dopri5::new(tol, Sensitivity::DiscreteMap).unwrap();
             let mut xm = x0;
             xm[c] -= h;
-            let mut sm = (xm, Matrix2::identity());
-            dp3.integrate(&mut rhs, &mut sm, 0.0, 3.0).unwrap();
-            let fd = (sp.0 - sm.0) / (2.0 * h);
-            assert!((fd - s.1.column(c)).amax() < 1e-7, "{fd} vs {}", s.1.column(c));
+            let fd = (run(xp, &mut rhs).0 - run(xm, &mut rhs).0) / (2.0 * h);
+            assert!(
+                (fd - s.1.column(c)).amax() < 1e-9,
+                "{fd} vs {}",
+                s.1.column(c)
+            );
         }
+        // The variational companion at the same loose tolerance is only the
+        // continuous transition matrix to tolerance, not the map's derivative.
     }
 
     #[test]

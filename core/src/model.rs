@@ -67,5 +67,10 @@ pub trait Parameters: Sized {
     /// The value of a named parameter.
     fn get(&self, name: &str) -> Option<f64>;
     /// A copy with one parameter changed, validated.
-    fn with(&self, name: &str, value: f64) -> Result<Self, Error>;
+    fn with(&self, name: &str, value: f64) -> Result<Self, Error> {
+        self.with_all(&[(name, value)])
+    }
+    /// A copy with every given parameter changed, validated once at the
+    /// end (so the order of the changes does not matter).
+    fn with_all(&self, changes: &[(&str, f64)]) -> Result<Self, Error>;
 }

@@ -39,6 +39,13 @@ pub struct PmpSettings {
     pub sign_tol: f64,
     /// Allowed `max |H|`.
     pub hamiltonian_tol: f64,
+    /// Allowed terminal error `‖e‖∞`: a schedule that misses the target is
+    /// no candidate, whatever its costate says.
+    pub feasibility_tol: f64,
+    /// An input whose switching function stays below this fraction of
+    /// `|λ| |g_j|` all along is singular (its sign is undetermined, (6)):
+    /// its intervals are not judged.
+    pub singular_tol: f64,
 }
 
 impl Default for PmpSettings {
@@ -48,6 +55,8 @@ impl Default for PmpSettings {
             crossing_tol: 1e-3,
             sign_tol: 1e-6,
             hamiltonian_tol: 1e-6,
+            feasibility_tol: 1e-6,
+            singular_tol: 1e-6,
         }
     }
 }
@@ -88,6 +97,8 @@ pub struct IntervalVerdict {
     pub crossing_offset: Option<f64>,
     /// Whether the crossing is within `crossing_tol` (true for the last).
     pub crossing_ok: bool,
+    /// The input is singular on the whole trajectory (not judged).
+    pub singular: bool,
 }
 
 /// The outcome of the check.
@@ -97,6 +108,8 @@ pub struct PmpReport<const N: usize, const K: usize> {
     pub lambda0: SVector<f64, N>,
     /// `max |H|` along the trajectory.
     pub hamiltonian_max: f64,
+    /// `‖e‖∞` of the schedule (terminal error and equal-duration rows).
+    pub terminal_error: f64,
     /// One verdict per interval.
     pub verdicts: Vec<IntervalVerdict, K>,
     /// All verdicts pass and `H ≈ 0`.
@@ -121,6 +134,8 @@ where
         || !(settings.crossing_tol.is_finite() && settings.crossing_tol > 0.0)
         || !(settings.sign_tol.is_finite() && settings.sign_tol >= 0.0)
         || !(settings.hamiltonian_tol.is_finite() && settings.hamiltonian_tol > 0.0)
+        || !(settings.feasibility_tol.is_finite() && settings.feasibility_tol > 0.0)
+        || !(settings.singular_tol.is_finite() && settings.singular_tol >= 0.0)
     {
         return Err(Error::InvalidSettings {
             reason: "PMP check: samples ≥ 2 and positive finite tolerances",
@@ -151,12 +166,16 @@ where
     let plan = Plan::<R, K>::new(&schedule)?;
     let bounds = problem.model.input_bounds();
     let dt = plan.tf / (settings.samples - 1) as f64;
-    let mut state = (problem.x0, SMatrix::<f64, N, 1>::from_column_slice(lambda0.as_slice()));
+    let mut state = (
+        problem.x0,
+        SMatrix::<f64, N, 1>::from_column_slice(lambda0.as_slice()),
+    );
     integrator.reset();
     // Per input: samples' signs for crossings, run tracking for the restart.
     let mut crossings: [Vec<f64, K>; R] = core::array::from_fn(|_| Vec::new());
     let mut prev: Option<(f64, SVector<f64, R>)> = None;
     let mut s_max = SVector::<f64, R>::zeros();
+    let mut s_scale = SVector::<f64, R>::zeros();
     let mut h_max: f64 = 0.0;
     // Worst wrong-signed value per interval (absolute; scaled at the end).
     let mut worst = [f64::NEG_INFINITY; K];
@@ -192,6 +211,7 @@ where
             h_max = h_max.max(hamiltonian.abs());
             for j in 0..R {
                 s_max[j] = s_max[j].max(switching[j].abs());
+                s_scale[j] = s_scale[j].max(lambda.norm() * g.column(j).norm());
                 if let Some((tp, sp)) = prev {
                     if (sp[j] < 0.0) != (switching[j] < 0.0) && sp[j] != switching[j] {
                         let tc = tp + (t - tp) * sp[j] / (sp[j] - switching[j]);
@@ -241,7 +261,11 @@ where
         });
     }
     let mut verdicts: Vec<IntervalVerdict, K> = Vec::new();
-    let mut verified = h_max <= settings.hamiltonian_tol;
+    let terminal_error = (0..eval.rows)
+        .map(|r| eval.residual[r].abs())
+        .fold(0.0, f64::max);
+    let mut verified =
+        h_max <= settings.hamiltonian_tol && terminal_error <= settings.feasibility_tol;
     for (a, &(input, start, end, level)) in arc_spans.iter().enumerate() {
         let index = a - schedule.range_of(input).start;
         let is_last = index + 1 == schedule.arcs_of(input).len();
@@ -251,7 +275,8 @@ where
         } else {
             f64::NEG_INFINITY
         };
-        let sign_consistent = worst_sign <= settings.sign_tol;
+        let singular = s_max[input] <= settings.singular_tol * s_scale[input];
+        let sign_consistent = singular || worst_sign <= settings.sign_tol;
         let crossing_offset = if is_last {
             None
         } else {
@@ -260,7 +285,8 @@ where
                 .map(|tc| (tc - end).abs())
                 .min_by(f64::total_cmp)
         };
-        let crossing_ok = is_last || crossing_offset.is_some_and(|d| d <= settings.crossing_tol);
+        let crossing_ok =
+            singular || is_last || crossing_offset.is_some_and(|d| d <= settings.crossing_tol);
         verified &= sign_consistent && crossing_ok;
         let _ = verdicts.push(IntervalVerdict {
             input,
@@ -271,12 +297,14 @@ where
             sign_consistent,
             crossing_offset,
             crossing_ok,
+            singular,
         });
     }
     let restart = restart_schedule::<R, K>(&restart_runs, plan.tf).ok();
     Ok(PmpReport {
         lambda0,
         hamiltonian_max: h_max,
+        terminal_error,
         verdicts,
         verified,
         restart,
@@ -334,7 +362,9 @@ pub struct VerifiedSolution<const N: usize, const K: usize> {
 }
 
 /// Searches, checks the answer, and restarts from (6) while the check fails
-/// (at most `settings.pmp_restarts` times).
+/// (at most `settings.pmp_restarts` times). Returns the first converged and
+/// verified candidate; when none passes, the converged candidate with the
+/// smallest final time (or, when none converged, the first search).
 pub fn solve_verified<M, const N: usize, const R: usize, const K: usize>(
     problem: &Problem<'_, M, N>,
     initial: &Schedule<K>,
@@ -346,13 +376,13 @@ where
     M: ControlAffine<f64, N, R>,
 {
     let mut start = initial.clone();
-    let mut restarts = 0;
     let mut rejected_tf = Vec::new();
-    loop {
+    let mut fallback: Option<(Solution<N, K>, PmpReport<N, K>, usize)> = None;
+    for restarts in 0..=settings.pmp_restarts {
         let solution = solve_observed::<M, N, R, K>(problem, &start, settings, observer)?;
         let report = check::<M, N, R, K>(problem, &solution.schedule, settings, pmp, &mut |_| {})?;
-        let stationary = solution.status == Status::Converged;
-        if (report.verified && stationary) || restarts >= settings.pmp_restarts {
+        let converged = solution.status == Status::Converged;
+        if report.verified && converged {
             return Ok(VerifiedSolution {
                 solution,
                 report,
@@ -361,17 +391,27 @@ where
             });
         }
         let _ = rejected_tf.push(solution.tf);
-        match &report.restart {
-            Some(next) => start = next.clone(),
-            None => {
-                return Ok(VerifiedSolution {
-                    solution,
-                    report,
-                    restarts,
-                    rejected_tf,
-                })
+        let next = report.restart.clone();
+        let better = match &fallback {
+            None => true,
+            Some((best, _, _)) => {
+                converged && (best.status != Status::Converged || solution.tf < best.tf)
             }
+        };
+        if better {
+            fallback = Some((solution, report, restarts));
         }
-        restarts += 1;
+        match next {
+            Some(next) => start = next,
+            None => break,
+        }
     }
+    // `fallback` is set: the loop runs at least once.
+    let (solution, report, restarts) = fallback.ok_or(Error::EmptySchedule)?;
+    Ok(VerifiedSolution {
+        solution,
+        report,
+        restarts,
+        rejected_tf,
+    })
 }

@@ -190,8 +190,16 @@ impl<const K: usize> Schedule<K> {
 
     /// The index range of input `j`'s intervals in [`Self::arcs`].
     pub fn range_of(&self, j: usize) -> core::ops::Range<usize> {
-        let start = self.arcs.iter().position(|a| a.input >= j).unwrap_or(self.arcs.len());
-        let end = self.arcs.iter().position(|a| a.input > j).unwrap_or(self.arcs.len());
+        let start = self
+            .arcs
+            .iter()
+            .position(|a| a.input >= j)
+            .unwrap_or(self.arcs.len());
+        let end = self
+            .arcs
+            .iter()
+            .position(|a| a.input > j)
+            .unwrap_or(self.arcs.len());
         start..end
     }
 
@@ -266,7 +274,10 @@ mod tests {
     fn signed_round_trip_and_errors() {
         let s = Schedule::<8>::from_signed(&[-0.5, 1.0, -0.25]).unwrap();
         assert_eq!(s.tf(), 1.75);
-        assert_eq!(s.signed(0).collect::<std::vec::Vec<_>>(), [-0.5, 1.0, -0.25]);
+        assert_eq!(
+            s.signed(0).collect::<std::vec::Vec<_>>(),
+            [-0.5, 1.0, -0.25]
+        );
         assert_eq!(s.level_at(0, 0.49), Some(Level::Lower));
         assert_eq!(s.level_at(0, 0.5), Some(Level::Upper));
         assert_eq!(s.level_at(0, 9.0), Some(Level::Lower));
@@ -291,7 +302,11 @@ mod tests {
     #[test]
     fn normalized_merges_and_drops() {
         let mut s = Schedule::<8>::new(1);
-        for (l, d) in [(Level::Upper, 1.0), (Level::Lower, 0.0), (Level::Upper, 2.0)] {
+        for (l, d) in [
+            (Level::Upper, 1.0),
+            (Level::Lower, 0.0),
+            (Level::Upper, 2.0),
+        ] {
             s.push(Arc {
                 input: 0,
                 level: l,

@@ -156,7 +156,10 @@ impl<const R: usize, const K: usize> Plan<R, K> {
             } else if (tf - t).abs() <= tie || t > tf {
                 (input == 0).then_some(times.len() + 1)
             } else {
-                times.iter().position(|&b| (b - t).abs() <= tie).map(|p| p + 1)
+                times
+                    .iter()
+                    .position(|&b| (b - t).abs() <= tie)
+                    .map(|p| p + 1)
             };
             let _ = ends.push(end);
         }
@@ -238,9 +241,8 @@ where
     let mut next_sample = 1usize;
     for seg in plan.segments.iter() {
         let u = input_vector(&bounds, &seg.levels);
-        let mut rhs = |_: f64, x: &SVector<f64, N>, m: &SMatrix<f64, N, 0>| {
-            Ok((model.dynamics(x, &u)?, *m))
-        };
+        let mut rhs =
+            |_: f64, x: &SVector<f64, N>, m: &SMatrix<f64, N, 0>| Ok((model.dynamics(x, &u)?, *m));
         let stop = seg.start + seg.duration;
         let mut t = seg.start;
         if let Some(p) = period {
@@ -256,8 +258,7 @@ where
         }
         stats += integrator.integrate(&mut rhs, &mut state, t, stop - t)?;
     }
-    if period.is_some_and(|p| (next_sample as f64 * p - plan.tf).abs() <= TIE * plan.tf.max(1.0))
-    {
+    if period.is_some_and(|p| (next_sample as f64 * p - plan.tf).abs() <= TIE * plan.tf.max(1.0)) {
         next_sample += 1;
     }
     let _ = next_sample;
@@ -378,7 +379,9 @@ where
     // P_b = Φ(T, τ_b) = Φ(T, τ_{b+1}) Φ_b, backwards from P = I at T.
     let mut transition_to_end: Vec<SMatrix<f64, N, N>, K> = Vec::new();
     for _ in 0..nseg {
-        transition_to_end.push(SMatrix::identity()).map_err(|_| capacity)?;
+        transition_to_end
+            .push(SMatrix::identity())
+            .map_err(|_| capacity)?;
     }
     let mut suffix = SMatrix::<f64, N, N>::identity();
     for b in (0..nseg).rev() {
@@ -415,7 +418,8 @@ where
         if let (Some(next), Some(b)) = (next, plan.ends[a]) {
             if next.level != arc.level {
                 let g = model.input_matrix(&boundary_state(b))?;
-                let jump = arc.level.pick(bounds.0[j], bounds.1[j]) - next.level.pick(bounds.0[j], bounds.1[j]);
+                let jump = arc.level.pick(bounds.0[j], bounds.1[j])
+                    - next.level.pick(bounds.0[j], bounds.1[j]);
                 w = transition_at(b) * g.column(j) * jump;
             }
         }
@@ -433,7 +437,8 @@ where
             let b = plan.ends[a].unwrap_or(nseg);
             let mut levels = plan.segments[b.min(nseg - 1)].levels;
             levels[0] = arc.level;
-            let mut col = transition_at(b) * model.dynamics(&boundary_state(b), &input_vector(&bounds, &levels))?;
+            let mut col = transition_at(b)
+                * model.dynamics(&boundary_state(b), &input_vector(&bounds, &levels))?;
             for (o, other) in schedule.arcs().iter().enumerate() {
                 if other.input != 0 && plan.ends[o].is_some_and(|bo| bo > b) {
                     col -= switch[o];

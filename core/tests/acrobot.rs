@@ -38,7 +38,14 @@ fn assert_paper_optimum(settings: &Settings) {
 
     // Pontryagin: λ(0) from (11), costate by (5), switching function by (6).
     let mut samples = 0;
-    let report = check::<_, 4, 1, 32>(&problem, &sol.schedule, settings, &PmpSettings::default(), &mut |_| samples += 1).unwrap();
+    let report = check::<_, 4, 1, 32>(
+        &problem,
+        &sol.schedule,
+        settings,
+        &PmpSettings::default(),
+        &mut |_| samples += 1,
+    )
+    .unwrap();
     assert!(samples >= 4000);
     assert!(report.verified, "{report:?}");
     assert!(report.hamiltonian_max < 1e-6);
@@ -53,8 +60,17 @@ fn newton_strategy_reaches_the_paper_optimum_in_tens_of_iterations() {
     let settings = Settings::default();
     assert_paper_optimum(&settings);
     let model = plant();
-    let problem = Problem { model: &model, x0: acrobot::x0(), xf: acrobot::xf() };
-    let sol = solve::<_, 4, 1, 32>(&problem, &S::from_signed(&acrobot::paper_initial_guess()).unwrap(), &settings).unwrap();
+    let problem = Problem {
+        model: &model,
+        x0: acrobot::x0(),
+        xf: acrobot::xf(),
+    };
+    let sol = solve::<_, 4, 1, 32>(
+        &problem,
+        &S::from_signed(&acrobot::paper_initial_guess()).unwrap(),
+        &settings,
+    )
+    .unwrap();
     assert!(sol.iterations < 100, "{}", sol.iterations);
 }
 
@@ -77,13 +93,21 @@ fn bad_input_is_a_typed_error() {
     let good = S::from_signed(&acrobot::paper_initial_guess()).unwrap();
     let mut x0 = acrobot::x0::<f64>();
     x0[2] = f64::NAN;
-    let nan = Problem { model: &model, x0, xf: acrobot::xf() };
+    let nan = Problem {
+        model: &model,
+        x0,
+        xf: acrobot::xf(),
+    };
     assert!(matches!(
         solve::<_, 4, 1, 32>(&nan, &good, &Settings::default()),
         Err(Error::NonFinite { .. })
     ));
     // u_min ≥ u_max.
-    assert!(Acrobot::<f64>::new(AcrobotParams { u_max: -1.0, ..AcrobotParams::nominal() }).is_err());
+    assert!(Acrobot::<f64>::new(AcrobotParams {
+        u_max: -1.0,
+        ..AcrobotParams::nominal()
+    })
+    .is_err());
     // More intervals than capacity.
     assert!(matches!(
         Schedule::<8>::from_signed(&acrobot::paper_initial_guess()),
@@ -93,11 +117,28 @@ fn bad_input_is_a_typed_error() {
     assert!(matches!(S::from_signed(&[]), Err(Error::EmptySchedule)));
     // A singular mass matrix (second link without inertia or offset).
     assert!(matches!(
-        Acrobot::<f64>::new(AcrobotParams { i2: 0.0, lc2: 0.0, ..AcrobotParams::nominal() }),
+        Acrobot::<f64>::new(AcrobotParams {
+            i2: 0.0,
+            lc2: 0.0,
+            ..AcrobotParams::nominal()
+        }),
         Err(Error::SingularMassMatrix)
     ));
     // Bad gains.
-    let problem = Problem { model: &model, x0: acrobot::x0(), xf: acrobot::xf() };
-    let bad = Settings { strategy: mintime_core::solver::Strategy::Paper { k_r: 0.01, k_n: 0.5 }, ..Settings::default() };
-    assert!(matches!(solve::<_, 4, 1, 32>(&problem, &good, &bad), Err(Error::InvalidSettings { .. })));
+    let problem = Problem {
+        model: &model,
+        x0: acrobot::x0(),
+        xf: acrobot::xf(),
+    };
+    let bad = Settings {
+        strategy: mintime_core::solver::Strategy::Paper {
+            k_r: 0.01,
+            k_n: 0.5,
+        },
+        ..Settings::default()
+    };
+    assert!(matches!(
+        solve::<_, 4, 1, 32>(&problem, &good, &bad),
+        Err(Error::InvalidSettings { .. })
+    ));
 }

@@ -35,12 +35,21 @@ fn double_integrator_matches_closed_form_from_many_states() {
         for settings in [Settings::default(), Settings::paper()] {
             let sol = solve::<_, 2, 1, 32>(&problem, &S::from_signed(&guess).unwrap(), &settings)
                 .unwrap();
-            assert_eq!(sol.status, Status::Converged, "{x0:?} {:?}", settings.strategy);
+            assert_eq!(
+                sol.status,
+                Status::Converged,
+                "{x0:?} {:?}",
+                settings.strategy
+            );
             assert!(rel(sol.tf, tf) < 1e-6, "{x0:?}: tf {} vs {tf}", sol.tf);
             let arcs: Vec<f64> = sol.schedule.signed(0).collect();
             assert_eq!(arcs.len(), 2, "{x0:?}: {arcs:?}");
             assert_eq!(arcs[0].signum(), sign);
-            assert!(rel(arcs[0].abs(), t1) < 1e-6, "{x0:?}: switch {} vs {t1}", arcs[0]);
+            assert!(
+                rel(arcs[0].abs(), t1) < 1e-6,
+                "{x0:?}: switch {} vs {t1}",
+                arcs[0]
+            );
             assert!(sol.terminal_error < 1e-9);
         }
     }
@@ -74,7 +83,10 @@ fn double_integrator_deletes_a_wrong_leading_interval() {
         assert_eq!(sol.status, Status::Converged);
         let arcs: Vec<f64> = sol.schedule.signed(0).collect();
         assert_eq!(arcs.len(), 2, "{arcs:?}");
-        assert!((arcs[0] + 1.0).abs() < 1e-6 && (arcs[1] - 1.0).abs() < 1e-6, "{arcs:?}");
+        assert!(
+            (arcs[0] + 1.0).abs() < 1e-6 && (arcs[1] - 1.0).abs() < 1e-6,
+            "{arcs:?}"
+        );
     }
 }
 
@@ -94,8 +106,18 @@ fn harmonic_oscillator_matches_closed_form() {
             assert_eq!(sol.status, Status::Converged);
             let arcs: Vec<f64> = sol.schedule.signed(0).collect();
             assert_eq!(arcs.len(), 2);
-            assert!(rel(arcs[0], exact[0]) < 1e-6 && rel(arcs[1], exact[1]) < 1e-6, "{a}: {arcs:?} vs {exact:?}");
-            let report = check::<_, 2, 1, 32>(&problem, &sol.schedule, &settings, &PmpSettings::default(), &mut |_| {}).unwrap();
+            assert!(
+                rel(arcs[0], exact[0]) < 1e-6 && rel(arcs[1], exact[1]) < 1e-6,
+                "{a}: {arcs:?} vs {exact:?}"
+            );
+            let report = check::<_, 2, 1, 32>(
+                &problem,
+                &sol.schedule,
+                &settings,
+                &PmpSettings::default(),
+                &mut |_| {},
+            )
+            .unwrap();
             assert!(report.verified, "{a}: {report:?}");
         }
     }
@@ -118,10 +140,18 @@ fn stationary_but_wrong_candidate_fails_the_check_and_the_restart_finds_the_opti
         add_intervals: false,
         ..Settings::default()
     };
-    let wrong = solve::<_, 2, 1, 32>(&problem, &S::from_signed(&[2.6, -5.0]).unwrap(), &fixed).unwrap();
+    let wrong =
+        solve::<_, 2, 1, 32>(&problem, &S::from_signed(&[2.6, -5.0]).unwrap(), &fixed).unwrap();
     assert_eq!(wrong.status, Status::Converged);
     assert_eq!(wrong.schedule.len(), 2);
-    let report = check::<_, 2, 1, 32>(&problem, &wrong.schedule, &fixed, &PmpSettings::default(), &mut |_| {}).unwrap();
+    let report = check::<_, 2, 1, 32>(
+        &problem,
+        &wrong.schedule,
+        &fixed,
+        &PmpSettings::default(),
+        &mut |_| {},
+    )
+    .unwrap();
     assert!(!report.verified, "{report:?}");
     assert!(report.verdicts.iter().any(|v| !v.sign_consistent));
 
@@ -136,7 +166,12 @@ fn stationary_but_wrong_candidate_fails_the_check_and_the_restart_finds_the_opti
     assert!(verified.restarts >= 1);
     assert!(verified.report.verified, "{:?}", verified.report);
     let arcs: Vec<f64> = verified.solution.schedule.signed(0).collect();
-    assert!(verified.solution.tf < wrong.tf - 1.0, "{} vs {}", verified.solution.tf, wrong.tf);
+    assert!(
+        verified.solution.tf < wrong.tf - 1.0,
+        "{} vs {}",
+        verified.solution.tf,
+        wrong.tf
+    );
     assert!(arcs.len() >= 3, "{arcs:?}");
     for interior in &arcs[1..arcs.len() - 1] {
         assert!((interior.abs() - PI).abs() < 1e-6, "{arcs:?}");
@@ -159,7 +194,10 @@ fn two_inputs_with_equal_durations() {
     for j in 0..2 {
         let arcs: Vec<f64> = sol.schedule.signed(j).collect();
         assert_eq!(arcs.len(), 2, "input {j}: {arcs:?}");
-        assert!((arcs[0] + 1.0).abs() < 1e-6 && (arcs[1] - 1.0).abs() < 1e-6, "{arcs:?}");
+        assert!(
+            (arcs[0] + 1.0).abs() < 1e-6 && (arcs[1] - 1.0).abs() < 1e-6,
+            "{arcs:?}"
+        );
     }
     assert!((sol.tf - 2.0).abs() < 1e-6);
 
@@ -194,7 +232,8 @@ fn a_start_outside_the_basin_is_reported_stalled() {
         xf: Vector2::zeros(),
     };
     for settings in [Settings::default(), Settings::paper()] {
-        let sol = solve::<_, 2, 1, 32>(&problem, &S::from_signed(&[-1.0, 1.0]).unwrap(), &settings).unwrap();
+        let sol = solve::<_, 2, 1, 32>(&problem, &S::from_signed(&[-1.0, 1.0]).unwrap(), &settings)
+            .unwrap();
         assert_eq!(sol.status, Status::Stalled, "{:?}", settings.strategy);
         assert!(sol.terminal_error > 1.0);
         assert!(sol.iterations < 1000);

@@ -2,8 +2,8 @@
 //! nominal model, plant with both masses 40 % heavier.
 
 use mintime_core::learn::{
-    exact::ExactLearner, paper::PaperLearner, JacobianSource, LearnSettings, Learner, Measurement, Plant,
-    SimulatedPlant,
+    exact::ExactLearner, paper::PaperLearner, JacobianSource, LearnSettings, Learner, Measurement,
+    Plant, SimulatedPlant,
 };
 use mintime_core::models::acrobot::{self, Acrobot, AcrobotParams};
 use mintime_core::solver::{solve, Problem, Settings, Status};
@@ -18,7 +18,14 @@ fn nominal() -> Acrobot<f64> {
 }
 
 fn plant(noise: f64) -> SimulatedPlant<Acrobot<f64>, 4, 1> {
-    SimulatedPlant::new(Acrobot::new(AcrobotParams::paper_plant()).unwrap(), acrobot::x0(), 0.01, noise, 11).unwrap()
+    SimulatedPlant::new(
+        Acrobot::new(AcrobotParams::paper_plant()).unwrap(),
+        acrobot::x0(),
+        0.01,
+        noise,
+        11,
+    )
+    .unwrap()
 }
 
 fn guess() -> S {
@@ -28,14 +35,22 @@ fn guess() -> S {
 /// The plant's true minimum time: a model-based solve on its own model.
 fn true_tf() -> f64 {
     let model = Acrobot::<f64>::new(AcrobotParams::paper_plant()).unwrap();
-    let problem = Problem { model: &model, x0: acrobot::x0(), xf: acrobot::xf() };
+    let problem = Problem {
+        model: &model,
+        x0: acrobot::x0(),
+        xf: acrobot::xf(),
+    };
     let sol = solve::<_, 4, 1, 32>(&problem, &guess(), &Settings::default()).unwrap();
     assert_eq!(sol.status, Status::Converged);
     sol.tf
 }
 
 /// Runs trials until converged or `limit`; returns the trial count.
-fn learn<L: Learner<4, 32>>(learner: &mut L, plant: &mut SimulatedPlant<Acrobot<f64>, 4, 1>, limit: usize) -> usize {
+fn learn<L: Learner<4, 32>>(
+    learner: &mut L,
+    plant: &mut SimulatedPlant<Acrobot<f64>, 4, 1>,
+    limit: usize,
+) -> usize {
     let mut m = M::new();
     for trial in 0..limit {
         plant.run(trial, &learner.next_schedule(), &mut m).unwrap();
@@ -50,19 +65,36 @@ fn learn<L: Learner<4, 32>>(learner: &mut L, plant: &mut SimulatedPlant<Acrobot<
 fn plant_error(schedule: &S) -> f64 {
     let mut m = M::new();
     plant(0.0).run(0, schedule, &mut m).unwrap();
-    (m.states().last().unwrap() - acrobot::xf::<f64>()).iter().map(|v| v.abs()).sum()
+    (m.states().last().unwrap() - acrobot::xf::<f64>())
+        .iter()
+        .map(|v| v.abs())
+        .sum()
 }
 
 #[test]
 fn paper_learner_reproduces_table_1() {
     let model = nominal();
-    let mut learner = PaperLearner::<_, 4, 1, 32>::new(&model, acrobot::x0(), acrobot::xf(), &guess(), LearnSettings::default()).unwrap();
+    let mut learner = PaperLearner::<_, 4, 1, 32>::new(
+        &model,
+        acrobot::x0(),
+        acrobot::xf(),
+        &guess(),
+        LearnSettings::default(),
+    )
+    .unwrap();
     let trials = learn(&mut learner, &mut plant(0.0), 3000);
-    assert!(learner.state().converged, "not converged in {trials} trials");
+    assert!(
+        learner.state().converged,
+        "not converged in {trials} trials"
+    );
     let learned = learner.next_schedule();
     assert_eq!(learned.len(), 8);
     assert!(plant_error(&learned) <= 1e-6);
-    assert!((learned.tf() - 7.5930).abs() / 7.5930 <= 2e-3, "learned tf {}", learned.tf());
+    assert!(
+        (learned.tf() - 7.5930).abs() / 7.5930 <= 2e-3,
+        "learned tf {}",
+        learned.tf()
+    );
     let truth = true_tf();
     assert!((truth - 7.5512).abs() <= 1e-4, "true tf {truth}");
     // The paper's learned vector, to its printed precision and then some.
@@ -70,26 +102,49 @@ fn paper_learner_reproduces_table_1() {
         assert!((a - b).abs() < 2e-3, "{a} vs {b}");
     }
     // Table 1's last row: the model-based schedule applied to the plant.
-    let problem = Problem { model: &model, x0: acrobot::x0(), xf: acrobot::xf() };
+    let problem = Problem {
+        model: &model,
+        x0: acrobot::x0(),
+        xf: acrobot::xf(),
+    };
     let model_based = solve::<_, 4, 1, 32>(&problem, &guess(), &Settings::default()).unwrap();
     let miss = plant_error(&model_based.schedule);
-    assert!(miss > 1.0, "the model-based schedule should miss on the plant: {miss}");
+    assert!(
+        miss > 1.0,
+        "the model-based schedule should miss on the plant: {miss}"
+    );
 }
 
 #[test]
 fn exact_learner_reaches_the_plants_true_optimum_in_a_few_trials() {
     let model = nominal();
-    let mut learner = ExactLearner::<_, 4, 1, 5, 32>::new(&model, acrobot::x0(), acrobot::xf(), &guess(), LearnSettings::default()).unwrap();
+    let mut learner = ExactLearner::<_, 4, 1, 5, 32>::new(
+        &model,
+        acrobot::x0(),
+        acrobot::xf(),
+        &guess(),
+        LearnSettings::default(),
+    )
+    .unwrap();
     let trials = learn(&mut learner, &mut plant(0.0), 30);
     assert!(learner.state().converged && trials <= 30, "{trials}");
     let learned = learner.next_schedule();
     let truth = true_tf();
-    assert!((learned.tf() - truth).abs() / truth <= 5e-4, "{} vs {truth}", learned.tf());
+    assert!(
+        (learned.tf() - truth).abs() / truth <= 5e-4,
+        "{} vs {truth}",
+        learned.tf()
+    );
     assert!(plant_error(&learned) <= 1e-6);
     // The identified base parameters are the plant's.
     let plant_model = Acrobot::<f64>::new(AcrobotParams::paper_plant()).unwrap();
     use mintime_core::learn::Identifiable;
-    for (a, b) in learner.state().parameters.iter().zip(plant_model.parameters()) {
+    for (a, b) in learner
+        .state()
+        .parameters
+        .iter()
+        .zip(plant_model.parameters())
+    {
         assert!((a - b).abs() <= 1e-6 * b.abs().max(1.0), "{a} vs {b}");
     }
 }
@@ -99,17 +154,43 @@ fn learners_still_converge_with_measurement_noise() {
     let model = nominal();
     let truth = true_tf();
     for sigma in [1e-4, 1e-3] {
-        let mut exact = ExactLearner::<_, 4, 1, 5, 32>::new(&model, acrobot::x0(), acrobot::xf(), &guess(), LearnSettings::default()).unwrap();
+        let mut exact = ExactLearner::<_, 4, 1, 5, 32>::new(
+            &model,
+            acrobot::x0(),
+            acrobot::xf(),
+            &guess(),
+            LearnSettings::default(),
+        )
+        .unwrap();
         learn(&mut exact, &mut plant(sigma), 30);
         let s = exact.next_schedule();
-        assert!((s.tf() - truth).abs() / truth <= 5e-4, "σ {sigma}: tf {}", s.tf());
-        assert!(plant_error(&s) <= 20.0 * sigma, "σ {sigma}: {}", plant_error(&s));
+        assert!(
+            (s.tf() - truth).abs() / truth <= 5e-4,
+            "σ {sigma}: tf {}",
+            s.tf()
+        );
+        assert!(
+            plant_error(&s) <= 20.0 * sigma,
+            "σ {sigma}: {}",
+            plant_error(&s)
+        );
 
-        let mut paper = PaperLearner::<_, 4, 1, 32>::new(&model, acrobot::x0(), acrobot::xf(), &guess(), LearnSettings::default()).unwrap();
+        let mut paper = PaperLearner::<_, 4, 1, 32>::new(
+            &model,
+            acrobot::x0(),
+            acrobot::xf(),
+            &guess(),
+            LearnSettings::default(),
+        )
+        .unwrap();
         learn(&mut paper, &mut plant(sigma), 1000);
         let s = paper.next_schedule();
         assert!((s.tf() - 7.5930).abs() / 7.5930 <= 2e-3);
-        assert!(plant_error(&s) <= 20.0 * sigma, "σ {sigma}: {}", plant_error(&s));
+        assert!(
+            plant_error(&s) <= 20.0 * sigma,
+            "σ {sigma}: {}",
+            plant_error(&s)
+        );
     }
 }
 
@@ -125,28 +206,48 @@ fn perturbation_trials_move_the_paper_learner_to_the_true_optimum() {
         jacobian: JacobianSource::Perturbation { step: 1e-6 },
         ..LearnSettings::default()
     };
-    let mut learner = PaperLearner::<_, 4, 1, 32>::new(&model, acrobot::x0(), acrobot::xf(), &start, settings).unwrap();
+    let mut learner =
+        PaperLearner::<_, 4, 1, 32>::new(&model, acrobot::x0(), acrobot::xf(), &start, settings)
+            .unwrap();
     let trials = learn(&mut learner, &mut plant(0.0), 4000);
     let learned = learner.next_schedule();
     let truth = true_tf();
-    assert!((learned.tf() - truth).abs() / truth <= 5e-4, "{} vs {truth} after {trials} trials", learned.tf());
+    assert!(
+        (learned.tf() - truth).abs() / truth <= 5e-4,
+        "{} vs {truth} after {trials} trials",
+        learned.tf()
+    );
     assert!(plant_error(&learned) <= 1e-6);
 }
 
 #[test]
 fn a_bad_measurement_is_refused_and_changes_nothing() {
     let model = nominal();
-    let mut learner = PaperLearner::<_, 4, 1, 32>::new(&model, acrobot::x0(), acrobot::xf(), &guess(), LearnSettings::default()).unwrap();
+    let mut learner = PaperLearner::<_, 4, 1, 32>::new(
+        &model,
+        acrobot::x0(),
+        acrobot::xf(),
+        &guess(),
+        LearnSettings::default(),
+    )
+    .unwrap();
     let mut m = M::new();
     plant(0.0).run(0, &learner.next_schedule(), &mut m).unwrap();
     let before = learner.state().clone();
     // A non-finite sample.
     let mut bad = M::new();
     for (i, (t, x)) in m.times().iter().zip(m.states()).enumerate() {
-        let x = if i == 100 { Vector4::new(f64::NAN, 0.0, 0.0, 0.0) } else { *x };
+        let x = if i == 100 {
+            Vector4::new(f64::NAN, 0.0, 0.0, 0.0)
+        } else {
+            *x
+        };
         bad.push(*t, &x).unwrap();
     }
-    assert!(matches!(learner.record(&bad), Err(Error::BadMeasurement { .. })));
+    assert!(matches!(
+        learner.record(&bad),
+        Err(Error::BadMeasurement { .. })
+    ));
     // A trial that stopped early.
     let mut short = M::new();
     for (t, x) in m.times().iter().zip(m.states()).take(50) {

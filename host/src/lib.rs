@@ -1,1 +1,32 @@
-//! The std side of mintime.
+//! The std side of mintime: the `mintime` command line.
+//!
+//! - [`cli`]: argument types (clap derive) and their syntax checks;
+//! - [`models`]: the model registry (`--model`, `--param`);
+//! - [`commands`]: `solve`, `simulate`, `verify`, `models`, `learn`;
+//! - [`learning`]: the resumable learning session and Table 1;
+//! - [`output`]: the reports, as one JSON object or a human summary;
+//! - [`error`]: failures, rendered as one line, and their exit codes
+//!   (2 for usage errors, 1 for runtime failures).
+
+pub mod cli;
+pub mod commands;
+pub mod error;
+pub mod learning;
+pub mod models;
+pub mod output;
+
+use std::io::Write;
+
+pub use cli::{Cli, Command};
+pub use error::CliError;
+
+/// Runs a parsed command line, writing its report to `out`.
+pub fn run(cli: &Cli, out: &mut dyn Write) -> Result<(), CliError> {
+    match &cli.command {
+        Command::Solve(args) => commands::solve::run(args, out),
+        Command::Simulate(args) => commands::simulate::run(args, out),
+        Command::Verify(args) => commands::verify::run(args, out),
+        Command::Models(args) => commands::models::run(args, out),
+        Command::Learn(args) => commands::learn::run(args, out),
+    }
+}

@@ -50,12 +50,19 @@ pub struct ExactLearner<'a, M, const N: usize, const R: usize, const P: usize, c
     state: LearnerState<K>,
 }
 
-impl<'a, M, const N: usize, const R: usize, const P: usize, const K: usize> ExactLearner<'a, M, N, R, P, K>
+impl<'a, M, const N: usize, const R: usize, const P: usize, const K: usize>
+    ExactLearner<'a, M, N, R, P, K>
 where
     M: Identifiable<N, R, P>,
 {
     /// A learner starting from `initial` with the nominal model.
-    pub fn new(nominal: &'a M, x0: SVector<f64, N>, xf: SVector<f64, N>, initial: &Schedule<K>, settings: LearnSettings) -> Result<Self, Error> {
+    pub fn new(
+        nominal: &'a M,
+        x0: SVector<f64, N>,
+        xf: SVector<f64, N>,
+        initial: &Schedule<K>,
+        settings: LearnSettings,
+    ) -> Result<Self, Error> {
         initial.validate()?;
         let mut parameters = Vec::new();
         for p in nominal.parameters() {
@@ -76,7 +83,13 @@ where
     }
 
     /// A learner continuing from a saved state.
-    pub fn resume(nominal: &'a M, x0: SVector<f64, N>, xf: SVector<f64, N>, state: LearnerState<K>, settings: LearnSettings) -> Result<Self, Error> {
+    pub fn resume(
+        nominal: &'a M,
+        x0: SVector<f64, N>,
+        xf: SVector<f64, N>,
+        state: LearnerState<K>,
+        settings: LearnSettings,
+    ) -> Result<Self, Error> {
         settings.validate()?;
         crate::error::check_finite(x0.as_slice(), "initial state")?;
         crate::error::check_finite(xf.as_slice(), "target state")?;
@@ -105,7 +118,8 @@ where
     }
 }
 
-impl<M, const N: usize, const R: usize, const P: usize, const K: usize> Learner<N, K> for ExactLearner<'_, M, N, R, P, K>
+impl<M, const N: usize, const R: usize, const P: usize, const K: usize> Learner<N, K>
+    for ExactLearner<'_, M, N, R, P, K>
 where
     M: Identifiable<N, R, P>,
 {
@@ -113,14 +127,18 @@ where
         self.state.schedule.normalized()
     }
 
-    fn record<const S: usize>(&mut self, measurement: &Measurement<N, S>) -> Result<TrialOutcome, Error> {
+    fn record<const S: usize>(
+        &mut self,
+        measurement: &Measurement<N, S>,
+    ) -> Result<TrialOutcome, Error> {
         let ran = self.state.schedule.normalized();
         measurement.validate(ran.tf())?;
         let terminal = measurement.terminal();
         let (e_max, e_l1) = norms(&(terminal - self.xf));
         // 1. Identify, warm-started at the current estimate; running mean.
         let current = self.identified()?;
-        let (estimate, _) = identify::<M, N, R, P, K, S>(&current, &ran, measurement, &self.settings.identify)?;
+        let (estimate, _) =
+            identify::<M, N, R, P, K, S>(&current, &ran, measurement, &self.settings.identify)?;
         crate::error::check_finite(&estimate, "identified parameters")?;
         let weight = 1.0 / (self.state.estimates + 1) as f64;
         let mut mean = [0.0; P];
@@ -129,12 +147,20 @@ where
         }
         let model = self.nominal.with_parameters(&mean)?;
         // 2. The bias of the identified model at the schedule that ran.
-        let mut integrator = Dopri5::new(self.settings.solver.tolerances, self.settings.solver.sensitivity)?;
+        let mut integrator = Dopri5::new(
+            self.settings.solver.tolerances,
+            self.settings.solver.sensitivity,
+        )?;
         let predicted = simulate::<M, N, R, K>(&model, &self.x0, &ran, &mut integrator)?;
         // The terminal state is estimated from the last samples, each carried
         // to tf by the identified model: the noise of one sample is averaged
         // down without lagging behind the schedule.
-        let estimate_tf = terminal_estimate::<M, N, R, K, S>(&model, &ran, measurement, self.settings.identify.terminal_samples)?;
+        let estimate_tf = terminal_estimate::<M, N, R, K, S>(
+            &model,
+            &ran,
+            measurement,
+            self.settings.identify.terminal_samples,
+        )?;
         let bias = estimate_tf - predicted;
         // 3. Re-solve with the shifted target.
         let problem = Problem {
@@ -182,22 +208,27 @@ where
     }
 }
 
-/// The largest change of an interval between two schedules of the same
-/// pattern; infinite when the patterns differ.
+/// The largest change of an interval between two schedules; when the
+/// patterns differ (an interval appeared or vanished), the longest interval
+/// of either, since that whole interval changed.
 fn largest_change<const K: usize>(a: &Schedule<K>, b: &Schedule<K>) -> f64 {
     let (a, b) = (a.normalized(), b.normalized());
-    if a.len() != b.len() {
-        return f64::INFINITY;
+    let same_pattern = a.len() == b.len()
+        && a.arcs()
+            .iter()
+            .zip(b.arcs())
+            .all(|(x, y)| x.level == y.level && x.input == y.input);
+    if same_pattern {
+        a.arcs()
+            .iter()
+            .zip(b.arcs())
+            .map(|(x, y)| (x.duration - y.duration).abs())
+            .fold(0.0, f64::max)
+    } else {
+        a.arcs()
+            .iter()
+            .chain(b.arcs())
+            .map(|x| x.duration)
+            .fold(0.0, f64::max)
     }
-    a.arcs()
-        .iter()
-        .zip(b.arcs())
-        .map(|(x, y)| {
-            if x.level != y.level || x.input != y.input {
-                f64::INFINITY
-            } else {
-                (x.duration - y.duration).abs()
-            }
-        })
-        .fold(0.0, f64::max)
 }

@@ -25,7 +25,9 @@ use crate::trajectory::{input_vector, Plan};
 use crate::{ControlAffine, Error};
 
 /// A model family with `P` identifiable parameters.
-pub trait Identifiable<const N: usize, const R: usize, const P: usize>: ControlAffine<f64, N, R> + Sized {
+pub trait Identifiable<const N: usize, const R: usize, const P: usize>:
+    ControlAffine<f64, N, R> + Sized
+{
     /// The current parameter vector.
     fn parameters(&self) -> [f64; P];
     /// A model of the same family with other parameters (validated).

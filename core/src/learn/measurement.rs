@@ -185,10 +185,16 @@ mod tests {
         assert!(m.validate(2.0).is_err());
         let mut bad = m.clone();
         bad.push(1.01, &Vector2::new(f64::NAN, 0.0)).unwrap();
-        assert!(matches!(bad.validate(1.01), Err(Error::BadMeasurement { .. })));
+        assert!(matches!(
+            bad.validate(1.01),
+            Err(Error::BadMeasurement { .. })
+        ));
         let mut small = Measurement::<2, 2>::new();
         small.push(0.0, &Vector2::zeros()).unwrap();
         small.push(0.1, &Vector2::zeros()).unwrap();
-        assert!(matches!(small.push(0.2, &Vector2::zeros()), Err(Error::Capacity { .. })));
+        assert!(matches!(
+            small.push(0.2, &Vector2::zeros()),
+            Err(Error::Capacity { .. })
+        ));
     }
 }

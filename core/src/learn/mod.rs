@@ -35,7 +35,7 @@ use heapless::Vec;
 use crate::schedule::Schedule;
 use crate::solver::Settings;
 use crate::Error;
-pub use identify::{IdentifySettings, Identifiable};
+pub use identify::{Identifiable, IdentifySettings};
 pub use measurement::Measurement;
 pub use plant::{Plant, SimulatedPlant};
 
@@ -101,7 +101,11 @@ impl LearnSettings {
                 });
             }
         }
-        if !(self.terminal_tol.is_finite() && self.terminal_tol > 0.0 && self.step_tol.is_finite() && self.step_tol > 0.0) {
+        if !(self.terminal_tol.is_finite()
+            && self.terminal_tol > 0.0
+            && self.step_tol.is_finite()
+            && self.step_tol > 0.0)
+        {
             return Err(Error::InvalidSettings {
                 reason: "learning tolerances must be positive",
             });
@@ -141,7 +145,8 @@ pub struct TrialOutcome {
     /// `‖x_m(tf) − xf‖₁` (the paper's Table 1 norm).
     pub terminal_error_l1: f64,
     /// Paper learner: `‖(I − A_c⁺A_c)∇w‖∞`; exact: the largest change of an
-    /// interval made by this update.
+    /// interval made by this update. Always finite (the state file is
+    /// JSON).
     pub step: f64,
     /// Whether the schedule was updated (false for perturbation trials and
     /// once converged).
@@ -157,7 +162,10 @@ pub trait Learner<const N: usize, const K: usize> {
     fn next_schedule(&self) -> Schedule<K>;
     /// Takes the measurement of the trial that ran [`Self::next_schedule`].
     /// A bad measurement is an error and leaves the learner unchanged.
-    fn record<const S: usize>(&mut self, measurement: &Measurement<N, S>) -> Result<TrialOutcome, Error>;
+    fn record<const S: usize>(
+        &mut self,
+        measurement: &Measurement<N, S>,
+    ) -> Result<TrialOutcome, Error>;
     /// The state to save.
     fn state(&self) -> &LearnerState<K>;
 }

@@ -3,7 +3,9 @@
 use heapless::Vec;
 use nalgebra::SVector;
 
-use super::{norms, JacobianSource, LearnSettings, Learner, LearnerState, Measurement, TrialOutcome};
+use super::{
+    norms, JacobianSource, LearnSettings, Learner, LearnerState, Measurement, TrialOutcome,
+};
 use crate::integrate::Dopri5;
 use crate::schedule::Schedule;
 use crate::solver::{fixed_gain_update, linearize, prepare};
@@ -30,7 +32,13 @@ where
     M: ControlAffine<f64, N, R>,
 {
     /// A learner starting from `initial`.
-    pub fn new(model: &'a M, x0: SVector<f64, N>, xf: SVector<f64, N>, initial: &Schedule<K>, settings: LearnSettings) -> Result<Self, Error> {
+    pub fn new(
+        model: &'a M,
+        x0: SVector<f64, N>,
+        xf: SVector<f64, N>,
+        initial: &Schedule<K>,
+        settings: LearnSettings,
+    ) -> Result<Self, Error> {
         initial.validate()?;
         let state = LearnerState {
             trial: 0,
@@ -44,7 +52,13 @@ where
     }
 
     /// A learner continuing from a saved state.
-    pub fn resume(model: &'a M, x0: SVector<f64, N>, xf: SVector<f64, N>, state: LearnerState<K>, settings: LearnSettings) -> Result<Self, Error> {
+    pub fn resume(
+        model: &'a M,
+        x0: SVector<f64, N>,
+        xf: SVector<f64, N>,
+        state: LearnerState<K>,
+        settings: LearnSettings,
+    ) -> Result<Self, Error> {
         settings.validate()?;
         crate::error::check_finite(x0.as_slice(), "initial state")?;
         crate::error::check_finite(xf.as_slice(), "target state")?;
@@ -73,10 +87,21 @@ where
         s
     }
 
-    fn update(&mut self, terminal: SVector<f64, N>, outcome: &mut TrialOutcome) -> Result<(), Error> {
+    fn update(
+        &mut self,
+        terminal: SVector<f64, N>,
+        outcome: &mut TrialOutcome,
+    ) -> Result<(), Error> {
         let (k_r, k_n) = self.settings.gains;
-        let lin = linearize(&self.eval, &self.state.schedule, Some((k_r, k_n)), &self.settings.solver);
-        let pg = (0..lin.len()).map(|c| lin.projected_gradient[c].abs()).fold(0.0, f64::max);
+        let lin = linearize(
+            &self.eval,
+            &self.state.schedule,
+            Some((k_r, k_n)),
+            &self.settings.solver,
+        );
+        let pg = (0..lin.len())
+            .map(|c| lin.projected_gradient[c].abs())
+            .fold(0.0, f64::max);
         outcome.step = pg;
         let e = (terminal - self.xf).amax();
         if e <= self.settings.terminal_tol && pg <= self.settings.step_tol {
@@ -84,25 +109,32 @@ where
             outcome.converged = true;
             return Ok(());
         }
-        self.state.schedule = fixed_gain_update(&self.state.schedule, &lin, k_r, k_n, &self.settings.solver)?;
+        self.state.schedule =
+            fixed_gain_update(&self.state.schedule, &lin, k_r, k_n, &self.settings.solver)?;
         self.state.converged = false;
         outcome.updated = true;
         Ok(())
     }
 }
 
-impl<M, const N: usize, const R: usize, const K: usize> Learner<N, K> for PaperLearner<'_, M, N, R, K>
+impl<M, const N: usize, const R: usize, const K: usize> Learner<N, K>
+    for PaperLearner<'_, M, N, R, K>
 where
     M: ControlAffine<f64, N, R>,
 {
     fn next_schedule(&self) -> Schedule<K> {
         match (&self.round, self.settings.jacobian) {
-            (Some((_, cols)), JacobianSource::Perturbation { step }) => self.perturbed(cols.len(), step).normalized(),
+            (Some((_, cols)), JacobianSource::Perturbation { step }) => {
+                self.perturbed(cols.len(), step).normalized()
+            }
             _ => self.state.schedule.normalized(),
         }
     }
 
-    fn record<const S: usize>(&mut self, measurement: &Measurement<N, S>) -> Result<TrialOutcome, Error> {
+    fn record<const S: usize>(
+        &mut self,
+        measurement: &Measurement<N, S>,
+    ) -> Result<TrialOutcome, Error> {
         let ran = self.next_schedule();
         measurement.validate(ran.tf())?;
         let terminal = measurement.terminal();
@@ -119,7 +151,15 @@ where
         };
         match self.settings.jacobian {
             JacobianSource::Model => {
-                evaluate::<M, N, R, K>(self.model, &self.x0, &self.xf, &self.state.schedule, &mut self.integrator, Some(measurement), &mut self.eval)?;
+                evaluate::<M, N, R, K>(
+                    self.model,
+                    &self.x0,
+                    &self.xf,
+                    &self.state.schedule,
+                    &mut self.integrator,
+                    Some(measurement),
+                    &mut self.eval,
+                )?;
                 self.update(terminal, &mut outcome)?;
             }
             JacobianSource::Perturbation { step } => match self.round.take() {
@@ -143,7 +183,8 @@ where
                             self.eval.residual[r] = base[r] - self.xf[r];
                         }
                         for j in 1..R {
-                            self.eval.residual[N + j - 1] = self.state.schedule.tf_of(j) - self.state.schedule.tf_of(0);
+                            self.eval.residual[N + j - 1] =
+                                self.state.schedule.tf_of(j) - self.state.schedule.tf_of(0);
                         }
                         for (i, arc) in self.state.schedule.arcs().iter().enumerate() {
                             for r in 0..N {

@@ -15,7 +15,12 @@ use crate::{ControlAffine, Error};
 pub trait Plant<const N: usize, const K: usize, const S: usize> {
     /// Runs `schedule` as trial number `trial` and fills `out` with the
     /// samples (the last one at `tf` is the terminal state).
-    fn run(&mut self, trial: usize, schedule: &Schedule<K>, out: &mut Measurement<N, S>) -> Result<(), Error>;
+    fn run(
+        &mut self,
+        trial: usize,
+        schedule: &Schedule<K>,
+        out: &mut Measurement<N, S>,
+    ) -> Result<(), Error>;
 }
 
 /// A small, seedable generator (SplitMix64) for reproducible noise.
@@ -67,7 +72,13 @@ pub struct SimulatedPlant<M, const N: usize, const R: usize> {
 impl<M, const N: usize, const R: usize> SimulatedPlant<M, N, R> {
     /// A plant from a model, its initial state, the sample period and the
     /// noise level (`0` for exact measurements).
-    pub fn new(model: M, x0: SVector<f64, N>, period: f64, noise: f64, seed: u64) -> Result<Self, Error> {
+    pub fn new(
+        model: M,
+        x0: SVector<f64, N>,
+        period: f64,
+        noise: f64,
+        seed: u64,
+    ) -> Result<Self, Error> {
         crate::error::check_finite(x0.as_slice(), "plant initial state")?;
         if !(period.is_finite() && period > 0.0) {
             return Err(Error::InvalidSettings {
@@ -106,13 +117,20 @@ impl<M, const N: usize, const R: usize> SimulatedPlant<M, N, R> {
     }
 }
 
-impl<M, const N: usize, const R: usize, const K: usize, const S: usize> Plant<N, K, S> for SimulatedPlant<M, N, R>
+impl<M, const N: usize, const R: usize, const K: usize, const S: usize> Plant<N, K, S>
+    for SimulatedPlant<M, N, R>
 where
     M: ControlAffine<f64, N, R>,
 {
-    fn run(&mut self, trial: usize, schedule: &Schedule<K>, out: &mut Measurement<N, S>) -> Result<(), Error> {
+    fn run(
+        &mut self,
+        trial: usize,
+        schedule: &Schedule<K>,
+        out: &mut Measurement<N, S>,
+    ) -> Result<(), Error> {
         out.clear();
-        let mut rng = SplitMix64::new(self.seed ^ (trial as u64).wrapping_mul(0xD1B5_4A32_D192_ED03));
+        let mut rng =
+            SplitMix64::new(self.seed ^ (trial as u64).wrapping_mul(0xD1B5_4A32_D192_ED03));
         let noise = self.noise;
         let mut overflow = None;
         simulate_sampled::<M, N, R, K>(

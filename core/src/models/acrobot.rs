@@ -122,22 +122,24 @@ impl Parameters for AcrobotParams {
         })
     }
 
-    fn with(&self, name: &str, value: f64) -> Result<Self, Error> {
+    fn with_all(&self, changes: &[(&str, f64)]) -> Result<Self, Error> {
         let mut p = *self;
-        let slot = match name {
-            "m1" => &mut p.m1,
-            "m2" => &mut p.m2,
-            "l1" => &mut p.l1,
-            "l2" => &mut p.l2,
-            "lc1" => &mut p.lc1,
-            "lc2" => &mut p.lc2,
-            "i1" => &mut p.i1,
-            "i2" => &mut p.i2,
-            "g" => &mut p.g,
-            "u_max" => &mut p.u_max,
-            _ => return Err(Error::UnknownParameter),
-        };
-        *slot = value;
+        for &(name, value) in changes {
+            let slot = match name {
+                "m1" => &mut p.m1,
+                "m2" => &mut p.m2,
+                "l1" => &mut p.l1,
+                "l2" => &mut p.l2,
+                "lc1" => &mut p.lc1,
+                "lc2" => &mut p.lc2,
+                "i1" => &mut p.i1,
+                "i2" => &mut p.i2,
+                "g" => &mut p.g,
+                "u_max" => &mut p.u_max,
+                _ => return Err(Error::UnknownParameter),
+            };
+            *slot = value;
+        }
         Acrobot::<f64>::new(p)?;
         Ok(p)
     }

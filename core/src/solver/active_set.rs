@@ -27,7 +27,9 @@ pub fn tidy<const K: usize>(schedule: &Schedule<K>, zero: f64) -> Result<Schedul
     for j in 0..schedule.inputs() {
         let arcs = merged.arcs_of(j);
         let Some(last) = arcs.last() else {
-            return Err(Error::EmptySchedule);
+            return Err(Error::InvalidSchedule {
+                reason: "every interval of an input shrank to zero length",
+            });
         };
         for arc in arcs {
             out.push(*arc)?;

@@ -58,7 +58,11 @@ pub struct Settings {
     pub strategy: Strategy,
     /// Integrator tolerances.
     pub tolerances: Tolerances,
-    /// State-transition matrix by (10) or by the discrete map (14).
+    /// State-transition matrix by (10) or by the discrete map (14). The
+    /// default is (14): steps are chosen by the state alone, exactly as a
+    /// plain simulation chooses them, so the terminal state the search
+    /// reports is the one [`crate::trajectory::simulate`] gives, and `A`
+    /// is the exact derivative of the map the search drives to `xf`.
     pub sensitivity: Sensitivity,
     /// Iteration limit.
     pub max_iterations: usize,
@@ -82,7 +86,7 @@ impl Default for Settings {
         Self {
             strategy: Strategy::Newton,
             tolerances: Tolerances::default(),
-            sensitivity: Sensitivity::Variational,
+            sensitivity: Sensitivity::DiscreteMap,
             max_iterations: 200,
             feasibility_tol: 1e-11,
             optimality_tol: 1e-8,
@@ -217,7 +221,12 @@ fn sum_abs<const K: usize>(v: &Column<K>, n: usize) -> f64 {
 
 /// Applies `α p` (free coordinates) to the schedule's durations, clamping
 /// at zero.
-fn apply<const K: usize>(schedule: &Schedule<K>, lin: &Linearization<K>, p: &Column<K>, alpha: f64) -> Schedule<K> {
+fn apply<const K: usize>(
+    schedule: &Schedule<K>,
+    lin: &Linearization<K>,
+    p: &Column<K>,
+    alpha: f64,
+) -> Schedule<K> {
     let mut out = schedule.clone();
     for (c, &i) in lin.free.iter().enumerate() {
         let arc = &mut out.arcs_mut()[i];
@@ -227,7 +236,11 @@ fn apply<const K: usize>(schedule: &Schedule<K>, lin: &Linearization<K>, p: &Col
 }
 
 impl<const N: usize, const K: usize> Workspace<N, K> {
-    fn residual<M, const R: usize>(&mut self, problem: &Problem<'_, M, N>, s: &Schedule<K>) -> Result<Column<K>, Error>
+    fn residual<M, const R: usize>(
+        &mut self,
+        problem: &Problem<'_, M, N>,
+        s: &Schedule<K>,
+    ) -> Result<Column<K>, Error>
     where
         M: ControlAffine<f64, N, R>,
     {
@@ -243,12 +256,24 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
         Ok(e)
     }
 
-    fn evaluate<M, const R: usize>(&mut self, problem: &Problem<'_, M, N>, s: &Schedule<K>) -> Result<(), Error>
+    fn evaluate<M, const R: usize>(
+        &mut self,
+        problem: &Problem<'_, M, N>,
+        s: &Schedule<K>,
+    ) -> Result<(), Error>
     where
         M: ControlAffine<f64, N, R>,
     {
         self.passes += 1;
-        evaluate::<M, N, R, K>(problem.model, &problem.x0, &problem.xf, s, &mut self.integrator, None, &mut self.eval)
+        evaluate::<M, N, R, K>(
+            problem.model,
+            &problem.x0,
+            &problem.xf,
+            s,
+            &mut self.integrator,
+            None,
+            &mut self.eval,
+        )
     }
 
     /// Forward-difference Hessian of the Lagrangian over the free intervals.
@@ -322,7 +347,12 @@ pub fn linearize<const N: usize, const K: usize>(
         for (i, arc) in schedule.arcs().iter().enumerate() {
             held[i] = arc.duration == 0.0;
         }
-        let lin = Linearization::new(eval, schedule, &active_set::free_mask(schedule, &held), settings.rank_tol);
+        let lin = Linearization::new(
+            eval,
+            schedule,
+            &active_set::free_mask(schedule, &held),
+            settings.rank_tol,
+        );
         let mut release = None;
         let mut most = -RELEASE_THRESHOLD;
         for (i, arc) in schedule.arcs().iter().enumerate() {
@@ -341,7 +371,12 @@ pub fn linearize<const N: usize, const K: usize>(
         return match release {
             Some(i) => {
                 held[i] = false;
-                Linearization::new(eval, schedule, &active_set::free_mask(schedule, &held), settings.rank_tol)
+                Linearization::new(
+                    eval,
+                    schedule,
+                    &active_set::free_mask(schedule, &held),
+                    settings.rank_tol,
+                )
             }
             None => lin,
         };
@@ -396,12 +431,18 @@ pub fn fixed_gain_update<const K: usize>(
     k_n: f64,
     settings: &Settings,
 ) -> Result<Schedule<K>, Error> {
-    prepare(&apply(schedule, lin, &lin.paper_step(k_r, k_n), 1.0), settings)
+    prepare(
+        &apply(schedule, lin, &lin.paper_step(k_r, k_n), 1.0),
+        settings,
+    )
 }
 
 /// Prepares a schedule for the search: deletion of zero-length intervals,
 /// merging, and the trailing intervals when `settings.add_intervals`.
-pub fn prepare<const K: usize>(schedule: &Schedule<K>, settings: &Settings) -> Result<Schedule<K>, Error> {
+pub fn prepare<const K: usize>(
+    schedule: &Schedule<K>,
+    settings: &Settings,
+) -> Result<Schedule<K>, Error> {
     if settings.add_intervals {
         active_set::tidy(schedule, 1e-12 * schedule.tf().max(1.0))
     } else {
@@ -484,7 +525,10 @@ where
             intervals: schedule.len(),
             free: lin.len(),
         });
-        if best.as_ref().is_none_or(|(f, t, _)| feas < *f || (feas == *f && schedule.tf() < *t)) {
+        if best
+            .as_ref()
+            .is_none_or(|(f, t, _)| feas < *f || (feas == *f && schedule.tf() < *t))
+        {
             best = Some((feas, schedule.tf(), schedule.clone()));
         }
         // Stalled: infeasible, and the residual has not fallen by a
@@ -514,9 +558,12 @@ where
         let next = match gains {
             Some((k_r, k_n)) => fixed_gain_update(&schedule, &lin, k_r, k_n, settings)?,
             None => {
-                let hess = ws.lagrangian_hessian::<M, R>(problem, &schedule, &lin, settings.hessian_step)?;
+                let hess =
+                    ws.lagrangian_hessian::<M, R>(problem, &schedule, &lin, settings.hessian_step)?;
                 let p = lin.newton_step(&hess);
-                match newton_line_search::<M, N, R, K>(&mut ws, problem, &schedule, &lin, &p, &mut mu)? {
+                match newton_line_search::<M, N, R, K>(
+                    &mut ws, problem, &schedule, &lin, &p, &mut mu,
+                )? {
                     Some(s) => s,
                     None => {
                         status = Status::Stalled;
@@ -579,7 +626,9 @@ where
     } else {
         0.0
     };
-    *mu = mu.max(1.1 * max_abs(&lin.multipliers, rows) + 1e-3).max(needed);
+    *mu = mu
+        .max(1.1 * max_abs(&lin.multipliers, rows) + 1e-3)
+        .max(needed);
     let phi0 = schedule.tf() + *mu * e1;
     let slope = slope_tf - *mu * e1;
     let mut alpha_max: f64 = 1.0;

@@ -54,7 +54,12 @@ impl<const K: usize> Linearization<K> {
         rank_tol: RankTolerance,
     ) -> Self {
         let mut free: Vec<usize, K> = Vec::new();
-        for (i, _) in schedule.arcs().iter().enumerate().filter(|(i, _)| free_mask[*i]) {
+        for (i, _) in schedule
+            .arcs()
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| free_mask[*i])
+        {
             let _ = free.push(i); // at most K intervals
         }
         let mut jacobian = Block::<K>::zeros();
@@ -63,7 +68,11 @@ impl<const K: usize> Linearization<K> {
             for r in 0..eval.rows {
                 jacobian[(r, c)] = eval.jacobian[(r, i)];
             }
-            cost_gradient[c] = if schedule.arcs()[i].input == 0 { 1.0 } else { 0.0 };
+            cost_gradient[c] = if schedule.arcs()[i].input == 0 {
+                1.0
+            } else {
+                0.0
+            };
         }
         let svd = RowSvd::new(&jacobian, eval.rows, free.len(), rank_tol);
         let correction = -svd.solve(&eval.residual);

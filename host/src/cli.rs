@@ -1,0 +1,349 @@
+//! Argument types of the `mintime` command line (clap derive).
+//!
+//! Syntax is checked here, by clap value parsers, so that a malformed
+//! `--param` or interval list is a usage error (exit code 2). Whether a
+//! parameter name belongs to the chosen model, and whether a schedule fits
+//! the model and the capacity, is checked once the model is known.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// Minimum-time bang-bang control after Sadegh & Driessen.
+#[derive(Debug, Parser)]
+#[command(name = "mintime", version)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Search for the minimum-time schedule and check it against Pontryagin.
+    Solve(SolveArgs),
+    /// Run a signed schedule from x0 and print the terminal state.
+    Simulate(ScheduleArgs),
+    /// The Pontryagin report (λ(0), H, switching-function verdicts) of a schedule.
+    Verify(ScheduleArgs),
+    /// List the models and their parameters (with defaults).
+    Models(OutputArgs),
+    /// Learn the acrobot swing-up with the plant in the loop (eq. 12),
+    /// and print the paper's Table 1 beside ours.
+    Learn(LearnArgs),
+}
+
+/// `--learner`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum LearnerArg {
+    /// The paper's update (12): feasible on the plant, optimal for the model.
+    Paper,
+    /// Identify the parameters from each trial and re-solve: the plant's optimum.
+    Exact,
+}
+
+/// `--jacobian` (paper learner).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum JacobianArg {
+    /// The model's Jacobian along the measured trajectory.
+    Model,
+    /// Forward differences over perturbation trials on the plant.
+    Perturbation,
+}
+
+/// `mintime learn`.
+#[derive(Clone, Debug, Args)]
+pub struct LearnArgs {
+    /// Set a model parameter (repeatable); default: the nominal acrobot.
+    #[arg(long = "model-param", value_name = "NAME=VALUE", value_parser = parse_param)]
+    pub model_params: Vec<Param>,
+    /// Set a simulated plant parameter (repeatable); default: m1 = m2 = 1.4.
+    #[arg(long = "plant-param", value_name = "NAME=VALUE", value_parser = parse_param)]
+    pub plant_params: Vec<Param>,
+    /// Which learner.
+    #[arg(long, value_enum, default_value_t = LearnerArg::Paper)]
+    pub learner: LearnerArg,
+    /// Trials at most (resumed ones included).
+    #[arg(long, default_value_t = 3000)]
+    pub trials: usize,
+    /// Standard deviation of the measurement noise on every sampled state.
+    #[arg(long, default_value_t = 0.0, value_parser = parse_finite)]
+    pub noise: f64,
+    /// Seed of the measurement noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Sample period of the measurement (s).
+    #[arg(long, default_value_t = 0.01, value_parser = parse_finite)]
+    pub period: f64,
+    /// Gain k_r of the paper learner.
+    #[arg(long, default_value_t = 0.05, value_parser = parse_finite)]
+    pub kr: f64,
+    /// Gain k_n of the paper learner.
+    #[arg(long, default_value_t = 0.0125, value_parser = parse_finite)]
+    pub kn: f64,
+    /// Where the paper learner's Jacobian comes from.
+    #[arg(long, value_enum, default_value_t = JacobianArg::Model)]
+    pub jacobian: JacobianArg,
+    /// Perturbation of one interval for `--jacobian perturbation` (s).
+    #[arg(long, default_value_t = 1e-6, value_parser = parse_finite)]
+    pub perturbation: f64,
+    /// Attempts per trial before the run stops (state saved).
+    #[arg(long, default_value_t = 3)]
+    pub retries: usize,
+    /// Save the learning state here after every trial, and resume from it.
+    #[arg(long, value_name = "FILE")]
+    pub state: Option<std::path::PathBuf>,
+    /// `--json`.
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
+/// Which plant.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ModelName {
+    /// The paper's acrobot (4 states, 1 input); x0 = down at rest, xf = up at rest.
+    Acrobot,
+    /// ẋ1 = x2, ẋ2 = u (2 states, 1 input); xf = 0.
+    DoubleIntegrator,
+    /// ẋ1 = x2, ẋ2 = −x1 + u (2 states, 1 input); xf = 0.
+    HarmonicOscillator,
+    /// Two double integrators side by side (4 states, 2 inputs); xf = 0.
+    PlanarDoubleIntegrator,
+}
+
+impl ModelName {
+    /// The command-line spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ModelName::Acrobot => "acrobot",
+            ModelName::DoubleIntegrator => "double-integrator",
+            ModelName::HarmonicOscillator => "harmonic-oscillator",
+            ModelName::PlanarDoubleIntegrator => "planar-double-integrator",
+        }
+    }
+
+    /// Every model, in listing order.
+    pub const ALL: [ModelName; 4] = [
+        ModelName::Acrobot,
+        ModelName::DoubleIntegrator,
+        ModelName::HarmonicOscillator,
+        ModelName::PlanarDoubleIntegrator,
+    ];
+}
+
+/// One `--param NAME=VALUE`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Param {
+    /// The parameter's name.
+    pub name: String,
+    /// Its value (finite).
+    pub value: f64,
+}
+
+/// Signed intervals, one list per input.
+pub type SignedLists = Vec<Vec<f64>>;
+
+/// The `--initial` guess.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Initial {
+    /// The paper's 13-interval guess (acrobot only).
+    Paper,
+    /// Explicit signed intervals.
+    List(SignedLists),
+}
+
+/// `--gains`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Gains {
+    /// `Settings::default()`: feasibility step plus null-space Newton step.
+    Default,
+    /// `Settings::paper()`: eq. (8) with k_r = 0.05, k_n = 0.0125.
+    Paper,
+}
+
+/// `--sensitivity`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SensitivityArg {
+    /// The variational equation (10).
+    Variational,
+    /// The derivative of the discrete step map (14).
+    DiscreteMap,
+}
+
+/// The model and its parameters (shared by every subcommand).
+#[derive(Clone, Debug, Args)]
+pub struct ModelArgs {
+    /// The plant.
+    #[arg(long, value_enum, default_value_t = ModelName::Acrobot)]
+    pub model: ModelName,
+    /// Set a model parameter (repeatable); `mintime models` lists them.
+    #[arg(long = "param", value_name = "NAME=VALUE", value_parser = parse_param)]
+    pub params: Vec<Param>,
+}
+
+/// Integrator tolerances (shared by every subcommand).
+#[derive(Clone, Debug, Args)]
+pub struct IntegratorArgs {
+    /// Relative tolerance of the Dormand–Prince integrator [default: 1e-11].
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_finite)]
+    pub rtol: Option<f64>,
+    /// Absolute tolerance of the Dormand–Prince integrator [default: 1e-11].
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_finite)]
+    pub atol: Option<f64>,
+    /// How the state-transition matrix is computed.
+    #[arg(long, value_enum, default_value_t = SensitivityArg::DiscreteMap)]
+    pub sensitivity: SensitivityArg,
+}
+
+/// `--json`.
+#[derive(Clone, Debug, Args)]
+pub struct OutputArgs {
+    /// Print one JSON object instead of the human summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `mintime solve`.
+#[derive(Clone, Debug, Args)]
+pub struct SolveArgs {
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub model: ModelArgs,
+    /// Initial guess: `paper` (acrobot only) or signed durations such as
+    /// `-0.3,0.6,-0.3`; for two inputs `LIST;LIST`.
+    #[arg(
+        long,
+        value_name = "paper|LIST",
+        default_value = "paper",
+        allow_hyphen_values = true,
+        value_parser = parse_initial
+    )]
+    pub initial: Initial,
+    /// Step strategy: `default` (Newton) or `paper` (eq. 8, fixed gains).
+    #[arg(long, value_enum, default_value_t = Gains::Default)]
+    pub gains: Gains,
+    /// Override k_r of `--gains paper` [paper: 0.05].
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_finite)]
+    pub kr: Option<f64>,
+    /// Override k_n of `--gains paper` [paper: 0.0125].
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_finite)]
+    pub kn: Option<f64>,
+    /// Iteration limit of one search [default: 200; with `--gains paper` 20000].
+    #[arg(long)]
+    pub max_iterations: Option<usize>,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub integrator: IntegratorArgs,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub output: OutputArgs,
+}
+
+/// `mintime simulate` and `mintime verify`.
+#[derive(Clone, Debug, Args)]
+pub struct ScheduleArgs {
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub model: ModelArgs,
+    /// Signed durations such as `-0.4093,0.9676,...`; for two inputs `LIST;LIST`.
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true, value_parser = parse_lists)]
+    pub schedule: SignedLists,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub integrator: IntegratorArgs,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub output: OutputArgs,
+}
+
+/// A finite number. Rust's float parser accepts `nan` and `inf`; these are
+/// refused.
+pub fn parse_finite(text: &str) -> Result<f64, String> {
+    let t = text.trim();
+    let value: f64 = t.parse().map_err(|_| format!("'{t}' is not a number"))?;
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(format!("'{t}' is not a finite number"))
+    }
+}
+
+/// `NAME=VALUE` with a finite value.
+pub fn parse_param(text: &str) -> Result<Param, String> {
+    let (name, value) = text
+        .split_once('=')
+        .ok_or_else(|| "expected NAME=VALUE".to_string())?;
+    let name = name.trim();
+    if name.is_empty() {
+        return Err("empty parameter name".into());
+    }
+    let value = parse_finite(value).map_err(|e| format!("{name}: {e}"))?;
+    Ok(Param {
+        name: name.to_string(),
+        value,
+    })
+}
+
+/// Comma-separated signed durations, `;` between inputs. Every entry must
+/// be a finite number; signs and capacity are checked against the model.
+pub fn parse_lists(text: &str) -> Result<SignedLists, String> {
+    if text.trim().is_empty() {
+        return Err("the interval list is empty".into());
+    }
+    let mut lists = Vec::new();
+    for (j, group) in text.split(';').enumerate() {
+        if group.trim().is_empty() {
+            return Err(format!("the interval list of input {j} is empty"));
+        }
+        let mut list = Vec::new();
+        for (i, entry) in group.split(',').enumerate() {
+            if entry.trim().is_empty() {
+                return Err(format!("entry {} of input {j} is empty", i + 1));
+            }
+            list.push(
+                parse_finite(entry).map_err(|e| format!("entry {} of input {j}: {e}", i + 1))?,
+            );
+        }
+        lists.push(list);
+    }
+    Ok(lists)
+}
+
+/// `paper` or a list for [`parse_lists`].
+pub fn parse_initial(text: &str) -> Result<Initial, String> {
+    if text.trim().eq_ignore_ascii_case("paper") {
+        Ok(Initial::Paper)
+    } else {
+        parse_lists(text).map(Initial::List)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parsers_accept_and_refuse() {
+        assert_eq!(parse_param("m1=1.4").unwrap().value, 1.4);
+        assert!(parse_param("m1=nan").is_err());
+        assert!(parse_param("m1=inf").is_err());
+        assert!(parse_param("m1").is_err());
+        assert!(parse_param("=1").is_err());
+        assert!(parse_param("m1=x").is_err());
+        assert_eq!(
+            parse_lists("-0.3, 0.6,-0.3").unwrap(),
+            vec![vec![-0.3, 0.6, -0.3]]
+        );
+        assert_eq!(parse_lists("-1,1;1,-1").unwrap().len(), 2);
+        for bad in ["", " ", "1,,2", "1,nan", "1;", "a,b", "1,-inf"] {
+            assert!(parse_lists(bad).is_err(), "{bad:?}");
+        }
+        assert_eq!(parse_initial("paper").unwrap(), Initial::Paper);
+        assert!(matches!(parse_initial("1,-1").unwrap(), Initial::List(_)));
+    }
+
+    #[test]
+    fn clap_definition_is_consistent() {
+        use clap::CommandFactory;
+        Cli::command().debug_assert();
+    }
+}

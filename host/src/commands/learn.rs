@@ -1,0 +1,167 @@
+//! `mintime learn`: the paper's learning experiment (eq. 12, Table 1) on a
+//! simulated plant, through [`crate::learning::run_session`].
+
+use std::io::Write;
+
+use mintime_core::learn::{JacobianSource, SimulatedPlant};
+use mintime_core::model::Parameters;
+use mintime_core::models::{acrobot, Acrobot, AcrobotParams};
+
+use crate::cli::{JacobianArg, LearnArgs, LearnerArg, Param};
+use crate::error::CliError;
+use crate::learning::{
+    paper_table, run_session, Event, Experiment, LearnReport, LearnerKind, SessionOptions,
+};
+use crate::output::{compact, emit};
+
+fn params(
+    base: AcrobotParams,
+    changes: &[Param],
+    what: &'static str,
+) -> Result<AcrobotParams, CliError> {
+    let list: Vec<(&str, f64)> = changes.iter().map(|p| (p.name.as_str(), p.value)).collect();
+    for p in changes {
+        if !AcrobotParams::NAMES.contains(&p.name.as_str()) {
+            return Err(CliError::Usage(format!(
+                "unknown {what} parameter '{}' (expected one of: {})",
+                p.name,
+                AcrobotParams::NAMES.join(", ")
+            )));
+        }
+    }
+    base.with_all(&list).map_err(CliError::core(what))
+}
+
+/// The experiment the arguments describe.
+pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
+    let learner = match args.learner {
+        LearnerArg::Paper => LearnerKind::Paper,
+        LearnerArg::Exact => LearnerKind::Exact,
+    };
+    let mut e = Experiment::paper(learner);
+    e.model = params(e.model, &args.model_params, "model")?;
+    e.plant = params(e.plant, &args.plant_params, "plant")?;
+    e.gains = (args.kr, args.kn);
+    e.jacobian = match args.jacobian {
+        JacobianArg::Model => JacobianSource::Model,
+        JacobianArg::Perturbation => JacobianSource::Perturbation {
+            step: args.perturbation,
+        },
+    };
+    e.noise = args.noise;
+    e.seed = args.seed;
+    e.period = args.period;
+    e.settings()
+        .validate()
+        .map_err(CliError::core("learning settings"))?;
+    Ok(e)
+}
+
+/// Runs the subcommand.
+pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
+    let experiment = experiment(args)?;
+    let plant_model =
+        Acrobot::<f64>::new(experiment.plant).map_err(CliError::core("plant parameters"))?;
+    let mut plant = SimulatedPlant::<_, 4, 1>::new(
+        plant_model,
+        acrobot::x0(),
+        experiment.period,
+        experiment.noise,
+        experiment.seed,
+    )
+    .map_err(CliError::core("simulated plant"))?;
+    let options = SessionOptions {
+        trials: args.trials,
+        retries: args.retries,
+        state: args.state.clone(),
+    };
+    let json = args.output.json;
+    let mut io_error = None;
+    let mut observer = |event: &Event| {
+        if json {
+            return;
+        }
+        let line = match event {
+            Event::Resumed(n) => format!("resuming after {n} trials\n"),
+            Event::Trial(o) => format!(
+                "trial {:>4}  intervals {:>2}  tf {:.6} s  terminal error {:.3e}{}\n",
+                o.trial,
+                o.intervals,
+                o.tf,
+                o.terminal_error_l1,
+                if o.converged { "  converged" } else { "" }
+            ),
+            Event::Failed(f) => format!(
+                "trial {:>4}  attempt {} FAILED, not used: {}\n",
+                f.trial, f.attempt, f.reason
+            ),
+        };
+        if let Err(e) = out.write_all(line.as_bytes()) {
+            io_error.get_or_insert(e);
+        }
+    };
+    let report = run_session(&experiment, &mut plant, &options, &mut observer)?;
+    if let Some(e) = io_error {
+        return Err(CliError::Io(e));
+    }
+    emit(out, json, &report, human_table)
+}
+
+/// Table 1 side by side with ours.
+pub fn human_table(r: &LearnReport) -> String {
+    let mut s = String::new();
+    s.push_str(&format!(
+        "\n{} learner: {} after {} trials ({} this run, {} failed attempts), {:.2} s\n",
+        r.learner,
+        if r.converged {
+            "converged"
+        } else {
+            "NOT converged"
+        },
+        r.trials,
+        r.trials_this_run,
+        r.failed_trials,
+        r.wall_time_s
+    ));
+    s.push_str(&format!(
+        "learned intervals ({}): [{}]\n\n",
+        r.intervals.len(),
+        r.intervals
+            .iter()
+            .map(|v| format!("{v:.4}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    ));
+    s.push_str(&format!(
+        "{:<58} {:>10} {:>12}\n",
+        "Table 1", "paper", "mintime"
+    ));
+    let row =
+        |label: &str, paper: String, ours: String| format!("{label:<58} {paper:>10} {ours:>12}\n");
+    s.push_str(&row(
+        "true minimum time of the actual plant (s)",
+        format!("{:.4}", paper_table::TRUE_TF),
+        format!("{:.6}", r.true_tf),
+    ));
+    s.push_str(&row(
+        "learned minimum time (s)",
+        format!("{:.4}", paper_table::LEARNED_TF),
+        format!("{:.6}", r.learned_tf),
+    ));
+    s.push_str(&row(
+        "error of the learned time (%)",
+        format!("{:.4}", paper_table::PERCENT_ERROR),
+        format!("{:.4}", r.percent_error),
+    ));
+    s.push_str(&row(
+        "model-based schedule on the plant, terminal error (1-norm)",
+        format!("~{}", paper_table::MODEL_BASED_TERMINAL_ERROR),
+        compact(r.model_based_terminal_error),
+    ));
+    s.push_str(&row(
+        "learned schedule on the plant, terminal error (1-norm)",
+        "-".into(),
+        format!("{:.3e}", r.terminal_error),
+    ));
+    s
+}

@@ -1,0 +1,287 @@
+//! `mintime learn`: the paper's experiment, the exact learner, resuming
+//! after a kill, and trials that fail.
+
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use mintime_core::learn::{Measurement, Plant, SimulatedPlant};
+use mintime_core::models::{acrobot, Acrobot, AcrobotParams};
+use mintime_core::Error;
+use mintime_host::learning::{
+    run_session, Event, Experiment, LearnerKind, Sched, SessionOptions, CAPACITY, SAMPLES,
+};
+use serde_json::Value;
+
+fn mintime(args: &[&str]) -> Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_mintime"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mintime-learn-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_file(&dir);
+    dir
+}
+
+fn intervals(v: &Value) -> Vec<f64> {
+    v["intervals"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+#[test]
+fn paper_and_exact_learners_on_the_command_line() {
+    let paper = mintime(&["learn", "--json"]);
+    assert_eq!(paper["converged"], true);
+    let learned = paper["learned_tf"].as_f64().unwrap();
+    assert!((learned - 7.5930).abs() / 7.5930 <= 2e-3, "{learned}");
+    assert!((paper["true_tf"].as_f64().unwrap() - 7.5512).abs() <= 1e-4);
+    assert!(paper["terminal_error"].as_f64().unwrap() <= 1e-6);
+    assert_eq!(intervals(&paper).len(), 8);
+    for key in ["percent_error", "trials", "model_based_terminal_error"] {
+        assert!(paper[key].is_number(), "{key}");
+    }
+
+    let exact = mintime(&["learn", "--learner", "exact", "--json"]);
+    assert_eq!(exact["converged"], true);
+    assert!(exact["trials"].as_u64().unwrap() <= 30);
+    let (tf, truth) = (
+        exact["learned_tf"].as_f64().unwrap(),
+        exact["true_tf"].as_f64().unwrap(),
+    );
+    assert!((tf - truth).abs() / truth <= 5e-4);
+    assert!(exact["terminal_error"].as_f64().unwrap() <= 1e-6);
+}
+
+/// Kill -9 in the middle of a run, start it again: same final schedule as
+/// an uninterrupted run, to 1e-12.
+#[test]
+fn a_killed_run_resumes_and_ends_where_an_uninterrupted_one_does() {
+    for learner in ["paper", "exact"] {
+        let args = [
+            "learn",
+            "--learner",
+            learner,
+            "--noise",
+            "1e-4",
+            "--trials",
+            "400",
+            "--json",
+        ];
+        let whole = mintime(&args);
+
+        let state = temp(&format!("kill-{learner}"));
+        let state_arg = state.to_str().unwrap().to_string();
+        let mut resumed_args: Vec<&str> = args.to_vec();
+        resumed_args.extend(["--state", &state_arg]);
+        let mut child = Command::new(env!("CARGO_BIN_EXE_mintime"))
+            .args(&resumed_args)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap();
+        // Kill once a few trials are saved.
+        let want = if learner == "paper" { 50 } else { 3 };
+        let started = Instant::now();
+        loop {
+            if let Ok(text) = std::fs::read_to_string(&state) {
+                if let Ok(v) = serde_json::from_str::<Value>(&text) {
+                    if v["learner"]["trial"].as_u64().unwrap_or(0) >= want {
+                        break;
+                    }
+                }
+            }
+            assert!(started.elapsed() < Duration::from_secs(60), "no progress");
+            if child.try_wait().unwrap().is_some() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        let _ = child.kill();
+        let _ = child.wait();
+        let saved: Value = serde_json::from_str(&std::fs::read_to_string(&state).unwrap()).unwrap();
+        let at_kill = saved["learner"]["trial"].as_u64().unwrap();
+        let again = mintime(&resumed_args);
+        assert_eq!(again["trials"], whole["trials"]);
+        if at_kill < whole["trials"].as_u64().unwrap() {
+            assert!(again["trials_this_run"].as_u64().unwrap() < whole["trials"].as_u64().unwrap());
+        }
+        let (a, b) = (intervals(&whole), intervals(&again));
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(&b) {
+            assert!(
+                (x - y).abs() <= 1e-12,
+                "{learner}: {x} vs {y} (killed at trial {at_kill})"
+            );
+        }
+        let _ = std::fs::remove_file(&state);
+    }
+}
+
+/// A plant that fails on chosen trials: an error, or a NaN sample.
+struct Flaky {
+    inner: SimulatedPlant<Acrobot<f64>, 4, 1>,
+    fail_error: Vec<usize>,
+    fail_nan: Vec<usize>,
+    always_from: Option<usize>,
+}
+
+impl Plant<4, CAPACITY, SAMPLES> for Flaky {
+    fn run(
+        &mut self,
+        trial: usize,
+        schedule: &Sched,
+        out: &mut Measurement<4, SAMPLES>,
+    ) -> Result<(), Error> {
+        if self.always_from.is_some_and(|t| trial >= t) {
+            return Err(Error::Model { code: 7 });
+        }
+        if let Some(i) = self.fail_error.iter().position(|&t| t == trial) {
+            self.fail_error.remove(i);
+            return Err(Error::Model { code: 5 });
+        }
+        Plant::<4, CAPACITY, SAMPLES>::run(&mut self.inner, trial, schedule, out)?;
+        if let Some(i) = self.fail_nan.iter().position(|&t| t == trial) {
+            self.fail_nan.remove(i);
+            let (times, mut states): (Vec<f64>, Vec<_>) =
+                (out.times().to_vec(), out.states().to_vec());
+            states[10][2] = f64::NAN;
+            out.clear();
+            for (t, x) in times.iter().zip(&states) {
+                out.push(*t, x)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+fn flaky(fail_error: Vec<usize>, fail_nan: Vec<usize>, always_from: Option<usize>) -> Flaky {
+    Flaky {
+        inner: SimulatedPlant::new(
+            Acrobot::new(AcrobotParams::paper_plant()).unwrap(),
+            acrobot::x0(),
+            0.01,
+            0.0,
+            1,
+        )
+        .unwrap(),
+        fail_error,
+        fail_nan,
+        always_from,
+    }
+}
+
+#[test]
+fn failed_trials_are_reported_never_used_and_a_dead_plant_stops_cleanly() {
+    let experiment = Experiment::paper(LearnerKind::Exact);
+    let options = SessionOptions {
+        trials: 30,
+        retries: 3,
+        state: None,
+    };
+    let clean = run_session(
+        &experiment,
+        &mut flaky(vec![], vec![], None),
+        &options,
+        &mut |_| {},
+    )
+    .unwrap();
+
+    let mut failures = Vec::new();
+    let report = run_session(
+        &experiment,
+        &mut flaky(vec![1], vec![2], None),
+        &options,
+        &mut |e| {
+            if let Event::Failed(f) = e {
+                failures.push(f.reason.clone());
+            }
+        },
+    )
+    .unwrap();
+    assert_eq!(failures.len(), 2, "{failures:?}");
+    assert!(failures[0].contains("code 5"), "{}", failures[0]);
+    assert!(failures[1].contains("non-finite"), "{}", failures[1]);
+    assert_eq!(
+        report.intervals, clean.intervals,
+        "a failed trial must not change the result"
+    );
+    assert_eq!(report.failed_trials, 2);
+
+    // A plant that dies at trial 2: the run stops with its state saved, and
+    // resumes with a working plant to the same result.
+    let state = temp("dead");
+    let options = SessionOptions {
+        trials: 30,
+        retries: 3,
+        state: Some(state.clone()),
+    };
+    let err = run_session(
+        &experiment,
+        &mut flaky(vec![], vec![], Some(2)),
+        &options,
+        &mut |_| {},
+    )
+    .unwrap_err();
+    let message = err.to_string();
+    assert!(
+        message.contains("trial 2 failed 3 times") && message.contains("state saved"),
+        "{message}"
+    );
+    let resumed = run_session(
+        &experiment,
+        &mut flaky(vec![], vec![], None),
+        &options,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(resumed.intervals, clean.intervals);
+    assert_eq!(resumed.trials_this_run, clean.trials - 2);
+    let _ = std::fs::remove_file(&state);
+}
+
+#[test]
+fn a_state_file_of_another_experiment_is_refused() {
+    let state = temp("other");
+    let state_arg = state.to_str().unwrap();
+    mintime(&[
+        "learn",
+        "--learner",
+        "exact",
+        "--trials",
+        "1",
+        "--state",
+        state_arg,
+        "--json",
+    ]);
+    let out = Command::new(env!("CARGO_BIN_EXE_mintime"))
+        .args([
+            "learn",
+            "--learner",
+            "exact",
+            "--noise",
+            "1e-3",
+            "--state",
+            state_arg,
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("another experiment") && stderr.lines().count() == 1,
+        "{stderr}"
+    );
+    let _ = std::fs::remove_file(&state);
+}

@@ -1,0 +1,68 @@
+#!/usr/bin/env bash
+# Every test of the repository, in order; stops at the first failure.
+#
+#   scripts/test.sh              # all sections
+#   scripts/test.sh clippy test  # only these sections, in the order given
+#
+# Runs on a fresh Debian machine as root (CI: `bash .ci/run`, CI=true, no
+# stdin): missing tools are installed first.
+#
+# Adding a section: write a function `section_NAME` below and add NAME to
+# SECTIONS. Sections run from the repository root; `need CMD PACKAGE...`
+# installs Debian packages when CMD is missing.
+set -euo pipefail
+
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+SECTIONS=(fmt clippy test no_std doc)
+
+# shellcheck source=scripts/lib.sh
+. scripts/lib.sh
+
+# --- sections ----------------------------------------------------------------
+
+section_fmt() {
+    cargo fmt --all --check
+}
+
+section_clippy() {
+    cargo clippy --workspace --all-targets -- -D warnings
+}
+
+# Release: the solver tests are slow in debug.
+section_test() {
+    cargo test --workspace --release
+}
+
+# The core on the Cortex-M4F target (no_std, no alloc).
+section_no_std() {
+    cargo build -p mintime-core --target thumbv7em-none-eabihf --release
+}
+
+section_doc() {
+    RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
+}
+
+# --- main ----------------------------------------------------------------------
+
+main() {
+    local chosen=("$@")
+    [ ${#chosen[@]} -gt 0 ] || chosen=("${SECTIONS[@]}")
+    for name in "${chosen[@]}"; do
+        if ! declare -F "section_$name" >/dev/null; then
+            echo "test.sh: unknown section '$name' (known: ${SECTIONS[*]})" >&2
+            exit 2
+        fi
+    done
+    setup_rust
+    local start=$SECONDS
+    for name in "${chosen[@]}"; do
+        header "$name"
+        local t0=$SECONDS
+        "section_$name"
+        echo "---- $name: ok ($((SECONDS - t0)) s)"
+    done
+    header "all passed: ${chosen[*]} ($((SECONDS - start)) s)"
+}
+
+main "$@"
