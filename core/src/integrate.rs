@@ -389,35 +389,23 @@ mod tests {
             h_max: 0.05,
             ..Tolerances::default()
         };
-        let mut rhs = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| Ok((f(x), j(x) * m));
-        let run = |x0: Vector2<f64>,
-                   rhs: &mut dyn FnMut(
-            f64,
-            &Vector2<f64>,
-            &Matrix2<f64>,
-        ) -> Result<Pair<f64, 2, 2>, Error>| {
+        let run = |x0: Vector2<f64>| {
+            let mut rhs = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| Ok((f(x), j(x) * m));
             let mut dp = Dopri5::new(tol, Sensitivity::DiscreteMap).unwrap();
             let mut s = (x0, Matrix2::identity());
-            let stats = dp
-                .integrate(
-                    &mut |t, x: &Vector2<f64>, m: &Matrix2<f64>| rhs(t, x, m),
-                    &mut s,
-                    0.0,
-                    3.0,
-                )
-                .unwrap();
+            let stats = dp.integrate(&mut rhs, &mut s, 0.0, 3.0).unwrap();
             assert_eq!(stats.rejected, 0);
             s
         };
         let x0 = Vector2::new(1.0, 0.2);
-        let s = run(x0, &mut rhs);
+        let s = run(x0);
         let h = 1e-6;
         for c in 0..2 {
             let mut xp = x0;
             xp[c] += h;
             let mut xm = x0;
             xm[c] -= h;
-            let fd = (run(xp, &mut rhs).0 - run(xm, &mut rhs).0) / (2.0 * h);
+            let fd = (run(xp).0 - run(xm).0) / (2.0 * h);
             assert!(
                 (fd - s.1.column(c)).amax() < 1e-9,
                 "{fd} vs {}",

@@ -30,6 +30,29 @@ pub enum Command {
     /// Learn the acrobot swing-up with the plant in the loop (eq. 12),
     /// and print the paper's Table 1 beside ours.
     Learn(LearnArgs),
+    /// Write the paper's figures (switching function, joint angles, torque;
+    /// learning curve from a state file) as SVG and PNG.
+    Plot(PlotArgs),
+}
+
+/// `mintime plot`.
+#[derive(Clone, Debug, Args)]
+pub struct PlotArgs {
+    /// The model of `--schedule`.
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Signed intervals to plot (`LIST` or `LIST;LIST`).
+    #[arg(long, value_parser = parse_lists, allow_hyphen_values = true)]
+    pub schedule: Option<SignedLists>,
+    /// A learning state file: plots its learning curve and learned schedule.
+    #[arg(long, value_name = "FILE")]
+    pub state: Option<std::path::PathBuf>,
+    /// Output directory.
+    #[arg(long, value_name = "DIR", default_value = "plots")]
+    pub out: std::path::PathBuf,
+    /// Integrator settings.
+    #[command(flatten)]
+    pub integrator: IntegratorArgs,
 }
 
 /// `--learner`.
@@ -92,6 +115,9 @@ pub struct LearnArgs {
     /// Save the learning state here after every trial, and resume from it.
     #[arg(long, value_name = "FILE")]
     pub state: Option<std::path::PathBuf>,
+    /// Write the figures (learning curve, Fig. 2–4) into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<std::path::PathBuf>,
     /// `--json`.
     #[command(flatten)]
     pub output: OutputArgs,
@@ -236,6 +262,9 @@ pub struct SolveArgs {
     #[command(flatten)]
     #[allow(missing_docs)]
     pub output: OutputArgs,
+    /// Write Fig. 2–4 of the solution into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<std::path::PathBuf>,
 }
 
 /// `mintime simulate` and `mintime verify`.

@@ -185,10 +185,10 @@ pub fn load_state(path: &Path) -> Result<Option<SavedState>, CliError> {
     Ok(Some(state))
 }
 
-/// The learner in use.
+/// The learner in use (boxed: they hold fixed-capacity work space).
 enum AnyLearner<'a> {
-    Paper(PaperLearner<'a, Acrobot<f64>, 4, 1, CAPACITY>),
-    Exact(ExactLearner<'a, Acrobot<f64>, 4, 1, 5, CAPACITY>),
+    Paper(Box<PaperLearner<'a, Acrobot<f64>, 4, 1, CAPACITY>>),
+    Exact(Box<ExactLearner<'a, Acrobot<f64>, 4, 1, 5, CAPACITY>>),
 }
 
 impl AnyLearner<'_> {
@@ -296,6 +296,24 @@ fn model_optimum(params: &AcrobotParams, initial: &Sched) -> Result<Sched, CliEr
     Ok(sol.schedule)
 }
 
+/// The acrobot with `params` as a command-line model instance.
+pub fn acrobot_instance(
+    params: AcrobotParams,
+) -> Result<crate::models::Instance<Acrobot<f64>, 4>, CliError> {
+    use mintime_core::model::Parameters;
+    let model = Acrobot::<f64>::new(params).map_err(CliError::core("acrobot parameters"))?;
+    Ok(crate::models::Instance {
+        model,
+        x0: acrobot::x0(),
+        xf: acrobot::xf(),
+        params: AcrobotParams::NAMES
+            .iter()
+            .map(|&n| (n, params.get(n).unwrap_or(f64::NAN)))
+            .collect(),
+        bounds: vec![(-params.u_max, params.u_max)],
+    })
+}
+
 /// Runs (or resumes) the experiment on `plant`.
 pub fn run_session(
     experiment: &Experiment,
@@ -332,18 +350,18 @@ pub fn run_session(
     let (x0, xf) = (acrobot::x0(), acrobot::xf());
     let core = CliError::core("starting the learner");
     let mut learner = match (experiment.learner, learner_state) {
-        (LearnerKind::Paper, None) => {
-            AnyLearner::Paper(PaperLearner::new(&model, x0, xf, &initial, settings).map_err(core)?)
-        }
-        (LearnerKind::Paper, Some(s)) => {
-            AnyLearner::Paper(PaperLearner::resume(&model, x0, xf, s, settings).map_err(core)?)
-        }
-        (LearnerKind::Exact, None) => {
-            AnyLearner::Exact(ExactLearner::new(&model, x0, xf, &initial, settings).map_err(core)?)
-        }
-        (LearnerKind::Exact, Some(s)) => {
-            AnyLearner::Exact(ExactLearner::resume(&model, x0, xf, s, settings).map_err(core)?)
-        }
+        (LearnerKind::Paper, None) => AnyLearner::Paper(Box::new(
+            PaperLearner::new(&model, x0, xf, &initial, settings).map_err(core)?,
+        )),
+        (LearnerKind::Paper, Some(s)) => AnyLearner::Paper(Box::new(
+            PaperLearner::resume(&model, x0, xf, s, settings).map_err(core)?,
+        )),
+        (LearnerKind::Exact, None) => AnyLearner::Exact(Box::new(
+            ExactLearner::new(&model, x0, xf, &initial, settings).map_err(core)?,
+        )),
+        (LearnerKind::Exact, Some(s)) => AnyLearner::Exact(Box::new(
+            ExactLearner::resume(&model, x0, xf, s, settings).map_err(core)?,
+        )),
     };
     let save = |learner: &AnyLearner,
                 history: &Vec<TrialOutcome>,

@@ -14,6 +14,7 @@ pub mod error;
 pub mod learning;
 pub mod models;
 pub mod output;
+pub mod plot;
 
 use std::io::Write;
 
@@ -28,5 +29,6 @@ pub fn run(cli: &Cli, out: &mut dyn Write) -> Result<(), CliError> {
         Command::Verify(args) => commands::verify::run(args, out),
         Command::Models(args) => commands::models::run(args, out),
         Command::Learn(args) => commands::learn::run(args, out),
+        Command::Plot(args) => commands::plot::run(args, out),
     }
 }

@@ -104,6 +104,19 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
     if let Some(e) = io_error {
         return Err(CliError::Io(e));
     }
+    if let Some(dir) = &args.plot {
+        super::plot::learning_figures(&report.history, dir)?;
+        let learned = crate::learning::Sched::from_signed(&report.intervals)
+            .map_err(CliError::core("learned schedule"))?;
+        let inst = crate::learning::acrobot_instance(experiment.plant)?;
+        super::plot::schedule_figures::<_, 4, 1>(
+            &inst,
+            &learned,
+            &mintime_core::solver::Settings::default(),
+            dir,
+            true,
+        )?;
+    }
     emit(out, json, &report, human_table)
 }
 

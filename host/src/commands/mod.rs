@@ -4,6 +4,7 @@
 
 pub mod learn;
 pub mod models;
+pub mod plot;
 pub mod simulate;
 pub mod solve;
 pub mod verify;

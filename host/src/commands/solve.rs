@@ -11,6 +11,7 @@ use mintime_core::solver::{Problem, Settings, Strategy};
 use mintime_core::ControlAffine;
 
 use super::apply_integrator;
+use super::plot::schedule_figures;
 use crate::cli::{Gains, Initial, SolveArgs};
 use crate::error::CliError;
 use crate::models::{self, Instance, Sched, CAPACITY};
@@ -68,6 +69,18 @@ pub fn run(args: &SolveArgs, out: &mut dyn Write) -> Result<(), CliError> {
         &loaded,
         run_model(loaded.name().as_str(), &initial, &settings)
     )?;
+    if let Some(dir) = &args.plot {
+        let lists: Vec<Vec<f64>> = match &report.intervals {
+            Intervals::Single(v) => vec![v.clone()],
+            Intervals::Multi(v) => v.clone(),
+        };
+        let solution = models::schedule(&loaded, &lists, "solution")?;
+        let acrobot = loaded.name() == crate::cli::ModelName::Acrobot;
+        with_model!(
+            &loaded,
+            schedule_figures(&solution, &settings, dir, acrobot)
+        )?;
+    }
     emit(out, args.output.json, &report, human_solve)
 }
 

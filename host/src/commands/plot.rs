@@ -1,0 +1,271 @@
+//! `mintime plot` and the `--plot DIR` of `solve` and `learn`: the paper's
+//! Fig. 2 (switching function `∂H/∂u = λᵀg` with the switching instants
+//! marked), Fig. 3 (joint angles), Fig. 4 (torque), and the learning curve,
+//! each as SVG and PNG (see [`crate::plot`]).
+
+use std::io::Write;
+use std::path::Path;
+
+use mintime_core::integrate::Dopri5;
+use mintime_core::learn::TrialOutcome;
+use mintime_core::pmp::{check, PmpSettings};
+use mintime_core::solver::{Problem, Settings};
+use mintime_core::trajectory::{input_vector, simulate_sampled, Plan};
+use mintime_core::ControlAffine;
+
+use super::apply_integrator;
+use crate::cli::PlotArgs;
+use crate::error::CliError;
+use crate::learning::load_state;
+use crate::models::{self, Instance, Sched, CAPACITY};
+use crate::plot::{Figure, Series};
+use crate::with_model;
+
+const COLORS: [&str; 4] = ["#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd"];
+
+/// Writes Fig. 2–4 for `schedule` on `inst`; returns the files' stems.
+pub fn schedule_figures<M, const N: usize, const R: usize>(
+    inst: &Instance<M, N>,
+    schedule: &Sched,
+    settings: &Settings,
+    dir: &Path,
+    acrobot: bool,
+) -> Result<Vec<String>, CliError>
+where
+    M: ControlAffine<f64, N, R>,
+{
+    let problem = Problem {
+        model: &inst.model,
+        x0: inst.x0,
+        xf: inst.xf,
+    };
+    let mut switching: Vec<Vec<(f64, f64)>> = vec![Vec::new(); R];
+    let pmp = PmpSettings {
+        samples: 2000,
+        ..PmpSettings::default()
+    };
+    let report = check::<M, N, R, CAPACITY>(&problem, schedule, settings, &pmp, &mut |s| {
+        for (j, curve) in switching.iter_mut().enumerate() {
+            curve.push((s.t, s.switching[j]));
+        }
+    })
+    .map_err(CliError::core("costate for the plots"))?;
+    let mut switches = Vec::new();
+    for j in 0..R {
+        let mut t = 0.0;
+        let arcs = schedule.arcs_of(j);
+        for arc in &arcs[..arcs.len().saturating_sub(1)] {
+            t += arc.duration;
+            switches.push(t);
+        }
+    }
+    let mut names = Vec::new();
+    let fig2 = Figure {
+        title: format!(
+            "Fig. 2: switching function ∂H/∂u = λᵀg(x) (Pontryagin check {})",
+            if report.verified { "passed" } else { "FAILED" }
+        ),
+        x_label: "time t (s)".into(),
+        y_label: "∂H/∂u = λᵀg (s per N·m)".into(),
+        series: switching
+            .into_iter()
+            .enumerate()
+            .map(|(j, points)| Series {
+                label: if R == 1 {
+                    "λᵀg".into()
+                } else {
+                    format!("λᵀg{}", j + 1)
+                },
+                points,
+                color: COLORS[j % 4],
+                step: false,
+            })
+            .collect(),
+        markers: switches.clone(),
+        marker_label: Some("switching instants".into()),
+        log_y: false,
+        integer_x: false,
+    };
+    fig2.write(dir, "fig2_switching_function")?;
+    names.push("fig2_switching_function".into());
+
+    let mut integrator = Dopri5::new(settings.tolerances, settings.sensitivity)
+        .map_err(CliError::core("integrator"))?;
+    let mut states: Vec<Vec<(f64, f64)>> = vec![Vec::new(); N];
+    simulate_sampled::<M, N, R, CAPACITY>(
+        &inst.model,
+        &inst.x0,
+        schedule,
+        &mut integrator,
+        Some(schedule.tf() / 1000.0),
+        &mut |t, x| {
+            for (i, s) in states.iter_mut().enumerate() {
+                s.push((t, x[i]));
+            }
+        },
+    )
+    .map_err(CliError::core("simulating for the plots"))?;
+    let (title, y_label, shown, names_of): (&str, &str, usize, Vec<String>) = if acrobot {
+        (
+            "Fig. 3: joint angles",
+            "angle (rad)",
+            2,
+            vec!["θ1 (from straight down)".into(), "θ2 (relative)".into()],
+        )
+    } else {
+        (
+            "states",
+            "state",
+            N,
+            (1..=N).map(|i| format!("x{i}")).collect(),
+        )
+    };
+    let fig3 = Figure {
+        title: title.into(),
+        x_label: "time t (s)".into(),
+        y_label: y_label.into(),
+        series: states
+            .into_iter()
+            .take(shown)
+            .enumerate()
+            .map(|(i, points)| Series {
+                label: names_of[i].clone(),
+                points,
+                color: COLORS[i % 4],
+                step: false,
+            })
+            .collect(),
+        markers: switches.clone(),
+        marker_label: Some("switching instants".into()),
+        log_y: false,
+        integer_x: false,
+    };
+    let stem = if acrobot {
+        "fig3_joint_angles"
+    } else {
+        "states"
+    };
+    fig3.write(dir, stem)?;
+    names.push(stem.into());
+
+    let plan =
+        Plan::<R, CAPACITY>::new(&schedule.normalized()).map_err(CliError::core("schedule"))?;
+    let bounds = inst.model.input_bounds();
+    let mut inputs: Vec<Vec<(f64, f64)>> = vec![Vec::new(); R];
+    for seg in &plan.segments {
+        let u = input_vector(&bounds, &seg.levels);
+        for j in 0..R {
+            inputs[j].push((seg.start, u[j]));
+            inputs[j].push((seg.start + seg.duration, u[j]));
+        }
+    }
+    let fig4 = Figure {
+        title: if acrobot {
+            "Fig. 4: torque at the second joint".into()
+        } else {
+            "inputs".into()
+        },
+        x_label: "time t (s)".into(),
+        y_label: if acrobot {
+            "torque u (N·m)".into()
+        } else {
+            "input u".into()
+        },
+        series: inputs
+            .into_iter()
+            .enumerate()
+            .map(|(j, points)| Series {
+                label: if R == 1 {
+                    "u".into()
+                } else {
+                    format!("u{}", j + 1)
+                },
+                points,
+                color: COLORS[j % 4],
+                step: true,
+            })
+            .collect(),
+        markers: Vec::new(),
+        marker_label: None,
+        log_y: false,
+        integer_x: false,
+    };
+    let stem = if acrobot { "fig4_torque" } else { "inputs" };
+    fig4.write(dir, stem)?;
+    names.push(stem.into());
+    Ok(names)
+}
+
+/// Writes the learning curve (tf and terminal error per trial).
+pub fn learning_figures(history: &[TrialOutcome], dir: &Path) -> Result<Vec<String>, CliError> {
+    let tf = Figure {
+        title: "learning curve: final time per trial".into(),
+        x_label: "trial".into(),
+        y_label: "tf (s)".into(),
+        series: vec![Series {
+            label: "tf of the schedule run".into(),
+            points: history.iter().map(|o| (o.trial as f64, o.tf)).collect(),
+            color: COLORS[0],
+            step: false,
+        }],
+        integer_x: true,
+        ..Figure::default()
+    };
+    tf.write(dir, "learning_tf")?;
+    let err = Figure {
+        title: "learning curve: terminal error on the plant per trial".into(),
+        x_label: "trial".into(),
+        y_label: "‖x_m(tf) − xf‖₁ (rad, rad/s)".into(),
+        series: vec![Series {
+            label: "measured terminal error".into(),
+            points: history
+                .iter()
+                .map(|o| (o.trial as f64, o.terminal_error_l1))
+                .collect(),
+            color: COLORS[2],
+            step: false,
+        }],
+        log_y: true,
+        integer_x: true,
+        ..Figure::default()
+    };
+    err.write(dir, "learning_terminal_error")?;
+    Ok(vec!["learning_tf".into(), "learning_terminal_error".into()])
+}
+
+/// Runs the subcommand.
+pub fn run(args: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
+    let mut settings = Settings::default();
+    apply_integrator(&mut settings, &args.integrator);
+    let mut written = Vec::new();
+    if let Some(path) = &args.state {
+        let state = load_state(path)?
+            .ok_or_else(|| CliError::Usage(format!("no state file at {}", path.display())))?;
+        written.extend(learning_figures(&state.history, &args.out)?);
+        let inst = crate::learning::acrobot_instance(state.experiment.plant)?;
+        let learned = state.learner.schedule.normalized();
+        written.extend(schedule_figures::<_, 4, 1>(
+            &inst, &learned, &settings, &args.out, true,
+        )?);
+    } else {
+        let lists = args
+            .schedule
+            .clone()
+            .ok_or_else(|| CliError::Usage("give --schedule LIST or --state FILE".into()))?;
+        let loaded = models::load(&args.model)?;
+        let schedule = models::schedule(&loaded, &lists, "schedule")?;
+        let acrobot = loaded.name() == crate::cli::ModelName::Acrobot;
+        written.extend(with_model!(
+            &loaded,
+            schedule_figures(&schedule, &settings, &args.out, acrobot)
+        )?);
+    }
+    for name in written {
+        writeln!(
+            out,
+            "wrote {0}/{name}.svg and {0}/{name}.png",
+            args.out.display()
+        )?;
+    }
+    Ok(())
+}
