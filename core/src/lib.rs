@@ -21,6 +21,7 @@
 #![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
 
+pub mod board;
 pub mod error;
 pub mod integrate;
 pub mod learn;

@@ -84,8 +84,12 @@ fn main() {
     let guess = S::from_signed(&acrobot::paper_initial_guess()).unwrap();
 
     let mut methods = Vec::new();
+    let mut tight = Settings::default();
+    tight.tolerances.rtol = 1e-12;
+    tight.tolerances.atol = 1e-12;
     for (name, settings) in [
-        ("mintime default (Newton)", Settings::default()),
+        ("mintime default (Newton, rtol 1e-11)", Settings::default()),
+        ("mintime Newton, rtol 1e-12", tight),
         ("mintime paper gains", Settings::paper()),
     ] {
         let (sol, times, setups) = timed_solve(&problem, &guess, &settings, repeats);

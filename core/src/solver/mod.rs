@@ -198,6 +198,11 @@ const APPROACH_GAINS: (f64, f64) = (0.2, 0.05);
 /// Newton steps.
 const NEWTON_REGION: (f64, f64) = (1e-2, 1e-1);
 
+/// The Newton strategy's approach steps integrate with tolerances no
+/// tighter than this: they only have to bring the iterate within
+/// [`NEWTON_REGION`], far above the integration error.
+const APPROACH_TOLERANCE: f64 = 1e-7;
+
 /// Iterations without progress in feasibility after which the search is
 /// declared stalled: (paper gains, Newton strategy). The Newton strategy's
 /// approach gains cut the residual by about a fifth per iteration.
@@ -208,6 +213,9 @@ struct Workspace<const N: usize, const K: usize> {
     eval: Evaluation<N, K>,
     probe: Evaluation<N, K>,
     integrator: Dopri5,
+    /// The approach phase's looser integrator.
+    coarse: Dopri5,
+    use_coarse: bool,
     passes: usize,
 }
 
@@ -265,12 +273,17 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
         M: ControlAffine<f64, N, R>,
     {
         self.passes += 1;
+        let integrator = if self.use_coarse {
+            &mut self.coarse
+        } else {
+            &mut self.integrator
+        };
         evaluate::<M, N, R, K>(
             problem.model,
             &problem.x0,
             &problem.xf,
             s,
-            &mut self.integrator,
+            integrator,
             None,
             &mut self.eval,
         )
@@ -493,6 +506,15 @@ where
         eval: Evaluation::new(),
         probe: Evaluation::new(),
         integrator: Dopri5::new(settings.tolerances, settings.sensitivity)?,
+        coarse: Dopri5::new(
+            Tolerances {
+                rtol: settings.tolerances.rtol.max(APPROACH_TOLERANCE),
+                atol: settings.tolerances.atol.max(APPROACH_TOLERANCE),
+                ..settings.tolerances
+            },
+            settings.sensitivity,
+        )?,
+        use_coarse: false,
         passes: 0,
     };
     let mut mu: f64 = 1.0;
@@ -501,12 +523,16 @@ where
     let mut iterations = 0;
     let mut last = (0.0, 0.0, Column::<K>::zeros());
     let mut newton_phase = false;
+    let mut hessian: Option<(heapless::Vec<usize, K>, Block<K>)> = None;
+    let mut full_steps = true;
+    let mut previous_kkt = f64::INFINITY;
     let mut window = (0usize, f64::INFINITY);
     let stall_window = match settings.strategy {
         Strategy::Paper { .. } => STALL_WINDOW.0,
         Strategy::Newton => STALL_WINDOW.1,
     };
     while iterations < settings.max_iterations {
+        ws.use_coarse = settings.strategy == Strategy::Newton && !newton_phase;
         ws.evaluate::<M, R>(problem, &schedule)?;
         let feas = max_abs(&ws.eval.residual, ws.eval.rows);
         let gains = match settings.strategy {
@@ -558,13 +584,37 @@ where
         let next = match gains {
             Some((k_r, k_n)) => fixed_gain_update(&schedule, &lin, k_r, k_n, settings)?,
             None => {
-                let hess =
-                    ws.lagrangian_hessian::<M, R>(problem, &schedule, &lin, settings.hessian_step)?;
-                let p = lin.newton_step(&hess);
+                // The Lagrangian's Hessian changes little near a minimum:
+                // it is differenced again unless the free intervals are the
+                // same, the last step was a full one and the optimality
+                // error (‖e‖∞ + ‖(I − A⁺A)∇w‖∞) fell at least fourfold.
+                let reuse = match &hessian {
+                    Some((free, _)) => {
+                        *free == lin.free && full_steps && opt + feas < 0.25 * previous_kkt
+                    }
+                    None => false,
+                };
+                previous_kkt = opt + feas;
+                if !reuse {
+                    let h = ws.lagrangian_hessian::<M, R>(
+                        problem,
+                        &schedule,
+                        &lin,
+                        settings.hessian_step,
+                    )?;
+                    hessian = Some((lin.free.clone(), h));
+                }
+                let p = match &hessian {
+                    Some((_, h)) => lin.newton_step(h),
+                    None => lin.correction,
+                };
                 match newton_line_search::<M, N, R, K>(
                     &mut ws, problem, &schedule, &lin, &p, &mut mu,
                 )? {
-                    Some(s) => s,
+                    Some((s, full)) => {
+                        full_steps = full;
+                        s
+                    }
                     None => {
                         status = Status::Stalled;
                         break;
@@ -578,6 +628,7 @@ where
     if status == Status::IterationLimit {
         if let Some((_, _, s)) = best {
             schedule = s;
+            ws.use_coarse = false;
             ws.evaluate::<M, R>(problem, &schedule)?;
             let gains = match settings.strategy {
                 Strategy::Paper { k_r, k_n } => Some((k_r, k_n)),
@@ -614,7 +665,7 @@ fn newton_line_search<M, const N: usize, const R: usize, const K: usize>(
     lin: &Linearization<K>,
     p: &Column<K>,
     mu: &mut f64,
-) -> Result<Option<Schedule<K>>, Error>
+) -> Result<Option<(Schedule<K>, bool)>, Error>
 where
     M: ControlAffine<f64, N, R>,
 {
@@ -644,7 +695,7 @@ where
             Ok(e) => {
                 let phi = trial.tf() + *mu * sum_abs(&e, rows);
                 if phi <= phi0 + 1e-4 * alpha * slope {
-                    return Ok(Some(trial));
+                    return Ok(Some((trial, alpha == 1.0)));
                 }
                 // Second-order correction: −A⁺ e at the trial point.
                 if attempt == 0 {
@@ -657,7 +708,7 @@ where
                     if let Ok(e2) = ws.residual::<M, R>(problem, &corrected) {
                         let phi2 = corrected.tf() + *mu * sum_abs(&e2, rows);
                         if phi2 <= phi0 + 1e-4 * alpha * slope {
-                            return Ok(Some(corrected));
+                            return Ok(Some((corrected, alpha == 1.0)));
                         }
                     }
                 }

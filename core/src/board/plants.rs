@@ -1,0 +1,409 @@
+//! What a board runs schedules on: the [`BoardPlant`] trait, and two
+//! simulated plants.
+//!
+//! - [`ExactPlant`]: switches at the exact instants. It is the host's
+//!   [`SimulatedPlant`] (Dormand–Prince through
+//!   [`crate::trajectory::simulate_sampled`], samples every `period`
+//!   seconds and at `tf`, seeded noise), so a board built on it measures
+//!   exactly what the host's direct simulation does: the mock link's board.
+//! - [`TickedPlant`]: the firmware's path. The [`Executor`] gives the input
+//!   tick by tick (switches quantised to the tick grid, see
+//!   [`super::executor`]), the state advances by fixed RK4 steps within
+//!   each tick, and the [`Recorder`] keeps every `k`-th tick. Generic over
+//!   the scalar, so a Cortex-M4F runs it in `f32`.
+//!
+//! A physical board implements [`BoardPlant`] with its sensors and
+//! actuator in place of a model.
+
+use nalgebra::SVector;
+
+use super::executor::{ExecState, Executor, Recorder};
+use super::protocol::{PlantSetup, Sample};
+use crate::integrate::rk4_step;
+use crate::learn::{Measurement, Plant, SimulatedPlant};
+use crate::models::{Acrobot, AcrobotParams};
+use crate::schedule::Schedule;
+use crate::{ControlAffine, Error, Real};
+
+/// A plant a board can run schedules of up to `K` intervals on.
+pub trait BoardPlant<const K: usize> {
+    /// States per sample.
+    fn states(&self) -> usize;
+    /// Inputs.
+    fn inputs(&self) -> usize;
+    /// Most samples of one trial.
+    fn max_samples(&self) -> usize;
+    /// Sets the plant up (a simulated plant: its parameters, initial
+    /// state, sample period and noise). Validates everything first: on an
+    /// error nothing changed.
+    fn configure(&mut self, setup: &PlantSetup) -> Result<(), Error>;
+    /// Whether [`Self::configure`] has succeeded.
+    fn configured(&self) -> bool;
+    /// Runs a validated schedule as trial `trial`, recording samples;
+    /// returns how many.
+    fn run(&mut self, trial: u32, schedule: &Schedule<K>) -> Result<usize, Error>;
+    /// Sample `index` of the last run.
+    fn sample(&self, index: usize) -> Option<Sample>;
+    /// Stops and forgets the last run's samples.
+    fn abort(&mut self);
+}
+
+/// A model a simulated board can build from [`PlantSetup::params`].
+pub trait BoardModel<T: Real, const N: usize, const R: usize>:
+    ControlAffine<T, N, R> + Sized
+{
+    /// Builds and validates the model from its parameter list.
+    fn from_params(params: &[f64]) -> Result<Self, Error>;
+}
+
+/// The acrobot's parameters from a list in the order of
+/// [`crate::model::Parameters::NAMES`]: `m1 m2 l1 l2 lc1 lc2 i1 i2 g u_max`.
+pub fn acrobot_params(p: &[f64]) -> Result<AcrobotParams, Error> {
+    let &[m1, m2, l1, l2, lc1, lc2, i1, i2, g, u_max] = p else {
+        return Err(Error::InvalidParameter {
+            name: "params",
+            reason: "the acrobot takes 10 parameters: m1 m2 l1 l2 lc1 lc2 i1 i2 g u_max",
+        });
+    };
+    Ok(AcrobotParams {
+        m1,
+        m2,
+        l1,
+        l2,
+        lc1,
+        lc2,
+        i1,
+        i2,
+        g,
+        u_max,
+    })
+}
+
+/// The acrobot's parameter list, in the order [`acrobot_params`] reads.
+pub fn acrobot_param_list(p: &AcrobotParams) -> [f64; 10] {
+    [
+        p.m1, p.m2, p.l1, p.l2, p.lc1, p.lc2, p.i1, p.i2, p.g, p.u_max,
+    ]
+}
+
+impl<T: Real> BoardModel<T, 4, 1> for Acrobot<T> {
+    fn from_params(params: &[f64]) -> Result<Self, Error> {
+        Acrobot::new(acrobot_params(params)?)
+    }
+}
+
+fn state_of<T: Real, const N: usize>(x0: &[f64]) -> Result<SVector<T, N>, Error> {
+    if x0.len() != N {
+        return Err(Error::InvalidSettings {
+            reason: "the initial state has the wrong number of entries",
+        });
+    }
+    crate::error::check_finite(x0, "plant initial state")?;
+    Ok(SVector::from_fn(|i, _| T::c(x0[i])))
+}
+
+/// The exact-switching simulated plant: the host's [`SimulatedPlant`],
+/// recording into a measurement of `S` samples.
+#[derive(Clone, Debug)]
+pub struct ExactPlant<M, const N: usize, const R: usize, const S: usize> {
+    plant: Option<SimulatedPlant<M, N, R>>,
+    samples: Measurement<N, S>,
+}
+
+impl<M, const N: usize, const R: usize, const S: usize> Default for ExactPlant<M, N, R, S> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<M, const N: usize, const R: usize, const S: usize> ExactPlant<M, N, R, S> {
+    /// A plant waiting for its [`PlantSetup`].
+    pub const fn new() -> Self {
+        Self {
+            plant: None,
+            samples: Measurement::new(),
+        }
+    }
+}
+
+impl<M, const N: usize, const R: usize, const K: usize, const S: usize> BoardPlant<K>
+    for ExactPlant<M, N, R, S>
+where
+    M: BoardModel<f64, N, R>,
+{
+    fn states(&self) -> usize {
+        N
+    }
+
+    fn inputs(&self) -> usize {
+        R
+    }
+
+    fn max_samples(&self) -> usize {
+        S
+    }
+
+    fn configure(&mut self, setup: &PlantSetup) -> Result<(), Error> {
+        let model = M::from_params(&setup.params)?;
+        let x0 = state_of::<f64, N>(&setup.x0)?;
+        self.plant = Some(SimulatedPlant::new(
+            model,
+            x0,
+            setup.period,
+            setup.noise,
+            setup.seed,
+        )?);
+        self.samples.clear();
+        Ok(())
+    }
+
+    fn configured(&self) -> bool {
+        self.plant.is_some()
+    }
+
+    fn run(&mut self, trial: u32, schedule: &Schedule<K>) -> Result<usize, Error> {
+        self.samples.clear();
+        let plant = self.plant.as_mut().ok_or(Error::InvalidSettings {
+            reason: "the plant is not set up",
+        })?;
+        let result = Plant::<N, K, S>::run(plant, trial as usize, schedule, &mut self.samples);
+        if result.is_err() {
+            self.samples.clear();
+        }
+        result.map(|()| self.samples.len())
+    }
+
+    fn sample(&self, index: usize) -> Option<Sample> {
+        let t = *self.samples.times().get(index)?;
+        Some(Sample::new(t, self.samples.states()[index].as_slice()))
+    }
+
+    fn abort(&mut self) {
+        self.samples.clear();
+    }
+}
+
+/// The tick-driven simulated plant (the firmware's path): model `M` in
+/// scalar `T`, ticking every `tick` seconds with `substeps` RK4 steps per
+/// tick, recording every `k`-th tick (`k T` = the setup's period) into `S`
+/// samples. Sample times are `j k T`, the last one the end tick's
+/// `⌈tf/T⌉ T` (not `tf` unless it falls on the grid).
+#[derive(Clone, Debug)]
+pub struct TickedPlant<M, T: Real, const N: usize, const R: usize, const K: usize, const S: usize>
+{
+    model: Option<M>,
+    x0: SVector<T, N>,
+    tick: f64,
+    substeps: u32,
+    executor: Option<Executor<T, R, K>>,
+    recorder: Recorder<T, N, S>,
+}
+
+impl<M, T, const N: usize, const R: usize, const K: usize, const S: usize>
+    TickedPlant<M, T, N, R, K, S>
+where
+    T: Real,
+    M: BoardModel<T, N, R>,
+{
+    /// A plant ticking every `tick` seconds, `substeps ≥ 1` RK4 steps per
+    /// tick, waiting for its [`PlantSetup`].
+    pub fn new(tick: f64, substeps: u32) -> Result<Self, Error> {
+        if !(tick.is_finite() && tick > 0.0) || substeps == 0 {
+            return Err(Error::InvalidSettings {
+                reason: "tick must be positive and finite, substeps at least 1",
+            });
+        }
+        Ok(Self {
+            model: None,
+            x0: SVector::zeros(),
+            tick,
+            substeps,
+            executor: None,
+            recorder: Recorder::new(1)?,
+        })
+    }
+
+    /// The executor (for its state and end tick).
+    pub fn executor(&self) -> Option<&Executor<T, R, K>> {
+        self.executor.as_ref()
+    }
+}
+
+impl<M, T, const N: usize, const R: usize, const K: usize, const S: usize> BoardPlant<K>
+    for TickedPlant<M, T, N, R, K, S>
+where
+    T: Real,
+    M: BoardModel<T, N, R>,
+{
+    fn states(&self) -> usize {
+        N
+    }
+
+    fn inputs(&self) -> usize {
+        R
+    }
+
+    fn max_samples(&self) -> usize {
+        S
+    }
+
+    fn configure(&mut self, setup: &PlantSetup) -> Result<(), Error> {
+        let model = M::from_params(&setup.params)?;
+        let x0 = state_of::<T, N>(&setup.x0)?;
+        if setup.noise != 0.0 {
+            return Err(Error::InvalidSettings {
+                reason: "the ticked plant simulates no measurement noise",
+            });
+        }
+        let every = libm::round(setup.period / self.tick);
+        if !(every >= 1.0
+            && every <= u32::MAX as f64
+            && (every * self.tick - setup.period).abs() <= 1e-9 * setup.period)
+        {
+            return Err(Error::InvalidSettings {
+                reason: "the sample period must be a whole number of ticks",
+            });
+        }
+        let executor = Executor::new(self.tick, model.input_bounds())?;
+        self.recorder = Recorder::new(every as u32)?;
+        self.executor = Some(executor);
+        self.model = Some(model);
+        self.x0 = x0;
+        Ok(())
+    }
+
+    fn configured(&self) -> bool {
+        self.model.is_some()
+    }
+
+    fn run(&mut self, _trial: u32, schedule: &Schedule<K>) -> Result<usize, Error> {
+        self.recorder.clear();
+        let (Some(model), Some(exec)) = (self.model.as_ref(), self.executor.as_mut()) else {
+            return Err(Error::InvalidSettings {
+                reason: "the plant is not set up",
+            });
+        };
+        exec.load(schedule)?;
+        exec.start()?;
+        let h = T::c(self.tick / self.substeps as f64);
+        let mut x = self.x0;
+        let result = (|| {
+            while exec.tick() < exec.end_tick() {
+                self.recorder.on_tick(exec.tick(), &x)?;
+                let u = exec.next_input();
+                let mut rhs = |x: &SVector<T, N>| model.dynamics(x, &u);
+                for _ in 0..self.substeps {
+                    x = rk4_step(&mut rhs, &x, h)?;
+                }
+            }
+            let _ = exec.next_input();
+            debug_assert_eq!(exec.state(), ExecState::Finished);
+            self.recorder.finish(exec.end_tick(), &x)
+        })();
+        if result.is_err() {
+            exec.abort();
+            self.recorder.clear();
+        }
+        result.map(|()| self.recorder.samples().len())
+    }
+
+    fn sample(&self, index: usize) -> Option<Sample> {
+        let (tick, x) = self.recorder.samples().get(index)?;
+        let mut s = Sample::new(*tick as f64 * self.tick, &[]);
+        for v in x.iter() {
+            let _ = s.1.push(v.to_f64());
+        }
+        Some(s)
+    }
+
+    fn abort(&mut self) {
+        if let Some(e) = self.executor.as_mut() {
+            e.abort();
+        }
+        self.recorder.clear();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::acrobot;
+    use heapless::Vec;
+
+    fn setup(period: f64, noise: f64) -> PlantSetup {
+        PlantSetup {
+            params: Vec::from_slice(&acrobot_param_list(&AcrobotParams::paper_plant())).unwrap(),
+            x0: Vec::from_slice(&[0.0; 4]).unwrap(),
+            period,
+            noise,
+            seed: 3,
+        }
+    }
+
+    #[test]
+    fn exact_plant_is_the_simulated_plant() {
+        let schedule = Schedule::<32>::from_signed(&acrobot::PAPER_LEARNED).unwrap();
+        let mut board = ExactPlant::<Acrobot<f64>, 4, 1, 1024>::new();
+        assert!(!BoardPlant::<32>::configured(&board));
+        board.configure(&setup(0.01, 1e-3)).unwrap();
+        let n = board.run(5, &schedule).unwrap();
+        let mut direct = SimulatedPlant::<_, 4, 1>::new(
+            Acrobot::new(AcrobotParams::paper_plant()).unwrap(),
+            acrobot::x0(),
+            0.01,
+            1e-3,
+            3,
+        )
+        .unwrap();
+        let mut m = Measurement::<4, 1024>::new();
+        Plant::<4, 32, 1024>::run(&mut direct, 5, &schedule, &mut m).unwrap();
+        assert_eq!(n, m.len());
+        for i in 0..n {
+            let s = BoardPlant::<32>::sample(&board, i).unwrap();
+            assert_eq!(s.0, m.times()[i]);
+            assert_eq!(s.1.as_slice(), m.states()[i].as_slice());
+        }
+        assert!(BoardPlant::<32>::sample(&board, n).is_none());
+        let mut bad = setup(0.01, 0.0);
+        bad.params.pop();
+        assert!(BoardPlant::<32>::configure(&mut board, &bad).is_err());
+        let mut bad = setup(0.01, 0.0);
+        bad.x0.pop();
+        assert!(BoardPlant::<32>::configure(&mut board, &bad).is_err());
+    }
+
+    #[test]
+    fn ticked_plant_in_f32_follows_the_exact_one_within_the_quantisation() {
+        // A schedule on the 1 ms grid: the ticked plant then switches at
+        // the exact instants, and only the integration differs.
+        let signed = [-0.409, 0.968, -0.965, 1.029, -1.027, 1.208, -1.375, 0.571];
+        let schedule = Schedule::<32>::from_signed(&signed).unwrap();
+        let mut exact = ExactPlant::<Acrobot<f64>, 4, 1, 1024>::new();
+        exact.configure(&setup(0.01, 0.0)).unwrap();
+        let n = exact.run(0, &schedule).unwrap();
+        let mut ticked = TickedPlant::<Acrobot<f32>, f32, 4, 1, 32, 1024>::new(1e-3, 1).unwrap();
+        assert!(ticked.configure(&setup(0.0105, 0.0)).is_err(), "off the tick grid");
+        assert!(ticked.configure(&setup(0.01, 1e-3)).is_err(), "noise");
+        ticked.configure(&setup(0.01, 0.0)).unwrap();
+        let m = ticked.run(0, &schedule).unwrap();
+        assert_eq!(m, n);
+        let (a, b) = (
+            BoardPlant::<32>::sample(&exact, n - 1).unwrap(),
+            BoardPlant::<32>::sample(&ticked, n - 1).unwrap(),
+        );
+        assert!((a.0 - b.0).abs() < 1e-9, "{} vs {}", a.0, b.0);
+        for (x, y) in a.1.iter().zip(b.1.iter()) {
+            assert!((x - y).abs() < 2e-3, "{a:?} vs {b:?}");
+        }
+        assert_eq!(
+            ticked.executor().unwrap().state(),
+            ExecState::Finished,
+            "safe input after the end"
+        );
+        // Off the grid, the end is late by less than a tick.
+        let off = Schedule::<32>::from_signed(&[-0.4093, 0.9676, -0.2]).unwrap();
+        let m = ticked.run(0, &off).unwrap();
+        let last = BoardPlant::<32>::sample(&ticked, m - 1).unwrap();
+        assert!(last.0 >= off.tf() && last.0 < off.tf() + 1e-3, "{}", last.0);
+    }
+}

@@ -1,0 +1,595 @@
+//! The board's side of the protocol: a state machine from decoded requests
+//! to responses ([`Service`]), and the same behind a byte stream
+//! ([`Board`]: decoder, service, encoder), generic over the
+//! [`BoardPlant`]. The host's mock link, a pseudo-terminal test and a
+//! microcontroller's firmware all run this code.
+//!
+//! Sessions and sequence numbers (see [`crate::board`] for the whole
+//! exchange):
+//!
+//! - `Hello` with a session nonce other than the current one opens a new
+//!   session: everything is forgotten (plant setup, schedule, samples),
+//!   and its sequence number becomes the reference. A `Hello` of another
+//!   protocol version is refused (`Nack Version`) and opens nothing.
+//! - Any other request, and a `Hello` of the current session, is handled
+//!   by its sequence number `s` against the last handled one `l` (wrapping
+//!   `u32` arithmetic): `s` after `l` is handled and its response kept; `s
+//!   = l` is a retransmission and gets the kept response again, without
+//!   acting twice (a repeated `Run` does not run twice); `s` before `l` is
+//!   stale (a delayed or duplicated old frame) and is dropped.
+//! - A line that fails the frame checks is answered with `Nack Corrupt` at
+//!   sequence number 0 (a hint for the host to resend at once); a sound
+//!   frame whose JSON is not a request with `Nack Malformed` at its own.
+
+use heapless::Vec;
+
+use super::frame::{Decoder, MAX_FRAME};
+use super::plants::BoardPlant;
+use super::protocol::{
+    decode_request, encode_response, Capacities, ErrorCode, NackReason, PlantSetup, Request,
+    Response, MAX_CHUNK, VERSION,
+};
+use crate::schedule::{Arc, Schedule};
+use crate::{Error, Level};
+
+/// What the board has counted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ServiceStats {
+    /// Requests handled (new sequence numbers).
+    pub handled: u64,
+    /// Retransmissions answered from the kept response.
+    pub repeated: u64,
+    /// Stale requests dropped.
+    pub stale: u64,
+    /// Sessions opened.
+    pub sessions: u64,
+    /// Trials run.
+    pub runs: u64,
+    /// Lines refused by the frame checks.
+    pub corrupt: u64,
+    /// Sound frames that were not requests.
+    pub malformed: u64,
+}
+
+/// The last run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct RunInfo {
+    id: u32,
+    samples: u32,
+}
+
+/// The request-to-response state machine over plant `P`, for schedules of
+/// up to `K` intervals.
+#[derive(Clone, Debug)]
+pub struct Service<P, const K: usize> {
+    plant: P,
+    session: Option<u32>,
+    last_seq: u32,
+    kept: Option<Response>,
+    loaded: Option<(u32, Schedule<K>)>,
+    done: Option<RunInfo>,
+    stats: ServiceStats,
+}
+
+fn nack(reason: NackReason) -> Response {
+    Response::Nack { reason }
+}
+
+impl<P: BoardPlant<K>, const K: usize> Service<P, K> {
+    /// A service with no session.
+    pub fn new(plant: P) -> Self {
+        Self {
+            plant,
+            session: None,
+            last_seq: 0,
+            kept: None,
+            loaded: None,
+            done: None,
+            stats: ServiceStats::default(),
+        }
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &P {
+        &self.plant
+    }
+
+    /// What was counted.
+    pub fn stats(&self) -> ServiceStats {
+        self.stats
+    }
+
+    /// The board's sizes.
+    pub fn capacities(&self) -> Capacities {
+        Capacities {
+            states: self.plant.states().min(u8::MAX as usize) as u8,
+            inputs: self.plant.inputs().min(u8::MAX as usize) as u8,
+            max_intervals: K.min(u16::MAX as usize) as u16,
+            max_samples: self.plant.max_samples().min(u32::MAX as usize) as u32,
+            max_frame: MAX_FRAME as u16,
+            max_chunk: MAX_CHUNK as u8,
+        }
+    }
+
+    /// Whether a schedule is loaded (otherwise the plant gets the safe
+    /// input).
+    pub fn loaded(&self) -> Option<u32> {
+        self.loaded.as_ref().map(|l| l.0)
+    }
+
+    /// Handles request `seq`; returns the response to send (with the same
+    /// sequence number), or `None` for a stale request.
+    pub fn handle(&mut self, seq: u32, request: Request<K>) -> Option<Response> {
+        if let Request::Hello { version, session } = request {
+            if self.session != Some(session) {
+                if version != VERSION {
+                    return Some(nack(NackReason::Version));
+                }
+                self.session = Some(session);
+                self.last_seq = seq;
+                self.loaded = None;
+                self.done = None;
+                self.plant.abort();
+                self.stats.sessions += 1;
+                self.stats.handled += 1;
+                let r = self.hello(session);
+                self.kept = Some(r.clone());
+                return Some(r);
+            }
+        }
+        if self.session.is_none() {
+            return Some(nack(NackReason::NoSession));
+        }
+        let ahead = seq.wrapping_sub(self.last_seq) as i32;
+        if ahead < 0 {
+            self.stats.stale += 1;
+            return None;
+        }
+        if ahead == 0 {
+            self.stats.repeated += 1;
+            return self.kept.clone();
+        }
+        self.stats.handled += 1;
+        let r = self.act(request);
+        self.last_seq = seq;
+        self.kept = Some(r.clone());
+        Some(r)
+    }
+
+    fn hello(&self, session: u32) -> Response {
+        Response::Hello {
+            version: VERSION,
+            session,
+            capacities: self.capacities(),
+        }
+    }
+
+    fn act(&mut self, request: Request<K>) -> Response {
+        match request {
+            Request::Hello { session, .. } => self.hello(session),
+            Request::SetPlantParams(setup) => self.configure(&setup),
+            Request::LoadSchedule { id, arcs } => {
+                // Whatever was loaded is gone, whether this one loads or not.
+                self.loaded = None;
+                match self.build(&arcs) {
+                    Ok(schedule) => {
+                        self.loaded = Some((id, schedule));
+                        Response::Ack
+                    }
+                    Err(Error::Capacity { .. }) => nack(NackReason::Capacity),
+                    Err(_) => nack(NackReason::InvalidSchedule),
+                }
+            }
+            Request::Run { id, trial } => self.run(id, trial),
+            Request::RequestSamples { run, start, count } => self.samples(run, start, count),
+            Request::Abort => {
+                self.loaded = None;
+                self.done = None;
+                self.plant.abort();
+                Response::Ack
+            }
+        }
+    }
+
+    fn configure(&mut self, setup: &PlantSetup) -> Response {
+        match self.plant.configure(setup) {
+            Ok(()) => {
+                self.done = None;
+                Response::Ack
+            }
+            Err(_) => nack(NackReason::InvalidParams),
+        }
+    }
+
+    fn build(&self, arcs: &[super::protocol::WireArc]) -> Result<Schedule<K>, Error> {
+        let mut schedule = Schedule::<K>::new(self.plant.inputs());
+        for a in arcs {
+            let level = match a.1 {
+                1 => Level::Upper,
+                -1 => Level::Lower,
+                _ => {
+                    return Err(Error::InvalidSchedule {
+                        reason: "level must be 1 or -1",
+                    })
+                }
+            };
+            schedule.push(Arc {
+                input: a.0 as usize,
+                level,
+                duration: a.2,
+            })?;
+        }
+        schedule.validate()?;
+        Ok(schedule)
+    }
+
+    fn run(&mut self, id: u32, trial: u32) -> Response {
+        if !self.plant.configured() {
+            return nack(NackReason::BadState);
+        }
+        let Some((loaded, schedule)) = self.loaded.as_ref() else {
+            return nack(NackReason::BadState);
+        };
+        if *loaded != id {
+            return nack(NackReason::WrongId);
+        }
+        self.done = None;
+        self.stats.runs += 1;
+        match self.plant.run(trial, schedule) {
+            Ok(n) => {
+                let terminal = match n.checked_sub(1).and_then(|i| self.plant.sample(i)) {
+                    Some(s) => s,
+                    None => {
+                        return Response::Error {
+                            code: ErrorCode::Other,
+                        }
+                    }
+                };
+                self.done = Some(RunInfo {
+                    id,
+                    samples: n as u32,
+                });
+                Response::TrialDone {
+                    run: id,
+                    trial,
+                    samples: n as u32,
+                    tf: terminal.0,
+                    terminal,
+                }
+            }
+            Err(e) => Response::Error {
+                code: ErrorCode::of(e),
+            },
+        }
+    }
+
+    fn samples(&self, run: u32, start: u32, count: u16) -> Response {
+        let Some(done) = self.done else {
+            return nack(NackReason::BadState);
+        };
+        if done.id != run {
+            return nack(NackReason::WrongId);
+        }
+        if start >= done.samples || count == 0 {
+            return nack(NackReason::Range);
+        }
+        let n = (count as usize)
+            .min(MAX_CHUNK)
+            .min((done.samples - start) as usize);
+        let mut samples = Vec::new();
+        for i in 0..n {
+            match self.plant.sample(start as usize + i) {
+                Some(s) => {
+                    let _ = samples.push(s); // n ≤ MAX_CHUNK
+                }
+                None => return nack(NackReason::Range),
+            }
+        }
+        Response::TrajectorySamples {
+            run,
+            start,
+            total: done.samples,
+            samples,
+        }
+    }
+}
+
+/// Where a [`Board`] sends its bytes, and what it tells an observer.
+pub trait BoardIo {
+    /// Sends one encoded frame (its `\n` included).
+    fn send(&mut self, frame: &[u8]);
+    /// A line passed the frame checks (for audits); no-op by default.
+    fn accepted(&mut self, _line: &[u8]) {}
+}
+
+impl<F: FnMut(&[u8])> BoardIo for F {
+    fn send(&mut self, frame: &[u8]) {
+        self(frame)
+    }
+}
+
+/// A [`Service`] behind a byte stream: frames in, frames out.
+#[derive(Clone, Debug)]
+pub struct Board<P, const K: usize> {
+    service: Service<P, K>,
+    decoder: Decoder<MAX_FRAME>,
+    tx: [u8; MAX_FRAME + 1],
+}
+
+impl<P: BoardPlant<K>, const K: usize> Board<P, K> {
+    /// A board over `plant`.
+    pub fn new(plant: P) -> Self {
+        Self {
+            service: Service::new(plant),
+            decoder: Decoder::new(),
+            tx: [0; MAX_FRAME + 1],
+        }
+    }
+
+    /// The service.
+    pub fn service(&self) -> &Service<P, K> {
+        &self.service
+    }
+
+    /// Forgets a partial line (the link was broken and re-made).
+    pub fn reset_link(&mut self) {
+        self.decoder.reset();
+    }
+
+    /// Takes received bytes; sends a frame for each request answered.
+    pub fn receive(&mut self, bytes: &[u8], io: &mut dyn BoardIo) {
+        for &b in bytes {
+            let reply = match self.decoder.push(b) {
+                None => continue,
+                Some(Err(_)) => {
+                    self.service.stats.corrupt += 1;
+                    Some((0, nack(NackReason::Corrupt)))
+                }
+                Some(Ok(frame)) => {
+                    io.accepted(frame.line);
+                    match decode_request::<K>(frame.payload) {
+                        Ok(request) => self
+                            .service
+                            .handle(frame.seq, request)
+                            .map(|r| (frame.seq, r)),
+                        Err(_) => {
+                            self.service.stats.malformed += 1;
+                            Some((frame.seq, nack(NackReason::Malformed)))
+                        }
+                    }
+                }
+            };
+            if let Some((seq, response)) = reply {
+                // Every response fits a frame by construction (MAX_CHUNK);
+                // one that did not would be dropped, and the host resends.
+                if let Ok(n) = encode_response(seq, &response, &mut self.tx) {
+                    io.send(&self.tx[..n]);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::frame::parse_line;
+    use super::super::plants::{acrobot_param_list, ExactPlant};
+    use super::super::protocol::{decode_response, encode_request, WireArc};
+    use super::*;
+    use crate::models::{acrobot, Acrobot, AcrobotParams};
+
+    type B = Board<ExactPlant<Acrobot<f64>, 4, 1, 1024>, 32>;
+
+    struct Wire {
+        out: std::vec::Vec<(u32, Response)>,
+    }
+
+    impl BoardIo for Wire {
+        fn send(&mut self, frame: &[u8]) {
+            let f = parse_line(&frame[..frame.len() - 1]).unwrap();
+            self.out.push((f.seq, decode_response(f.payload).unwrap()));
+        }
+    }
+
+    fn ask(board: &mut B, seq: u32, r: Request<32>) -> std::vec::Vec<(u32, Response)> {
+        let mut buf = [0u8; MAX_FRAME + 1];
+        let n = encode_request(seq, &r, &mut buf).unwrap();
+        let mut w = Wire {
+            out: std::vec::Vec::new(),
+        };
+        board.receive(&buf[..n], &mut w);
+        w.out
+    }
+
+    fn setup() -> PlantSetup {
+        PlantSetup {
+            params: Vec::from_slice(&acrobot_param_list(&AcrobotParams::paper_plant())).unwrap(),
+            x0: Vec::from_slice(&[0.0; 4]).unwrap(),
+            period: 0.01,
+            noise: 0.0,
+            seed: 1,
+        }
+    }
+
+    fn arcs(signed: &[f64]) -> Vec<WireArc, 32> {
+        signed
+            .iter()
+            .map(|&v| WireArc(0, if v > 0.0 { 1 } else { -1 }, v.abs()))
+            .collect()
+    }
+
+    #[test]
+    fn a_whole_trial_with_retransmissions_and_stale_frames() {
+        let mut b = B::new(ExactPlant::new());
+        let hello = Request::Hello {
+            version: VERSION,
+            session: 77,
+        };
+        assert_eq!(
+            ask(&mut b, 5, Request::Abort),
+            [(5, nack(NackReason::NoSession))]
+        );
+        assert_eq!(
+            ask(
+                &mut b,
+                5,
+                Request::Hello {
+                    version: 99,
+                    session: 77
+                }
+            ),
+            [(5, nack(NackReason::Version))]
+        );
+        let r = ask(&mut b, 10, hello.clone());
+        assert!(matches!(r[0].1, Response::Hello { session: 77, capacities, .. }
+            if capacities.states == 4 && capacities.max_intervals == 32 && capacities.max_samples == 1024));
+        assert_eq!(
+            ask(&mut b, 11, Request::Run { id: 1, trial: 0 }),
+            [(11, nack(NackReason::BadState))]
+        );
+        let mut bad = setup();
+        bad.params[0] = -1.0;
+        assert_eq!(
+            ask(&mut b, 12, Request::SetPlantParams(bad)),
+            [(12, nack(NackReason::InvalidParams))]
+        );
+        assert_eq!(
+            ask(&mut b, 13, Request::SetPlantParams(setup())),
+            [(13, Response::Ack)]
+        );
+        // A refused schedule (a zero level) is not kept.
+        let mut wrong = arcs(&acrobot::PAPER_LEARNED);
+        wrong[2].1 = 0;
+        assert_eq!(
+            ask(&mut b, 14, Request::LoadSchedule { id: 1, arcs: wrong }),
+            [(14, nack(NackReason::InvalidSchedule))]
+        );
+        assert_eq!(b.service().loaded(), None);
+        assert_eq!(
+            ask(
+                &mut b,
+                15,
+                Request::LoadSchedule {
+                    id: 2,
+                    arcs: Vec::from_slice(&[WireArc(1, 1, 1.0)]).unwrap()
+                }
+            ),
+            [(15, nack(NackReason::InvalidSchedule))],
+            "input 1 does not exist"
+        );
+        assert_eq!(
+            ask(
+                &mut b,
+                16,
+                Request::LoadSchedule {
+                    id: 3,
+                    arcs: arcs(&acrobot::PAPER_LEARNED)
+                }
+            ),
+            [(16, Response::Ack)]
+        );
+        assert_eq!(
+            ask(&mut b, 17, Request::Run { id: 2, trial: 0 }),
+            [(17, nack(NackReason::WrongId))]
+        );
+        let done = ask(&mut b, 18, Request::Run { id: 3, trial: 4 });
+        let Response::TrialDone {
+            run: 3,
+            trial: 4,
+            samples,
+            tf,
+            ..
+        } = done[0].1.clone()
+        else {
+            panic!("{done:?}")
+        };
+        let tf_schedule: f64 = acrobot::PAPER_LEARNED.iter().map(|v| v.abs()).sum();
+        assert!((tf - tf_schedule).abs() < 1e-12);
+        assert_eq!(samples, 761);
+        // The retransmitted Run is answered from memory, not run again.
+        assert_eq!(ask(&mut b, 18, Request::Run { id: 3, trial: 4 }), done);
+        assert_eq!(b.service().stats().runs, 1);
+        // A stale request is dropped, whatever it is.
+        assert_eq!(ask(&mut b, 16, Request::Abort), []);
+        let chunk = ask(
+            &mut b,
+            19,
+            Request::RequestSamples {
+                run: 3,
+                start: 756,
+                count: 8,
+            },
+        );
+        assert!(matches!(&chunk[0].1, Response::TrajectorySamples { start: 756, total: 761, samples, .. }
+            if samples.len() == 5));
+        assert_eq!(
+            ask(
+                &mut b,
+                20,
+                Request::RequestSamples {
+                    run: 3,
+                    start: 761,
+                    count: 8
+                }
+            ),
+            [(20, nack(NackReason::Range))]
+        );
+        assert_eq!(
+            ask(
+                &mut b,
+                21,
+                Request::RequestSamples {
+                    run: 2,
+                    start: 0,
+                    count: 8
+                }
+            ),
+            [(21, nack(NackReason::WrongId))]
+        );
+        // A new session forgets everything.
+        ask(
+            &mut b,
+            3,
+            Request::Hello {
+                version: VERSION,
+                session: 78,
+            },
+        );
+        assert_eq!(b.service().loaded(), None);
+        assert_eq!(
+            ask(
+                &mut b,
+                4,
+                Request::RequestSamples {
+                    run: 3,
+                    start: 0,
+                    count: 8
+                }
+            ),
+            [(4, nack(NackReason::BadState))]
+        );
+        let s = b.service().stats();
+        assert_eq!((s.sessions, s.stale, s.repeated), (2, 1, 1));
+    }
+
+    #[test]
+    fn corrupt_and_malformed_lines_are_nacked() {
+        let mut b = B::new(ExactPlant::new());
+        let mut w = Wire {
+            out: std::vec::Vec::new(),
+        };
+        b.receive(b"12 00000000 \"Abort\"\n", &mut w);
+        let mut buf = [0u8; 64];
+        let n = super::super::frame::encode(12, &"Launch", true, &mut buf).unwrap();
+        b.receive(&buf[..n], &mut w);
+        assert_eq!(
+            w.out,
+            [
+                (0, nack(NackReason::Corrupt)),
+                (12, nack(NackReason::Malformed))
+            ]
+        );
+        assert_eq!(b.service().stats().corrupt, 1);
+        assert_eq!(b.service().stats().malformed, 1);
+    }
+}
