@@ -65,4 +65,20 @@ main() {
     header "all passed: ${chosen[*]} ($((SECONDS - start)) s)"
 }
 
+# --- ffi: the C ABI (mintime-ffi, issue #6) ----------------------------------
+# Appended as one block by the ffi work; it adds the section `ffi` to the end
+# of SECTIONS. The header diff against the pinned cbindgen, then the Rust
+# tests of the ABI and the C/C++ programs (gcc/g++ -Wall -Wextra -Werror,
+# shared and static library, pkg-config, valgrind) in ffi/tests/.
+section_ffi() {
+    need gcc gcc libc6-dev
+    need g++ g++
+    need pkg-config pkg-config
+    need valgrind valgrind
+    bash ffi/tests/check_header.sh
+    cargo test -p mintime-ffi --release -- --include-ignored
+}
+SECTIONS+=(ffi)
+# --- end ffi -------------------------------------------------------------------
+
 main "$@"

@@ -1,0 +1,436 @@
+//! Learning with the plant in the loop, eq. (12).
+//!
+//! The caller runs [`mintime_learner_next_schedule`] on its plant, measures
+//! the trajectory (times from 0, strictly increasing, the last sample at the
+//! schedule's `tf`; states row-major, `states[k * N + i]`), and hands it to
+//! [`mintime_learner_record`], which updates the schedule:
+//!
+//! - `MINTIME_LEARNER_KIND_PAPER`: the paper's update
+//!   `Δt⁺ = Δt − k_r A⁺ (x_m(tf) − xf) − k_n (I − A⁺A) ∇w` with `A` the
+//!   model's Jacobian (9)–(10) along the measured trajectory. Any model.
+//! - `MINTIME_LEARNER_KIND_EXACT`: identifies the model's parameters from
+//!   the measurements and re-solves on the identified model (reaches the
+//!   plant's true optimum). Needs an identifiable model: the built-in
+//!   acrobot only; a user plant is `MINTIME_STATUS_UNSUPPORTED`.
+//!
+//! A measurement that is refused leaves the learner unchanged.
+
+use mintime_core::learn::exact::ExactLearner;
+use mintime_core::learn::paper::PaperLearner;
+use mintime_core::learn::{LearnSettings, Learner, LearnerState, Measurement, TrialOutcome};
+use mintime_core::models::acrobot::Acrobot;
+use mintime_core::schedule::Schedule;
+use mintime_core::{ControlAffine, Error};
+use nalgebra::SVector;
+
+use crate::error::mintime_status;
+use crate::ffi::{self, Failure, Opaque};
+use crate::model::{mintime_model, visit, Model, Visit};
+use crate::schedule::{mintime_schedule, ScheduleData};
+use crate::settings::{mintime_settings, or_default};
+use crate::{K, MINTIME_MAX_INPUTS, MINTIME_MAX_SAMPLES, MINTIME_MAX_STATES, S};
+
+/// Which learner (values fixed).
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum mintime_learner_kind {
+    /// The paper's eq. (12), along the measured trajectory.
+    Paper = 0,
+    /// Identify the parameters and re-solve (built-in acrobot only).
+    Exact = 1,
+}
+
+/// What one recorded trial gave.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct mintime_trial_outcome {
+    /// Trial index (0-based).
+    pub trial: usize,
+    /// Final time of the schedule that ran (s).
+    pub tf: f64,
+    /// Its number of intervals.
+    pub intervals: usize,
+    /// Measured `‖x_m(tf) − xf‖∞`.
+    pub terminal_error: f64,
+    /// Measured `‖x_m(tf) − xf‖₁` (the paper's Table 1 norm).
+    pub terminal_error_l1: f64,
+    /// Paper learner: `‖(I − A⁺A)∇w‖∞`; exact learner: the largest change
+    /// of an interval.
+    pub step: f64,
+    /// Whether the schedule was updated.
+    pub updated: bool,
+    /// Whether the convergence test is met (the schedule is final).
+    pub converged: bool,
+}
+
+impl From<TrialOutcome> for mintime_trial_outcome {
+    fn from(o: TrialOutcome) -> Self {
+        Self {
+            trial: o.trial,
+            tf: o.tf,
+            intervals: o.intervals,
+            terminal_error: o.terminal_error,
+            terminal_error_l1: o.terminal_error_l1,
+            step: o.step,
+            updated: o.updated,
+            converged: o.converged,
+        }
+    }
+}
+
+/// A learner.
+pub struct mintime_learner {
+    _private: [u8; 0],
+}
+
+/// A learner at erased dimensions. The core's learners borrow their model,
+/// so the handle keeps the model and the learner's state and rebuilds the
+/// learner (`resume`) for each trial: with the model's Jacobian that is
+/// the same computation as one long-lived learner.
+pub(crate) trait DynLearner {
+    fn next_schedule(&self) -> Schedule<K>;
+    fn record(&mut self, times: &[f64], states: &[f64])
+        -> std::result::Result<TrialOutcome, Error>;
+    fn state(&self) -> &LearnerState<K>;
+}
+
+/// The value behind a `mintime_learner`.
+pub(crate) struct LearnerData {
+    inner: Box<dyn DynLearner>,
+    n: usize,
+    bounds: ([f64; MINTIME_MAX_INPUTS], [f64; MINTIME_MAX_INPUTS]),
+}
+
+impl Opaque for mintime_learner {
+    type Inner = LearnerData;
+}
+
+/// Fills a measurement from the caller's arrays (checked lengths).
+fn fill<const N: usize>(
+    m: &mut Measurement<N, S>,
+    times: &[f64],
+    states: &[f64],
+) -> std::result::Result<(), Error> {
+    m.clear();
+    for (k, &t) in times.iter().enumerate() {
+        m.push(
+            t,
+            &SVector::<f64, N>::from_column_slice(&states[k * N..(k + 1) * N]),
+        )?;
+    }
+    Ok(())
+}
+
+struct Common<const N: usize> {
+    x0: SVector<f64, N>,
+    xf: SVector<f64, N>,
+    settings: LearnSettings,
+    state: LearnerState<K>,
+    measurement: Box<Measurement<N, S>>,
+}
+
+struct PaperDyn<M, const N: usize, const R: usize> {
+    model: M,
+    common: Common<N>,
+}
+
+impl<M, const N: usize, const R: usize> DynLearner for PaperDyn<M, N, R>
+where
+    M: ControlAffine<f64, N, R>,
+{
+    fn next_schedule(&self) -> Schedule<K> {
+        self.common.state.schedule.normalized()
+    }
+
+    fn record(
+        &mut self,
+        times: &[f64],
+        states: &[f64],
+    ) -> std::result::Result<TrialOutcome, Error> {
+        let c = &mut self.common;
+        fill(&mut c.measurement, times, states)?;
+        let mut learner = PaperLearner::<M, N, R, K>::resume(
+            &self.model,
+            c.x0,
+            c.xf,
+            c.state.clone(),
+            c.settings,
+        )?;
+        let outcome = learner.record(&*c.measurement)?;
+        c.state = learner.state().clone();
+        Ok(outcome)
+    }
+
+    fn state(&self) -> &LearnerState<K> {
+        &self.common.state
+    }
+}
+
+struct ExactDyn {
+    model: Acrobot<f64>,
+    common: Common<4>,
+}
+
+impl DynLearner for ExactDyn {
+    fn next_schedule(&self) -> Schedule<K> {
+        self.common.state.schedule.normalized()
+    }
+
+    fn record(
+        &mut self,
+        times: &[f64],
+        states: &[f64],
+    ) -> std::result::Result<TrialOutcome, Error> {
+        let c = &mut self.common;
+        fill(&mut c.measurement, times, states)?;
+        let mut learner = ExactLearner::<Acrobot<f64>, 4, 1, 5, K>::resume(
+            &self.model,
+            c.x0,
+            c.xf,
+            c.state.clone(),
+            c.settings,
+        )?;
+        let outcome = learner.record(&*c.measurement)?;
+        c.state = learner.state().clone();
+        Ok(outcome)
+    }
+
+    fn state(&self) -> &LearnerState<K> {
+        &self.common.state
+    }
+}
+
+struct PaperVisit {
+    x0: [f64; MINTIME_MAX_STATES],
+    xf: [f64; MINTIME_MAX_STATES],
+    initial: Schedule<K>,
+    settings: LearnSettings,
+}
+
+impl Visit for PaperVisit {
+    type Out = std::result::Result<Box<dyn DynLearner>, Error>;
+
+    fn visit<M, const N: usize, const R: usize>(self, model: M) -> Self::Out
+    where
+        M: ControlAffine<f64, N, R> + Copy + 'static,
+    {
+        let x0 = SVector::<f64, N>::from_column_slice(&self.x0[..N]);
+        let xf = SVector::<f64, N>::from_column_slice(&self.xf[..N]);
+        let learner =
+            PaperLearner::<M, N, R, K>::new(&model, x0, xf, &self.initial, self.settings)?;
+        let state = learner.state().clone();
+        Ok(Box::new(PaperDyn::<M, N, R> {
+            model,
+            common: Common {
+                x0,
+                xf,
+                settings: self.settings,
+                state,
+                measurement: Box::new(Measurement::new()),
+            },
+        }))
+    }
+}
+
+/// Makes a learner for the problem `model`, `x0 → xf` (`n_states` values
+/// each) from the schedule `initial` (typically the model-based solution),
+/// of kind `kind` (a `MINTIME_LEARNER_KIND_*` value). `settings` is
+/// optional (NULL: the defaults). The learner keeps its own copy of the
+/// model.
+///
+/// # Safety
+///
+/// Handles are NULL or live; `x0`, `xf` are NULL or hold `n_states`
+/// doubles; `out` is NULL or writable.
+#[allow(clippy::too_many_arguments)]
+#[no_mangle]
+pub unsafe extern "C" fn mintime_learner_new(
+    model: *const mintime_model,
+    x0: *const f64,
+    xf: *const f64,
+    n_states: usize,
+    initial: *const mintime_schedule,
+    kind: u32,
+    settings: *const mintime_settings,
+    out: *mut *mut mintime_learner,
+) -> mintime_status {
+    ffi::boundary("mintime_learner_new", || {
+        let out = ffi::out(out, "out")?;
+        // SAFETY: forwarded contract.
+        let model = *unsafe { ffi::borrow(model, "model") }?;
+        // SAFETY: forwarded contract.
+        let initial = unsafe { ffi::borrow(initial, "initial") }?;
+        let (n, r) = model.dims();
+        ffi::same_states(n_states, n)?;
+        // SAFETY: forwarded contract.
+        let x0s = unsafe { ffi::finite_slice(x0, n_states, "x0") }?;
+        // SAFETY: forwarded contract.
+        let xfs = unsafe { ffi::finite_slice(xf, n_states, "xf") }?;
+        crate::schedule::same_inputs(r, initial.schedule.inputs())?;
+        // SAFETY: forwarded contract.
+        let settings = unsafe { or_default(settings) };
+        let inner: Box<dyn DynLearner> = match kind {
+            k if k == mintime_learner_kind::Paper as u32 => {
+                let mut visitor = PaperVisit {
+                    x0: [0.0; MINTIME_MAX_STATES],
+                    xf: [0.0; MINTIME_MAX_STATES],
+                    initial: initial.schedule.clone(),
+                    settings,
+                };
+                visitor.x0[..n].copy_from_slice(x0s);
+                visitor.xf[..n].copy_from_slice(xfs);
+                visit(&model, visitor)??
+            }
+            k if k == mintime_learner_kind::Exact as u32 => {
+                let Model::Acrobot(acrobot) = model else {
+                    return Err(Failure::new(
+                        mintime_status::Unsupported,
+                        "the exact learner needs an identifiable model (the built-in acrobot); use MINTIME_LEARNER_KIND_PAPER for a user plant",
+                    ));
+                };
+                let x0 = SVector::<f64, 4>::from_column_slice(x0s);
+                let xf = SVector::<f64, 4>::from_column_slice(xfs);
+                let learner = ExactLearner::<Acrobot<f64>, 4, 1, 5, K>::new(
+                    &acrobot,
+                    x0,
+                    xf,
+                    &initial.schedule,
+                    settings,
+                )?;
+                let state = learner.state().clone();
+                Box::new(ExactDyn {
+                    model: acrobot,
+                    common: Common {
+                        x0,
+                        xf,
+                        settings,
+                        state,
+                        measurement: Box::new(Measurement::new()),
+                    },
+                })
+            }
+            other => return Err(ffi::invalid(format!("unknown learner kind {other}"))),
+        };
+        out.write(ffi::into_handle(LearnerData {
+            inner,
+            n,
+            bounds: model.bounds(),
+        }));
+        Ok(())
+    })
+}
+
+/// Frees a learner; NULL is a no-op.
+///
+/// # Safety
+///
+/// `learner` is NULL or a live handle, not used afterwards.
+#[no_mangle]
+pub unsafe extern "C" fn mintime_learner_free(learner: *mut mintime_learner) {
+    // SAFETY: forwarded contract.
+    ffi::boundary_void(|| unsafe { ffi::free(learner) });
+}
+
+/// Hands out the schedule the next trial must run (zero-length intervals
+/// removed, evaluated with the model's bounds): a new handle, to be freed
+/// with [`crate::mintime_schedule_free`].
+///
+/// # Safety
+///
+/// `learner` is NULL or live; `out` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn mintime_learner_next_schedule(
+    learner: *const mintime_learner,
+    out: *mut *mut mintime_schedule,
+) -> mintime_status {
+    ffi::boundary("mintime_learner_next_schedule", || {
+        // SAFETY: forwarded contract.
+        let l = unsafe { ffi::borrow(learner, "learner") }?;
+        let out = ffi::out(out, "out")?;
+        out.write(ffi::into_handle(ScheduleData::with_bounds(
+            l.inner.next_schedule(),
+            l.bounds,
+        )));
+        Ok(())
+    })
+}
+
+/// Records the measured trial of the schedule last handed out by
+/// [`mintime_learner_next_schedule`] and updates the schedule: `n_samples`
+/// sample times in `times` (the first 0, strictly increasing, the last at
+/// the schedule's `tf`) and the states in `states`, row-major, `states_len
+/// = n_samples × N` values. At most `MINTIME_MAX_SAMPLES` samples.
+/// `outcome` is optional (NULL: not wanted). A refused measurement
+/// (`MINTIME_STATUS_NON_FINITE`, `_BAD_MEASUREMENT`, `_DIMENSION_MISMATCH`,
+/// `_CAPACITY`) leaves the learner unchanged.
+///
+/// # Safety
+///
+/// `learner` is NULL or live and not in use elsewhere; `times` is NULL or
+/// holds `n_samples` doubles, `states` NULL or `states_len`; `outcome` is
+/// NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn mintime_learner_record(
+    learner: *mut mintime_learner,
+    times: *const f64,
+    n_samples: usize,
+    states: *const f64,
+    states_len: usize,
+    outcome: *mut mintime_trial_outcome,
+) -> mintime_status {
+    ffi::boundary("mintime_learner_record", || {
+        // SAFETY: forwarded contract.
+        let l = unsafe { ffi::borrow_mut(learner, "learner") }?;
+        let outcome = ffi::out_opt(outcome, "outcome")?;
+        if n_samples.checked_mul(l.n) != Some(states_len) {
+            return Err(Failure::new(
+                mintime_status::DimensionMismatch,
+                format!(
+                    "`states_len` is {states_len}, expected n_samples × {} = {n_samples} × {}",
+                    l.n, l.n
+                ),
+            ));
+        }
+        if n_samples > MINTIME_MAX_SAMPLES {
+            return Err(Failure::new(
+                mintime_status::Capacity,
+                format!("{n_samples} samples: at most MINTIME_MAX_SAMPLES = {MINTIME_MAX_SAMPLES}"),
+            ));
+        }
+        // SAFETY: forwarded contract.
+        let times = unsafe { ffi::finite_slice(times, n_samples, "times") }?;
+        // SAFETY: forwarded contract.
+        let states = unsafe { ffi::finite_slice(states, states_len, "states") }?;
+        let o = l.inner.record(times, states)?;
+        if let Some(out) = outcome {
+            out.write(o.into());
+        }
+        Ok(())
+    })
+}
+
+/// Writes the number of trials recorded and whether the last one met the
+/// convergence test.
+///
+/// # Safety
+///
+/// `learner` is NULL or live; the out-pointers are NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn mintime_learner_progress(
+    learner: *const mintime_learner,
+    trials: *mut usize,
+    converged: *mut bool,
+) -> mintime_status {
+    ffi::boundary("mintime_learner_progress", || {
+        // SAFETY: forwarded contract.
+        let l = unsafe { ffi::borrow(learner, "learner") }?;
+        let (t, c) = (
+            ffi::out(trials, "trials")?,
+            ffi::out(converged, "converged")?,
+        );
+        let state = l.inner.state();
+        t.write(state.trial);
+        c.write(state.converged);
+        Ok(())
+    })
+}

@@ -1,0 +1,547 @@
+//! The C ABI called from Rust, as a C program calls it: the learning loop
+//! against the core, user plants through callbacks, the dimension menu,
+//! fixed status values, and the failure paths that need no C compiler.
+
+mod common;
+
+use std::cell::Cell;
+use std::ffi::{c_int, c_void, CStr};
+use std::ptr::{null, null_mut};
+
+use common::{rust_learned_tf, Kind};
+use mintime::*;
+
+fn ok(status: mintime_status) {
+    assert_eq!(status, mintime_status::Ok, "{}", last_error());
+}
+
+fn last_error() -> String {
+    let mut buf = [0 as std::ffi::c_char; 512];
+    let mut len = 0;
+    // SAFETY: `buf` holds 512 bytes, `len` is writable.
+    unsafe { mintime_last_error(buf.as_mut_ptr(), buf.len(), &mut len) };
+    // SAFETY: the library wrote a NUL-terminated string.
+    unsafe { CStr::from_ptr(buf.as_ptr()) }
+        .to_string_lossy()
+        .into_owned()
+}
+
+const X0: [f64; 4] = [0.0; 4];
+const XF: [f64; 4] = [std::f64::consts::PI, 0.0, 0.0, 0.0];
+
+/// The learning loop through the ABI with the built-in plant.
+fn abi_learned_tf(kind: u32, limit: usize) -> (f64, usize) {
+    let mut guess = [0.0; MINTIME_MAX_INTERVALS];
+    let mut n = 0;
+    let (mut model, mut actual, mut initial, mut learner, mut plant) =
+        (null_mut(), null_mut(), null_mut(), null_mut(), null_mut());
+    let mut times = vec![0.0; MINTIME_MAX_SAMPLES];
+    let mut states = vec![0.0; 4 * MINTIME_MAX_SAMPLES];
+    // SAFETY: every pointer is a live local or a handle made here.
+    unsafe {
+        ok(mintime_model_new_acrobot(&mut model));
+        ok(mintime_model_new_acrobot(&mut actual));
+        ok(mintime_model_set_param(actual, c"m1".as_ptr(), 1.4));
+        ok(mintime_model_set_param(actual, c"m2".as_ptr(), 1.4));
+        ok(mintime_acrobot_initial_guess(
+            guess.as_mut_ptr(),
+            guess.len(),
+            &mut n,
+        ));
+        ok(mintime_schedule_new(guess.as_ptr(), &n, 1, &mut initial));
+        ok(mintime_learner_new(
+            model,
+            X0.as_ptr(),
+            XF.as_ptr(),
+            4,
+            initial,
+            kind,
+            null(),
+            &mut learner,
+        ));
+        ok(mintime_plant_new_simulated(
+            actual,
+            X0.as_ptr(),
+            4,
+            0.01,
+            0.0,
+            11,
+            &mut plant,
+        ));
+        let mut result = None;
+        for trial in 0..limit {
+            let mut s = null_mut();
+            ok(mintime_learner_next_schedule(learner, &mut s));
+            let mut samples = 0;
+            ok(mintime_plant_run(
+                plant,
+                trial,
+                s,
+                times.as_mut_ptr(),
+                states.as_mut_ptr(),
+                times.len(),
+                &mut samples,
+            ));
+            mintime_schedule_free(s);
+            let mut outcome = std::mem::MaybeUninit::<mintime_trial_outcome>::uninit();
+            ok(mintime_learner_record(
+                learner,
+                times.as_ptr(),
+                samples,
+                states.as_ptr(),
+                4 * samples,
+                outcome.as_mut_ptr(),
+            ));
+            if outcome.assume_init().converged {
+                let mut s = null_mut();
+                ok(mintime_learner_next_schedule(learner, &mut s));
+                let mut tf = 0.0;
+                ok(mintime_schedule_tf(s, &mut tf));
+                mintime_schedule_free(s);
+                result = Some((tf, trial + 1));
+                break;
+            }
+        }
+        mintime_plant_free(plant);
+        mintime_learner_free(learner);
+        mintime_schedule_free(initial);
+        mintime_model_free(actual);
+        mintime_model_free(model);
+        result.expect("the ABI learner did not converge")
+    }
+}
+
+#[test]
+fn paper_learner_through_the_abi_matches_the_core() {
+    let (abi, abi_trials) = abi_learned_tf(mintime_learner_kind::Paper as u32, 5000);
+    let (rust, rust_trials) = rust_learned_tf(Kind::Paper);
+    println!("paper learner: ABI {abi:.17} ({abi_trials} trials), core {rust:.17} ({rust_trials} trials)");
+    assert!((abi - rust).abs() <= 1e-9, "{abi} vs {rust}");
+    assert_eq!(abi_trials, rust_trials);
+    assert!((abi - 7.5930).abs() / 7.5930 < 2e-3, "{abi}");
+}
+
+#[test]
+fn exact_learner_through_the_abi_matches_the_core() {
+    let (abi, abi_trials) = abi_learned_tf(mintime_learner_kind::Exact as u32, 30);
+    let (rust, rust_trials) = rust_learned_tf(Kind::Exact);
+    println!("exact learner: ABI {abi:.17} ({abi_trials} trials), core {rust:.17} ({rust_trials} trials)");
+    assert!((abi - rust).abs() <= 1e-9, "{abi} vs {rust}");
+    assert_eq!(abi_trials, rust_trials);
+    assert!((abi - 7.5512).abs() < 1e-3, "{abi}");
+}
+
+// ---- user plants ------------------------------------------------------------
+
+extern "C" fn di_drift(_: *mut c_void, x: *const f64, xdot: *mut f64) -> c_int {
+    // SAFETY: the library passes N = 2 readable and writable values.
+    unsafe {
+        *xdot = *x.add(1);
+        *xdot.add(1) = 0.0;
+    }
+    0
+}
+
+extern "C" fn di_input(_: *mut c_void, _: *const f64, g: *mut f64) -> c_int {
+    // SAFETY: N × R = 2 writable values.
+    unsafe {
+        *g = 0.0;
+        *g.add(1) = 1.0;
+    }
+    0
+}
+
+extern "C" fn di_jacobian(user: *mut c_void, _: *const f64, _: *const f64, jac: *mut f64) -> c_int {
+    // SAFETY: `user` is the test's `Cell<c_int>`, N × N = 4 writable values.
+    unsafe {
+        let code = (*(user as *const Cell<c_int>)).get();
+        if code != 0 {
+            return code;
+        }
+        // Row-major: jac[i * N + k] = ∂(f + G u)_i / ∂x_k.
+        for (i, v) in [0.0, 1.0, 0.0, 0.0].into_iter().enumerate() {
+            *jac.add(i) = v;
+        }
+    }
+    0
+}
+
+#[test]
+fn a_double_integrator_through_callbacks_has_the_closed_form_minimum_time() {
+    let code = Cell::new(0 as c_int);
+    let callbacks = mintime_callbacks {
+        user: (&code as *const Cell<c_int>).cast_mut().cast(),
+        drift: Some(di_drift),
+        input_matrix: Some(di_input),
+        jacobian: Some(di_jacobian),
+    };
+    let (x0, xf) = ([1.0, 0.0], [0.0, 0.0]);
+    let (mut model, mut initial, mut sol, mut sched) =
+        (null_mut(), null_mut(), null_mut(), null_mut());
+    // SAFETY: live locals and handles made here; `code` outlives the model.
+    unsafe {
+        ok(mintime_model_new_user(
+            2,
+            1,
+            [-1.0].as_ptr(),
+            [1.0].as_ptr(),
+            &callbacks,
+            &mut model,
+        ));
+        ok(mintime_schedule_new(
+            [-0.5, 0.5].as_ptr(),
+            [2].as_ptr(),
+            1,
+            &mut initial,
+        ));
+        ok(mintime_solve_verified(
+            model,
+            x0.as_ptr(),
+            xf.as_ptr(),
+            2,
+            initial,
+            null(),
+            &mut sol,
+        ));
+        let mut summary = std::mem::MaybeUninit::<mintime_solution_summary>::uninit();
+        ok(mintime_solution_get_summary(sol, summary.as_mut_ptr()));
+        let summary = summary.assume_init();
+        let mut pmp = std::mem::MaybeUninit::<mintime_pmp_summary>::uninit();
+        ok(mintime_solution_get_pmp(sol, pmp.as_mut_ptr()));
+        let pmp = pmp.assume_init();
+        ok(mintime_solution_schedule(sol, &mut sched));
+        let mut dt = [0.0; 4];
+        let mut n = 0;
+        ok(mintime_schedule_signed(
+            sched,
+            0,
+            dt.as_mut_ptr(),
+            dt.len(),
+            &mut n,
+        ));
+        assert_eq!(summary.outcome, mintime_outcome::Converged);
+        assert!((summary.tf - 2.0).abs() < 1e-6, "{}", summary.tf);
+        assert_eq!(n, 2);
+        assert!(
+            (dt[0] + 1.0).abs() < 1e-6 && (dt[1] - 1.0).abs() < 1e-6,
+            "{dt:?}"
+        );
+        assert!(pmp.verified && pmp.hamiltonian_max < 1e-6);
+        // λ(0) = ∂tf*/∂x(0): from (1, 0), tf* = 2√x1 on the switching branch.
+        assert!(
+            (pmp.lambda0[0] - 1.0).abs() < 1e-6 && (pmp.lambda0[1] - 1.0).abs() < 1e-6,
+            "{:?}",
+            pmp.lambda0
+        );
+
+        // A failing callback is a typed error with its code; the model is
+        // usable afterwards.
+        code.set(5);
+        let mut again = null_mut();
+        let st = mintime_solve(
+            model,
+            x0.as_ptr(),
+            xf.as_ptr(),
+            2,
+            initial,
+            null(),
+            &mut again,
+        );
+        assert_eq!(st, mintime_status::ModelCallback);
+        assert!(again.is_null());
+        assert!(last_error().contains("code 5"), "{}", last_error());
+        code.set(0);
+        ok(mintime_solve(
+            model,
+            x0.as_ptr(),
+            xf.as_ptr(),
+            2,
+            initial,
+            null(),
+            &mut again,
+        ));
+        mintime_solution_free(again);
+
+        mintime_schedule_free(sched);
+        mintime_solution_free(sol);
+        mintime_schedule_free(initial);
+        mintime_model_free(model);
+    }
+}
+
+extern "C" fn zero_drift(user: *mut c_void, _: *const f64, xdot: *mut f64) -> c_int {
+    // SAFETY: `user` is the state count; N values writable.
+    unsafe {
+        let n = *(user as *const usize);
+        for i in 0..n {
+            *xdot.add(i) = 0.0;
+        }
+    }
+    0
+}
+
+extern "C" fn first_row_input(user: *mut c_void, _: *const f64, g: *mut f64) -> c_int {
+    // SAFETY: `user` is [n, r]; N × R values writable. Row-major: input j
+    // drives state 0 with weight j + 1.
+    unsafe {
+        let dims = user as *const usize;
+        let (n, r) = (*dims, *dims.add(1));
+        for i in 0..n {
+            for j in 0..r {
+                *g.add(i * r + j) = if i == 0 { (j + 1) as f64 } else { 0.0 };
+            }
+        }
+    }
+    0
+}
+
+extern "C" fn zero_jacobian(
+    user: *mut c_void,
+    _: *const f64,
+    _: *const f64,
+    jac: *mut f64,
+) -> c_int {
+    // SAFETY: `user` is the state count; N × N values writable.
+    unsafe {
+        let n = *(user as *const usize);
+        for i in 0..n * n {
+            *jac.add(i) = 0.0;
+        }
+    }
+    0
+}
+
+#[test]
+fn every_supported_dimension_dispatches_and_others_are_refused() {
+    for n in 1..=MINTIME_MAX_STATES {
+        for r in 1..=MINTIME_MAX_INPUTS {
+            let mut dims = [n, r];
+            let callbacks = mintime_callbacks {
+                user: dims.as_mut_ptr().cast(),
+                drift: Some(zero_drift),
+                input_matrix: Some(first_row_input),
+                jacobian: Some(zero_jacobian),
+            };
+            let x0 = vec![0.0; n];
+            let (lo, hi) = (vec![-1.0; r], vec![1.0; r]);
+            let (mut model, mut sched, mut plant) = (null_mut(), null_mut(), null_mut());
+            let mut times = [0.0; 16];
+            let mut states = vec![0.0; 16 * n];
+            let mut samples = 0;
+            let (mut got_n, mut got_r) = (0, 0);
+            // SAFETY: live locals and handles made here.
+            unsafe {
+                ok(mintime_model_new_user(
+                    n,
+                    r,
+                    lo.as_ptr(),
+                    hi.as_ptr(),
+                    &callbacks,
+                    &mut model,
+                ));
+                ok(mintime_model_dims(model, &mut got_n, &mut got_r));
+                assert_eq!((got_n, got_r), (n, r));
+                let dt = vec![1.0; r];
+                let counts = vec![1usize; r];
+                ok(mintime_schedule_new(
+                    dt.as_ptr(),
+                    counts.as_ptr(),
+                    r,
+                    &mut sched,
+                ));
+                ok(mintime_plant_new_simulated(
+                    model,
+                    x0.as_ptr(),
+                    n,
+                    0.1,
+                    0.0,
+                    1,
+                    &mut plant,
+                ));
+                ok(mintime_plant_run(
+                    plant,
+                    0,
+                    sched,
+                    times.as_mut_ptr(),
+                    states.as_mut_ptr(),
+                    16,
+                    &mut samples,
+                ));
+                mintime_plant_free(plant);
+                mintime_schedule_free(sched);
+                mintime_model_free(model);
+            }
+            assert_eq!(samples, 11, "{n} states, {r} inputs");
+            // ẋ0 = Σ_j (j + 1) u_j with u = +1 for 1 s.
+            let expected = (1..=r).sum::<usize>() as f64;
+            assert!(
+                (states[10 * n] - expected).abs() < 1e-9,
+                "{n}, {r}: {}",
+                states[10 * n]
+            );
+        }
+    }
+    let mut dims = [1usize, 1];
+    let callbacks = mintime_callbacks {
+        user: dims.as_mut_ptr().cast(),
+        drift: Some(zero_drift),
+        input_matrix: Some(first_row_input),
+        jacobian: Some(zero_jacobian),
+    };
+    for (n, r) in [(0, 1), (9, 1), (1, 0), (1, 3), (usize::MAX, 1)] {
+        let mut model = null_mut();
+        let bounds = [-1.0, -1.0, -1.0];
+        let upper = [1.0, 1.0, 1.0];
+        // SAFETY: live locals.
+        let st = unsafe {
+            mintime_model_new_user(
+                n,
+                r,
+                bounds.as_ptr(),
+                upper.as_ptr(),
+                &callbacks,
+                &mut model,
+            )
+        };
+        assert_eq!(st, mintime_status::UnsupportedDimension, "{n}, {r}");
+        assert!(model.is_null());
+    }
+}
+
+#[test]
+fn status_values_and_names_are_fixed() {
+    let expected: [(mintime_status, u32, &str); 21] = [
+        (mintime_status::Ok, 0, "MINTIME_STATUS_OK"),
+        (
+            mintime_status::NullArgument,
+            1,
+            "MINTIME_STATUS_NULL_ARGUMENT",
+        ),
+        (
+            mintime_status::InvalidArgument,
+            2,
+            "MINTIME_STATUS_INVALID_ARGUMENT",
+        ),
+        (mintime_status::NonFinite, 3, "MINTIME_STATUS_NON_FINITE"),
+        (
+            mintime_status::BufferTooSmall,
+            4,
+            "MINTIME_STATUS_BUFFER_TOO_SMALL",
+        ),
+        (
+            mintime_status::UnsupportedDimension,
+            5,
+            "MINTIME_STATUS_UNSUPPORTED_DIMENSION",
+        ),
+        (
+            mintime_status::DimensionMismatch,
+            6,
+            "MINTIME_STATUS_DIMENSION_MISMATCH",
+        ),
+        (mintime_status::Unsupported, 7, "MINTIME_STATUS_UNSUPPORTED"),
+        (mintime_status::Unavailable, 8, "MINTIME_STATUS_UNAVAILABLE"),
+        (
+            mintime_status::UnknownParameter,
+            9,
+            "MINTIME_STATUS_UNKNOWN_PARAMETER",
+        ),
+        (
+            mintime_status::InvalidParameter,
+            10,
+            "MINTIME_STATUS_INVALID_PARAMETER",
+        ),
+        (
+            mintime_status::InvalidSettings,
+            11,
+            "MINTIME_STATUS_INVALID_SETTINGS",
+        ),
+        (
+            mintime_status::InvalidSchedule,
+            12,
+            "MINTIME_STATUS_INVALID_SCHEDULE",
+        ),
+        (mintime_status::Capacity, 13, "MINTIME_STATUS_CAPACITY"),
+        (
+            mintime_status::ModelCallback,
+            14,
+            "MINTIME_STATUS_MODEL_CALLBACK",
+        ),
+        (
+            mintime_status::IntegrationFailed,
+            15,
+            "MINTIME_STATUS_INTEGRATION_FAILED",
+        ),
+        (
+            mintime_status::SingularMassMatrix,
+            16,
+            "MINTIME_STATUS_SINGULAR_MASS_MATRIX",
+        ),
+        (
+            mintime_status::BadMeasurement,
+            17,
+            "MINTIME_STATUS_BAD_MEASUREMENT",
+        ),
+        (mintime_status::BadBounds, 18, "MINTIME_STATUS_BAD_BOUNDS"),
+        (mintime_status::CoreError, 19, "MINTIME_STATUS_CORE_ERROR"),
+        (mintime_status::Panic, 100, "MINTIME_STATUS_PANIC"),
+    ];
+    for (status, value, name) in expected {
+        assert_eq!(status as u32, value);
+        // SAFETY: the library returns a static NUL-terminated string.
+        let got = unsafe { CStr::from_ptr(mintime_status_name(value)) };
+        assert_eq!(got.to_str().unwrap(), name);
+    }
+    assert_eq!(mintime_strategy::Newton as u32, 0);
+    assert_eq!(mintime_strategy::Paper as u32, 1);
+    assert_eq!(mintime_learner_kind::Paper as u32, 0);
+    assert_eq!(mintime_learner_kind::Exact as u32, 1);
+    assert_eq!(mintime_outcome::Converged as u32, 0);
+    assert_eq!(mintime_outcome::IterationLimit as u32, 1);
+    assert_eq!(mintime_outcome::Stalled as u32, 2);
+}
+
+#[test]
+fn out_parameters_are_written_only_on_success_and_the_error_is_per_thread() {
+    let mut sched = null_mut();
+    // SAFETY: live locals.
+    unsafe {
+        ok(mintime_schedule_new(
+            [-0.5, 0.5].as_ptr(),
+            [2].as_ptr(),
+            1,
+            &mut sched,
+        ));
+        let mut u = [7.0; 2];
+        assert_eq!(
+            mintime_schedule_input_at(sched, f64::NAN, u.as_mut_ptr(), 2),
+            mintime_status::NonFinite
+        );
+        assert_eq!(u, [7.0; 2]);
+        let mut ticks = 99u64;
+        assert_eq!(
+            mintime_schedule_tick_count(sched, -1.0, &mut ticks),
+            mintime_status::InvalidArgument
+        );
+        assert_eq!(ticks, 99);
+        // The last error is thread-local: another thread sees none.
+        assert_eq!(mintime_last_error_status(), mintime_status::InvalidArgument);
+        let other = std::thread::spawn(|| (mintime_last_error_status(), last_error()))
+            .join()
+            .unwrap();
+        assert_eq!(other, (mintime_status::Ok, String::new()));
+        // A settings handle keeps its value after a refused change.
+        let mut settings = null_mut();
+        ok(mintime_settings_new(&mut settings));
+        ok(mintime_settings_set_strategy(
+            settings,
+            mintime_strategy::Paper as u32,
+        ));
+        assert_eq!(
+            mintime_settings_set_gains(settings, 0.01, 0.5),
+            mintime_status::InvalidSettings
+        );
+        ok(mintime_settings_set_gains(settings, 0.5, 0.25));
+        mintime_settings_free(settings);
+        mintime_schedule_free(sched);
+    }
+}

@@ -1,0 +1,69 @@
+//! The Rust reference of the learning experiment: the core's learners on
+//! the core's simulated plant, exactly as the examples run it through the
+//! ABI (nominal model, plant with m1 = m2 = 1.4 sampled at 100 Hz without
+//! noise, seed 11, the paper's initial guess, default settings).
+
+#![allow(dead_code)]
+
+use mintime_core::learn::exact::ExactLearner;
+use mintime_core::learn::paper::PaperLearner;
+use mintime_core::learn::{LearnSettings, Learner, Measurement, Plant, SimulatedPlant};
+use mintime_core::models::acrobot::{self, Acrobot, AcrobotParams};
+use mintime_core::Schedule;
+
+/// Which learner.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Paper,
+    Exact,
+}
+
+fn run<L: Learner<4, 32>>(learner: &mut L, limit: usize) -> (f64, usize) {
+    let mut plant = SimulatedPlant::new(
+        Acrobot::new(AcrobotParams::paper_plant()).unwrap(),
+        acrobot::x0(),
+        0.01,
+        0.0,
+        11,
+    )
+    .unwrap();
+    let mut m = Box::new(Measurement::<4, 8192>::new());
+    for trial in 0..limit {
+        plant.run(trial, &learner.next_schedule(), &mut m).unwrap();
+        if learner.record(&*m).unwrap().converged {
+            return (learner.next_schedule().tf(), trial + 1);
+        }
+    }
+    panic!("the Rust learner did not converge in {limit} trials");
+}
+
+/// The learned tf and the number of trials of the core's learner.
+pub fn rust_learned_tf(kind: Kind) -> (f64, usize) {
+    let model = Acrobot::new(AcrobotParams::nominal()).unwrap();
+    let guess = Schedule::<32>::from_signed(&acrobot::paper_initial_guess()).unwrap();
+    let settings = LearnSettings::default();
+    match kind {
+        Kind::Paper => {
+            let mut l = PaperLearner::<_, 4, 1, 32>::new(
+                &model,
+                acrobot::x0(),
+                acrobot::xf(),
+                &guess,
+                settings,
+            )
+            .unwrap();
+            run(&mut l, 5000)
+        }
+        Kind::Exact => {
+            let mut l = ExactLearner::<_, 4, 1, 5, 32>::new(
+                &model,
+                acrobot::x0(),
+                acrobot::xf(),
+                &guess,
+                settings,
+            )
+            .unwrap();
+            run(&mut l, 30)
+        }
+    }
+}
