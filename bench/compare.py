@@ -64,7 +64,10 @@ def main(argv=None) -> int:
     base = rows[0]["solve_s"]["median"]
     for r in rows:
         r["ratio_to_mintime"] = r["solve_s"]["median"] / base
-    reached = [r for r in rows[3:] if abs(r["tf_minus_tf_star"]) <= 1e-6 and r["terminal_error"] <= 1e-9]
+    # Cold-start pipelines only: the refinement stage alone starts from the
+    # N = 100 solution's arcs, so it is a stage of the two-step pipeline.
+    reached = [r for r in rows[3:] if abs(r["tf_minus_tf_star"]) <= 1e-6 and r["terminal_error"] <= 1e-9
+               and "refinement" not in r["method"]]
     best_peer = min(reached, key=lambda r: r["solve_s"]["median"]) if reached else None
     goal = [r for r in rows[:3] if abs(r["tf_minus_tf_star"]) <= 1e-6 and r["terminal_error"] <= 1e-9]
     fastest = min(goal, key=lambda r: r["solve_s"]["median"]) if goal else None
