@@ -7,6 +7,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 # shellcheck source=scripts/lib.sh
 . scripts/lib.sh
 setup_rust >&2
+setup_build_deps >&2
 need python3 python3 python3-venv
 if [ ! -x .venv-bench/bin/python ]; then
     python3 -m venv .venv-bench

@@ -8,4 +8,5 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 # shellcheck source=scripts/lib.sh
 . scripts/lib.sh
 setup_rust >&2
+setup_build_deps >&2
 exec cargo run --release -q -p mintime-host -- learn "$@"

@@ -55,3 +55,31 @@ setup_rust() {
     cargo --version
 }
 
+
+# need_pkg PACKAGE...: installs the Debian packages that are not installed.
+need_pkg() {
+    local missing=()
+    local p
+    for p in "$@"; do
+        dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
+    done
+    [ ${#missing[@]} -eq 0 ] && return 0
+    if ! command -v apt-get >/dev/null 2>&1; then
+        echo "missing Debian packages and no apt-get: ${missing[*]}" >&2
+        return 1
+    fi
+    local sudo=()
+    [ "$(id -u)" -eq 0 ] || sudo=(sudo)
+    if [ "$apt_updated" -eq 0 ]; then
+        "${sudo[@]}" apt-get update -qq
+        apt_updated=1
+    fi
+    "${sudo[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+}
+
+# What building the workspace needs beyond Rust: libclang for bindgen (the
+# FMU crate's FMI bindings, at build time, so before clippy and the tests).
+setup_build_deps() {
+    command -v dpkg >/dev/null 2>&1 || return 0
+    need_pkg libclang-dev
+}

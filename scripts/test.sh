@@ -55,6 +55,7 @@ main() {
         fi
     done
     setup_rust
+    setup_build_deps
     local start=$SECONDS
     for name in "${chosen[@]}"; do
         header "$name"
@@ -80,5 +81,12 @@ section_ffi() {
 }
 SECTIONS+=(ffi)
 # --- end ffi -------------------------------------------------------------------
+
+# The FMUs (issue #7): build and pack, nm -D, fmpy validate and simulate, and
+# the pytest suite in a virtual environment it creates (fmu/test.sh).
+section_fmu() {
+    bash fmu/test.sh
+}
+SECTIONS+=(fmu)
 
 main "$@"

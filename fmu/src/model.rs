@@ -1,0 +1,143 @@
+//! The safe layer a model implements (rust-fmi's layering: `extern "C"` →
+//! [`crate::instance::Instance`] → [`Model`]). A model sees only its
+//! [`Values`] (indexed by value reference), the communication points and a
+//! [`Log`]; the state machine, argument checks, the table checks of every
+//! get and set, FMU state handling and the panic boundary are not its
+//! concern.
+
+use crate::instance::Logger;
+use crate::variables::{Table, Values};
+
+/// How a model call went when it did not fail.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// `fmi2OK`.
+    Ok,
+    /// `fmi2Warning`: the model logged why.
+    Warning,
+}
+
+impl Outcome {
+    /// The worse of two outcomes.
+    pub fn and(self, other: Outcome) -> Outcome {
+        if self == Outcome::Warning || other == Outcome::Warning {
+            Outcome::Warning
+        } else {
+            Outcome::Ok
+        }
+    }
+}
+
+/// `DefaultExperiment` of `modelDescription.xml`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DefaultExperiment {
+    /// Start time (s).
+    pub start: f64,
+    /// Stop time (s).
+    pub stop: f64,
+    /// Communication step size (s).
+    pub step: f64,
+}
+
+/// What the importer learns about a model: identity, variables,
+/// capabilities. `modelDescription.xml` is written from it.
+#[derive(Clone, Debug)]
+pub struct ModelInfo {
+    /// `modelIdentifier` (and the binary's name).
+    pub identifier: &'static str,
+    /// One-line description.
+    pub description: &'static str,
+    /// The variables.
+    pub table: Table,
+    /// `canGetAndSetFMUstate`.
+    pub can_get_and_set_state: bool,
+    /// `canSerializeFMUstate`.
+    pub can_serialize_state: bool,
+    /// The default experiment.
+    pub experiment: DefaultExperiment,
+}
+
+impl ModelInfo {
+    /// The GUID: a 128-bit FNV-1a hash of the identifier, the crate version
+    /// and the canonical variable table, so that it changes whenever the
+    /// interface does and the binary and the XML always agree.
+    pub fn guid(&self) -> String {
+        let text = format!(
+            "{}\n{}\n{}{}{}",
+            self.identifier,
+            env!("CARGO_PKG_VERSION"),
+            self.table.canonical(),
+            self.can_get_and_set_state,
+            self.can_serialize_state
+        );
+        let mut h: u128 = 0x6c62_272e_07bb_0142_62b8_2175_6295_c58d;
+        for b in text.bytes() {
+            h ^= u128::from(b);
+            h = h.wrapping_mul(0x0000_0000_0100_0000_0000_0000_0000_013B);
+        }
+        let x = format!("{h:032x}");
+        format!(
+            "{{{}-{}-{}-{}-{}}}",
+            &x[0..8],
+            &x[8..12],
+            &x[12..16],
+            &x[16..20],
+            &x[20..32]
+        )
+    }
+}
+
+/// A model's logger: debug events (category `logEvents`, only when debug
+/// logging is on) and warnings (always).
+pub struct Log<'a> {
+    pub(crate) logger: &'a Logger,
+}
+
+impl Log<'_> {
+    /// A debug event (category `logEvents`).
+    pub fn event(&self, message: &str) {
+        self.logger.event(message);
+    }
+
+    /// A warning (category `logStatusWarning`); return [`Outcome::Warning`].
+    pub fn warning(&self, message: &str) {
+        self.logger.warning(message);
+    }
+}
+
+/// A co-simulation model.
+pub trait Model: Clone + Sized {
+    /// Identity, variables and capabilities.
+    fn info() -> ModelInfo;
+
+    /// `fmi2ExitInitializationMode` (and outputs read during initialization
+    /// mode): validates the parameters in `values`, builds the model and
+    /// writes the initial outputs. An error is the logged reason.
+    fn initialize(values: &mut Values, start_time: f64, log: &Log) -> Result<Self, String>;
+
+    /// Brings outputs that depend directly on the inputs up to date, before
+    /// they are read (the inputs in `values` changed since the last call).
+    fn update(&mut self, _values: &mut Values, _log: &Log) -> Result<Outcome, String> {
+        Ok(Outcome::Ok)
+    }
+
+    /// `fmi2DoStep`: advances from `t` (the current time) by `h > 0`, with
+    /// the inputs in `values`, and writes the outputs at `t + h`.
+    fn do_step(
+        &mut self,
+        values: &mut Values,
+        t: f64,
+        h: f64,
+        log: &Log,
+    ) -> Result<Outcome, String>;
+
+    /// The model's part of a serialized FMU state (what `values` does not
+    /// hold).
+    fn serialize(&self, _out: &mut Vec<u8>) {}
+
+    /// Rebuilds the model from a serialized FMU state: `values` are the
+    /// restored values, `bytes` what [`Model::serialize`] wrote.
+    fn deserialize(_values: &Values, _start_time: f64, _bytes: &[u8]) -> Result<Self, String> {
+        Err("this FMU cannot serialize its state (canSerializeFMUstate = false)".into())
+    }
+}

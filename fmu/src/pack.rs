@@ -1,0 +1,175 @@
+//! Packing an FMU: `modelDescription.xml` (from the model's table) and the
+//! shared library as `binaries/<platform>/<modelIdentifier>.so`, in a zip
+//! archive with stored (uncompressed) entries and fixed timestamps, so that
+//! the same build packs to the same bytes.
+
+use std::io::{self, Write};
+use std::path::Path;
+
+use crate::model::ModelInfo;
+use crate::xml::model_description;
+
+/// The FMI 2.0 platform directory of this build (`linux64`, …).
+pub fn platform() -> Option<&'static str> {
+    match (std::env::consts::OS, std::env::consts::ARCH) {
+        ("linux", "x86_64") => Some("linux64"),
+        ("linux", "x86") => Some("linux32"),
+        ("windows", "x86_64") => Some("win64"),
+        ("macos", _) => Some("darwin64"),
+        _ => None,
+    }
+}
+
+/// The shared-library extension of this build.
+pub fn library_extension() -> &'static str {
+    std::env::consts::DLL_EXTENSION
+}
+
+/// CRC-32 (IEEE 802.3), as zip needs it.
+pub fn crc32(data: &[u8]) -> u32 {
+    let mut crc = 0xFFFF_FFFFu32;
+    for &b in data {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
+}
+
+/// Writes a zip archive of `(name, contents)` entries, stored, dated
+/// 1980-01-01.
+pub fn write_zip(out: &mut impl Write, entries: &[(String, Vec<u8>)]) -> io::Result<()> {
+    let too_big = || io::Error::new(io::ErrorKind::InvalidInput, "zip entry over 4 GiB");
+    let mut central = Vec::new();
+    let mut offset = 0u32;
+    for (name, data) in entries {
+        let size = u32::try_from(data.len()).map_err(|_| too_big())?;
+        let crc = crc32(data);
+        let name_len = u16::try_from(name.len()).map_err(|_| too_big())?;
+        // Version 2.0, no flags, stored, time 00:00, date 1980-01-01.
+        let common = |h: &mut Vec<u8>| {
+            h.extend_from_slice(&20u16.to_le_bytes());
+            h.extend_from_slice(&0u16.to_le_bytes());
+            h.extend_from_slice(&0u16.to_le_bytes());
+            h.extend_from_slice(&0u16.to_le_bytes());
+            h.extend_from_slice(&0x21u16.to_le_bytes());
+            h.extend_from_slice(&crc.to_le_bytes());
+            h.extend_from_slice(&size.to_le_bytes());
+            h.extend_from_slice(&size.to_le_bytes());
+            h.extend_from_slice(&name_len.to_le_bytes());
+            h.extend_from_slice(&0u16.to_le_bytes());
+        };
+        let mut local = Vec::new();
+        local.extend_from_slice(&0x0403_4b50u32.to_le_bytes());
+        common(&mut local);
+        local.extend_from_slice(name.as_bytes());
+        out.write_all(&local)?;
+        out.write_all(data)?;
+        central.extend_from_slice(&0x0201_4b50u32.to_le_bytes());
+        central.extend_from_slice(&0x031eu16.to_le_bytes()); // made by: Unix, 3.0
+        common(&mut central);
+        central.extend_from_slice(&0u16.to_le_bytes()); // comment
+        central.extend_from_slice(&0u16.to_le_bytes()); // disk
+        central.extend_from_slice(&0u16.to_le_bytes()); // internal attributes
+        let mode: u32 = if name.ends_with(".so") || name.ends_with(".dylib") {
+            0o100755
+        } else {
+            0o100644
+        };
+        central.extend_from_slice(&(mode << 16).to_le_bytes());
+        central.extend_from_slice(&offset.to_le_bytes());
+        central.extend_from_slice(name.as_bytes());
+        offset = offset
+            .checked_add(u32::try_from(local.len() + data.len()).map_err(|_| too_big())?)
+            .ok_or_else(too_big)?;
+    }
+    let count = u16::try_from(entries.len()).map_err(|_| too_big())?;
+    let central_len = u32::try_from(central.len()).map_err(|_| too_big())?;
+    out.write_all(&central)?;
+    let mut end = Vec::new();
+    end.extend_from_slice(&0x0605_4b50u32.to_le_bytes());
+    end.extend_from_slice(&0u16.to_le_bytes());
+    end.extend_from_slice(&0u16.to_le_bytes());
+    end.extend_from_slice(&count.to_le_bytes());
+    end.extend_from_slice(&count.to_le_bytes());
+    end.extend_from_slice(&central_len.to_le_bytes());
+    end.extend_from_slice(&offset.to_le_bytes());
+    end.extend_from_slice(&0u16.to_le_bytes());
+    out.write_all(&end)
+}
+
+/// The entries of an FMU: the description, the binary, and a short
+/// documentation page.
+pub fn fmu_entries(info: &ModelInfo, library: &[u8], platform: &str) -> Vec<(String, Vec<u8>)> {
+    let doc = format!(
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{id}</title></head><body>\n<h1>{id}</h1>\n<p>{desc}</p>\n<p>FMI 2.0 co-simulation FMU built by mintime-fmu {ver}; see fmu/README.md of mintime.</p>\n</body></html>\n",
+        id = info.identifier,
+        desc = crate::xml::escape(info.description),
+        ver = env!("CARGO_PKG_VERSION"),
+    );
+    vec![
+        (
+            "modelDescription.xml".into(),
+            model_description(info).into_bytes(),
+        ),
+        (
+            format!(
+                "binaries/{platform}/{}.{}",
+                info.identifier,
+                library_extension()
+            ),
+            library.to_vec(),
+        ),
+        ("documentation/index.html".into(), doc.into_bytes()),
+    ]
+}
+
+/// Packs `info` with the shared library at `library` into `out`.
+pub fn write_fmu(info: &ModelInfo, library: &Path, out: &Path) -> io::Result<()> {
+    let platform = platform().ok_or_else(|| {
+        io::Error::new(
+            io::ErrorKind::Unsupported,
+            "no FMI platform name for this build",
+        )
+    })?;
+    info.table.check().map_err(|e| {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("{}: {e}", info.identifier),
+        )
+    })?;
+    let library = std::fs::read(library)?;
+    let mut bytes = Vec::new();
+    write_zip(&mut bytes, &fmu_entries(info, &library, platform))?;
+    let tmp = out.with_extension("fmu.tmp");
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crc_and_zip_layout() {
+        assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
+        let mut z = Vec::new();
+        write_zip(
+            &mut z,
+            &[
+                ("a.txt".into(), b"hello".to_vec()),
+                ("b/c.so".into(), vec![0; 3]),
+            ],
+        )
+        .unwrap();
+        assert_eq!(&z[..4], &[0x50, 0x4b, 0x03, 0x04]);
+        let end = &z[z.len() - 22..];
+        assert_eq!(&end[..4], &[0x50, 0x4b, 0x05, 0x06]);
+        assert_eq!(u16::from_le_bytes([end[10], end[11]]), 2);
+    }
+}
