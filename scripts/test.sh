@@ -89,4 +89,13 @@ section_fmu() {
 }
 SECTIONS+=(fmu)
 
+# The firmware (issue #5): its own workspace for thumbv7em-none-eabihf; fmt
+# and clippy, the on-target selftest under QEMU (mps2-an386, semihosting
+# exit codes), the golden vectors host against target, and the host learning
+# over QEMU's UART on a loopback TCP socket (firmware/test.sh).
+section_firmware() {
+    bash firmware/test.sh
+}
+SECTIONS+=(firmware)
+
 main "$@"

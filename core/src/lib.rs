@@ -18,6 +18,11 @@
 //!   Newton (SQP) strategy.
 //! - [`pmp`]: the Pontryagin check of eq. (11), (5), (6) and the restart
 //!   schedule built from (6).
+//! - [`learn`]: learning with the plant in the loop, eq. (12), and the
+//!   identify-and-re-solve learner that reaches the plant's own optimum.
+//! - [`board`]: the microcontroller's side of the serial protocol: a
+//!   tick-driven schedule executor, a sample recorder, framed
+//!   serde-json-core messages and the board service.
 #![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
 

@@ -118,6 +118,17 @@ pub struct LearnArgs {
     /// Write the figures (learning curve, Fig. 2–4) into this directory.
     #[arg(long, value_name = "DIR")]
     pub plot: Option<std::path::PathBuf>,
+    /// Where trials run: `sim` (in-process simulation), `mock` (a simulated
+    /// board over an in-process byte link, see `--faults`),
+    /// `serial:PATH[,BAUD]` (a board on a serial port, 115200 baud by
+    /// default) or `tcp:HOST:PORT` (an emulated board).
+    #[arg(long, value_name = "SPEC", default_value = "sim")]
+    pub plant: crate::link::PlantSpec,
+    /// Faults of the mock link, seeded by `--seed`: `none` or e.g.
+    /// `flip=0.01,drop=0.05,dup=0.02,delay=0.02,disconnect=1` (flip, drop,
+    /// dup, delay: per frame; byteflip, lose: per byte; disconnect: a count).
+    #[arg(long, value_name = "SPEC", default_value = "none")]
+    pub faults: crate::link::Faults,
     /// `--json`.
     #[command(flatten)]
     pub output: OutputArgs,

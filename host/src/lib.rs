@@ -4,6 +4,9 @@
 //! - [`models`]: the model registry (`--model`, `--param`);
 //! - [`commands`]: `solve`, `simulate`, `verify`, `models`, `learn`;
 //! - [`learning`]: the resumable learning session and Table 1;
+//! - [`link`]: learning against a board over a byte link (mock with faults,
+//!   serial port, TCP to an emulated microcontroller);
+//! - [`plot`]: the paper's figures as SVG and PNG;
 //! - [`output`]: the reports, as one JSON object or a human summary;
 //! - [`error`]: failures, rendered as one line, and their exit codes
 //!   (2 for usage errors, 1 for runtime failures).
@@ -12,6 +15,7 @@ pub mod cli;
 pub mod commands;
 pub mod error;
 pub mod learning;
+pub mod link;
 pub mod models;
 pub mod output;
 pub mod plot;

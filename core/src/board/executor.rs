@@ -143,9 +143,9 @@ impl<T: Real, const R: usize, const K: usize> Executor<T, R, K> {
         self.end_tick
     }
 
-    /// Validates `schedule` whole and, if it is usable, arms it; otherwise
+    /// Validates `schedule` whole (at most `K` intervals) and, if it is usable, arms it; otherwise
     /// no schedule stays loaded (safe input) and the error is returned.
-    pub fn load(&mut self, schedule: &Schedule<K>) -> Result<(), Error> {
+    pub fn load<const L: usize>(&mut self, schedule: &Schedule<L>) -> Result<(), Error> {
         self.arcs.clear();
         self.state = ExecState::Idle;
         self.tick = 0;
@@ -161,8 +161,11 @@ impl<T: Real, const R: usize, const K: usize> Executor<T, R, K> {
             let mut t = 0.0;
             for arc in schedule.arcs_of(j) {
                 t += arc.duration;
-                // Cannot overflow: as many as the schedule's intervals.
-                let _ = arcs.push((j as u8, arc.level, switch_tick(t, self.period)?));
+                arcs.push((j as u8, arc.level, switch_tick(t, self.period)?))
+                    .map_err(|_| Error::Capacity {
+                        what: "executor intervals",
+                        capacity: K,
+                    })?;
             }
         }
         let end_tick = switch_tick(schedule.tf(), self.period)?;
@@ -270,7 +273,7 @@ impl<T: Real, const N: usize, const S: usize> Recorder<T, N, S> {
     /// The state at the start of `tick`: kept if `tick` is a multiple of
     /// `every`.
     pub fn on_tick(&mut self, tick: u32, x: &SVector<T, N>) -> Result<(), Error> {
-        if tick % self.every == 0 {
+        if tick.is_multiple_of(self.every) {
             self.push(tick, x)?;
         }
         Ok(())
@@ -352,9 +355,7 @@ mod tests {
         assert!(e.start().is_err());
         let tiny = Schedule::<8>::from_signed(&[1e-12]).unwrap();
         assert!(e.load(&tiny).is_err());
-        assert!(executor(0.01)
-            .with_safe_input(Vector1::new(4.0))
-            .is_err());
+        assert!(executor(0.01).with_safe_input(Vector1::new(4.0)).is_err());
         assert!(switch_tick(1e300, 1e-3).is_err());
         assert!(Executor::<f64, 1, 8>::new(0.0, (Vector1::new(-1.0), Vector1::new(1.0))).is_err());
     }
@@ -368,7 +369,10 @@ mod tests {
         r.finish(8, &Vector1::new(8.0)).unwrap();
         let ticks: std::vec::Vec<u32> = r.samples().iter().map(|s| s.0).collect();
         assert_eq!(ticks, [0, 3, 6, 8]);
-        assert!(matches!(r.finish(9, &Vector1::new(0.0)), Err(Error::Capacity { .. })));
+        assert!(matches!(
+            r.finish(9, &Vector1::new(0.0)),
+            Err(Error::Capacity { .. })
+        ));
         assert!(Recorder::<f64, 1, 4>::new(0).is_err());
     }
 }

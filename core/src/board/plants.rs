@@ -25,8 +25,8 @@ use crate::models::{Acrobot, AcrobotParams};
 use crate::schedule::Schedule;
 use crate::{ControlAffine, Error, Real};
 
-/// A plant a board can run schedules of up to `K` intervals on.
-pub trait BoardPlant<const K: usize> {
+/// A plant a board can run schedules on.
+pub trait BoardPlant {
     /// States per sample.
     fn states(&self) -> usize;
     /// Inputs.
@@ -41,7 +41,7 @@ pub trait BoardPlant<const K: usize> {
     fn configured(&self) -> bool;
     /// Runs a validated schedule as trial `trial`, recording samples;
     /// returns how many.
-    fn run(&mut self, trial: u32, schedule: &Schedule<K>) -> Result<usize, Error>;
+    fn run<const K: usize>(&mut self, trial: u32, schedule: &Schedule<K>) -> Result<usize, Error>;
     /// Sample `index` of the last run.
     fn sample(&self, index: usize) -> Option<Sample>;
     /// Stops and forgets the last run's samples.
@@ -126,8 +126,7 @@ impl<M, const N: usize, const R: usize, const S: usize> ExactPlant<M, N, R, S> {
     }
 }
 
-impl<M, const N: usize, const R: usize, const K: usize, const S: usize> BoardPlant<K>
-    for ExactPlant<M, N, R, S>
+impl<M, const N: usize, const R: usize, const S: usize> BoardPlant for ExactPlant<M, N, R, S>
 where
     M: BoardModel<f64, N, R>,
 {
@@ -161,7 +160,7 @@ where
         self.plant.is_some()
     }
 
-    fn run(&mut self, trial: u32, schedule: &Schedule<K>) -> Result<usize, Error> {
+    fn run<const K: usize>(&mut self, trial: u32, schedule: &Schedule<K>) -> Result<usize, Error> {
         self.samples.clear();
         let plant = self.plant.as_mut().ok_or(Error::InvalidSettings {
             reason: "the plant is not set up",
@@ -189,8 +188,7 @@ where
 /// samples. Sample times are `j k T`, the last one the end tick's
 /// `⌈tf/T⌉ T` (not `tf` unless it falls on the grid).
 #[derive(Clone, Debug)]
-pub struct TickedPlant<M, T: Real, const N: usize, const R: usize, const K: usize, const S: usize>
-{
+pub struct TickedPlant<M, T: Real, const N: usize, const R: usize, const K: usize, const S: usize> {
     model: Option<M>,
     x0: SVector<T, N>,
     tick: f64,
@@ -229,7 +227,7 @@ where
     }
 }
 
-impl<M, T, const N: usize, const R: usize, const K: usize, const S: usize> BoardPlant<K>
+impl<M, T, const N: usize, const R: usize, const K: usize, const S: usize> BoardPlant
     for TickedPlant<M, T, N, R, K, S>
 where
     T: Real,
@@ -276,7 +274,7 @@ where
         self.model.is_some()
     }
 
-    fn run(&mut self, _trial: u32, schedule: &Schedule<K>) -> Result<usize, Error> {
+    fn run<const L: usize>(&mut self, _trial: u32, schedule: &Schedule<L>) -> Result<usize, Error> {
         self.recorder.clear();
         let (Some(model), Some(exec)) = (self.model.as_ref(), self.executor.as_mut()) else {
             return Err(Error::InvalidSettings {
@@ -344,7 +342,7 @@ mod tests {
     fn exact_plant_is_the_simulated_plant() {
         let schedule = Schedule::<32>::from_signed(&acrobot::PAPER_LEARNED).unwrap();
         let mut board = ExactPlant::<Acrobot<f64>, 4, 1, 1024>::new();
-        assert!(!BoardPlant::<32>::configured(&board));
+        assert!(!BoardPlant::configured(&board));
         board.configure(&setup(0.01, 1e-3)).unwrap();
         let n = board.run(5, &schedule).unwrap();
         let mut direct = SimulatedPlant::<_, 4, 1>::new(
@@ -359,17 +357,17 @@ mod tests {
         Plant::<4, 32, 1024>::run(&mut direct, 5, &schedule, &mut m).unwrap();
         assert_eq!(n, m.len());
         for i in 0..n {
-            let s = BoardPlant::<32>::sample(&board, i).unwrap();
+            let s = BoardPlant::sample(&board, i).unwrap();
             assert_eq!(s.0, m.times()[i]);
             assert_eq!(s.1.as_slice(), m.states()[i].as_slice());
         }
-        assert!(BoardPlant::<32>::sample(&board, n).is_none());
+        assert!(BoardPlant::sample(&board, n).is_none());
         let mut bad = setup(0.01, 0.0);
         bad.params.pop();
-        assert!(BoardPlant::<32>::configure(&mut board, &bad).is_err());
+        assert!(BoardPlant::configure(&mut board, &bad).is_err());
         let mut bad = setup(0.01, 0.0);
         bad.x0.pop();
-        assert!(BoardPlant::<32>::configure(&mut board, &bad).is_err());
+        assert!(BoardPlant::configure(&mut board, &bad).is_err());
     }
 
     #[test]
@@ -382,14 +380,17 @@ mod tests {
         exact.configure(&setup(0.01, 0.0)).unwrap();
         let n = exact.run(0, &schedule).unwrap();
         let mut ticked = TickedPlant::<Acrobot<f32>, f32, 4, 1, 32, 1024>::new(1e-3, 1).unwrap();
-        assert!(ticked.configure(&setup(0.0105, 0.0)).is_err(), "off the tick grid");
+        assert!(
+            ticked.configure(&setup(0.0105, 0.0)).is_err(),
+            "off the tick grid"
+        );
         assert!(ticked.configure(&setup(0.01, 1e-3)).is_err(), "noise");
         ticked.configure(&setup(0.01, 0.0)).unwrap();
         let m = ticked.run(0, &schedule).unwrap();
         assert_eq!(m, n);
         let (a, b) = (
-            BoardPlant::<32>::sample(&exact, n - 1).unwrap(),
-            BoardPlant::<32>::sample(&ticked, n - 1).unwrap(),
+            BoardPlant::sample(&exact, n - 1).unwrap(),
+            BoardPlant::sample(&ticked, n - 1).unwrap(),
         );
         assert!((a.0 - b.0).abs() < 1e-9, "{} vs {}", a.0, b.0);
         for (x, y) in a.1.iter().zip(b.1.iter()) {
@@ -403,7 +404,7 @@ mod tests {
         // Off the grid, the end is late by less than a tick.
         let off = Schedule::<32>::from_signed(&[-0.4093, 0.9676, -0.2]).unwrap();
         let m = ticked.run(0, &off).unwrap();
-        let last = BoardPlant::<32>::sample(&ticked, m - 1).unwrap();
+        let last = BoardPlant::sample(&ticked, m - 1).unwrap();
         assert!(last.0 >= off.tf() && last.0 < off.tf() + 1e-3, "{}", last.0);
     }
 }

@@ -77,11 +77,16 @@ pub struct PlantSetup {
 
 impl PlantSetup {
     fn finite(&self) -> bool {
-        all_finite(&self.params) && all_finite(&self.x0) && self.period.is_finite() && self.noise.is_finite()
+        all_finite(&self.params)
+            && all_finite(&self.x0)
+            && self.period.is_finite()
+            && self.noise.is_finite()
     }
 }
 
 /// Host to board. `K`: most intervals of a schedule.
+// No heap to box the large variants into: messages are plain values.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum Request<const K: usize> {
@@ -204,6 +209,8 @@ impl ErrorCode {
 }
 
 /// Board to host.
+// No heap to box the large variants into: messages are plain values.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub enum Response {
@@ -384,7 +391,13 @@ mod tests {
     #[test]
     fn every_message_round_trips_exactly() {
         let arcs: Vec<WireArc, 32> = (0..32)
-            .map(|i| WireArc(0, if i % 2 == 0 { -1 } else { 1 }, 0.1 + 1.0 / (3.0 + i as f64)))
+            .map(|i| {
+                WireArc(
+                    0,
+                    if i % 2 == 0 { -1 } else { 1 },
+                    0.1 + 1.0 / (3.0 + i as f64),
+                )
+            })
             .collect();
         let requests = [
             Req::Hello {
@@ -433,7 +446,10 @@ mod tests {
                 trial: 3,
                 samples: 761,
                 tf: 7.592681234567891,
-                terminal: Sample::new(7.592681234567891, &[core::f64::consts::PI, 1e-13, -2e-12, 0.0]),
+                terminal: Sample::new(
+                    7.592681234567891,
+                    &[core::f64::consts::PI, 1e-13, -2e-12, 0.0],
+                ),
             },
             Response::TrajectorySamples {
                 run: 7,
@@ -464,14 +480,22 @@ mod tests {
             r#"{"LoadSchedule":{"id":1,"arcs":[[0,1,1e999]]}}"#,
             r#"{"LoadSchedule":{"id":1,"arcs":[[0,1,-1e400]]}}"#,
         ] {
-            assert_eq!(decode_request::<32>(json.as_bytes()), Err(WireError::NonFinite), "{json}");
+            assert_eq!(
+                decode_request::<32>(json.as_bytes()),
+                Err(WireError::NonFinite),
+                "{json}"
+            );
         }
         for json in [
             r#"{"TrialDone":{"run":1,"trial":0,"samples":2,"tf":null,"terminal":[1.0,[0.0]]}}"#,
             r#"{"TrialDone":{"run":1,"trial":0,"samples":2,"tf":1.0,"terminal":[1.0,[null]]}}"#,
             r#"{"TrajectorySamples":{"run":1,"start":0,"total":2,"samples":[[null,[0.0]]]}}"#,
         ] {
-            assert_eq!(decode_response(json.as_bytes()), Err(WireError::NonFinite), "{json}");
+            assert_eq!(
+                decode_response(json.as_bytes()),
+                Err(WireError::NonFinite),
+                "{json}"
+            );
         }
     }
 
@@ -491,7 +515,7 @@ mod tests {
             r#"{"Run":{"id":-1,"trial":2}}"#,
             r#"{"Run":{"id":4294967296,"trial":2}}"#,
             r#"{"Launch":{}}"#,
-            r#""Abort" "#,
+            r#"{"Run":{"id":1,"trial":2}"#,
             r#""Abort"x"#,
             &too_many,
             &deep,
@@ -499,9 +523,119 @@ mod tests {
         for json in cases {
             assert!(decode_request::<32>(json.as_bytes()).is_err(), "{json}");
         }
-        assert_eq!(decode_request::<32>(deep.as_bytes()), Err(WireError::TooDeep));
+        assert_eq!(
+            decode_request::<32>(deep.as_bytes()),
+            Err(WireError::TooDeep)
+        );
         assert_eq!(decode_request::<32>(br#""Abort""#), Ok(Req::Abort));
         // Brackets inside strings do not count.
         assert!(check_depth(br#"["[[[[[[[[[[[[[[\"[[[[[[["]"#).is_ok());
+    }
+
+    mod fuzz {
+        use super::*;
+        use proptest::prelude::*;
+
+        /// Valid JSON of every message, to mutate.
+        fn seeds() -> std::vec::Vec<std::string::String> {
+            let mut out = std::vec::Vec::new();
+            let mut buf = [0u8; MAX_FRAME];
+            let arcs: Vec<WireArc, 32> = (0..5)
+                .map(|i| WireArc(0, 1 - 2 * (i % 2) as i8, 0.5))
+                .collect();
+            let reqs = [
+                Req::Hello {
+                    version: 1,
+                    session: 9,
+                },
+                Req::SetPlantParams(PlantSetup {
+                    params: vec(&[1.4, 1.0]),
+                    x0: vec(&[0.0; 4]),
+                    period: 0.01,
+                    noise: 0.0,
+                    seed: 1,
+                }),
+                Req::LoadSchedule { id: 1, arcs },
+                Req::Run { id: 1, trial: 2 },
+                Req::RequestSamples {
+                    run: 1,
+                    start: 0,
+                    count: 8,
+                },
+                Req::Abort,
+            ];
+            for r in &reqs {
+                let n = serde_json_core::to_slice(r, &mut buf).unwrap();
+                out.push(std::string::String::from_utf8(buf[..n].to_vec()).unwrap());
+            }
+            let s = Sample::new(0.5, &[1.0, -2.0, 3e-9, 4.0]);
+            let resps = [
+                Response::TrialDone {
+                    run: 1,
+                    trial: 2,
+                    samples: 3,
+                    tf: 1.0,
+                    terminal: s.clone(),
+                },
+                Response::TrajectorySamples {
+                    run: 1,
+                    start: 0,
+                    total: 3,
+                    samples: Vec::from_slice(&[s.clone(), s]).unwrap(),
+                },
+                Response::Nack {
+                    reason: NackReason::Range,
+                },
+            ];
+            for r in &resps {
+                let n = serde_json_core::to_slice(r, &mut buf).unwrap();
+                out.push(std::string::String::from_utf8(buf[..n].to_vec()).unwrap());
+            }
+            out
+        }
+
+        fn check(json: &[u8]) {
+            // Must not panic; whatever decodes must be finite.
+            if let Ok(r) = decode_request::<32>(json) {
+                assert!(r.is_finite());
+            }
+            if let Ok(r) = decode_response(json) {
+                assert!(r.is_finite());
+            }
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(3000))]
+
+            #[test]
+            fn decoders_never_panic_on_json_like_text(text in r#"[\[\]{}",:0-9eE.+\-a-zA-Z \\]{0,300}"#) {
+                check(text.as_bytes());
+            }
+
+            #[test]
+            fn decoders_never_panic_on_random_bytes(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+                check(&bytes);
+            }
+
+            #[test]
+            fn decoders_never_panic_on_mutated_messages(
+                which in 0usize..9,
+                edits in proptest::collection::vec((any::<usize>(), 0u8..4, any::<u8>()), 1..6),
+            ) {
+                let mut bytes = seeds()[which].clone().into_bytes();
+                const POOL: &[u8] = b"[]{}\",:0123456789-+.eEnul ";
+                for (at, op, b) in edits {
+                    let at = at % (bytes.len() + 1);
+                    let b = POOL[b as usize % POOL.len()];
+                    match op {
+                        0 if at < bytes.len() => bytes[at] = b,
+                        1 => bytes.insert(at, b),
+                        2 if at < bytes.len() => { bytes.remove(at); }
+                        _ => bytes.truncate(at),
+                    }
+                }
+                check(&bytes);
+            }
+        }
     }
 }

@@ -75,7 +75,7 @@ fn nack(reason: NackReason) -> Response {
     Response::Nack { reason }
 }
 
-impl<P: BoardPlant<K>, const K: usize> Service<P, K> {
+impl<P: BoardPlant, const K: usize> Service<P, K> {
     /// A service with no session.
     pub fn new(plant: P) -> Self {
         Self {
@@ -316,7 +316,7 @@ pub struct Board<P, const K: usize> {
     tx: [u8; MAX_FRAME + 1],
 }
 
-impl<P: BoardPlant<K>, const K: usize> Board<P, K> {
+impl<P: BoardPlant, const K: usize> Board<P, K> {
     /// A board over `plant`.
     pub fn new(plant: P) -> Self {
         Self {
@@ -441,8 +441,10 @@ mod tests {
             [(5, nack(NackReason::Version))]
         );
         let r = ask(&mut b, 10, hello.clone());
-        assert!(matches!(r[0].1, Response::Hello { session: 77, capacities, .. }
-            if capacities.states == 4 && capacities.max_intervals == 32 && capacities.max_samples == 1024));
+        assert!(
+            matches!(r[0].1, Response::Hello { session: 77, capacities, .. }
+            if capacities.states == 4 && capacities.max_intervals == 32 && capacities.max_samples == 1024)
+        );
         assert_eq!(
             ask(&mut b, 11, Request::Run { id: 1, trial: 0 }),
             [(11, nack(NackReason::BadState))]
@@ -520,8 +522,10 @@ mod tests {
                 count: 8,
             },
         );
-        assert!(matches!(&chunk[0].1, Response::TrajectorySamples { start: 756, total: 761, samples, .. }
-            if samples.len() == 5));
+        assert!(
+            matches!(&chunk[0].1, Response::TrajectorySamples { start: 756, total: 761, samples, .. }
+            if samples.len() == 5)
+        );
         assert_eq!(
             ask(
                 &mut b,
@@ -591,5 +595,69 @@ mod tests {
         );
         assert_eq!(b.service().stats().corrupt, 1);
         assert_eq!(b.service().stats().malformed, 1);
+    }
+
+    #[test]
+    fn the_ticked_f32_board_serves_the_same_protocol() {
+        use super::super::plants::TickedPlant;
+        let mut b = Board::<TickedPlant<Acrobot<f32>, f32, 4, 1, 32, 1024>, 32>::new(
+            TickedPlant::new(1e-3, 1).unwrap(),
+        );
+        let mut w = Wire {
+            out: std::vec::Vec::new(),
+        };
+        let mut buf = [0u8; MAX_FRAME + 1];
+        let requests = [
+            Request::<32>::Hello {
+                version: VERSION,
+                session: 5,
+            },
+            Request::SetPlantParams(setup()),
+            Request::LoadSchedule {
+                id: 1,
+                arcs: arcs(&[-0.409, 0.968, -0.965, 1.029, -1.027, 1.208, -1.375, 0.5705]),
+            },
+            Request::Run { id: 1, trial: 0 },
+        ];
+        for (seq, r) in requests.iter().enumerate() {
+            let n = encode_request(seq as u32 + 1, r, &mut buf).unwrap();
+            b.receive(&buf[..n], &mut w);
+        }
+        let Response::TrialDone { samples, tf, .. } = &w.out[3].1 else {
+            panic!("{:?}", w.out)
+        };
+        // 0.5705 ends between ticks: the executed end is the next tick.
+        assert_eq!(*samples, 757);
+        assert!((tf - 7.552).abs() < 1e-9, "{tf}");
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
+
+        /// Whole frames with valid CRCs around random or mutated JSON reach
+        /// the request decoder and the service: nothing panics.
+        #[test]
+        fn the_board_never_panics(
+            lines in proptest::collection::vec(
+                (0u32..40, r#"[\[\]{}",:0-9.\-a-zA-Z]{0,80}"#), 0..20),
+            garbage in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..500),
+        ) {
+            let mut b = B::new(ExactPlant::new());
+            let mut sink = |_: &[u8]| {};
+            let mut buf = [0u8; 256];
+            let hello = Request::<32>::Hello { version: VERSION, session: 1 };
+            let n = encode_request(0, &hello, &mut buf).unwrap();
+            b.receive(&buf[..n], &mut sink);
+            for (seq, json) in &lines {
+                let mut c = super::super::crc::Crc32::new();
+                let s = std::format!("{seq}");
+                c.update(s.as_bytes());
+                c.update(b" ");
+                c.update(json.as_bytes());
+                let line = std::format!("{seq} {:08x} {json}\n", c.finish());
+                b.receive(line.as_bytes(), &mut sink);
+            }
+            b.receive(&garbage, &mut sink);
+        }
     }
 }

@@ -1,11 +1,12 @@
 //! `mintime learn`: the paper's learning experiment (eq. 12, Table 1) on a
-//! simulated plant, through [`crate::learning::run_session`].
+//! simulated plant or a board (`--plant`, see [`crate::link`]), through
+//! [`crate::learning::run_session`].
 
 use std::io::Write;
 
-use mintime_core::learn::{JacobianSource, SimulatedPlant};
+use mintime_core::learn::JacobianSource;
 use mintime_core::model::Parameters;
-use mintime_core::models::{acrobot, Acrobot, AcrobotParams};
+use mintime_core::models::AcrobotParams;
 
 use crate::cli::{JacobianArg, LearnArgs, LearnerArg, Param};
 use crate::error::CliError;
@@ -51,6 +52,7 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
     e.noise = args.noise;
     e.seed = args.seed;
     e.period = args.period;
+    e.plant_kind = args.plant.to_string();
     e.settings()
         .validate()
         .map_err(CliError::core("learning settings"))?;
@@ -60,16 +62,7 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
 /// Runs the subcommand.
 pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let experiment = experiment(args)?;
-    let plant_model =
-        Acrobot::<f64>::new(experiment.plant).map_err(CliError::core("plant parameters"))?;
-    let mut plant = SimulatedPlant::<_, 4, 1>::new(
-        plant_model,
-        acrobot::x0(),
-        experiment.period,
-        experiment.noise,
-        experiment.seed,
-    )
-    .map_err(CliError::core("simulated plant"))?;
+    let mut built = crate::link::build_plant(&args.plant, &args.faults, &experiment)?;
     let options = SessionOptions {
         trials: args.trials,
         retries: args.retries,
@@ -100,7 +93,7 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
             io_error.get_or_insert(e);
         }
     };
-    let report = run_session(&experiment, &mut plant, &options, &mut observer)?;
+    let report = run_session(&experiment, built.plant.as_mut(), &options, &mut observer)?;
     if let Some(e) = io_error {
         return Err(CliError::Io(e));
     }
@@ -117,7 +110,17 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
             true,
         )?;
     }
-    emit(out, json, &report, human_table)
+    emit(out, json, &report, human_table)?;
+    if let (false, Some(stats)) = (json, &built.stats) {
+        let s = *stats.lock().unwrap_or_else(|e| e.into_inner());
+        writeln!(
+            out,
+            "link ({}): {} frames sent, {} answers taken, {} refused, {} stale; {} timeouts, {} resends, {} reconnects; {} runs for {} trials",
+            args.plant, s.frames_sent, s.frames_accepted, s.frames_rejected, s.frames_stale,
+            s.timeouts, s.resends, s.reconnects, s.runs, s.trials
+        )?;
+    }
+    Ok(())
 }
 
 /// Table 1 side by side with ours.

@@ -1,0 +1,487 @@
+//! The host's side of the board link: byte streams to a board, and a
+//! [`Plant`] that runs trials over them.
+//!
+//! The board executes the bang-bang schedule on the plant and measures it;
+//! the host computes the updates. Between them runs the line protocol of
+//! [`mintime_core::board`] (framing, messages, exchange rules).
+//!
+//! - [`Link`]: a byte stream with timeouts (write a frame, read what has
+//!   arrived, reconnect);
+//! - [`mock::MockLink`]: an in-process board (the core's board service
+//!   over the host's own simulated plant, in a thread) behind a byte pipe
+//!   with seeded fault injection: bit flips, lost bytes, dropped,
+//!   duplicated and delayed frames, disconnects. It records what each side
+//!   sent and what each side's decoder accepted, to prove that no
+//!   corrupted frame is ever taken;
+//! - [`serial::SerialLink`]: a serial port (the `serialport` crate);
+//! - [`tcp::TcpLink`]: a TCP stream (an emulated microcontroller listening
+//!   on a local port);
+//! - [`plant::LinkPlant`]: the learner's [`Plant`] over any link:
+//!   handshake, plant setup, schedule load (validated on the board), run,
+//!   samples chunk by chunk with timeouts and retransmissions; a trial that
+//!   cannot be had whole is an error, never a measurement;
+//! - [`serve`]: a board behind any `Read + Write` stream (a test's
+//!   pseudo-terminal or socket).
+//!
+//! `mintime learn --plant sim|mock|serial:PATH[,BAUD]|tcp:HOST:PORT`
+//! chooses the plant ([`PlantSpec`]), `--faults` the mock link's faults
+//! ([`Faults`]).
+
+pub mod mock;
+pub mod plant;
+pub mod serial;
+pub mod tcp;
+
+use std::fmt;
+use std::io::{self, Read, Write};
+use std::str::FromStr;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use mintime_core::board::plants::acrobot_param_list;
+use mintime_core::board::{Board, BoardIo, BoardPlant, PlantSetup};
+use mintime_core::learn::{Plant, SimulatedPlant};
+use mintime_core::models::{acrobot, Acrobot};
+
+use crate::error::CliError;
+use crate::learning::{Experiment, CAPACITY, SAMPLES};
+
+pub use mock::MockLink;
+pub use plant::{LinkOptions, LinkPlant, LinkStats};
+pub use serial::SerialLink;
+pub use tcp::TcpLink;
+
+/// A byte stream to a board.
+pub trait Link {
+    /// Writes one whole frame.
+    fn send(&mut self, frame: &[u8]) -> io::Result<()>;
+    /// Reads what has arrived, waiting up to `timeout` for the first byte;
+    /// `Ok(0)`: nothing came. An error means the link is broken.
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize>;
+    /// Re-makes a broken link.
+    fn reconnect(&mut self) -> io::Result<()>;
+    /// Told of every line that passed the frame checks (for audits).
+    fn accepted(&mut self, _line: &[u8]) {}
+    /// What the link is, for messages.
+    fn describe(&self) -> String;
+}
+
+impl<L: Link + ?Sized> Link for Box<L> {
+    fn send(&mut self, frame: &[u8]) -> io::Result<()> {
+        (**self).send(frame)
+    }
+    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        (**self).recv(buf, timeout)
+    }
+    fn reconnect(&mut self) -> io::Result<()> {
+        (**self).reconnect()
+    }
+    fn accepted(&mut self, line: &[u8]) {
+        (**self).accepted(line)
+    }
+    fn describe(&self) -> String {
+        (**self).describe()
+    }
+}
+
+/// A board behind a byte stream, whatever its plant and capacity.
+pub trait ByteBoard: Send {
+    /// Takes received bytes, sends the responses through `io`.
+    fn receive(&mut self, bytes: &[u8], io: &mut dyn BoardIo);
+    /// Forgets a partial line.
+    fn reset_link(&mut self);
+}
+
+impl<P: BoardPlant + Send, const K: usize> ByteBoard for Board<P, K> {
+    fn receive(&mut self, bytes: &[u8], io: &mut dyn BoardIo) {
+        Board::receive(self, bytes, io)
+    }
+    fn reset_link(&mut self) {
+        Board::reset_link(self)
+    }
+}
+
+/// The mock board of `--plant mock`: the core's board service over the
+/// exact-switching simulation of the acrobot.
+pub type AcrobotBoard =
+    Board<mintime_core::board::ExactPlant<Acrobot<f64>, 4, 1, SAMPLES>, CAPACITY>;
+
+/// A boxed [`AcrobotBoard`] (built on the heap: its sample buffer is
+/// large).
+pub fn acrobot_board() -> Box<AcrobotBoard> {
+    Box::new(Board::new(mintime_core::board::ExactPlant::new()))
+}
+
+/// Serves `board` over a stream until `stop` is set or the stream fails.
+/// The stream's reads must time out (so that `stop` is seen); a timeout
+/// or an interrupted read is not a failure.
+pub fn serve<S: Read + Write>(
+    stream: &mut S,
+    board: &mut dyn ByteBoard,
+    stop: &AtomicBool,
+) -> io::Result<()> {
+    let mut buf = [0u8; 4096];
+    while !stop.load(Ordering::Relaxed) {
+        let n = match stream.read(&mut buf) {
+            Ok(0) => return Ok(()),
+            Ok(n) => n,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::TimedOut
+                        | io::ErrorKind::WouldBlock
+                        | io::ErrorKind::Interrupted
+                ) =>
+            {
+                continue
+            }
+            Err(e) => return Err(e),
+        };
+        let mut failed = None;
+        board.receive(&buf[..n], &mut |frame: &[u8]| {
+            if failed.is_none() {
+                if let Err(e) = stream.write_all(frame).and_then(|()| stream.flush()) {
+                    failed = Some(e);
+                }
+            }
+        });
+        if let Some(e) = failed {
+            return Err(e);
+        }
+    }
+    Ok(())
+}
+
+/// `--plant`: where trials run.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum PlantSpec {
+    /// The in-process simulated plant.
+    Sim,
+    /// The in-process mock board over a byte pipe (see `--faults`).
+    Mock,
+    /// A board on a serial port.
+    Serial {
+        /// The device, e.g. `/dev/ttyACM0`.
+        path: String,
+        /// Baud rate.
+        baud: u32,
+    },
+    /// A board (an emulated microcontroller) listening on a TCP port.
+    Tcp {
+        /// `HOST:PORT`.
+        addr: String,
+    },
+}
+
+/// Default baud rate of `serial:PATH`.
+pub const DEFAULT_BAUD: u32 = 115_200;
+
+impl FromStr for PlantSpec {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        let t = text.trim();
+        match t {
+            "sim" => return Ok(PlantSpec::Sim),
+            "mock" => return Ok(PlantSpec::Mock),
+            _ => {}
+        }
+        if let Some(rest) = t.strip_prefix("serial:") {
+            let (path, baud) = match rest.rsplit_once(',') {
+                Some((p, b)) => {
+                    let baud: u32 = b
+                        .trim()
+                        .parse()
+                        .map_err(|_| format!("'{b}' is not a baud rate"))?;
+                    if baud == 0 {
+                        return Err("the baud rate must be positive".into());
+                    }
+                    (p, baud)
+                }
+                None => (rest, DEFAULT_BAUD),
+            };
+            if path.is_empty() {
+                return Err("serial: needs a device path, e.g. serial:/dev/ttyACM0".into());
+            }
+            return Ok(PlantSpec::Serial {
+                path: path.into(),
+                baud,
+            });
+        }
+        if let Some(addr) = t.strip_prefix("tcp:") {
+            if !addr.contains(':') {
+                return Err("tcp: needs HOST:PORT, e.g. tcp:127.0.0.1:4000".into());
+            }
+            return Ok(PlantSpec::Tcp { addr: addr.into() });
+        }
+        Err(format!(
+            "unknown plant '{t}' (expected sim, mock, serial:PATH[,BAUD] or tcp:HOST:PORT)"
+        ))
+    }
+}
+
+impl fmt::Display for PlantSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PlantSpec::Sim => write!(f, "sim"),
+            PlantSpec::Mock => write!(f, "mock"),
+            PlantSpec::Serial { path, baud } => write!(f, "serial:{path},{baud}"),
+            PlantSpec::Tcp { addr } => write!(f, "tcp:{addr}"),
+        }
+    }
+}
+
+/// `--faults`: the mock link's fault injection, applied independently in
+/// both directions with a generator seeded by `--seed`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Faults {
+    /// Probability per frame that one to three of its bits flip.
+    pub flip: f64,
+    /// Probability per byte that one of its bits flips (a bit error rate:
+    /// `0.01` corrupts most frames of a few hundred bytes).
+    pub byteflip: f64,
+    /// Probability per byte that it is lost.
+    pub lose: f64,
+    /// Probability per frame that it is dropped whole.
+    pub drop: f64,
+    /// Probability per frame that it arrives twice.
+    pub dup: f64,
+    /// Probability per frame that it is held back for a random time (up to
+    /// three response timeouts), so that later frames overtake it.
+    pub delay: f64,
+    /// How many disconnects to inject, each after a random number (6 to
+    /// 60) of the host's frames: during a trial.
+    pub disconnect: u32,
+}
+
+impl Faults {
+    /// No faults.
+    pub const NONE: Faults = Faults {
+        flip: 0.0,
+        byteflip: 0.0,
+        lose: 0.0,
+        drop: 0.0,
+        dup: 0.0,
+        delay: 0.0,
+        disconnect: 0,
+    };
+
+    /// Whether any fault is on.
+    pub fn any(&self) -> bool {
+        *self != Faults::NONE
+    }
+}
+
+impl FromStr for Faults {
+    type Err = String;
+
+    /// `none`, or `KEY=VALUE` pairs separated by commas, keys `flip`,
+    /// `byteflip`, `lose`, `drop`, `dup`, `delay` (probabilities) and
+    /// `disconnect` (a count).
+    fn from_str(text: &str) -> Result<Self, String> {
+        let mut f = Faults::NONE;
+        let t = text.trim();
+        if t.is_empty() || t == "none" {
+            return Ok(f);
+        }
+        for part in t.split(',') {
+            let (key, value) = part
+                .split_once('=')
+                .ok_or_else(|| format!("'{part}': expected KEY=VALUE"))?;
+            let (key, value) = (key.trim(), value.trim());
+            if key == "disconnect" {
+                f.disconnect = value
+                    .parse()
+                    .map_err(|_| format!("disconnect: '{value}' is not a count"))?;
+                continue;
+            }
+            let p = crate::cli::parse_finite(value).map_err(|e| format!("{key}: {e}"))?;
+            if !(0.0..=1.0).contains(&p) {
+                return Err(format!("{key}: {p} is not a probability in [0, 1]"));
+            }
+            match key {
+                "flip" => f.flip = p,
+                "byteflip" => f.byteflip = p,
+                "lose" => f.lose = p,
+                "drop" => f.drop = p,
+                "dup" => f.dup = p,
+                "delay" => f.delay = p,
+                _ => {
+                    return Err(format!(
+                        "unknown fault '{key}' (expected flip, byteflip, lose, drop, dup, delay, disconnect)"
+                    ))
+                }
+            }
+        }
+        Ok(f)
+    }
+}
+
+impl fmt::Display for Faults {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if !self.any() {
+            return write!(f, "none");
+        }
+        write!(
+            f,
+            "flip={},byteflip={},lose={},drop={},dup={},delay={},disconnect={}",
+            self.flip, self.byteflip, self.lose, self.drop, self.dup, self.delay, self.disconnect
+        )
+    }
+}
+
+/// The [`PlantSetup`] a board needs for the experiment's plant.
+pub fn plant_setup(experiment: &Experiment) -> PlantSetup {
+    let mut params = heapless::Vec::new();
+    for v in acrobot_param_list(&experiment.plant) {
+        let _ = params.push(v); // 10 ≤ MAX_PARAMS
+    }
+    let mut x0 = heapless::Vec::new();
+    for v in acrobot::x0::<f64>().iter() {
+        let _ = x0.push(*v);
+    }
+    PlantSetup {
+        params,
+        x0,
+        period: experiment.period,
+        noise: experiment.noise,
+        seed: experiment.seed,
+    }
+}
+
+/// A plant of `--plant`, and the link statistics when it has a link.
+pub struct BuiltPlant {
+    /// The plant.
+    pub plant: Box<dyn Plant<4, CAPACITY, SAMPLES>>,
+    /// The link's statistics (shared with the plant).
+    pub stats: Option<std::sync::Arc<std::sync::Mutex<LinkStats>>>,
+}
+
+/// Builds the plant `spec` names for `experiment`; `faults` apply to the
+/// mock link only.
+pub fn build_plant(
+    spec: &PlantSpec,
+    faults: &Faults,
+    experiment: &Experiment,
+) -> Result<BuiltPlant, CliError> {
+    if faults.any() && *spec != PlantSpec::Mock {
+        return Err(CliError::Usage(
+            "--faults applies to --plant mock only".into(),
+        ));
+    }
+    let setup = plant_setup(experiment);
+    let link_error = |what: &str, e: io::Error| CliError::State(format!("{what}: {e}"));
+    let boxed = |plant: LinkPlant<Box<dyn Link>>| {
+        let stats = Some(plant.stats_handle());
+        BuiltPlant {
+            plant: Box::new(plant),
+            stats,
+        }
+    };
+    Ok(match spec {
+        PlantSpec::Sim => {
+            let model = Acrobot::<f64>::new(experiment.plant)
+                .map_err(CliError::core("plant parameters"))?;
+            BuiltPlant {
+                plant: Box::new(
+                    SimulatedPlant::<_, 4, 1>::new(
+                        model,
+                        acrobot::x0(),
+                        experiment.period,
+                        experiment.noise,
+                        experiment.seed,
+                    )
+                    .map_err(CliError::core("simulated plant"))?,
+                ),
+                stats: None,
+            }
+        }
+        PlantSpec::Mock => {
+            let options = LinkOptions::mock();
+            let link = MockLink::spawn(acrobot_board(), *faults, experiment.seed, &options)
+                .map_err(|e| link_error("starting the mock board", e))?;
+            boxed(LinkPlant::new(Box::new(link), setup, options))
+        }
+        PlantSpec::Serial { path, baud } => {
+            let link = SerialLink::open(path, *baud)
+                .map_err(|e| link_error(&format!("opening {path}"), e))?;
+            boxed(LinkPlant::new(Box::new(link), setup, LinkOptions::serial()))
+        }
+        PlantSpec::Tcp { addr } => {
+            let link = TcpLink::connect(addr)
+                .map_err(|e| link_error(&format!("connecting to {addr}"), e))?;
+            boxed(LinkPlant::new(Box::new(link), setup, LinkOptions::serial()))
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plant_and_fault_specs_parse() {
+        assert_eq!("sim".parse::<PlantSpec>().unwrap(), PlantSpec::Sim);
+        assert_eq!("mock".parse::<PlantSpec>().unwrap(), PlantSpec::Mock);
+        assert_eq!(
+            "serial:/dev/ttyACM0".parse::<PlantSpec>().unwrap(),
+            PlantSpec::Serial {
+                path: "/dev/ttyACM0".into(),
+                baud: DEFAULT_BAUD
+            }
+        );
+        assert_eq!(
+            "serial:/dev/ttyUSB1,921600".parse::<PlantSpec>().unwrap(),
+            PlantSpec::Serial {
+                path: "/dev/ttyUSB1".into(),
+                baud: 921_600
+            }
+        );
+        assert_eq!(
+            "tcp:127.0.0.1:4000".parse::<PlantSpec>().unwrap(),
+            PlantSpec::Tcp {
+                addr: "127.0.0.1:4000".into()
+            }
+        );
+        for bad in [
+            "",
+            "board",
+            "serial:",
+            "serial:/dev/x,fast",
+            "serial:/dev/x,0",
+            "tcp:4000",
+        ] {
+            assert!(bad.parse::<PlantSpec>().is_err(), "{bad}");
+        }
+        let spec = "serial:/dev/x,9600".parse::<PlantSpec>().unwrap();
+        assert_eq!(spec.to_string().parse::<PlantSpec>().unwrap(), spec);
+
+        let f: Faults = "flip=0.01,drop=0.05,dup=0.02,delay=0.02,disconnect=1"
+            .parse()
+            .unwrap();
+        assert_eq!(
+            f,
+            Faults {
+                flip: 0.01,
+                drop: 0.05,
+                dup: 0.02,
+                delay: 0.02,
+                disconnect: 1,
+                lose: 0.0,
+                byteflip: 0.0,
+            }
+        );
+        assert_eq!(f.to_string().parse::<Faults>().unwrap(), f);
+        assert_eq!("none".parse::<Faults>().unwrap(), Faults::NONE);
+        for bad in [
+            "flip",
+            "flip=2",
+            "flip=nan",
+            "jam=0.1",
+            "disconnect=-1",
+            "drop=0.1,",
+        ] {
+            assert!(bad.parse::<Faults>().is_err(), "{bad}");
+        }
+    }
+}
