@@ -53,6 +53,9 @@ pub struct PlotArgs {
     /// Integrator settings.
     #[command(flatten)]
     pub integrator: IntegratorArgs,
+    /// `--json`: the files written, as one object.
+    #[command(flatten)]
+    pub output: OutputArgs,
 }
 
 /// `--learner`.

@@ -285,3 +285,56 @@ fn a_state_file_of_another_experiment_is_refused() {
     );
     let _ = std::fs::remove_file(&state);
 }
+
+#[test]
+fn learn_and_plot_write_the_papers_figures() {
+    let dir = temp("plots");
+    let _ = std::fs::remove_dir_all(&dir);
+    let state = temp("plot-state");
+    let (dir_arg, state_arg) = (dir.to_str().unwrap(), state.to_str().unwrap());
+    mintime(&[
+        "learn",
+        "--learner",
+        "exact",
+        "--state",
+        state_arg,
+        "--plot",
+        dir_arg,
+        "--json",
+    ]);
+    let listed = mintime(&["plot", "--state", state_arg, "--out", dir_arg, "--json"]);
+    let files: Vec<String> = listed["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap().to_string())
+        .collect();
+    for stem in [
+        "fig2_switching_function",
+        "fig3_joint_angles",
+        "fig4_torque",
+        "learning_tf",
+        "learning_terminal_error",
+    ] {
+        let png = dir.join(format!("{stem}.png"));
+        let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
+        assert!(
+            files.iter().any(|f| f.ends_with(&format!("{stem}.png"))),
+            "{stem}"
+        );
+        assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG", "{stem}");
+        assert!(
+            svg.contains("<path") && (svg.contains("(s)") || svg.contains("trial")),
+            "{stem}: axes labelled with units"
+        );
+    }
+    let fig2 = std::fs::read_to_string(dir.join("fig2_switching_function.svg")).unwrap();
+    assert!(fig2.contains("Pontryagin check passed"));
+    assert_eq!(
+        fig2.matches("stroke-dasharray").count(),
+        7 + 1,
+        "seven switching instants and the legend entry"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_file(&state);
+}

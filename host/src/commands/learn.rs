@@ -2,7 +2,7 @@
 //! simulated plant or a board (`--plant`, see [`crate::link`]), through
 //! [`crate::learning::run_session`].
 
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 
 use mintime_core::learn::JacobianSource;
 use mintime_core::model::Parameters;
@@ -70,7 +70,27 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
     };
     let json = args.output.json;
     let mut io_error = None;
+    // A progress bar on the terminal (stderr), whatever stdout is.
+    let bar = std::io::stderr().is_terminal();
+    let trials = args.trials;
     let mut observer = |event: &Event| {
+        if bar {
+            if let Event::Trial(o) = event {
+                let done = (o.trial + 1).min(trials);
+                let width = 30;
+                let filled = done * width / trials.max(1);
+                eprint!(
+                    "\r[{}{}] trial {done}/{trials}  tf {:.6} s  terminal error {:.2e} ",
+                    "#".repeat(filled),
+                    " ".repeat(width - filled),
+                    o.tf,
+                    o.terminal_error_l1
+                );
+                if o.converged || done == trials {
+                    eprintln!();
+                }
+            }
+        }
         if json {
             return;
         }

@@ -260,6 +260,16 @@ pub fn run(args: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
             schedule_figures(&schedule, &settings, &args.out, acrobot)
         )?);
     }
+    if args.output.json {
+        let files: Vec<String> = written
+            .iter()
+            .flat_map(|n| {
+                ["svg", "png"].map(|ext| args.out.join(format!("{n}.{ext}")).display().to_string())
+            })
+            .collect();
+        writeln!(out, "{}", serde_json::json!({ "files": files }))?;
+        return Ok(());
+    }
     for name in written {
         writeln!(
             out,
