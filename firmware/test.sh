@@ -161,4 +161,27 @@ if ! kill -0 "$QPID" 2>/dev/null; then
     cat "$LOGS/qemu-link.txt" >&2
     exit 1
 fi
+cleanup
+trap - EXIT
+
+header "mintime learn --plant qemu (QEMU started and stopped by mintime) against --plant mock"
+# The exact learner over the emulated board: the board's executor switches
+# on 1 ms ticks (rounded up) and integrates an f32 plant, so the schedule can
+# match the mock link's (exact switching, f64) only to about one tick, and
+# the terminal error floors at what a tick of switching error leaves.
+timeout 300 "$MINTIME" learn --plant "qemu:$OUT/mintime-firmware" --learner exact --trials 6 --json >"$LOGS/qemu-learn.json"
+timeout 120 "$MINTIME" learn --plant mock --learner exact --json >"$LOGS/mock-learn.json"
+python3 - "$LOGS/qemu-learn.json" "$LOGS/mock-learn.json" <<'PY'
+import json, sys
+q, m = (json.load(open(p)) for p in sys.argv[1:3])
+a, b = q["intervals"], m["intervals"]
+assert len(a) == len(b), (a, b)
+diff = max(abs(x - y) for x, y in zip(a, b))
+print(f"qemu vs mock: {len(a)} intervals, largest difference {diff:.2e} s (tick 1e-3 s); "
+      f"learned tf {q['learned_tf']:.9f} vs {m['learned_tf']:.9f}; terminal error {q['terminal_error']:.2e}")
+assert diff <= 1e-3, "intervals differ by more than one tick"
+assert abs(q["learned_tf"] - m["learned_tf"]) <= 1e-3
+assert q["terminal_error"] <= 5e-2, "terminal error above the tick floor"
+PY
+pgrep -f "mintime-firmware" >/dev/null && { echo "firmware/test.sh: QEMU left running by mintime" >&2; exit 1; }
 header "all passed"

@@ -124,7 +124,9 @@ pub struct LearnArgs {
     /// Where trials run: `sim` (in-process simulation), `mock` (a simulated
     /// board over an in-process byte link, see `--faults`),
     /// `serial:PATH[,BAUD]` (a board on a serial port, 115200 baud by
-    /// default) or `tcp:HOST:PORT` (an emulated board).
+    /// default), `tcp:HOST:PORT` (an emulated board listening) or
+    /// `qemu[:IMAGE]` (starts the firmware under qemu-system-arm with its
+    /// UART on a loopback TCP socket, and shuts it down after).
     #[arg(long, value_name = "SPEC", default_value = "sim")]
     pub plant: crate::link::PlantSpec,
     /// Faults of the mock link, seeded by `--seed`: `none` or e.g.

@@ -171,6 +171,57 @@ pub enum PlantSpec {
         /// `HOST:PORT`.
         addr: String,
     },
+    /// The firmware image under QEMU (`mps2-an386`, Cortex-M4), started for
+    /// the run with its UART on a loopback TCP socket and shut down after.
+    Qemu {
+        /// The image; `None`: `$MINTIME_FIRMWARE`, else
+        /// `firmware/target/thumbv7em-none-eabihf/release/mintime-firmware`.
+        image: Option<String>,
+    },
+}
+
+/// A QEMU process serving the firmware; killed when dropped.
+pub struct QemuBoard {
+    child: std::process::Child,
+}
+
+impl Drop for QemuBoard {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl QemuBoard {
+    /// Starts QEMU with `image` and its UART0 on a free loopback port;
+    /// returns the process and the port.
+    pub fn start(image: &str) -> io::Result<(Self, u16)> {
+        if !std::path::Path::new(image).is_file() {
+            return Err(io::Error::new(
+                io::ErrorKind::NotFound,
+                format!(
+                    "no firmware image at {image} (build it: cd firmware && cargo build --release)"
+                ),
+            ));
+        }
+        let port = std::net::TcpListener::bind("127.0.0.1:0")?
+            .local_addr()?
+            .port();
+        let child = std::process::Command::new("qemu-system-arm")
+            .args(["-machine", "mps2-an386", "-cpu", "cortex-m4"])
+            .args(["-semihosting-config", "enable=on,target=native"])
+            .args(["-display", "none", "-monitor", "none"])
+            .arg("-serial")
+            .arg(format!("tcp:127.0.0.1:{port},server=on,wait=on,nodelay=on"))
+            .arg("-kernel")
+            .arg(image)
+            .stdin(std::process::Stdio::null())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .map_err(|e| io::Error::new(e.kind(), format!("starting qemu-system-arm: {e}")))?;
+        Ok((Self { child }, port))
+    }
 }
 
 /// Default baud rate of `serial:PATH`.
@@ -214,8 +265,16 @@ impl FromStr for PlantSpec {
             }
             return Ok(PlantSpec::Tcp { addr: addr.into() });
         }
+        if t == "qemu" {
+            return Ok(PlantSpec::Qemu { image: None });
+        }
+        if let Some(image) = t.strip_prefix("qemu:") {
+            return Ok(PlantSpec::Qemu {
+                image: Some(image.into()),
+            });
+        }
         Err(format!(
-            "unknown plant '{t}' (expected sim, mock, serial:PATH[,BAUD] or tcp:HOST:PORT)"
+            "unknown plant '{t}' (expected sim, mock, serial:PATH[,BAUD], tcp:HOST:PORT or qemu[:IMAGE])"
         ))
     }
 }
@@ -227,6 +286,8 @@ impl fmt::Display for PlantSpec {
             PlantSpec::Mock => write!(f, "mock"),
             PlantSpec::Serial { path, baud } => write!(f, "serial:{path},{baud}"),
             PlantSpec::Tcp { addr } => write!(f, "tcp:{addr}"),
+            PlantSpec::Qemu { image: None } => write!(f, "qemu"),
+            PlantSpec::Qemu { image: Some(i) } => write!(f, "qemu:{i}"),
         }
     }
 }
@@ -355,6 +416,8 @@ pub struct BuiltPlant {
     pub plant: Box<dyn Plant<4, CAPACITY, SAMPLES>>,
     /// The link's statistics (shared with the plant).
     pub stats: Option<std::sync::Arc<std::sync::Mutex<LinkStats>>>,
+    /// The QEMU process behind `--plant qemu` (shut down on drop).
+    pub qemu: Option<QemuBoard>,
 }
 
 /// Builds the plant `spec` names for `experiment`; `faults` apply to the
@@ -376,6 +439,7 @@ pub fn build_plant(
         BuiltPlant {
             plant: Box::new(plant),
             stats,
+            qemu: None,
         }
     };
     Ok(match spec {
@@ -394,6 +458,7 @@ pub fn build_plant(
                     .map_err(CliError::core("simulated plant"))?,
                 ),
                 stats: None,
+                qemu: None,
             }
         }
         PlantSpec::Mock => {
@@ -411,6 +476,32 @@ pub fn build_plant(
             let link = TcpLink::connect(addr)
                 .map_err(|e| link_error(&format!("connecting to {addr}"), e))?;
             boxed(LinkPlant::new(Box::new(link), setup, LinkOptions::serial()))
+        }
+        PlantSpec::Qemu { image } => {
+            let image = image.clone().unwrap_or_else(|| {
+                std::env::var("MINTIME_FIRMWARE").unwrap_or_else(|_| {
+                    "firmware/target/thumbv7em-none-eabihf/release/mintime-firmware".into()
+                })
+            });
+            let (qemu, port) =
+                QemuBoard::start(&image).map_err(|e| link_error("starting QEMU", e))?;
+            // QEMU opens its server socket a moment after it starts.
+            let addr = format!("127.0.0.1:{port}");
+            let mut link = None;
+            for _ in 0..100 {
+                match TcpLink::connect(&addr) {
+                    Ok(l) => {
+                        link = Some(l);
+                        break;
+                    }
+                    Err(_) => std::thread::sleep(std::time::Duration::from_millis(50)),
+                }
+            }
+            let link = link
+                .ok_or_else(|| CliError::State(format!("QEMU did not open {addr} within 5 s")))?;
+            let mut built = boxed(LinkPlant::new(Box::new(link), setup, LinkOptions::serial()));
+            built.qemu = Some(qemu);
+            built
         }
     })
 }
