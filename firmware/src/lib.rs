@@ -6,7 +6,7 @@
 //! - [`uart`]: a polled driver of the CMSDK APB UART (QEMU's
 //!   `cmsdk-apb-uart` model);
 //! - [`FirmwareBoard`]: the core's [`Board`] over the ticked plant
-//!   ([`EndPlant`]: the core's tick-driven executor, RK4 within each tick
+//!   ([`TickedPlant`]: the core's tick-driven executor, RK4 within each tick
 //!   of [`TICK`] seconds, samples every `period` of the host's
 //!   `SetPlantParams` (a whole number of ticks), the terminal state at the
 //!   schedule's final time);
@@ -21,7 +21,7 @@ use core::mem::MaybeUninit;
 
 use mintime_core::board::Board;
 use mintime_core::models::Acrobot;
-use mintime_golden::plant::EndPlant;
+use mintime_golden::plant::TickedPlant;
 
 pub mod uart;
 
@@ -35,7 +35,7 @@ pub const TICK: f64 = 1e-3;
 pub const SUBSTEPS: u32 = 1;
 
 /// The board's plant: the acrobot in `f32`, ticked.
-pub type FirmwarePlant = EndPlant<Acrobot<f32>, f32, 4, 1, INTERVALS, SAMPLES>;
+pub type FirmwarePlant = TickedPlant<Acrobot<f32>, f32, 4, 1, INTERVALS, SAMPLES>;
 /// The board: decoder, service, encoder over [`FirmwarePlant`].
 pub type FirmwareBoard = Board<FirmwarePlant, INTERVALS>;
 

@@ -17,7 +17,7 @@
 
 use nalgebra::SVector;
 
-use super::executor::{ExecState, Executor, Recorder};
+use super::executor::{switch_tick, ExecState, Executor, Recorder};
 use super::protocol::{PlantSetup, Sample};
 use crate::integrate::rk4_step;
 use crate::learn::{Measurement, Plant, SimulatedPlant};
@@ -182,11 +182,20 @@ where
     }
 }
 
+/// A remainder below this many ticks counts as none.
+const REMAINDER_TOLERANCE: f64 = 1e-9;
+
 /// The tick-driven simulated plant (the firmware's path): model `M` in
-/// scalar `T`, ticking every `tick` seconds with `substeps` RK4 steps per
-/// tick, recording every `k`-th tick (`k T` = the setup's period) into `S`
-/// samples. Sample times are `j k T`, the last one the end tick's
-/// `⌈tf/T⌉ T` (not `tf` unless it falls on the grid).
+/// scalar `T`, `K` intervals, `S` samples, ticking every `tick` seconds with
+/// `substeps` RK4 steps per tick. Every switch follows the executor's
+/// rounding rule (a switch at `s` takes effect at tick `⌈s/T⌉`), but the
+/// last tick stops at `tf`: whole ticks `k < ⌊tf/T⌋` as usual, the remainder
+/// `tf − ⌊tf/T⌋ T` (if any) in RK4 steps of a `substeps`-th of it with that
+/// tick's input, and the terminal sample is the state at `tf` (as a board
+/// timestamps a measurement taken by a one-shot timer at the schedule's
+/// end), so the host's [`crate::learn::Measurement::validate`] accepts it.
+/// Samples: the state at every `k`-th tick before `tf` (`k T` = the setup's
+/// period), then the terminal one.
 #[derive(Clone, Debug)]
 pub struct TickedPlant<M, T: Real, const N: usize, const R: usize, const K: usize, const S: usize> {
     model: Option<M>,
@@ -194,7 +203,14 @@ pub struct TickedPlant<M, T: Real, const N: usize, const R: usize, const K: usiz
     tick: f64,
     substeps: u32,
     executor: Option<Executor<T, R, K>>,
+    /// Records every tick handed to it (`every = 1`): the decimation is
+    /// done here, so that reconfiguring never rebuilds the recorder (a
+    /// by-value `Recorder::new` of `S` samples costs a memcpy from an
+    /// `S`-sample zero constant in flash).
     recorder: Recorder<T, N, S>,
+    /// One sample every this many ticks.
+    every: u32,
+    terminal: Option<(f64, SVector<T, N>)>,
 }
 
 impl<M, T, const N: usize, const R: usize, const K: usize, const S: usize>
@@ -204,11 +220,11 @@ where
     M: BoardModel<T, N, R>,
 {
     /// A plant ticking every `tick` seconds, `substeps ≥ 1` RK4 steps per
-    /// tick, waiting for its [`PlantSetup`].
+    /// tick, waiting for its [`PlantSetup`]. Needs `S ≥ 2`.
     pub fn new(tick: f64, substeps: u32) -> Result<Self, Error> {
-        if !(tick.is_finite() && tick > 0.0) || substeps == 0 {
+        if !(tick.is_finite() && tick > 0.0) || substeps == 0 || S < 2 {
             return Err(Error::InvalidSettings {
-                reason: "tick must be positive and finite, substeps at least 1",
+                reason: "tick must be positive and finite, substeps at least 1, S at least 2",
             });
         }
         Ok(Self {
@@ -218,12 +234,19 @@ where
             substeps,
             executor: None,
             recorder: Recorder::new(1)?,
+            every: 1,
+            terminal: None,
         })
     }
 
-    /// The executor (for its state and end tick).
+    /// The executor (for its state).
     pub fn executor(&self) -> Option<&Executor<T, R, K>> {
         self.executor.as_ref()
+    }
+
+    /// The tick (s).
+    pub fn tick(&self) -> f64 {
+        self.tick
     }
 }
 
@@ -263,10 +286,13 @@ where
             });
         }
         let executor = Executor::new(self.tick, model.input_bounds())?;
-        self.recorder = Recorder::new(every as u32)?;
+        // The terminal sample is kept apart: the recorder holds S − 1.
+        self.recorder.clear();
+        self.every = every as u32;
         self.executor = Some(executor);
         self.model = Some(model);
         self.x0 = x0;
+        self.terminal = None;
         Ok(())
     }
 
@@ -276,6 +302,7 @@ where
 
     fn run<const L: usize>(&mut self, _trial: u32, schedule: &Schedule<L>) -> Result<usize, Error> {
         self.recorder.clear();
+        self.terminal = None;
         let (Some(model), Some(exec)) = (self.model.as_ref(), self.executor.as_mut()) else {
             return Err(Error::InvalidSettings {
                 reason: "the plant is not set up",
@@ -283,31 +310,87 @@ where
         };
         exec.load(schedule)?;
         exec.start()?;
+        let tf = schedule.tf();
+        // Whole ticks before tf (a tf within the tolerance above a
+        // boundary ends on it), and the remainder.
+        let end = exec.end_tick();
+        let on_grid = switch_tick(tf, self.tick)? as f64 * self.tick;
+        let whole = if (on_grid - tf).abs() <= REMAINDER_TOLERANCE * self.tick {
+            end
+        } else {
+            end - 1
+        };
+        let remainder = tf - whole as f64 * self.tick;
         let h = T::c(self.tick / self.substeps as f64);
+        let h_last = T::c(remainder / self.substeps as f64);
+        let substeps = self.substeps;
+        let recorder = &mut self.recorder;
+        let capacity = S - 1;
+        let every = self.every;
         let mut x = self.x0;
         let result = (|| {
-            while exec.tick() < exec.end_tick() {
-                self.recorder.on_tick(exec.tick(), &x)?;
+            let mut record = |k: u32, x: &SVector<T, N>| -> Result<(), Error> {
+                if k % every != 0 {
+                    return Ok(());
+                }
+                recorder.on_tick(k, x)?;
+                if recorder.samples().len() > capacity {
+                    return Err(Error::Capacity {
+                        what: "recorded samples",
+                        capacity: S,
+                    });
+                }
+                Ok(())
+            };
+            while exec.tick() < whole {
+                record(exec.tick(), &x)?;
                 let u = exec.next_input();
                 let mut rhs = |x: &SVector<T, N>| model.dynamics(x, &u);
-                for _ in 0..self.substeps {
+                for _ in 0..substeps {
                     x = rk4_step(&mut rhs, &x, h)?;
+                }
+            }
+            if whole < end {
+                // The last, partial tick: [whole T, tf).
+                record(exec.tick(), &x)?;
+                let u = exec.next_input();
+                let mut rhs = |x: &SVector<T, N>| model.dynamics(x, &u);
+                for _ in 0..substeps {
+                    x = rk4_step(&mut rhs, &x, h_last)?;
                 }
             }
             let _ = exec.next_input();
             debug_assert_eq!(exec.state(), ExecState::Finished);
-            self.recorder.finish(exec.end_tick(), &x)
+            Ok(())
         })();
-        if result.is_err() {
-            exec.abort();
-            self.recorder.clear();
+        match result {
+            Ok(()) => {
+                // Every recorded tick is before tf (ticks < whole ≤ tf/T).
+                self.terminal = Some((tf, x));
+                Ok(self.recorder.samples().len() + 1)
+            }
+            Err(e) => {
+                exec.abort();
+                self.recorder.clear();
+                Err(e)
+            }
         }
-        result.map(|()| self.recorder.samples().len())
     }
 
     fn sample(&self, index: usize) -> Option<Sample> {
-        let (tick, x) = self.recorder.samples().get(index)?;
-        let mut s = Sample::new(*tick as f64 * self.tick, &[]);
+        let n = self.recorder.samples().len();
+        let (t, x) = match index.cmp(&n) {
+            core::cmp::Ordering::Less => {
+                let (tick, x) = self.recorder.samples().get(index)?;
+                (*tick as f64 * self.tick, x)
+            }
+            core::cmp::Ordering::Equal => {
+                let (t, x) = self.terminal.as_ref()?;
+                (*t, x)
+            }
+            core::cmp::Ordering::Greater => return None,
+        };
+        let mut s = Sample::new(t, &[]);
         for v in x.iter() {
             let _ = s.1.push(v.to_f64());
         }
@@ -319,6 +402,7 @@ where
             e.abort();
         }
         self.recorder.clear();
+        self.terminal = None;
     }
 }
 

@@ -626,9 +626,13 @@ mod tests {
         let Response::TrialDone { samples, tf, .. } = &w.out[3].1 else {
             panic!("{:?}", w.out)
         };
-        // 0.5705 ends between ticks: the executed end is the next tick.
-        assert_eq!(*samples, 757);
-        assert!((tf - 7.552).abs() < 1e-9, "{tf}");
+        // 0.5705 ends between ticks: the last tick is cut at tf, and the
+        // terminal sample is at the schedule's own final time.
+        let schedule_tf = 0.409 + 0.968 + 0.965 + 1.029 + 1.027 + 1.208 + 1.375 + 0.5705;
+        assert!((tf - schedule_tf).abs() < 1e-9, "{tf}");
+        let every = libm::round(setup().period / 1e-3);
+        let before_tf = libm::floor(schedule_tf / (every * 1e-3)) as u32 + 1;
+        assert_eq!(*samples, before_tf + 1);
     }
 
     proptest::proptest! {

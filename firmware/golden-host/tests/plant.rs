@@ -1,4 +1,4 @@
-//! The firmware's plant ([`EndPlant`]) on the host: its measurements pass
+//! The firmware's plant ([`TickedPlant`]) on the host: its measurements pass
 //! the learner's checks whatever `tf`, and it follows the exact-switching
 //! plant within the tick quantisation.
 
@@ -6,10 +6,10 @@ use mintime_core::board::{BoardPlant, ExactPlant};
 use mintime_core::learn::Measurement;
 use mintime_core::models::{acrobot, Acrobot};
 use mintime_core::Schedule;
-use mintime_golden::{plant::EndPlant, setup};
+use mintime_golden::{plant::TickedPlant, setup};
 use nalgebra::SVector;
 
-type Firmware = EndPlant<Acrobot<f32>, f32, 4, 1, 32, 1024>;
+type Firmware = TickedPlant<Acrobot<f32>, f32, 4, 1, 32, 1024>;
 
 fn measurement(p: &impl BoardPlant, n: usize, tf: f64) -> Measurement<4, 1024> {
     let mut m = Measurement::<4, 1024>::new();

@@ -11,7 +11,7 @@
 //!   `+ − × ÷`, the `libm` `sinf`/`cosf` and the mass-matrix solve;
 //! - `crc32`: the frame CRC of a fixed 1 KiB buffer;
 //! - `trial`: the terminal sample of the firmware's plant
-//!   ([`plant::EndPlant`], `f32`, 1 ms ticks) running the paper's learned
+//!   ([`plant::TickedPlant`], `f32`, 1 ms ticks) running the paper's learned
 //!   schedule: the whole board path, executor quantisation included.
 //!
 //! IEEE 754 makes `+ − × ÷ √` and fused multiply-add correctly rounded on
@@ -37,7 +37,7 @@ use nalgebra::{SVector, Vector1};
 pub const TRIAL_SAMPLES: usize = 1024;
 
 /// The plant of the golden trial.
-pub type GoldenPlant = plant::EndPlant<Acrobot<f32>, f32, 4, 1, 32, TRIAL_SAMPLES>;
+pub type GoldenPlant = plant::TickedPlant<Acrobot<f32>, f32, 4, 1, 32, TRIAL_SAMPLES>;
 
 /// 100 RK4 steps of the f32 acrobot from a fixed state.
 pub fn rk4_acrobot() -> Result<[f32; 4], mintime_core::Error> {
