@@ -330,7 +330,7 @@ where
         let mut x = self.x0;
         let result = (|| {
             let mut record = |k: u32, x: &SVector<T, N>| -> Result<(), Error> {
-                if k % every != 0 {
+                if !k.is_multiple_of(every) {
                     return Ok(());
                 }
                 recorder.on_tick(k, x)?;
