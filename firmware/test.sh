@@ -25,32 +25,15 @@ set -euo pipefail
 
 FW="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 ROOT="$(cd "$FW/.." && pwd)"
-export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
-export DEBIAN_FRONTEND=noninteractive
 TARGET=thumbv7em-none-eabihf
 OUT="$FW/target/$TARGET/release"
 LOGS="$FW/target/test-logs"
 QEMU=(qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -semihosting-config enable=on,target=native)
 
+# `need CMD PACKAGE...` (install Debian packages when CMD is missing).
+# shellcheck source=scripts/lib.sh
+. "$ROOT/scripts/lib.sh"
 header() { printf '\n==== firmware: %s ====\n' "$*"; }
-
-apt_updated=0
-need() {
-    local cmd=$1
-    shift
-    command -v "$cmd" >/dev/null 2>&1 && return 0
-    if ! command -v apt-get >/dev/null 2>&1; then
-        echo "firmware/test.sh: '$cmd' is missing and apt-get is not available; install: $*" >&2
-        return 1
-    fi
-    local sudo=()
-    [ "$(id -u)" -eq 0 ] || sudo=(sudo)
-    if [ "$apt_updated" -eq 0 ]; then
-        "${sudo[@]}" apt-get update -qq
-        apt_updated=1
-    fi
-    "${sudo[@]}" apt-get install -y -qq --no-install-recommends "$@"
-}
 
 # Firmware cargo: its own workspace and target directory.
 fw_cargo() { (cd "$FW" && CARGO_TARGET_DIR="$FW/target" cargo "$@"); }

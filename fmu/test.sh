@@ -17,26 +17,11 @@ set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ROOT=$PWD
-export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
-export DEBIAN_FRONTEND=noninteractive
-
+# `need CMD PACKAGE...` and `need_pkg PACKAGE...` (Debian packages on demand).
+# shellcheck source=scripts/lib.sh
+. "$ROOT/scripts/lib.sh"
 header() {
     printf '\n==== fmu: %s ====\n' "$*"
-}
-
-apt_updated=0
-apt_install() {
-    if ! command -v apt-get >/dev/null 2>&1; then
-        echo "fmu/test.sh: missing $*, and apt-get is not available" >&2
-        return 1
-    fi
-    local sudo=()
-    [ "$(id -u)" -eq 0 ] || sudo=(sudo)
-    if [ "$apt_updated" -eq 0 ]; then
-        "${sudo[@]}" apt-get update -qq
-        apt_updated=1
-    fi
-    "${sudo[@]}" apt-get install -y -qq --no-install-recommends "$@"
 }
 
 header "setup"
@@ -46,11 +31,9 @@ if ! command -v cargo >/dev/null 2>&1 && [ -f "$HOME/.cargo/env" ]; then
 fi
 command -v cargo >/dev/null 2>&1 || { echo "fmu/test.sh: cargo is required" >&2; exit 1; }
 # bindgen (build.rs) loads libclang, and clang's own headers, at build time.
-if command -v dpkg >/dev/null 2>&1 && ! dpkg -s libclang-dev >/dev/null 2>&1; then
-    apt_install libclang-dev
-fi
-command -v nm >/dev/null 2>&1 || apt_install binutils
-command -v python3 >/dev/null 2>&1 || apt_install python3
+setup_build_deps
+need nm binutils
+need python3 python3
 
 VENV=$ROOT/target/fmu-venv
 REQUIREMENTS=$ROOT/fmu/python/requirements.txt
@@ -61,7 +44,7 @@ if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$STAMP" 2>/dev/null)" != "$want" ]; 
     mkdir -p "$ROOT/target"
     if ! python3 -m venv "$VENV" 2>/dev/null; then
         rm -rf "$VENV"
-        apt_install python3-venv
+        need_pkg python3-venv
         python3 -m venv "$VENV"
     fi
     "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$REQUIREMENTS"

@@ -10,13 +10,10 @@ header() {
 }
 
 apt_updated=0
-# need CMD PACKAGE...: installs the packages with apt-get unless CMD exists.
-need() {
-    local cmd=$1
-    shift
-    command -v "$cmd" >/dev/null 2>&1 && return 0
+# apt_install PACKAGE...: apt-get install (after one apt-get update).
+apt_install() {
     if ! command -v apt-get >/dev/null 2>&1; then
-        echo "test.sh: '$cmd' is missing and apt-get is not available; install: $*" >&2
+        echo "missing, and no apt-get to install them: $*" >&2
         return 1
     fi
     local sudo=()
@@ -26,6 +23,13 @@ need() {
         apt_updated=1
     fi
     "${sudo[@]}" apt-get install -y -qq --no-install-recommends "$@"
+}
+
+# need CMD PACKAGE...: installs the packages unless CMD exists.
+need() {
+    local cmd=$1
+    shift
+    command -v "$cmd" >/dev/null 2>&1 || apt_install "$@"
 }
 
 # The Rust toolchain, its components and the microcontroller target.
@@ -63,18 +67,7 @@ need_pkg() {
     for p in "$@"; do
         dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
     done
-    [ ${#missing[@]} -eq 0 ] && return 0
-    if ! command -v apt-get >/dev/null 2>&1; then
-        echo "missing Debian packages and no apt-get: ${missing[*]}" >&2
-        return 1
-    fi
-    local sudo=()
-    [ "$(id -u)" -eq 0 ] || sudo=(sudo)
-    if [ "$apt_updated" -eq 0 ]; then
-        "${sudo[@]}" apt-get update -qq
-        apt_updated=1
-    fi
-    "${sudo[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+    [ ${#missing[@]} -eq 0 ] || apt_install "${missing[@]}"
 }
 
 # What building the workspace needs beyond Rust: libclang for bindgen (the
