@@ -63,7 +63,6 @@ where
         initial: &Schedule<K>,
         settings: LearnSettings,
     ) -> Result<Self, Error> {
-        initial.validate()?;
         let mut parameters = Vec::new();
         for p in nominal.parameters() {
             parameters.push(p).map_err(|_| Error::Capacity {
@@ -71,14 +70,7 @@ where
                 capacity: 16,
             })?;
         }
-        let state = LearnerState {
-            trial: 0,
-            schedule: prepare(initial, &settings.solver)?,
-            converged: false,
-            parameters,
-            bias: Vec::new(),
-            estimates: 0,
-        };
+        let state = LearnerState::start(initial, &settings, parameters)?;
         Self::resume(nominal, x0, xf, state, settings)
     }
 
@@ -90,10 +82,7 @@ where
         state: LearnerState<K>,
         settings: LearnSettings,
     ) -> Result<Self, Error> {
-        settings.validate()?;
-        crate::error::check_finite(x0.as_slice(), "initial state")?;
-        crate::error::check_finite(xf.as_slice(), "target state")?;
-        state.schedule.validate()?;
+        state.check_resume::<N, R>(&settings, &x0, &xf)?;
         if state.parameters.len() != P || !(state.bias.is_empty() || state.bias.len() == N) {
             return Err(Error::InvalidSchedule {
                 reason: "saved state holds the wrong number of parameters",

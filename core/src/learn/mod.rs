@@ -131,6 +131,46 @@ pub struct LearnerState<const K: usize> {
     pub estimates: usize,
 }
 
+impl<const K: usize> LearnerState<K> {
+    /// The state before the first trial: `initial` validated and prepared
+    /// for the search (trailing intervals), with the learner's parameters.
+    pub fn start(
+        initial: &Schedule<K>,
+        settings: &LearnSettings,
+        parameters: Vec<f64, 16>,
+    ) -> Result<Self, Error> {
+        initial.validate()?;
+        Ok(Self {
+            trial: 0,
+            schedule: crate::solver::prepare(initial, &settings.solver)?,
+            converged: false,
+            parameters,
+            bias: Vec::new(),
+            estimates: 0,
+        })
+    }
+
+    /// Checks a state a learner is to resume from, with its settings and
+    /// boundary states, for a model of `R` inputs.
+    pub fn check_resume<const N: usize, const R: usize>(
+        &self,
+        settings: &LearnSettings,
+        x0: &nalgebra::SVector<f64, N>,
+        xf: &nalgebra::SVector<f64, N>,
+    ) -> Result<(), Error> {
+        settings.validate()?;
+        crate::error::check_finite(x0.as_slice(), "initial state")?;
+        crate::error::check_finite(xf.as_slice(), "target state")?;
+        self.schedule.validate()?;
+        if self.schedule.inputs() != R {
+            return Err(Error::InvalidSchedule {
+                reason: "schedule and model have different numbers of inputs",
+            });
+        }
+        Ok(())
+    }
+}
+
 /// What one recorded trial gave.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrialOutcome {

@@ -8,7 +8,7 @@ use super::{
 };
 use crate::integrate::Dopri5;
 use crate::schedule::Schedule;
-use crate::solver::{fixed_gain_update, linearize, prepare};
+use crate::solver::{fixed_gain_update, linearize};
 use crate::trajectory::{evaluate, Evaluation, MeasuredStates};
 use crate::{ControlAffine, Error};
 
@@ -39,15 +39,7 @@ where
         initial: &Schedule<K>,
         settings: LearnSettings,
     ) -> Result<Self, Error> {
-        initial.validate()?;
-        let state = LearnerState {
-            trial: 0,
-            schedule: prepare(initial, &settings.solver)?,
-            converged: false,
-            parameters: Vec::new(),
-            bias: Vec::new(),
-            estimates: 0,
-        };
+        let state = LearnerState::start(initial, &settings, Vec::new())?;
         Self::resume(model, x0, xf, state, settings)
     }
 
@@ -59,15 +51,7 @@ where
         state: LearnerState<K>,
         settings: LearnSettings,
     ) -> Result<Self, Error> {
-        settings.validate()?;
-        crate::error::check_finite(x0.as_slice(), "initial state")?;
-        crate::error::check_finite(xf.as_slice(), "target state")?;
-        state.schedule.validate()?;
-        if state.schedule.inputs() != R {
-            return Err(Error::InvalidSchedule {
-                reason: "schedule and model have different numbers of inputs",
-            });
-        }
+        state.check_resume::<N, R>(&settings, &x0, &xf)?;
         Ok(Self {
             model,
             x0,
