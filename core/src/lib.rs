@@ -20,13 +20,13 @@
 //!   schedule built from (6).
 //! - [`learn`]: learning with the plant in the loop, eq. (12), and the
 //!   identify-and-re-solve learner that reaches the plant's own optimum.
-//! - [`board`]: the microcontroller's side of the serial protocol: a
-//!   tick-driven schedule executor, a sample recorder, framed
-//!   serde-json-core messages and the board service.
+//!
+//! The board side (the serial protocol, the real-time executor, the
+//! simulated plants that stand in for hardware) is the crate
+//! `mintime-board`.
 #![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
 
-pub mod board;
 pub mod error;
 pub mod integrate;
 pub mod learn;

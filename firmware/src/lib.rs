@@ -1,5 +1,5 @@
 //! The mintime board firmware for the ARM MPS2-AN386 (Cortex-M4F), as
-//! QEMU emulates it: the core's board service ([`mintime_core::board`])
+//! QEMU emulates it: the core's board service ([`mintime_board`])
 //! over the CMSDK APB UART0, with a simulated acrobot computed on the board
 //! in `f32` (the M4F's single-precision FPU) standing in for hardware.
 //!
@@ -19,7 +19,7 @@
 
 use core::mem::MaybeUninit;
 
-use mintime_core::board::Board;
+use mintime_board::Board;
 use mintime_core::models::Acrobot;
 use mintime_golden::plant::TickedPlant;
 

@@ -12,7 +12,7 @@
 //! full, so a polling loop loses nothing; on hardware the host's
 //! retransmissions cover an overrun.
 
-use mintime_core::board::BoardIo;
+use mintime_board::BoardIo;
 
 /// UART0 of the MPS2 boards.
 pub const UART0: usize = 0x4000_4000;

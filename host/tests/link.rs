@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use mintime_core::board::{Board, ExactPlant};
+use mintime_board::{Board, ExactPlant};
 use mintime_core::learn::{Measurement, Plant, SimulatedPlant};
 use mintime_core::models::{acrobot, Acrobot};
 use mintime_host::learning::{

@@ -2,7 +2,7 @@
 //! the learner's checks whatever `tf`, and it follows the exact-switching
 //! plant within the tick quantisation.
 
-use mintime_core::board::{BoardPlant, ExactPlant};
+use mintime_board::{BoardPlant, ExactPlant};
 use mintime_core::learn::Measurement;
 use mintime_core::models::{acrobot, Acrobot};
 use mintime_core::Schedule;

@@ -24,9 +24,9 @@ use core::fmt::Write;
 
 pub mod plant;
 
-use mintime_core::board::crc::crc32;
-use mintime_core::board::plants::acrobot_param_list;
-use mintime_core::board::{BoardPlant, PlantSetup};
+use mintime_board::crc::crc32;
+use mintime_board::plants::acrobot_param_list;
+use mintime_board::{BoardPlant, PlantSetup};
 use mintime_core::integrate::rk4_step;
 use mintime_core::models::{acrobot, Acrobot, AcrobotParams};
 use mintime_core::{ControlAffine, Schedule};

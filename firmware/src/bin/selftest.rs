@@ -19,12 +19,12 @@ use cortex_m::peripheral::{syst::SystClkSource, SYST};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprint, hprintln};
 use heapless::Vec;
-use mintime_core::board::executor::{switch_tick, ExecState, Executor};
-use mintime_core::board::frame::{self, parse_line};
-use mintime_core::board::protocol::{
+use mintime_board::executor::{switch_tick, ExecState, Executor};
+use mintime_board::frame::{self, parse_line};
+use mintime_board::protocol::{
     decode_response, encode_request, NackReason, WireArc, VERSION,
 };
-use mintime_core::board::{BoardIo, Request, Response, MAX_FRAME};
+use mintime_board::{BoardIo, Request, Response, MAX_FRAME};
 use mintime_core::models::acrobot;
 use mintime_core::Schedule;
 use mintime_firmware::{stack, FirmwareBoard};

@@ -31,7 +31,7 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use mintime_core::board::BoardIo;
+use mintime_board::BoardIo;
 use mintime_core::learn::plant::SplitMix64;
 use serde::Serialize;
 

@@ -3,7 +3,7 @@
 //!
 //! The board executes the bang-bang schedule on the plant and measures it;
 //! the host computes the updates. Between them runs the line protocol of
-//! [`mintime_core::board`] (framing, messages, exchange rules).
+//! [`mintime_board`] (framing, messages, exchange rules).
 //!
 //! - [`Link`]: a byte stream with timeouts (write a frame, read what has
 //!   arrived, reconnect);
@@ -38,8 +38,8 @@ use std::str::FromStr;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use mintime_core::board::plants::acrobot_param_list;
-use mintime_core::board::{Board, BoardIo, BoardPlant, PlantSetup};
+use mintime_board::plants::acrobot_param_list;
+use mintime_board::{Board, BoardIo, BoardPlant, PlantSetup};
 use mintime_core::learn::{Plant, SimulatedPlant};
 use mintime_core::models::{acrobot, Acrobot};
 
@@ -104,12 +104,12 @@ impl<P: BoardPlant + Send, const K: usize> ByteBoard for Board<P, K> {
 /// The mock board of `--plant mock`: the core's board service over the
 /// exact-switching simulation of the acrobot.
 pub type AcrobotBoard =
-    Board<mintime_core::board::ExactPlant<Acrobot<f64>, 4, 1, SAMPLES>, CAPACITY>;
+    Board<mintime_board::ExactPlant<Acrobot<f64>, 4, 1, SAMPLES>, CAPACITY>;
 
 /// A boxed [`AcrobotBoard`] (built on the heap: its sample buffer is
 /// large).
 pub fn acrobot_board() -> Box<AcrobotBoard> {
-    Box::new(Board::new(mintime_core::board::ExactPlant::new()))
+    Box::new(Board::new(mintime_board::ExactPlant::new()))
 }
 
 /// Serves `board` over a stream until `stop` is set or the stream fails.

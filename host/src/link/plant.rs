@@ -29,8 +29,8 @@
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime};
 
-use mintime_core::board::frame::{Decoder, MAX_FRAME};
-use mintime_core::board::protocol::{
+use mintime_board::frame::{Decoder, MAX_FRAME};
+use mintime_board::protocol::{
     decode_response, encode_request, Capacities, ErrorCode, NackReason, PlantSetup, Request,
     Response, WireArc, VERSION,
 };
@@ -644,7 +644,7 @@ mod tests {
     use super::*;
     use crate::learning::{Experiment, LearnerKind, CAPACITY, SAMPLES};
     use crate::link::{acrobot_board, plant_setup, AcrobotBoard};
-    use mintime_core::board::frame::{encode, parse_line};
+    use mintime_board::frame::{encode, parse_line};
     use mintime_core::learn::SimulatedPlant;
     use mintime_core::models::{acrobot, Acrobot};
 

@@ -31,8 +31,8 @@
 use heapless::Vec;
 use nalgebra::SVector;
 
-use crate::schedule::Schedule;
-use crate::{Error, Level, Real};
+use mintime_core::schedule::Schedule;
+use mintime_core::{Error, Level, Real};
 
 /// A switch within this many ticks above a boundary counts as on it.
 const TICK_TOLERANCE: f64 = 1e-9;
@@ -90,7 +90,7 @@ impl<T: Real, const R: usize, const K: usize> Executor<T, R, K> {
                 reason: "tick period must be positive and finite",
             });
         }
-        crate::model::validate_bounds(&bounds)?;
+        mintime_core::model::validate_bounds(&bounds)?;
         let safe = (bounds.0 + bounds.1) * T::c(0.5);
         Ok(Self {
             period,

@@ -3,7 +3,7 @@
 //!
 //! The host sends [`Request`]s, the board answers each with one
 //! [`Response`] in a frame with the request's sequence number (see the
-//! module docs of [`crate::board`] for the exchange rules). Messages use
+//! module docs of [`crate`] for the exchange rules). Messages use
 //! serde's external tagging: a unit variant is a JSON string (`"Ack"`),
 //! any other an object with one key (`{"Run":{"id":3,"trial":0}}`). Unknown
 //! fields are refused.
@@ -196,8 +196,8 @@ pub enum ErrorCode {
 
 impl ErrorCode {
     /// The code of a core error.
-    pub fn of(e: crate::Error) -> Self {
-        use crate::Error as E;
+    pub fn of(e: mintime_core::Error) -> Self {
+        use mintime_core::Error as E;
         match e {
             E::StepSizeUnderflow | E::TooManySteps => ErrorCode::Integrator,
             E::NonFinite { .. } => ErrorCode::NonFinite,
@@ -364,7 +364,7 @@ pub fn encode_response(seq: u32, response: &Response, out: &mut [u8]) -> Result<
 
 #[cfg(test)]
 mod tests {
-    use super::super::frame::{parse_line, MAX_FRAME};
+    use crate::frame::{parse_line, MAX_FRAME};
     use super::*;
 
     type Req = Request<32>;

@@ -4,7 +4,7 @@
 //! [`BoardPlant`]. The host's mock link, a pseudo-terminal test and a
 //! microcontroller's firmware all run this code.
 //!
-//! Sessions and sequence numbers (see [`crate::board`] for the whole
+//! Sessions and sequence numbers (see [`crate`] for the whole
 //! exchange):
 //!
 //! - `Hello` with a session nonce other than the current one opens a new
@@ -29,8 +29,8 @@ use super::protocol::{
     decode_request, encode_response, Capacities, ErrorCode, NackReason, PlantSetup, Request,
     Response, MAX_CHUNK, VERSION,
 };
-use crate::schedule::{Arc, Schedule};
-use crate::{Error, Level};
+use mintime_core::schedule::{Arc, Schedule};
+use mintime_core::{Error, Level};
 
 /// What the board has counted.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -372,11 +372,11 @@ impl<P: BoardPlant, const K: usize> Board<P, K> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::frame::parse_line;
-    use super::super::plants::{acrobot_param_list, ExactPlant};
-    use super::super::protocol::{decode_response, encode_request, WireArc};
+    use crate::frame::parse_line;
+    use crate::plants::{acrobot_param_list, ExactPlant};
+    use crate::protocol::{decode_response, encode_request, WireArc};
     use super::*;
-    use crate::models::{acrobot, Acrobot, AcrobotParams};
+    use mintime_core::models::{acrobot, Acrobot, AcrobotParams};
 
     type B = Board<ExactPlant<Acrobot<f64>, 4, 1, 1024>, 32>;
 
@@ -584,7 +584,7 @@ mod tests {
         };
         b.receive(b"12 00000000 \"Abort\"\n", &mut w);
         let mut buf = [0u8; 64];
-        let n = super::super::frame::encode(12, &"Launch", true, &mut buf).unwrap();
+        let n = crate::frame::encode(12, &"Launch", true, &mut buf).unwrap();
         b.receive(&buf[..n], &mut w);
         assert_eq!(
             w.out,
@@ -599,7 +599,7 @@ mod tests {
 
     #[test]
     fn the_ticked_f32_board_serves_the_same_protocol() {
-        use super::super::plants::TickedPlant;
+        use crate::plants::TickedPlant;
         let mut b = Board::<TickedPlant<Acrobot<f32>, f32, 4, 1, 32, 1024>, 32>::new(
             TickedPlant::new(1e-3, 1).unwrap(),
         );
@@ -653,7 +653,7 @@ mod tests {
             let n = encode_request(0, &hello, &mut buf).unwrap();
             b.receive(&buf[..n], &mut sink);
             for (seq, json) in &lines {
-                let mut c = super::super::crc::Crc32::new();
+                let mut c = crate::crc::Crc32::new();
                 let s = std::format!("{seq}");
                 c.update(s.as_bytes());
                 c.update(b" ");

@@ -3,7 +3,7 @@
 //!
 //! - [`ExactPlant`]: switches at the exact instants. It is the host's
 //!   [`SimulatedPlant`] (Dormand–Prince through
-//!   [`crate::trajectory::simulate_sampled`], samples every `period`
+//!   [`mintime_core::trajectory::simulate_sampled`], samples every `period`
 //!   seconds and at `tf`, seeded noise), so a board built on it measures
 //!   exactly what the host's direct simulation does: the mock link's board.
 //! - [`TickedPlant`]: the firmware's path. The [`Executor`] gives the input
@@ -19,11 +19,11 @@ use nalgebra::SVector;
 
 use super::executor::{switch_tick, ExecState, Executor, Recorder};
 use super::protocol::{PlantSetup, Sample};
-use crate::integrate::rk4_step;
-use crate::learn::{Measurement, Plant, SimulatedPlant};
-use crate::models::{Acrobot, AcrobotParams};
-use crate::schedule::Schedule;
-use crate::{ControlAffine, Error, Real};
+use mintime_core::integrate::rk4_step;
+use mintime_core::learn::{Measurement, Plant, SimulatedPlant};
+use mintime_core::models::{Acrobot, AcrobotParams};
+use mintime_core::schedule::Schedule;
+use mintime_core::{ControlAffine, Error, Real};
 
 /// A plant a board can run schedules on.
 pub trait BoardPlant {
@@ -57,7 +57,7 @@ pub trait BoardModel<T: Real, const N: usize, const R: usize>:
 }
 
 /// The acrobot's parameters from a list in the order of
-/// [`crate::model::Parameters::NAMES`]: `m1 m2 l1 l2 lc1 lc2 i1 i2 g u_max`.
+/// [`mintime_core::model::Parameters::NAMES`]: `m1 m2 l1 l2 lc1 lc2 i1 i2 g u_max`.
 pub fn acrobot_params(p: &[f64]) -> Result<AcrobotParams, Error> {
     let &[m1, m2, l1, l2, lc1, lc2, i1, i2, g, u_max] = p else {
         return Err(Error::InvalidParameter {
@@ -98,7 +98,7 @@ fn state_of<T: Real, const N: usize>(x0: &[f64]) -> Result<SVector<T, N>, Error>
             reason: "the initial state has the wrong number of entries",
         });
     }
-    crate::error::check_finite(x0, "plant initial state")?;
+    mintime_core::error::check_finite(x0, "plant initial state")?;
     Ok(SVector::from_fn(|i, _| T::c(x0[i])))
 }
 
@@ -193,7 +193,7 @@ const REMAINDER_TOLERANCE: f64 = 1e-9;
 /// `tf − ⌊tf/T⌋ T` (if any) in RK4 steps of a `substeps`-th of it with that
 /// tick's input, and the terminal sample is the state at `tf` (as a board
 /// timestamps a measurement taken by a one-shot timer at the schedule's
-/// end), so the host's [`crate::learn::Measurement::validate`] accepts it.
+/// end), so the host's [`mintime_core::learn::Measurement::validate`] accepts it.
 /// Samples: the state at every `k`-th tick before `tf` (`k T` = the setup's
 /// period), then the terminal one.
 #[derive(Clone, Debug)]
@@ -409,7 +409,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::acrobot;
+    use mintime_core::models::acrobot;
     use heapless::Vec;
 
     fn setup(period: f64, noise: f64) -> PlantSetup {

@@ -1,3 +1,5 @@
+//! # mintime-board
+//!
 //! The board: a microcontroller (or a simulation of one) that executes the
 //! bang-bang schedule on the plant and measures it, while the host computes
 //! the updates of eq. (12). `no_std`, no heap: every buffer is fixed.
@@ -72,6 +74,9 @@
 //! chunk that does not arrive is asked for again; a trial whose samples
 //! cannot all be had, or whose last sample is not the `TrialDone`'s
 //! terminal state, is never used.
+
+#![cfg_attr(not(test), no_std)]
+#![deny(missing_docs)]
 
 pub mod crc;
 pub mod executor;
