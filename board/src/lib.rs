@@ -4,13 +4,15 @@
 //! bang-bang schedule on the plant and measures it, while the host computes
 //! the updates of eq. (12). `no_std`, no heap: every buffer is fixed.
 //!
-//! - [`executor`]: the tick-driven schedule executor (switches quantised
-//!   to the tick grid: tick `k` covers `[kT, (k+1)T)`, a switch at `s` takes
-//!   effect at tick `⌈s/T⌉`), its safe input, and the sample recorder;
-//! - [`plants`]: what a board runs on ([`plants::BoardPlant`]): the
-//!   exact-switching simulation the host's mock link uses (the host's
-//!   `SimulatedPlant` itself) and the ticked simulation of the firmware
-//!   (RK4 within ticks, `f32` or `f64`);
+//! - [`realtime`]: the real-time executor (a hardware timer fires at each
+//!   switching instant, at the timer's resolution), the sampler, the
+//!   actuator and sensor traits, and the simulated `f32` plant that stands
+//!   in for hardware;
+//! - [`plants`]: what a board's service runs trials on
+//!   ([`plants::BoardPlant`]): the exact-switching simulation the host's
+//!   mock link uses (the host's `SimulatedPlant` itself) and the firmware's
+//!   real-time tasks in a zero-latency discrete-event loop
+//!   ([`plants::VirtualPlant`], for tests and golden vectors);
 //! - [`protocol`]: the messages and their checks;
 //! - [`frame`]: the line framing with sequence numbers and CRC-32
 //!   ([`crc`]);
@@ -54,10 +56,10 @@
 //!
 //! | request | response | |
 //! | --- | --- | --- |
-//! | `{"Hello":{"version":1,"session":N}}` | `{"Hello":{"version":1,"session":N,"capacities":{…}}}` | opens a session (`states`, `inputs`, `max_intervals`, `max_samples`, `max_frame`, `max_chunk`) |
+//! | `{"Hello":{"version":2,"session":N}}` | `{"Hello":{"version":2,"session":N,"capacities":{…}}}` | opens a session (`states`, `inputs`, `max_intervals`, `max_samples`, `max_frame`, `max_chunk`, `clock_hz`) |
 //! | `{"SetPlantParams":{"params":[…],"x0":[…],"period":P,"noise":S,"seed":N}}` | `"Ack"` | sets a simulated plant up |
 //! | `{"LoadSchedule":{"id":I,"arcs":[[input,±1,duration],…]}}` | `"Ack"` | validated whole before it is kept |
-//! | `{"Run":{"id":I,"trial":C}}` | `{"TrialDone":{"run":I,"trial":C,"samples":M,"tf":T,"terminal":[t,[x…]]}}` | runs schedule `I` |
+//! | `{"Run":{"id":I,"trial":C}}` | `{"TrialDone":{"run":I,"trial":C,"samples":M,"tf":T,"terminal":[t,[x…]],"timing":{…}}}` | runs schedule `I`; answered when the trial has ended, `tf` later |
 //! | `{"RequestSamples":{"run":I,"start":A,"count":B}}` | `{"TrajectorySamples":{"run":I,"start":A,"total":M,"samples":[[t,[x…]],…]}}` | at most `max_chunk` per answer |
 //! | `"Abort"` | `"Ack"` | unloads: safe input |
 //!
@@ -79,13 +81,13 @@
 #![deny(missing_docs)]
 
 pub mod crc;
-pub mod executor;
 pub mod frame;
 pub mod plants;
 pub mod protocol;
+pub mod realtime;
 pub mod service;
 
 pub use frame::{Decoder, Frame, WireError, MAX_FRAME};
-pub use plants::{BoardPlant, ExactPlant, TickedPlant};
+pub use plants::{BoardPlant, ExactPlant, TrialReport, VirtualPlant};
 pub use protocol::{PlantSetup, Request, Response};
 pub use service::{Board, BoardIo, Service};

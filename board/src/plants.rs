@@ -6,24 +6,35 @@
 //!   [`mintime_core::trajectory::simulate_sampled`], samples every `period`
 //!   seconds and at `tf`, seeded noise), so a board built on it measures
 //!   exactly what the host's direct simulation does: the mock link's board.
-//! - [`TickedPlant`]: the firmware's path. The [`Executor`] gives the input
-//!   tick by tick (switches quantised to the tick grid, see
-//!   [`super::executor`]), the state advances by fixed RK4 steps within
-//!   each tick, and the [`Recorder`] keeps every `k`-th tick. Generic over
-//!   the scalar, so a Cortex-M4F runs it in `f32`.
+//! - [`VirtualPlant`]: the firmware's real-time tasks
+//!   ([`crate::realtime`]: the executor at the timer's resolution, the
+//!   sampler, the simulated `f32` plant) in a zero-latency discrete-event
+//!   loop. The host's tests and the golden vectors run it; the firmware
+//!   runs the same tasks on its timers.
 //!
-//! A physical board implements [`BoardPlant`] with its sensors and
-//! actuator in place of a model.
+//! A trial is started ([`BoardPlant::start`]) and then polled
+//! ([`BoardPlant::poll`]): a simulation finishes at once, a real-time board
+//! `tf` seconds later. A physical board implements [`BoardPlant`] over its
+//! timers, with its sensors and actuator behind [`crate::realtime`]'s
+//! traits.
 
 use nalgebra::SVector;
 
-use super::executor::{switch_tick, ExecState, Executor, Recorder};
-use super::protocol::{PlantSetup, Sample};
-use mintime_core::integrate::rk4_step;
+use crate::protocol::{PlantSetup, Sample, Timing};
+use crate::realtime::{run_virtual, Clock, Sampler, SwitchPlan};
 use mintime_core::learn::{Measurement, Plant, SimulatedPlant};
 use mintime_core::models::{Acrobot, AcrobotParams};
 use mintime_core::schedule::Schedule;
 use mintime_core::{ControlAffine, Error, Real};
+
+/// What a finished trial reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TrialReport {
+    /// Samples recorded (the last is the terminal state at `tf`).
+    pub samples: usize,
+    /// How the trial kept time.
+    pub timing: Timing,
+}
 
 /// A plant a board can run schedules on.
 pub trait BoardPlant {
@@ -33,18 +44,31 @@ pub trait BoardPlant {
     fn inputs(&self) -> usize;
     /// Most samples of one trial.
     fn max_samples(&self) -> usize;
+    /// The timer clock switching instants are executed on (Hz); `0`: the
+    /// exact instants (a simulation).
+    fn clock_hz(&self) -> u32 {
+        0
+    }
     /// Sets the plant up (a simulated plant: its parameters, initial
     /// state, sample period and noise). Validates everything first: on an
     /// error nothing changed.
     fn configure(&mut self, setup: &PlantSetup) -> Result<(), Error>;
     /// Whether [`Self::configure`] has succeeded.
     fn configured(&self) -> bool;
-    /// Runs a validated schedule as trial `trial`, recording samples;
-    /// returns how many.
-    fn run<const K: usize>(&mut self, trial: u32, schedule: &Schedule<K>) -> Result<usize, Error>;
-    /// Sample `index` of the last run.
+    /// Whether `schedule` can be executed (checked when it is loaded, so a
+    /// refused load keeps nothing): by default, a valid schedule.
+    fn check<const K: usize>(&self, schedule: &Schedule<K>) -> Result<(), Error> {
+        schedule.validate()
+    }
+    /// Starts a validated schedule as trial `trial`. The last run's
+    /// samples are gone; a refused schedule starts nothing.
+    fn start<const K: usize>(&mut self, trial: u32, schedule: &Schedule<K>) -> Result<(), Error>;
+    /// `None` while the trial runs; then what it gave (once: a second
+    /// poll is `None` again).
+    fn poll(&mut self) -> Option<Result<TrialReport, Error>>;
+    /// Sample `index` of the last finished run.
     fn sample(&self, index: usize) -> Option<Sample>;
-    /// Stops and forgets the last run's samples.
+    /// Stops (safe input) and forgets the last run's samples.
     fn abort(&mut self);
 }
 
@@ -108,6 +132,7 @@ fn state_of<T: Real, const N: usize>(x0: &[f64]) -> Result<SVector<T, N>, Error>
 pub struct ExactPlant<M, const N: usize, const R: usize, const S: usize> {
     plant: Option<SimulatedPlant<M, N, R>>,
     samples: Measurement<N, S>,
+    finished: Option<Result<TrialReport, Error>>,
 }
 
 impl<M, const N: usize, const R: usize, const S: usize> Default for ExactPlant<M, N, R, S> {
@@ -122,6 +147,7 @@ impl<M, const N: usize, const R: usize, const S: usize> ExactPlant<M, N, R, S> {
         Self {
             plant: None,
             samples: Measurement::new(),
+            finished: None,
         }
     }
 }
@@ -160,7 +186,7 @@ where
         self.plant.is_some()
     }
 
-    fn run<const K: usize>(&mut self, trial: u32, schedule: &Schedule<K>) -> Result<usize, Error> {
+    fn start<const K: usize>(&mut self, trial: u32, schedule: &Schedule<K>) -> Result<(), Error> {
         self.samples.clear();
         let plant = self.plant.as_mut().ok_or(Error::InvalidSettings {
             reason: "the plant is not set up",
@@ -169,7 +195,15 @@ where
         if result.is_err() {
             self.samples.clear();
         }
-        result.map(|()| self.samples.len())
+        self.finished = Some(result.map(|()| TrialReport {
+            samples: self.samples.len(),
+            timing: Timing::default(),
+        }));
+        Ok(())
+    }
+
+    fn poll(&mut self) -> Option<Result<TrialReport, Error>> {
+        self.finished.take()
     }
 
     fn sample(&self, index: usize) -> Option<Sample> {
@@ -179,82 +213,83 @@ where
 
     fn abort(&mut self) {
         self.samples.clear();
+        self.finished = None;
     }
 }
 
-/// A remainder below this many ticks counts as none.
-const REMAINDER_TOLERANCE: f64 = 1e-9;
-
-/// The tick-driven simulated plant (the firmware's path): model `M` in
-/// scalar `T`, `K` intervals, `S` samples, ticking every `tick` seconds with
-/// `substeps` RK4 steps per tick. Every switch follows the executor's
-/// rounding rule (a switch at `s` takes effect at tick `⌈s/T⌉`), but the
-/// last tick stops at `tf`: whole ticks `k < ⌊tf/T⌋` as usual, the remainder
-/// `tf − ⌊tf/T⌋ T` (if any) in RK4 steps of a `substeps`-th of it with that
-/// tick's input, and the terminal sample is the state at `tf` (as a board
-/// timestamps a measurement taken by a one-shot timer at the schedule's
-/// end), so the host's [`mintime_core::learn::Measurement::validate`] accepts it.
-/// Samples: the state at every `k`-th tick before `tf` (`k T` = the setup's
-/// period), then the terminal one.
+/// The firmware's real-time tasks in a zero-latency discrete-event loop
+/// ([`run_virtual`]): model `M` in `f32`, `K` intervals, `S` samples, a
+/// timer clock of `hz`. Samples are timestamped at their scheduled
+/// instants, `j · period` and `tf`. No measurement noise.
 #[derive(Clone, Debug)]
-pub struct TickedPlant<M, T: Real, const N: usize, const R: usize, const K: usize, const S: usize> {
+pub struct VirtualPlant<M, const N: usize, const R: usize, const K: usize, const S: usize> {
+    clock: Clock,
     model: Option<M>,
-    x0: SVector<T, N>,
-    tick: f64,
-    substeps: u32,
-    executor: Option<Executor<T, R, K>>,
-    /// Records every tick handed to it (`every = 1`): the decimation is
-    /// done here, so that reconfiguring never rebuilds the recorder (a
-    /// by-value `Recorder::new` of `S` samples costs a memcpy from an
-    /// `S`-sample zero constant in flash).
-    recorder: Recorder<T, N, S>,
-    /// One sample every this many ticks.
-    every: u32,
-    terminal: Option<(f64, SVector<T, N>)>,
+    x0: [f32; N],
+    period: f64,
+    period_counts: u32,
+    sampler: Sampler<N, S>,
+    tf: f64,
+    finished: Option<Result<TrialReport, Error>>,
 }
 
-impl<M, T, const N: usize, const R: usize, const K: usize, const S: usize>
-    TickedPlant<M, T, N, R, K, S>
+impl<M, const N: usize, const R: usize, const K: usize, const S: usize> VirtualPlant<M, N, R, K, S>
 where
-    T: Real,
-    M: BoardModel<T, N, R>,
+    M: BoardModel<f32, N, R> + Clone,
 {
-    /// A plant ticking every `tick` seconds, `substeps ≥ 1` RK4 steps per
-    /// tick, waiting for its [`PlantSetup`]. Needs `S ≥ 2`.
-    pub fn new(tick: f64, substeps: u32) -> Result<Self, Error> {
-        if !(tick.is_finite() && tick > 0.0) || substeps == 0 || S < 2 {
-            return Err(Error::InvalidSettings {
-                reason: "tick must be positive and finite, substeps at least 1, S at least 2",
-            });
-        }
+    /// A plant on a timer of `hz`, waiting for its [`PlantSetup`].
+    pub fn new(hz: u32) -> Result<Self, Error> {
         Ok(Self {
+            clock: Clock::new(hz)?,
             model: None,
-            x0: SVector::zeros(),
-            tick,
-            substeps,
-            executor: None,
-            recorder: Recorder::new(1)?,
-            every: 1,
-            terminal: None,
+            x0: [0.0; N],
+            period: 0.0,
+            period_counts: 0,
+            sampler: Sampler::new(),
+            tf: 0.0,
+            finished: None,
         })
     }
-
-    /// The executor (for its state).
-    pub fn executor(&self) -> Option<&Executor<T, R, K>> {
-        self.executor.as_ref()
-    }
-
-    /// The tick (s).
-    pub fn tick(&self) -> f64 {
-        self.tick
-    }
 }
 
-impl<M, T, const N: usize, const R: usize, const K: usize, const S: usize> BoardPlant
-    for TickedPlant<M, T, N, R, K, S>
+/// The checks of a [`PlantSetup`] for a board on `clock`: the model, the
+/// initial state, a period of whole counts of at least the control tick,
+/// no noise. Returns the model, `x0` in `f32` and the period in counts.
+pub fn realtime_setup<M, const N: usize, const R: usize>(
+    setup: &PlantSetup,
+    clock: &Clock,
+) -> Result<(M, [f32; N], u32), Error>
 where
-    T: Real,
-    M: BoardModel<T, N, R>,
+    M: BoardModel<f32, N, R>,
+{
+    let model = M::from_params(&setup.params)?;
+    let x0 = state_of::<f32, N>(&setup.x0)?;
+    if setup.noise != 0.0 {
+        return Err(Error::InvalidSettings {
+            reason: "the board measures without simulated noise: noise must be 0",
+        });
+    }
+    let period = clock.period_counts(setup.period)?;
+    Ok((model, x0.into(), period))
+}
+
+/// Compiles `schedule` for a board on `clock` with `model`'s bounds.
+pub fn realtime_plan<M, const N: usize, const R: usize, const K: usize, const L: usize>(
+    model: &M,
+    schedule: &Schedule<L>,
+    clock: &Clock,
+) -> Result<SwitchPlan<R, K>, Error>
+where
+    M: ControlAffine<f32, N, R>,
+{
+    let (lower, upper) = model.input_bounds();
+    SwitchPlan::compile(schedule, lower.into(), upper.into(), clock)
+}
+
+impl<M, const N: usize, const R: usize, const K: usize, const S: usize> BoardPlant
+    for VirtualPlant<M, N, R, K, S>
+where
+    M: BoardModel<f32, N, R> + Clone,
 {
     fn states(&self) -> usize {
         N
@@ -268,31 +303,18 @@ where
         S
     }
 
+    fn clock_hz(&self) -> u32 {
+        self.clock.hz()
+    }
+
     fn configure(&mut self, setup: &PlantSetup) -> Result<(), Error> {
-        let model = M::from_params(&setup.params)?;
-        let x0 = state_of::<T, N>(&setup.x0)?;
-        if setup.noise != 0.0 {
-            return Err(Error::InvalidSettings {
-                reason: "the ticked plant simulates no measurement noise",
-            });
-        }
-        let every = libm::round(setup.period / self.tick);
-        if !(every >= 1.0
-            && every <= u32::MAX as f64
-            && (every * self.tick - setup.period).abs() <= 1e-9 * setup.period)
-        {
-            return Err(Error::InvalidSettings {
-                reason: "the sample period must be a whole number of ticks",
-            });
-        }
-        let executor = Executor::new(self.tick, model.input_bounds())?;
-        // The terminal sample is kept apart: the recorder holds S − 1.
-        self.recorder.clear();
-        self.every = every as u32;
-        self.executor = Some(executor);
+        let (model, x0, period) = realtime_setup::<M, N, R>(setup, &self.clock)?;
         self.model = Some(model);
         self.x0 = x0;
-        self.terminal = None;
+        self.period = setup.period;
+        self.period_counts = period;
+        self.sampler.clear();
+        self.finished = None;
         Ok(())
     }
 
@@ -300,117 +322,84 @@ where
         self.model.is_some()
     }
 
-    fn run<const L: usize>(&mut self, _trial: u32, schedule: &Schedule<L>) -> Result<usize, Error> {
-        self.recorder.clear();
-        self.terminal = None;
-        let (Some(model), Some(exec)) = (self.model.as_ref(), self.executor.as_mut()) else {
-            return Err(Error::InvalidSettings {
-                reason: "the plant is not set up",
-            });
-        };
-        exec.load(schedule)?;
-        exec.start()?;
-        let tf = schedule.tf();
-        // Whole ticks before tf (a tf within the tolerance above a
-        // boundary ends on it), and the remainder.
-        let end = exec.end_tick();
-        let on_grid = switch_tick(tf, self.tick)? as f64 * self.tick;
-        let whole = if (on_grid - tf).abs() <= REMAINDER_TOLERANCE * self.tick {
-            end
-        } else {
-            end - 1
-        };
-        let remainder = tf - whole as f64 * self.tick;
-        let h = T::c(self.tick / self.substeps as f64);
-        let h_last = T::c(remainder / self.substeps as f64);
-        let substeps = self.substeps;
-        let recorder = &mut self.recorder;
-        let capacity = S - 1;
-        let every = self.every;
-        let mut x = self.x0;
-        let result = (|| {
-            let mut record = |k: u32, x: &SVector<T, N>| -> Result<(), Error> {
-                if !k.is_multiple_of(every) {
-                    return Ok(());
-                }
-                recorder.on_tick(k, x)?;
-                if recorder.samples().len() > capacity {
-                    return Err(Error::Capacity {
-                        what: "recorded samples",
-                        capacity: S,
-                    });
-                }
-                Ok(())
-            };
-            while exec.tick() < whole {
-                record(exec.tick(), &x)?;
-                let u = exec.next_input();
-                let mut rhs = |x: &SVector<T, N>| model.dynamics(x, &u);
-                for _ in 0..substeps {
-                    x = rk4_step(&mut rhs, &x, h)?;
-                }
-            }
-            if whole < end {
-                // The last, partial tick: [whole T, tf).
-                record(exec.tick(), &x)?;
-                let u = exec.next_input();
-                let mut rhs = |x: &SVector<T, N>| model.dynamics(x, &u);
-                for _ in 0..substeps {
-                    x = rk4_step(&mut rhs, &x, h_last)?;
-                }
-            }
-            let _ = exec.next_input();
-            debug_assert_eq!(exec.state(), ExecState::Finished);
-            Ok(())
-        })();
-        match result {
-            Ok(()) => {
-                // Every recorded tick is before tf (ticks < whole ≤ tf/T).
-                self.terminal = Some((tf, x));
-                Ok(self.recorder.samples().len() + 1)
-            }
-            Err(e) => {
-                exec.abort();
-                self.recorder.clear();
-                Err(e)
-            }
+    fn check<const L: usize>(&self, schedule: &Schedule<L>) -> Result<(), Error> {
+        match self.model.as_ref() {
+            Some(model) => realtime_plan::<M, N, R, K, L>(model, schedule, &self.clock).map(|_| ()),
+            None => schedule.validate(),
         }
+    }
+
+    fn start<const L: usize>(&mut self, _trial: u32, schedule: &Schedule<L>) -> Result<(), Error> {
+        self.sampler.clear();
+        self.finished = None;
+        let model = self.model.as_ref().ok_or(Error::InvalidSettings {
+            reason: "the plant is not set up",
+        })?;
+        let plan = realtime_plan::<M, N, R, K, L>(model, schedule, &self.clock)?;
+        self.tf = plan.tf();
+        self.sampler.arm(self.period_counts, plan.end())?;
+        let result = run_virtual(
+            &plan,
+            model.clone(),
+            self.clock,
+            self.x0,
+            self.period_counts,
+            &mut self.sampler,
+        );
+        if result.is_err() {
+            self.sampler.clear();
+        }
+        self.finished = Some(result.map(|_| TrialReport {
+            samples: self.sampler.states().len(),
+            timing: Timing::default(),
+        }));
+        Ok(())
+    }
+
+    fn poll(&mut self) -> Option<Result<TrialReport, Error>> {
+        self.finished.take()
     }
 
     fn sample(&self, index: usize) -> Option<Sample> {
-        let n = self.recorder.samples().len();
-        let (t, x) = match index.cmp(&n) {
-            core::cmp::Ordering::Less => {
-                let (tick, x) = self.recorder.samples().get(index)?;
-                (*tick as f64 * self.tick, x)
-            }
-            core::cmp::Ordering::Equal => {
-                let (t, x) = self.terminal.as_ref()?;
-                (*t, x)
-            }
-            core::cmp::Ordering::Greater => return None,
-        };
-        let mut s = Sample::new(t, &[]);
-        for v in x.iter() {
-            let _ = s.1.push(v.to_f64());
-        }
-        Some(s)
+        sample_of(&self.sampler, index, self.period, self.tf)
     }
 
     fn abort(&mut self) {
-        if let Some(e) = self.executor.as_mut() {
-            e.abort();
-        }
-        self.recorder.clear();
-        self.terminal = None;
+        self.sampler.clear();
+        self.finished = None;
     }
+}
+
+/// Sample `index` of a finished `sampler`: `(j · period, x)`, the last at
+/// `tf`.
+pub fn sample_of<const N: usize, const S: usize>(
+    sampler: &Sampler<N, S>,
+    index: usize,
+    period: f64,
+    tf: f64,
+) -> Option<Sample> {
+    if !sampler.done() {
+        return None;
+    }
+    let states = sampler.states();
+    let x = states.get(index)?;
+    let t = if index + 1 == states.len() {
+        tf
+    } else {
+        index as f64 * period
+    };
+    let mut s = Sample::new(t, &[]);
+    for v in x {
+        let _ = s.1.push(*v as f64);
+    }
+    Some(s)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mintime_core::models::acrobot;
     use heapless::Vec;
+    use mintime_core::models::acrobot;
 
     fn setup(period: f64, noise: f64) -> PlantSetup {
         PlantSetup {
@@ -428,7 +417,8 @@ mod tests {
         let mut board = ExactPlant::<Acrobot<f64>, 4, 1, 1024>::new();
         assert!(!BoardPlant::configured(&board));
         board.configure(&setup(0.01, 1e-3)).unwrap();
-        let n = board.run(5, &schedule).unwrap();
+        board.start(5, &schedule).unwrap();
+        let n = board.poll().unwrap().unwrap().samples;
         let mut direct = SimulatedPlant::<_, 4, 1>::new(
             Acrobot::new(AcrobotParams::paper_plant()).unwrap(),
             acrobot::x0(),
@@ -455,40 +445,43 @@ mod tests {
     }
 
     #[test]
-    fn ticked_plant_in_f32_follows_the_exact_one_within_the_quantisation() {
-        // A schedule on the 1 ms grid: the ticked plant then switches at
-        // the exact instants, and only the integration differs.
-        let signed = [-0.409, 0.968, -0.965, 1.029, -1.027, 1.208, -1.375, 0.571];
-        let schedule = Schedule::<32>::from_signed(&signed).unwrap();
+    fn the_virtual_plant_runs_the_realtime_tasks() {
+        let schedule = Schedule::<32>::from_signed(&acrobot::PAPER_LEARNED).unwrap();
         let mut exact = ExactPlant::<Acrobot<f64>, 4, 1, 1024>::new();
         exact.configure(&setup(0.01, 0.0)).unwrap();
-        let n = exact.run(0, &schedule).unwrap();
-        let mut ticked = TickedPlant::<Acrobot<f32>, f32, 4, 1, 32, 1024>::new(1e-3, 1).unwrap();
+        exact.start(0, &schedule).unwrap();
+        let n = exact.poll().unwrap().unwrap().samples;
+        let mut board = VirtualPlant::<Acrobot<f32>, 4, 1, 32, 1024>::new(25_000_000).unwrap();
+        assert!(board.configure(&setup(0.01, 1e-3)).is_err(), "noise");
         assert!(
-            ticked.configure(&setup(0.0105, 0.0)).is_err(),
-            "off the tick grid"
+            board.configure(&setup(0.01 + 1e-9, 0.0)).is_err(),
+            "not whole counts"
         );
-        assert!(ticked.configure(&setup(0.01, 1e-3)).is_err(), "noise");
-        ticked.configure(&setup(0.01, 0.0)).unwrap();
-        let m = ticked.run(0, &schedule).unwrap();
-        assert_eq!(m, n);
-        let (a, b) = (
-            BoardPlant::sample(&exact, n - 1).unwrap(),
-            BoardPlant::sample(&ticked, n - 1).unwrap(),
+        assert!(
+            board.configure(&setup(1e-4, 0.0)).is_err(),
+            "below the control tick"
         );
-        assert!((a.0 - b.0).abs() < 1e-9, "{} vs {}", a.0, b.0);
-        for (x, y) in a.1.iter().zip(b.1.iter()) {
-            assert!((x - y).abs() < 2e-3, "{a:?} vs {b:?}");
+        assert!(board.start(0, &schedule).is_err(), "not set up");
+        board.configure(&setup(0.01, 0.0)).unwrap();
+        board.start(0, &schedule).unwrap();
+        let report = board.poll().unwrap().unwrap();
+        assert!(board.poll().is_none(), "reported once");
+        assert_eq!(report.samples, n);
+        let mut m = Measurement::<4, 1024>::new();
+        for i in 0..n {
+            let (a, b) = (exact.sample(i).unwrap(), board.sample(i).unwrap());
+            assert_eq!(a.0, b.0, "the same sample instants");
+            for (x, y) in a.1.iter().zip(b.1.iter()) {
+                assert!((x - y).abs() < 2e-5, "sample {i}: {a:?} vs {b:?}");
+            }
+            m.push(b.0, &SVector::<f64, 4>::from_column_slice(&b.1))
+                .unwrap();
         }
-        assert_eq!(
-            ticked.executor().unwrap().state(),
-            ExecState::Finished,
-            "safe input after the end"
-        );
-        // Off the grid, the end is late by less than a tick.
-        let off = Schedule::<32>::from_signed(&[-0.4093, 0.9676, -0.2]).unwrap();
-        let m = ticked.run(0, &off).unwrap();
-        let last = BoardPlant::sample(&ticked, m - 1).unwrap();
-        assert!(last.0 >= off.tf() && last.0 < off.tf() + 1e-3, "{}", last.0);
+        m.validate(schedule.tf()).unwrap();
+        assert!(board.sample(n).is_none());
+        // Two switches 5 µs apart cannot be executed: refused, nothing runs.
+        let close = Schedule::<32>::from_signed(&[-1.0, 5e-6, -1.0]).unwrap();
+        assert!(board.start(1, &close).is_err());
+        assert!(board.sample(0).is_none());
     }
 }

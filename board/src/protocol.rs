@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use super::frame::WireError;
 
 /// Protocol version; a board refuses a `Hello` of another version.
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
 /// Most states a sample carries.
 pub const MAX_STATES: usize = 8;
 /// Most plant parameters [`PlantSetup`] carries.
@@ -147,6 +147,34 @@ pub struct Capacities {
     pub max_frame: u16,
     /// Most samples per `TrajectorySamples`.
     pub max_chunk: u8,
+    /// The board's timer clock (Hz): it executes every switching instant
+    /// at the nearest count, no two closer than
+    /// [`crate::realtime::MIN_SEPARATION_S`], and samples every whole
+    /// number of counts of at least [`crate::realtime::CONTROL_TICK_S`].
+    /// `0`: a simulation that switches at the exact `f64` instants.
+    pub clock_hz: u32,
+}
+
+/// How a trial kept time on the board (all zero on a simulation that
+/// switches at the exact instants).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Timing {
+    /// Missed deadlines: a switch, a sample or a plant tick that ran
+    /// after its next release, or an event armed after it was due.
+    pub deadline_misses: u32,
+    /// Largest lateness of an executed switching instant against the
+    /// scheduled one (s).
+    pub switch_error_max_s: f64,
+    /// Largest time the switch, sample and plant tasks took within one
+    /// 1 ms control tick (s).
+    pub tick_busy_max_s: f64,
+}
+
+impl Timing {
+    fn finite(&self) -> bool {
+        self.switch_error_max_s.is_finite() && self.tick_busy_max_s.is_finite()
+    }
 }
 
 /// Why a board refused a request.
@@ -242,6 +270,8 @@ pub enum Response {
         tf: f64,
         /// The terminal sample.
         terminal: Sample,
+        /// How the trial kept time.
+        timing: Timing,
     },
     /// Samples `start .. start + samples.len()` of run `run`.
     TrajectorySamples {
@@ -280,7 +310,12 @@ impl Response {
     /// Whether every number is finite.
     pub fn is_finite(&self) -> bool {
         match self {
-            Response::TrialDone { tf, terminal, .. } => tf.is_finite() && terminal.finite(),
+            Response::TrialDone {
+                tf,
+                terminal,
+                timing,
+                ..
+            } => tf.is_finite() && terminal.finite() && timing.finite(),
             Response::TrajectorySamples { samples, .. } => samples.iter().all(Sample::finite),
             _ => true,
         }
@@ -364,8 +399,8 @@ pub fn encode_response(seq: u32, response: &Response, out: &mut [u8]) -> Result<
 
 #[cfg(test)]
 mod tests {
-    use crate::frame::{parse_line, MAX_FRAME};
     use super::*;
+    use crate::frame::{parse_line, MAX_FRAME};
 
     type Req = Request<32>;
 
@@ -435,6 +470,7 @@ mod tests {
                     max_samples: 4096,
                     max_frame: MAX_FRAME as u16,
                     max_chunk: MAX_CHUNK as u8,
+                    clock_hz: 25_000_000,
                 },
             },
             Response::Ack,
@@ -450,6 +486,11 @@ mod tests {
                     7.592681234567891,
                     &[core::f64::consts::PI, 1e-13, -2e-12, 0.0],
                 ),
+                timing: Timing {
+                    deadline_misses: 0,
+                    switch_error_max_s: 5.6e-7,
+                    tick_busy_max_s: 2.123456789e-4,
+                },
             },
             Response::TrajectorySamples {
                 run: 7,
@@ -487,9 +528,10 @@ mod tests {
             );
         }
         for json in [
-            r#"{"TrialDone":{"run":1,"trial":0,"samples":2,"tf":null,"terminal":[1.0,[0.0]]}}"#,
-            r#"{"TrialDone":{"run":1,"trial":0,"samples":2,"tf":1.0,"terminal":[1.0,[null]]}}"#,
+            r#"{"TrialDone":{"run":1,"trial":0,"samples":2,"tf":null,"terminal":[1.0,[0.0]],"timing":{"deadline_misses":0,"switch_error_max_s":0.0,"tick_busy_max_s":0.0}}}"#,
+            r#"{"TrialDone":{"run":1,"trial":0,"samples":2,"tf":1.0,"terminal":[1.0,[null]],"timing":{"deadline_misses":0,"switch_error_max_s":0.0,"tick_busy_max_s":0.0}}}"#,
             r#"{"TrajectorySamples":{"run":1,"start":0,"total":2,"samples":[[null,[0.0]]]}}"#,
+            r#"{"TrialDone":{"run":1,"trial":0,"samples":2,"tf":1.0,"terminal":[1.0,[0.0]],"timing":{"deadline_misses":0,"switch_error_max_s":null,"tick_busy_max_s":0.0}}}"#,
         ] {
             assert_eq!(
                 decode_response(json.as_bytes()),
@@ -576,6 +618,7 @@ mod tests {
                     samples: 3,
                     tf: 1.0,
                     terminal: s.clone(),
+                    timing: Timing::default(),
                 },
                 Response::TrajectorySamples {
                     run: 1,

@@ -20,6 +20,11 @@
 //! - A line that fails the frame checks is answered with `Nack Corrupt` at
 //!   sequence number 0 (a hint for the host to resend at once); a sound
 //!   frame whose JSON is not a request with `Nack Malformed` at its own.
+//! - `Run` starts the trial; its `TrialDone` goes out when the trial has
+//!   ended ([`Service::poll`], at once on a simulation, `tf` later on a
+//!   real-time board). Meanwhile a retransmitted `Run` gets no answer (the
+//!   answer is coming), `Abort` or a new session stops the trial, and any
+//!   other request is refused with `Nack BadState`.
 
 use heapless::Vec;
 
@@ -29,6 +34,7 @@ use super::protocol::{
     decode_request, encode_response, Capacities, ErrorCode, NackReason, PlantSetup, Request,
     Response, MAX_CHUNK, VERSION,
 };
+use crate::plants::TrialReport;
 use mintime_core::schedule::{Arc, Schedule};
 use mintime_core::{Error, Level};
 
@@ -68,6 +74,8 @@ pub struct Service<P, const K: usize> {
     kept: Option<Response>,
     loaded: Option<(u32, Schedule<K>)>,
     done: Option<RunInfo>,
+    /// The trial under way: its `Run`'s sequence number, id and trial.
+    running: Option<(u32, u32, u32)>,
     stats: ServiceStats,
 }
 
@@ -85,6 +93,7 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
             kept: None,
             loaded: None,
             done: None,
+            running: None,
             stats: ServiceStats::default(),
         }
     }
@@ -108,7 +117,26 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
             max_samples: self.plant.max_samples().min(u32::MAX as usize) as u32,
             max_frame: MAX_FRAME as u16,
             max_chunk: MAX_CHUNK as u8,
+            clock_hz: self.plant.clock_hz(),
         }
+    }
+
+    /// Whether a trial is under way.
+    pub fn running(&self) -> bool {
+        self.running.is_some()
+    }
+
+    /// The answer to the `Run` under way once its trial has ended, with
+    /// its sequence number; `None` while it runs (or when none does).
+    pub fn poll(&mut self) -> Option<(u32, Response)> {
+        let (seq, id, trial) = self.running?;
+        let result = self.plant.poll()?;
+        self.running = None;
+        let r = self.finish(id, trial, result);
+        if self.last_seq == seq {
+            self.kept = Some(r.clone());
+        }
+        Some((seq, r))
     }
 
     /// Whether a schedule is loaded (otherwise the plant gets the safe
@@ -129,6 +157,7 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
                 self.last_seq = seq;
                 self.loaded = None;
                 self.done = None;
+                self.running = None;
                 self.plant.abort();
                 self.stats.sessions += 1;
                 self.stats.handled += 1;
@@ -147,11 +176,18 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
         }
         if ahead == 0 {
             self.stats.repeated += 1;
+            // While the trial runs its answer is not there yet.
             return self.kept.clone();
         }
         self.stats.handled += 1;
-        let r = self.act(request);
         self.last_seq = seq;
+        self.kept = None;
+        if self.running.is_some() && !matches!(request, Request::Abort) {
+            let r = nack(NackReason::BadState);
+            self.kept = Some(r.clone());
+            return Some(r);
+        }
+        let r = self.act(seq, request)?;
         self.kept = Some(r.clone());
         Some(r)
     }
@@ -164,8 +200,9 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
         }
     }
 
-    fn act(&mut self, request: Request<K>) -> Response {
-        match request {
+    /// Acts on a new request; `None`: its answer comes from [`Self::poll`].
+    fn act(&mut self, seq: u32, request: Request<K>) -> Option<Response> {
+        Some(match request {
             Request::Hello { session, .. } => self.hello(session),
             Request::SetPlantParams(setup) => self.configure(&setup),
             Request::LoadSchedule { id, arcs } => {
@@ -180,15 +217,16 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
                     Err(_) => nack(NackReason::InvalidSchedule),
                 }
             }
-            Request::Run { id, trial } => self.run(id, trial),
+            Request::Run { id, trial } => return self.run(seq, id, trial),
             Request::RequestSamples { run, start, count } => self.samples(run, start, count),
             Request::Abort => {
                 self.loaded = None;
                 self.done = None;
+                self.running = None;
                 self.plant.abort();
                 Response::Ack
             }
-        }
+        })
     }
 
     fn configure(&mut self, setup: &PlantSetup) -> Response {
@@ -219,47 +257,63 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
                 duration: a.2,
             })?;
         }
-        schedule.validate()?;
+        self.plant.check(&schedule)?;
         Ok(schedule)
     }
 
-    fn run(&mut self, id: u32, trial: u32) -> Response {
+    fn run(&mut self, seq: u32, id: u32, trial: u32) -> Option<Response> {
         if !self.plant.configured() {
-            return nack(NackReason::BadState);
+            return Some(nack(NackReason::BadState));
         }
         let Some((loaded, schedule)) = self.loaded.as_ref() else {
-            return nack(NackReason::BadState);
+            return Some(nack(NackReason::BadState));
         };
         if *loaded != id {
-            return nack(NackReason::WrongId);
+            return Some(nack(NackReason::WrongId));
         }
         self.done = None;
         self.stats.runs += 1;
-        match self.plant.run(trial, schedule) {
-            Ok(n) => {
-                let terminal = match n.checked_sub(1).and_then(|i| self.plant.sample(i)) {
-                    Some(s) => s,
-                    None => {
-                        return Response::Error {
-                            code: ErrorCode::Other,
-                        }
-                    }
-                };
-                self.done = Some(RunInfo {
-                    id,
-                    samples: n as u32,
-                });
-                Response::TrialDone {
-                    run: id,
-                    trial,
-                    samples: n as u32,
-                    tf: terminal.0,
-                    terminal,
+        if let Err(e) = self.plant.start(trial, schedule) {
+            return Some(match e {
+                Error::InvalidSchedule { .. } => nack(NackReason::InvalidSchedule),
+                Error::Capacity { .. } => nack(NackReason::Capacity),
+                e => Response::Error {
+                    code: ErrorCode::of(e),
+                },
+            });
+        }
+        self.running = Some((seq, id, trial));
+        // A simulation has finished already.
+        let (_, r) = self.poll()?;
+        Some(r)
+    }
+
+    fn finish(&mut self, id: u32, trial: u32, result: Result<TrialReport, Error>) -> Response {
+        let report = match result {
+            Ok(report) => report,
+            Err(e) => {
+                return Response::Error {
+                    code: ErrorCode::of(e),
                 }
             }
-            Err(e) => Response::Error {
-                code: ErrorCode::of(e),
-            },
+        };
+        let n = report.samples;
+        let Some(terminal) = n.checked_sub(1).and_then(|i| self.plant.sample(i)) else {
+            return Response::Error {
+                code: ErrorCode::Other,
+            };
+        };
+        self.done = Some(RunInfo {
+            id,
+            samples: n as u32,
+        });
+        Response::TrialDone {
+            run: id,
+            trial,
+            samples: n as u32,
+            tf: terminal.0,
+            terminal,
+            timing: report.timing,
         }
     }
 
@@ -336,6 +390,28 @@ impl<P: BoardPlant, const K: usize> Board<P, K> {
         self.decoder.reset();
     }
 
+    /// Sends the `TrialDone` of the trial under way once it has ended
+    /// (call it whenever the board wakes); whether it sent one.
+    pub fn poll(&mut self, io: &mut dyn BoardIo) -> bool {
+        let Some((seq, response)) = self.service.poll() else {
+            return false;
+        };
+        if let Ok(n) = encode_response(seq, &response, &mut self.tx) {
+            io.send(&self.tx[..n]);
+        }
+        true
+    }
+
+    /// Whether a trial is under way.
+    pub fn running(&self) -> bool {
+        self.service.running()
+    }
+
+    /// The plant (the firmware reaches its real-time tasks through it).
+    pub fn plant_mut(&mut self) -> &mut P {
+        &mut self.service.plant
+    }
+
     /// Takes received bytes; sends a frame for each request answered.
     pub fn receive(&mut self, bytes: &[u8], io: &mut dyn BoardIo) {
         for &b in bytes {
@@ -372,10 +448,10 @@ impl<P: BoardPlant, const K: usize> Board<P, K> {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
     use crate::frame::parse_line;
     use crate::plants::{acrobot_param_list, ExactPlant};
     use crate::protocol::{decode_response, encode_request, WireArc};
-    use super::*;
     use mintime_core::models::{acrobot, Acrobot, AcrobotParams};
 
     type B = Board<ExactPlant<Acrobot<f64>, 4, 1, 1024>, 32>;
@@ -597,42 +673,153 @@ mod tests {
         assert_eq!(b.service().stats().malformed, 1);
     }
 
+    /// A real-time board seen from the service: the trial ends after a
+    /// few polls.
+    struct Slow<P> {
+        plant: P,
+        polls: u32,
+    }
+
+    impl<P: BoardPlant> BoardPlant for Slow<P> {
+        fn states(&self) -> usize {
+            self.plant.states()
+        }
+        fn inputs(&self) -> usize {
+            self.plant.inputs()
+        }
+        fn max_samples(&self) -> usize {
+            self.plant.max_samples()
+        }
+        fn clock_hz(&self) -> u32 {
+            self.plant.clock_hz()
+        }
+        fn configure(&mut self, setup: &PlantSetup) -> Result<(), Error> {
+            self.plant.configure(setup)
+        }
+        fn configured(&self) -> bool {
+            self.plant.configured()
+        }
+        fn start<const L: usize>(&mut self, trial: u32, s: &Schedule<L>) -> Result<(), Error> {
+            self.polls = 0;
+            self.plant.start(trial, s)
+        }
+        fn poll(&mut self) -> Option<Result<crate::plants::TrialReport, Error>> {
+            self.polls += 1;
+            if self.polls < 3 {
+                return None;
+            }
+            self.plant.poll()
+        }
+        fn sample(&self, index: usize) -> Option<crate::protocol::Sample> {
+            self.plant.sample(index)
+        }
+        fn abort(&mut self) {
+            self.plant.abort()
+        }
+    }
+
     #[test]
-    fn the_ticked_f32_board_serves_the_same_protocol() {
-        use crate::plants::TickedPlant;
-        let mut b = Board::<TickedPlant<Acrobot<f32>, f32, 4, 1, 32, 1024>, 32>::new(
-            TickedPlant::new(1e-3, 1).unwrap(),
-        );
+    fn a_realtime_board_answers_run_when_the_trial_ends() {
+        use crate::plants::VirtualPlant;
+        type V = VirtualPlant<Acrobot<f32>, 4, 1, 32, 1024>;
+        let mut b = Board::<Slow<V>, 32>::new(Slow {
+            plant: V::new(25_000_000).unwrap(),
+            polls: 0,
+        });
         let mut w = Wire {
             out: std::vec::Vec::new(),
         };
         let mut buf = [0u8; MAX_FRAME + 1];
-        let requests = [
-            Request::<32>::Hello {
+        let mut send = |b: &mut Board<Slow<V>, 32>, w: &mut Wire, seq: u32, r: Request<32>| {
+            let n = encode_request(seq, &r, &mut buf).unwrap();
+            b.receive(&buf[..n], w);
+        };
+        send(
+            &mut b,
+            &mut w,
+            1,
+            Request::Hello {
                 version: VERSION,
                 session: 5,
             },
-            Request::SetPlantParams(setup()),
+        );
+        assert!(
+            matches!(w.out[0].1, Response::Hello { capacities, .. } if capacities.clock_hz == 25_000_000)
+        );
+        let mut off_grid = setup();
+        off_grid.period = 0.01 + 1e-9;
+        send(&mut b, &mut w, 2, Request::SetPlantParams(off_grid));
+        assert_eq!(w.out[1], (2, nack(NackReason::InvalidParams)));
+        send(&mut b, &mut w, 3, Request::SetPlantParams(setup()));
+        // Switches 5 µs apart are refused when the trial would start.
+        send(
+            &mut b,
+            &mut w,
+            4,
             Request::LoadSchedule {
                 id: 1,
-                arcs: arcs(&[-0.409, 0.968, -0.965, 1.029, -1.027, 1.208, -1.375, 0.5705]),
+                arcs: arcs(&[-1.0, 5e-6, -1.0]),
             },
-            Request::Run { id: 1, trial: 0 },
-        ];
-        for (seq, r) in requests.iter().enumerate() {
-            let n = encode_request(seq as u32 + 1, r, &mut buf).unwrap();
-            b.receive(&buf[..n], &mut w);
-        }
-        let Response::TrialDone { samples, tf, .. } = &w.out[3].1 else {
+        );
+        send(&mut b, &mut w, 5, Request::Run { id: 1, trial: 0 });
+        assert_eq!(w.out[4], (5, nack(NackReason::InvalidSchedule)));
+        send(
+            &mut b,
+            &mut w,
+            6,
+            Request::LoadSchedule {
+                id: 2,
+                arcs: arcs(&acrobot::PAPER_LEARNED),
+            },
+        );
+        send(&mut b, &mut w, 7, Request::Run { id: 2, trial: 0 });
+        assert_eq!(w.out.len(), 6, "no answer while the trial runs");
+        assert!(b.running());
+        send(&mut b, &mut w, 7, Request::Run { id: 2, trial: 0 });
+        assert_eq!(
+            w.out.len(),
+            6,
+            "a retransmitted Run waits for the answer too"
+        );
+        assert_eq!(b.service().stats().runs, 2, "and does not run again");
+        send(
+            &mut b,
+            &mut w,
+            8,
+            Request::RequestSamples {
+                run: 2,
+                start: 0,
+                count: 8,
+            },
+        );
+        assert_eq!(w.out[6], (8, nack(NackReason::BadState)));
+        assert!(!b.poll(&mut w));
+        assert!(b.poll(&mut w), "the trial ended");
+        let (seq, Response::TrialDone { samples, tf, .. }) = &w.out[7] else {
             panic!("{:?}", w.out)
         };
-        // 0.5705 ends between ticks: the last tick is cut at tf, and the
-        // terminal sample is at the schedule's own final time.
-        let schedule_tf = 0.409 + 0.968 + 0.965 + 1.029 + 1.027 + 1.208 + 1.375 + 0.5705;
-        assert!((tf - schedule_tf).abs() < 1e-9, "{tf}");
-        let every = libm::round(setup().period / 1e-3);
-        let before_tf = libm::floor(schedule_tf / (every * 1e-3)) as u32 + 1;
-        assert_eq!(*samples, before_tf + 1);
+        assert_eq!((*seq, *samples), (7, 761));
+        let schedule_tf: f64 = acrobot::PAPER_LEARNED.iter().map(|v| v.abs()).sum();
+        assert!((tf - schedule_tf).abs() < 1e-12, "{tf}");
+        send(
+            &mut b,
+            &mut w,
+            9,
+            Request::RequestSamples {
+                run: 2,
+                start: 753,
+                count: 8,
+            },
+        );
+        assert!(
+            matches!(&w.out[8].1, Response::TrajectorySamples { samples, .. } if samples.len() == 8)
+        );
+        // Abort stops a running trial.
+        send(&mut b, &mut w, 10, Request::Run { id: 2, trial: 1 });
+        send(&mut b, &mut w, 11, Request::Abort);
+        assert_eq!(w.out.last(), Some(&(11, Response::Ack)));
+        assert!(!b.running());
+        assert!(!b.poll(&mut w));
     }
 
     proptest::proptest! {

@@ -339,12 +339,7 @@ where
     T: Real,
     F: FnMut(&SVector<T, N>) -> Result<SVector<T, N>, Error>,
 {
-    let half = h * T::c(0.5);
-    let k1 = rhs(x)?;
-    let k2 = rhs(&(x + k1 * half))?;
-    let k3 = rhs(&(x + k2 * half))?;
-    let k4 = rhs(&(x + k3 * h))?;
-    let next = x + (k1 + (k2 + k3) * T::c(2.0) + k4) * (h / T::c(6.0));
+    let next = x + rk4_increment(rhs, x, h)?;
     if next.iter().all(|v| v.is_finite()) {
         Ok(next)
     } else {
@@ -352,6 +347,25 @@ where
             what: "integrated state",
         })
     }
+}
+
+/// The increment `h (k1 + 2 k2 + 2 k3 + k4) / 6` of one classical RK4
+/// step, for a caller that adds it with compensated summation.
+pub fn rk4_increment<T, const N: usize, F>(
+    rhs: &mut F,
+    x: &SVector<T, N>,
+    h: T,
+) -> Result<SVector<T, N>, Error>
+where
+    T: Real,
+    F: FnMut(&SVector<T, N>) -> Result<SVector<T, N>, Error>,
+{
+    let half = h * T::c(0.5);
+    let k1 = rhs(x)?;
+    let k2 = rhs(&(x + k1 * half))?;
+    let k3 = rhs(&(x + k2 * half))?;
+    let k4 = rhs(&(x + k3 * h))?;
+    Ok((k1 + (k2 + k3) * T::c(2.0) + k4) * (h / T::c(6.0)))
 }
 
 #[cfg(test)]

@@ -37,6 +37,7 @@ pub mod pmp;
 pub mod schedule;
 pub mod solver;
 pub mod trajectory;
+pub mod trig;
 
 pub use error::Error;
 pub use model::ControlAffine;
@@ -49,6 +50,9 @@ pub trait Real: nalgebra::RealField + Copy {
     fn c(value: f64) -> Self;
     /// Back to `f64`, for reporting.
     fn to_f64(self) -> f64;
+    /// `(sin x, cos x)`: `libm` in `f64`; in `f32` [`trig::sincosf`], which
+    /// never goes through `f64` (the Cortex-M4F's FPU is single precision).
+    fn sincos(self) -> (Self, Self);
 }
 
 impl Real for f64 {
@@ -60,6 +64,10 @@ impl Real for f64 {
     fn to_f64(self) -> f64 {
         self
     }
+    #[inline]
+    fn sincos(self) -> (Self, Self) {
+        nalgebra::ComplexField::sin_cos(self)
+    }
 }
 
 impl Real for f32 {
@@ -70,5 +78,9 @@ impl Real for f32 {
     #[inline]
     fn to_f64(self) -> f64 {
         self as f64
+    }
+    #[inline]
+    fn sincos(self) -> (Self, Self) {
+        trig::sincosf(self)
     }
 }

@@ -1,61 +1,59 @@
 //! The mintime board firmware for the ARM MPS2-AN386 (Cortex-M4F), as
-//! QEMU emulates it: the core's board service ([`mintime_board`])
-//! over the CMSDK APB UART0, with a simulated acrobot computed on the board
-//! in `f32` (the M4F's single-precision FPU) standing in for hardware.
+//! QEMU emulates it: the board crate's service ([`mintime_board`]) over
+//! the CMSDK APB UART0, executing each schedule in real time on the
+//! board's timers, with a simulated acrobot computed on the board in `f32`
+//! (the M4F's single-precision FPU) standing in for hardware.
 //!
-//! - [`uart`]: a polled driver of the CMSDK APB UART (QEMU's
-//!   `cmsdk-apb-uart` model);
-//! - [`FirmwareBoard`]: the core's [`Board`] over the ticked plant
-//!   ([`TickedPlant`]: the core's tick-driven executor, RK4 within each tick
-//!   of [`TICK`] seconds, samples every `period` of the host's
-//!   `SetPlantParams` (a whole number of ticks), the terminal state at the
-//!   schedule's final time);
-//! - [`board_storage`]: the board in a static (no heap, no large stack
-//!   frame kept);
+//! - [`hw`]: the timers, the interrupt numbers, the priority plan and the
+//!   vector table;
+//! - [`uart`]: the interrupt-driven UART through SPSC queues;
+//! - [`rt`]: the switch, sample, plant, end and protocol tasks, and
+//!   [`rt::RtPlant`], the board's plant;
 //! - [`stack`]: stack painting to measure the high-water mark;
 //! - the panic and hard-fault handlers: print through semihosting and exit
 //!   QEMU with a failure code.
 #![no_std]
 
-use core::mem::MaybeUninit;
+use core::cell::UnsafeCell;
 
 use mintime_board::Board;
-use mintime_core::models::Acrobot;
-use mintime_golden::plant::TickedPlant;
 
+pub mod hw;
+pub mod rt;
 pub mod uart;
 
 /// Most intervals of a schedule (the host's `CAPACITY`).
 pub const INTERVALS: usize = 32;
 /// Most samples of a trial (the host's `SAMPLES`: 40 s at 100 Hz).
 pub const SAMPLES: usize = 4096;
-/// The executor's tick (s): switches are quantised to it.
-pub const TICK: f64 = 1e-3;
-/// RK4 steps per tick.
-pub const SUBSTEPS: u32 = 1;
 
-/// The board's plant: the acrobot in `f32`, ticked.
-pub type FirmwarePlant = TickedPlant<Acrobot<f32>, f32, 4, 1, INTERVALS, SAMPLES>;
-/// The board: decoder, service, encoder over [`FirmwarePlant`].
-pub type FirmwareBoard = Board<FirmwarePlant, INTERVALS>;
+/// The board: decoder, service, encoder over the real-time plant.
+pub type FirmwareBoard = Board<rt::RtPlant, INTERVALS>;
 
-struct Slot(core::cell::UnsafeCell<MaybeUninit<FirmwareBoard>>);
-// SAFETY: single core, no interrupt handler touches it; handed out once.
-unsafe impl Sync for Slot {}
+/// A static whose owner is fixed by the task structure (see [`rt`]), not
+/// by a lock: every use states which task owns it.
+pub struct Static<T>(UnsafeCell<T>);
 
-static BOARD: Slot = Slot(core::cell::UnsafeCell::new(MaybeUninit::uninit()));
-static TAKEN: core::sync::atomic::AtomicBool = core::sync::atomic::AtomicBool::new(false);
+// SAFETY: single core; each `Static` is used by one priority level at a
+// time, as its users' SAFETY comments state.
+unsafe impl<T> Sync for Static<T> {}
 
-/// The board, built in its static the first time; `None` afterwards (one
-/// owner).
-pub fn board_storage() -> Option<&'static mut FirmwareBoard> {
-    if TAKEN.swap(true, core::sync::atomic::Ordering::AcqRel) {
-        return None;
+impl<T> Static<T> {
+    /// A static holding `value`.
+    pub const fn new(value: T) -> Self {
+        Self(UnsafeCell::new(value))
     }
-    let plant = FirmwarePlant::new(TICK, SUBSTEPS).ok()?;
-    // SAFETY: `TAKEN` guarantees a single `&mut`.
-    let slot = unsafe { &mut *BOARD.0.get() };
-    Some(slot.write(Board::new(plant)))
+
+    /// The value.
+    ///
+    /// # Safety
+    /// The caller is the value's current owner: no other reference to it
+    /// is live, and no task that could preempt the caller uses it.
+    #[allow(clippy::mut_from_ref)]
+    pub unsafe fn get(&self) -> &mut T {
+        // SAFETY: the caller's contract.
+        unsafe { &mut *self.0.get() }
+    }
 }
 
 /// Stack high-water measurement by painting.

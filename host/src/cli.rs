@@ -112,6 +112,11 @@ pub struct LearnArgs {
     /// Perturbation of one interval for `--jacobian perturbation` (s).
     #[arg(long, default_value_t = 1e-6, value_parser = parse_finite)]
     pub perturbation: f64,
+    /// Converged once the terminal error (∞-norm) is at most this [default:
+    /// 1e-9; 1e-5 on a board over a link (serial, tcp, qemu), whose `f32`
+    /// plant measures to a few 1e-6].
+    #[arg(long, value_parser = parse_finite)]
+    pub terminal_tol: Option<f64>,
     /// Attempts per trial before the run stops (state saved).
     #[arg(long, default_value_t = 3)]
     pub retries: usize,
@@ -126,7 +131,9 @@ pub struct LearnArgs {
     /// `serial:PATH[,BAUD]` (a board on a serial port, 115200 baud by
     /// default), `tcp:HOST:PORT` (an emulated board listening) or
     /// `qemu[:IMAGE]` (starts the firmware under qemu-system-arm with its
-    /// UART on a loopback TCP socket, and shuts it down after).
+    /// UART on a loopback TCP socket, and shuts it down after; guest time
+    /// tied to instructions, idle time skipped) or `qemu-realtime[:IMAGE]`
+    /// (the same, guest time tracking the wall clock).
     #[arg(long, value_name = "SPEC", default_value = "sim")]
     pub plant: crate::link::PlantSpec,
     /// Faults of the mock link, seeded by `--seed`: `none` or e.g.

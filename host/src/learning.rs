@@ -100,7 +100,20 @@ pub struct Experiment {
     pub initial: Vec<f64>,
     /// Description of the plant (`sim`, `mock`, `serial:…`).
     pub plant_kind: String,
+    /// Converged once the terminal error (∞-norm) is at most this and the
+    /// update below the step tolerance.
+    #[serde(default = "default_terminal_tol")]
+    pub terminal_tol: f64,
 }
+
+fn default_terminal_tol() -> f64 {
+    LearnSettings::default().terminal_tol
+}
+
+/// The terminal tolerance a board on a link measures to: its plant runs
+/// in `f32`, whose rounding leaves a floor of a few `1e-6` on the acrobot's
+/// terminal state (`firmware/README.md`).
+pub const BOARD_TERMINAL_TOL: f64 = 1e-5;
 
 impl Experiment {
     /// The paper's experiment with the given learner.
@@ -116,6 +129,7 @@ impl Experiment {
             period: 0.01,
             initial: acrobot::paper_initial_guess().to_vec(),
             plant_kind: "sim".into(),
+            terminal_tol: default_terminal_tol(),
         }
     }
 
@@ -124,6 +138,7 @@ impl Experiment {
         LearnSettings {
             gains: self.gains,
             jacobian: self.jacobian,
+            terminal_tol: self.terminal_tol,
             ..LearnSettings::default()
         }
     }
@@ -388,10 +403,20 @@ pub fn run_session(
         let trial = learner.state().trial;
         let schedule = learner.next_schedule();
         for attempt in 0..options.retries.max(1) {
-            let result = plant
-                .run(trial, &schedule, &mut measurement)
-                .map_err(|e| format!("plant: {e}"))
-                .and_then(|()| learner.record(&measurement).map_err(|e| e.to_string()));
+            let result = match plant.run(trial, &schedule, &mut measurement) {
+                // The plant cannot execute this schedule or setup at all.
+                Err(
+                    e @ (mintime_core::Error::InvalidSchedule { .. }
+                    | mintime_core::Error::InvalidSettings { .. }),
+                ) => {
+                    return Err(CliError::State(format!(
+                        "trial {trial}: the plant refused it before it started: {e}"
+                    )))
+                }
+                r => r
+                    .map_err(|e| format!("plant: {e}"))
+                    .and_then(|()| learner.record(&measurement).map_err(|e| e.to_string())),
+            };
             match result {
                 Ok(outcome) => {
                     observer(&Event::Trial(&outcome));

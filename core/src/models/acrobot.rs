@@ -259,9 +259,9 @@ impl<T: Real> Acrobot<T> {
     fn solve(&self, x: &SVector<T, 4>, u: T) -> Solved<T> {
         let (th1, th2, w1, w2) = (x[0], x[1], x[2], x[3]);
         let two = T::c(2.0);
-        let (s2, c2) = th2.sin_cos();
-        let (s1, c1) = th1.sin_cos();
-        let (s12, c12) = (th1 + th2).sin_cos();
+        let (s2, c2) = th2.sincos();
+        let (s1, c1) = th1.sincos();
+        let (s12, c12) = (th1 + th2).sincos();
         let kc = self.k * c2;
         let d22 = self.b;
         let d12 = self.b + kc;

@@ -13,7 +13,8 @@ impl core::fmt::Write for Out {
 
 fn main() {
     let mut plant = Box::new(
-        mintime_golden::GoldenPlant::new(1e-3, 1).expect("the golden plant's settings are valid"),
+        mintime_golden::GoldenPlant::new(mintime_golden::CLOCK_HZ)
+            .expect("the golden plant's settings are valid"),
     );
     let mut out = Out(String::new());
     mintime_golden::write_report(&mut out, &mut plant).expect("writing to a String");

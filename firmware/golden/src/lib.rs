@@ -1,5 +1,4 @@
-//! Code the firmware shares with the host: the firmware's plant
-//! ([`plant`]) and the golden vectors.
+//! Code the firmware shares with the host: the golden vectors.
 //!
 //! Golden vectors: numeric routines whose results the board (Cortex-M4F,
 //! hardware single precision) and the host (x86-64, SSE) must produce bit
@@ -8,11 +7,14 @@
 //!
 //! - `rk4`: 100 steps of [`rk4_step`] on `Acrobot<f32>` (the paper's plant,
 //!   `u = u_max`, `h = 1 ms`) from a fixed state: exercises the FPU's
-//!   `+ − × ÷`, the `libm` `sinf`/`cosf` and the mass-matrix solve;
+//!   `+ − × ÷`, the core's `f32` `sincosf` and the mass-matrix solve;
 //! - `crc32`: the frame CRC of a fixed 1 KiB buffer;
-//! - `trial`: the terminal sample of the firmware's plant
-//!   ([`plant::TickedPlant`], `f32`, 1 ms ticks) running the paper's learned
-//!   schedule: the whole board path, executor quantisation included.
+//! - `trial`: the terminal sample of the board's real-time tasks in their
+//!   zero-latency discrete-event loop ([`mintime_board::VirtualPlant`]:
+//!   the executor at 25 MHz counts, the sampler, the simulated `f32`
+//!   acrobot with its steps split at the switches) running the paper's
+//!   learned schedule. `golden-host`'s tests bound it against the `f64`
+//!   plant.
 //!
 //! IEEE 754 makes `+ − × ÷ √` and fused multiply-add correctly rounded on
 //! both sides, and `libm` is the same Rust source on both, so any
@@ -22,11 +24,9 @@
 
 use core::fmt::Write;
 
-pub mod plant;
-
 use mintime_board::crc::crc32;
 use mintime_board::plants::acrobot_param_list;
-use mintime_board::{BoardPlant, PlantSetup};
+use mintime_board::{BoardPlant, PlantSetup, VirtualPlant};
 use mintime_core::integrate::rk4_step;
 use mintime_core::models::{acrobot, Acrobot, AcrobotParams};
 use mintime_core::{ControlAffine, Schedule};
@@ -37,7 +37,10 @@ use nalgebra::{SVector, Vector1};
 pub const TRIAL_SAMPLES: usize = 1024;
 
 /// The plant of the golden trial.
-pub type GoldenPlant = plant::TickedPlant<Acrobot<f32>, f32, 4, 1, 32, TRIAL_SAMPLES>;
+pub type GoldenPlant = VirtualPlant<Acrobot<f32>, 4, 1, 32, TRIAL_SAMPLES>;
+
+/// The board's timer clock (Hz).
+pub const CLOCK_HZ: u32 = 25_000_000;
 
 /// 100 RK4 steps of the f32 acrobot from a fixed state.
 pub fn rk4_acrobot() -> Result<[f32; 4], mintime_core::Error> {
@@ -79,12 +82,18 @@ pub fn setup(period: f64) -> PlantSetup {
     }
 }
 
-/// Runs the paper's learned schedule on `plant` (1 ms ticks, 10 ms
-/// samples); returns the sample count and the terminal sample.
+/// Runs the paper's learned schedule on `plant` (10 ms samples); returns
+/// the sample count and the terminal sample.
 pub fn trial(plant: &mut GoldenPlant) -> Result<(usize, f64, [f32; 4]), mintime_core::Error> {
     plant.configure(&setup(0.01))?;
     let schedule = Schedule::<32>::from_signed(&acrobot::PAPER_LEARNED)?;
-    let n = plant.run(0, &schedule)?;
+    plant.start(0, &schedule)?;
+    let n = plant
+        .poll()
+        .ok_or(mintime_core::Error::InvalidSettings {
+            reason: "the golden trial did not finish",
+        })??
+        .samples;
     let s = plant
         .sample(n - 1)
         .ok_or(mintime_core::Error::InvalidSettings {

@@ -53,6 +53,10 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
     e.seed = args.seed;
     e.period = args.period;
     e.plant_kind = args.plant.to_string();
+    e.terminal_tol = args.terminal_tol.unwrap_or(match args.plant {
+        crate::link::PlantSpec::Sim | crate::link::PlantSpec::Mock => e.terminal_tol,
+        _ => crate::learning::BOARD_TERMINAL_TOL,
+    });
     e.settings()
         .validate()
         .map_err(CliError::core("learning settings"))?;
@@ -130,7 +134,29 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
             true,
         )?;
     }
-    emit(out, json, &report, human_table)?;
+    let board = board_summary(&built, &args.plant);
+    if json {
+        let mut value = serde_json::to_value(&report)?;
+        if let (Some(b), Some(map)) = (&board, value.as_object_mut()) {
+            map.insert("board".into(), serde_json::to_value(b)?);
+        }
+        writeln!(out, "{value}")?;
+        out.flush()?;
+    } else {
+        emit(out, json, &report, human_table)?;
+    }
+    if let (false, Some(b)) = (json, &board) {
+        writeln!(
+            out,
+            "board ({} trials): {} missed deadlines, largest switching error {:.3e} s, busiest 1 ms tick {:.3e} s{}",
+            b.trials.len(),
+            b.deadline_misses,
+            b.max_switch_error_s,
+            b.tick_busy_max_s,
+            b.tick_instructions_max
+                .map_or(String::new(), |n| format!(" ({n} guest instructions)"))
+        )?;
+    }
     if let (false, Some(stats)) = (json, &built.stats) {
         let s = *stats.lock().unwrap_or_else(|e| e.into_inner());
         writeln!(
@@ -141,6 +167,36 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
         )?;
     }
     Ok(())
+}
+
+/// How a board kept time over a run (`--json`: `board`).
+#[derive(serde::Serialize)]
+pub struct BoardSummary {
+    /// Missed deadlines, all trials.
+    pub deadline_misses: u64,
+    /// Largest lateness of an executed switching instant (s).
+    pub max_switch_error_s: f64,
+    /// Largest busy time of the switch, sample and plant tasks in one 1 ms
+    /// tick (s).
+    pub tick_busy_max_s: f64,
+    /// The same in guest instructions (QEMU only: `-icount shift=6`
+    /// makes one instruction 64 ns of guest time).
+    pub tick_instructions_max: Option<u64>,
+    /// Per trial, as the board reported it.
+    pub trials: Vec<mintime_board::protocol::Timing>,
+}
+
+fn board_summary(built: &crate::link::BuiltPlant, spec: &crate::link::PlantSpec) -> Option<BoardSummary> {
+    let timing = built.timing.as_ref()?.lock().unwrap_or_else(|e| e.into_inner()).clone();
+    let busy = timing.iter().map(|t| t.tick_busy_max_s).fold(0.0, f64::max);
+    Some(BoardSummary {
+        deadline_misses: timing.iter().map(|t| t.deadline_misses as u64).sum(),
+        max_switch_error_s: timing.iter().map(|t| t.switch_error_max_s).fold(0.0, f64::max),
+        tick_busy_max_s: busy,
+        tick_instructions_max: matches!(spec, crate::link::PlantSpec::Qemu { .. })
+            .then(|| (busy * crate::link::QEMU_INSTRUCTIONS_PER_S).round() as u64),
+        trials: timing,
+    })
 }
 
 /// Table 1 side by side with ours.

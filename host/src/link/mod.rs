@@ -173,12 +173,25 @@ pub enum PlantSpec {
     },
     /// The firmware image under QEMU (`mps2-an386`, Cortex-M4), started for
     /// the run with its UART on a loopback TCP socket and shut down after.
+    /// Guest time is tied to instructions (`-icount shift=6`); `sleep=off`
+    /// (fast: idle guest time is skipped) unless `realtime` (`sleep=on`:
+    /// guest time tracks the wall clock, a trial lasts `tf`).
     Qemu {
         /// The image; `None`: `$MINTIME_FIRMWARE`, else
         /// `firmware/target/thumbv7em-none-eabihf/release/mintime-firmware`.
         image: Option<String>,
+        /// Guest time tracks the wall clock.
+        realtime: bool,
     },
 }
+
+/// QEMU's `-icount shift`: one guest instruction per `2^6` ns of guest
+/// time, 15.6 M instructions per guest second (below the AN386's 25 MHz,
+/// so a tick that fits here fits on the part).
+pub const QEMU_ICOUNT_SHIFT: u32 = 6;
+
+/// Guest instructions per second of guest time under [`QEMU_ICOUNT_SHIFT`].
+pub const QEMU_INSTRUCTIONS_PER_S: f64 = 1e9 / (1u64 << QEMU_ICOUNT_SHIFT) as f64;
 
 /// A QEMU process serving the firmware; killed when dropped.
 pub struct QemuBoard {
@@ -195,7 +208,7 @@ impl Drop for QemuBoard {
 impl QemuBoard {
     /// Starts QEMU with `image` and its UART0 on a free loopback port;
     /// returns the process and the port.
-    pub fn start(image: &str) -> io::Result<(Self, u16)> {
+    pub fn start(image: &str, realtime: bool) -> io::Result<(Self, u16)> {
         if !std::path::Path::new(image).is_file() {
             return Err(io::Error::new(
                 io::ErrorKind::NotFound,
@@ -209,6 +222,7 @@ impl QemuBoard {
             .port();
         let child = std::process::Command::new("qemu-system-arm")
             .args(["-machine", "mps2-an386", "-cpu", "cortex-m4"])
+            .args(["-icount", &format!("shift={QEMU_ICOUNT_SHIFT},sleep={}", if realtime { "on" } else { "off" })])
             .args(["-semihosting-config", "enable=on,target=native"])
             .args(["-display", "none", "-monitor", "none"])
             .arg("-serial")
@@ -265,16 +279,22 @@ impl FromStr for PlantSpec {
             }
             return Ok(PlantSpec::Tcp { addr: addr.into() });
         }
-        if t == "qemu" {
-            return Ok(PlantSpec::Qemu { image: None });
-        }
-        if let Some(image) = t.strip_prefix("qemu:") {
-            return Ok(PlantSpec::Qemu {
-                image: Some(image.into()),
-            });
+        for (prefix, realtime) in [("qemu-realtime", true), ("qemu", false)] {
+            if t == prefix {
+                return Ok(PlantSpec::Qemu {
+                    image: None,
+                    realtime,
+                });
+            }
+            if let Some(image) = t.strip_prefix(prefix).and_then(|r| r.strip_prefix(':')) {
+                return Ok(PlantSpec::Qemu {
+                    image: Some(image.into()),
+                    realtime,
+                });
+            }
         }
         Err(format!(
-            "unknown plant '{t}' (expected sim, mock, serial:PATH[,BAUD], tcp:HOST:PORT or qemu[:IMAGE])"
+            "unknown plant '{t}' (expected sim, mock, serial:PATH[,BAUD], tcp:HOST:PORT, qemu[:IMAGE] or qemu-realtime[:IMAGE])"
         ))
     }
 }
@@ -286,8 +306,13 @@ impl fmt::Display for PlantSpec {
             PlantSpec::Mock => write!(f, "mock"),
             PlantSpec::Serial { path, baud } => write!(f, "serial:{path},{baud}"),
             PlantSpec::Tcp { addr } => write!(f, "tcp:{addr}"),
-            PlantSpec::Qemu { image: None } => write!(f, "qemu"),
-            PlantSpec::Qemu { image: Some(i) } => write!(f, "qemu:{i}"),
+            PlantSpec::Qemu { image, realtime } => {
+                write!(f, "{}", if *realtime { "qemu-realtime" } else { "qemu" })?;
+                match image {
+                    Some(i) => write!(f, ":{i}"),
+                    None => Ok(()),
+                }
+            }
         }
     }
 }
@@ -418,6 +443,8 @@ pub struct BuiltPlant {
     pub stats: Option<std::sync::Arc<std::sync::Mutex<LinkStats>>>,
     /// The QEMU process behind `--plant qemu` (shut down on drop).
     pub qemu: Option<QemuBoard>,
+    /// How the board kept time in each trial (a link's plant only).
+    pub timing: Option<std::sync::Arc<std::sync::Mutex<Vec<mintime_board::protocol::Timing>>>>,
 }
 
 /// Builds the plant `spec` names for `experiment`; `faults` apply to the
@@ -436,10 +463,12 @@ pub fn build_plant(
     let link_error = |what: &str, e: io::Error| CliError::State(format!("{what}: {e}"));
     let boxed = |plant: LinkPlant<Box<dyn Link>>| {
         let stats = Some(plant.stats_handle());
+        let timing = Some(plant.timing_handle());
         BuiltPlant {
             plant: Box::new(plant),
             stats,
             qemu: None,
+            timing,
         }
     };
     Ok(match spec {
@@ -459,6 +488,7 @@ pub fn build_plant(
                 ),
                 stats: None,
                 qemu: None,
+                timing: None,
             }
         }
         PlantSpec::Mock => {
@@ -477,14 +507,14 @@ pub fn build_plant(
                 .map_err(|e| link_error(&format!("connecting to {addr}"), e))?;
             boxed(LinkPlant::new(Box::new(link), setup, LinkOptions::serial()))
         }
-        PlantSpec::Qemu { image } => {
+        PlantSpec::Qemu { image, realtime } => {
             let image = image.clone().unwrap_or_else(|| {
                 std::env::var("MINTIME_FIRMWARE").unwrap_or_else(|_| {
                     "firmware/target/thumbv7em-none-eabihf/release/mintime-firmware".into()
                 })
             });
             let (qemu, port) =
-                QemuBoard::start(&image).map_err(|e| link_error("starting QEMU", e))?;
+                QemuBoard::start(&image, *realtime).map_err(|e| link_error("starting QEMU", e))?;
             // QEMU opens its server socket a moment after it starts.
             let addr = format!("127.0.0.1:{port}");
             let mut link = None;

@@ -30,9 +30,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime};
 
 use mintime_board::frame::{Decoder, MAX_FRAME};
+use mintime_board::realtime::{check_instants, Clock};
 use mintime_board::protocol::{
     decode_response, encode_request, Capacities, ErrorCode, NackReason, PlantSetup, Request,
-    Response, WireArc, VERSION,
+    Response, Timing, WireArc, VERSION,
 };
 use mintime_core::learn::plant::SplitMix64;
 use mintime_core::learn::{Measurement, Plant};
@@ -140,12 +141,15 @@ enum Fail {
     Desync(&'static str),
     /// An answer that makes no sense here.
     Protocol(&'static str),
+    /// The board cannot do what is asked (its timer, its limits): refused
+    /// before the trial starts.
+    Limit(Error),
 }
 
 impl Fail {
     /// Whether another attempt cannot help.
     fn is_final(&self) -> bool {
-        matches!(self, Fail::Refused(_) | Fail::Board(_))
+        matches!(self, Fail::Refused(_) | Fail::Board(_) | Fail::Limit(_))
     }
 
     /// The static reason for the core error.
@@ -163,6 +167,7 @@ impl Fail {
             Fail::Refused(_) => "link: the board refused a request",
             Fail::Board(_) => "link: the trial failed on the board",
             Fail::Desync(r) | Fail::Protocol(r) => r,
+            Fail::Limit(_) => "link: the board cannot execute the trial",
         }
     }
 
@@ -172,6 +177,7 @@ impl Fail {
             Fail::Refused(r) => format!("{} ({r:?})", self.reason()),
             Fail::Board(c) => format!("{} ({c:?})", self.reason()),
             Fail::Silent(r) => format!("{} (to {r})", self.reason()),
+            Fail::Limit(e) => format!("{}: {e}", self.reason()),
             _ => self.reason().to_string(),
         }
     }
@@ -220,6 +226,7 @@ pub struct LinkPlant<L: Link> {
     nonce: SplitMix64,
     stats: Arc<Mutex<LinkStats>>,
     failures: Vec<String>,
+    timing: Arc<Mutex<Vec<Timing>>>,
 }
 
 impl<L: Link> LinkPlant<L> {
@@ -245,6 +252,7 @@ impl<L: Link> LinkPlant<L> {
             nonce: SplitMix64::new(seed),
             stats: Arc::new(Mutex::new(LinkStats::default())),
             failures: Vec::new(),
+            timing: Arc::new(Mutex::new(Vec::new())),
         }
     }
 
@@ -256,6 +264,12 @@ impl<L: Link> LinkPlant<L> {
     /// A handle on the counts (for a caller that hands the plant away).
     pub fn stats_handle(&self) -> Arc<Mutex<LinkStats>> {
         Arc::clone(&self.stats)
+    }
+
+    /// How each trial the board ran kept time (`TrialDone`), shared with
+    /// a caller that hands the plant away.
+    pub fn timing_handle(&self) -> Arc<Mutex<Vec<Timing>>> {
+        Arc::clone(&self.timing)
     }
 
     /// Why each abandoned attempt failed.
@@ -456,6 +470,16 @@ impl<L: Link> LinkPlant<L> {
         {
             return Err(Fail::Refused(NackReason::Capacity));
         }
+        if caps.clock_hz > 0 {
+            // A real-time board: the sample period on its timer, no noise.
+            let clock = Clock::new(caps.clock_hz).map_err(Fail::Limit)?;
+            clock.period_counts(self.setup.period).map_err(Fail::Limit)?;
+            if self.setup.noise != 0.0 {
+                return Err(Fail::Limit(Error::InvalidSettings {
+                    reason: "the board measures without simulated noise: noise must be 0",
+                }));
+            }
+        }
         self.capacities = Some(caps);
         let setup = Request::<1>::SetPlantParams(self.setup.clone());
         match self.transact(&setup, self.options.timeout)?.0 {
@@ -478,6 +502,10 @@ impl<L: Link> LinkPlant<L> {
         let caps = self.capacities.ok_or(Fail::Desync("link: no session"))?;
         if schedule.len() > caps.max_intervals as usize {
             return Err(Fail::Refused(NackReason::Capacity));
+        }
+        if caps.clock_hz > 0 {
+            let clock = Clock::new(caps.clock_hz).map_err(Fail::Limit)?;
+            check_instants(schedule, &clock).map_err(Fail::Limit)?;
         }
         let mut arcs: heapless::Vec<WireArc, K> = heapless::Vec::new();
         for a in schedule.arcs() {
@@ -525,7 +553,14 @@ impl<L: Link> LinkPlant<L> {
                 samples,
                 tf,
                 terminal,
-            } if run == id && t == trial_no && tf == terminal.0 => (samples as usize, terminal),
+                timing,
+            } if run == id && t == trial_no && tf == terminal.0 => {
+                self.timing
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push(timing);
+                (samples as usize, terminal)
+            }
             Response::Nack { reason } => return Err(desync(reason)),
             Response::Error { code } => return Err(Fail::Board(code)),
             _ => return Err(Fail::Protocol("link: unexpected answer to Run")),
@@ -633,9 +668,12 @@ impl<L: Link, const N: usize, const K: usize, const S: usize> Plant<N, K, S> for
                 }
             }
         }
-        Err(Error::BadMeasurement {
-            reason: last.reason(),
-        })
+        match last {
+            Fail::Limit(e) => Err(e),
+            last => Err(Error::BadMeasurement {
+                reason: last.reason(),
+            }),
+        }
     }
 }
 
@@ -672,7 +710,7 @@ mod tests {
                 let json = std::str::from_utf8(real.payload).unwrap();
                 let n = encode(real.seq.wrapping_add(7), &RawJson(json), true, &mut buf).unwrap();
                 out.extend_from_slice(&buf[..n]);
-                let null = r#"{"TrialDone":{"run":1,"trial":0,"samples":2,"tf":null,"terminal":[1.0,[0.0,0.0,0.0,0.0]]}}"#;
+                let null = r#"{"TrialDone":{"run":1,"trial":0,"samples":2,"tf":null,"terminal":[1.0,[0.0,0.0,0.0,0.0]],"timing":{"deadline_misses":0,"switch_error_max_s":0.0,"tick_busy_max_s":0.0}}}"#;
                 let n = encode(real.seq, &RawJson(null), true, &mut buf).unwrap();
                 out.extend_from_slice(&buf[..n]);
                 out.extend(std::iter::repeat_n(b'7', MAX_FRAME + 10));

@@ -1,0 +1,496 @@
+//! The real-time trial: the board crate's executor, sampler and simulated
+//! acrobot ([`mintime_board::realtime`]) on the AN386's timers, and the
+//! protocol task that serves the host.
+//!
+//! Ownership of a trial's state changes hands through [`PHASE`]:
+//!
+//! - `IDLE`: the protocol task owns everything (it runs at the lowest
+//!   priority, so no other task is active while it does).
+//! - `RUNNING`: the switch task owns [`SWITCH`]; the sample, plant and end
+//!   tasks own [`SAMPLE`]. The protocol task only reads [`PHASE`].
+//! - `DONE`: the end task has stopped the timers; the protocol task owns
+//!   everything again and reports the trial.
+//!
+//! The switch task reads the time base at entry: that is the instant the
+//! input changes (the simulated actuator queues it with that stamp), and
+//! its difference from the scheduled count is the switching error. It then
+//! arms the one-shot timer for the next instant (`VALUE` = what is left).
+//! The sample task takes `x(j · period)`, the plant task advances the
+//! simulated plant to each 1 ms tick, and the end task takes `x(tf)`.
+//! Every task adds its own run time (less what preempted it) to the tick's
+//! busy time; a task whose timer expired again before it finished counts
+//! a missed deadline.
+
+use core::sync::atomic::{AtomicU8, Ordering};
+
+use cortex_m::peripheral::{scb::SystemHandler, syst::SystClkSource, NVIC, SCB, SYST};
+use mintime_board::plants::{realtime_plan, realtime_setup, sample_of};
+use mintime_board::protocol::{PlantSetup, Sample, Timing};
+use mintime_board::realtime::{
+    Actuator, Clock, EventQueue, Executor, Next, Sampler, SimActuator, SimPlant, CONTROL_TICK_S,
+};
+use mintime_board::{BoardPlant, TrialReport};
+use mintime_core::models::{Acrobot, AcrobotParams};
+use mintime_core::{Error, Schedule};
+
+use crate::hw::{self, Irq, CLOCK_HZ, TIMER0, TIMER1};
+use crate::{Static, INTERVALS, SAMPLES};
+
+const IDLE: u8 = 0;
+const RUNNING: u8 = 1;
+const DONE: u8 = 2;
+
+/// Where the trial is (see the module docs).
+pub static PHASE: AtomicU8 = AtomicU8::new(IDLE);
+
+/// The board's plant model.
+pub type Model = Acrobot<f32>;
+
+/// The switch task's state.
+pub struct SwitchState {
+    executor: Option<Executor<1, INTERVALS>>,
+    actuator: Option<SimActuator<'static, 1>>,
+    t0: u32,
+    /// Time base counts spent in the switch task, ever (wrapping).
+    busy: u32,
+}
+
+/// The sample, plant and end tasks' state.
+pub struct SampleState {
+    sampler: Sampler<4, SAMPLES>,
+    plant: Option<SimPlant<'static, Model, 4, 1>>,
+    t0: u32,
+    tick: u32,
+    next_tick: u32,
+    /// Busy counts of these tasks in the current tick.
+    window: u32,
+    /// The switch task's `busy` when the window opened.
+    window_switch: u32,
+    window_max: u32,
+    misses: u32,
+    error: Option<Error>,
+    /// The count of `tf`: the end task's sample.
+    end: u32,
+}
+
+/// Owned by the switch task while a trial runs.
+pub static SWITCH: Static<SwitchState> = Static::new(SwitchState {
+    executor: None,
+    actuator: None,
+    t0: 0,
+    busy: 0,
+});
+
+/// Owned by the sample, plant and end tasks while a trial runs.
+pub static SAMPLE: Static<SampleState> = Static::new(SampleState {
+    sampler: Sampler::new(),
+    plant: None,
+    t0: 0,
+    tick: 0,
+    next_tick: 0,
+    window: 0,
+    window_switch: 0,
+    window_max: 0,
+    misses: 0,
+    error: None,
+    end: 0,
+});
+
+static EVENTS: Static<EventQueue<1>> = Static::new(EventQueue::new());
+
+/// Counts the switch task needs from reading the time base to writing the
+/// timer (a next instant closer than this is a missed deadline).
+const ARM_MARGIN: u32 = 25;
+
+fn busy_switch() -> u32 {
+    // SAFETY: a plain read of a `u32` only the switch task writes; a torn
+    // value is impossible (aligned word).
+    unsafe { core::ptr::read_volatile(&SWITCH.get().busy) }
+}
+
+/// The switch task (APB timer 0, priority [`hw::PRIO_SWITCH`]).
+pub unsafe extern "C" fn switch_task() {
+    let entry = hw::now();
+    TIMER0.clear();
+    // SAFETY: the switch task owns `SWITCH` while the trial runs, and is
+    // the only task at its priority.
+    let s = unsafe { SWITCH.get() };
+    let (Some(executor), Some(actuator)) = (s.executor.as_mut(), s.actuator.as_mut()) else {
+        return;
+    };
+    let applied = entry.wrapping_sub(s.t0);
+    actuator.apply(executor.due(), applied);
+    let now = hw::now().wrapping_sub(s.t0);
+    match executor.applied(applied, now + ARM_MARGIN) {
+        Next::At(at) => TIMER0.fire_in(at - hw::now().wrapping_sub(s.t0)),
+        Next::Finished => {
+            TIMER0.stop();
+            NVIC::pend(Irq::End);
+        }
+    }
+    s.busy = s.busy.wrapping_add(hw::now().wrapping_sub(entry));
+}
+
+/// Runs `f` as a task of the sample priority: adds its run time (less the
+/// switch task's) to the tick's busy time.
+fn sample_priority(f: impl FnOnce(&mut SampleState)) {
+    let entry = hw::now();
+    let switch_before = busy_switch();
+    // SAFETY: the sample, plant and end tasks own `SAMPLE` while the trial
+    // runs and share one priority, so they never preempt each other.
+    let s = unsafe { SAMPLE.get() };
+    f(s);
+    let own = hw::now()
+        .wrapping_sub(entry)
+        .wrapping_sub(busy_switch().wrapping_sub(switch_before));
+    s.window = s.window.wrapping_add(own);
+}
+
+fn fail(s: &mut SampleState, e: Error) {
+    if s.error.is_none() {
+        s.error = Some(e);
+    }
+    NVIC::pend(Irq::End);
+}
+
+/// The sample task (APB timer 1, priority [`hw::PRIO_SAMPLE`]).
+pub unsafe extern "C" fn sample_task() {
+    TIMER1.clear();
+    if PHASE.load(Ordering::Acquire) != RUNNING {
+        return;
+    }
+    sample_priority(|s| {
+        let Some(plant) = s.plant.as_mut() else {
+            return;
+        };
+        // The terminal sample is the end task's.
+        if s.sampler.due() == Some(s.end) {
+            return;
+        }
+        if let Err(e) = s.sampler.sample(plant) {
+            fail(s, e);
+        }
+        if TIMER1.expired() {
+            s.misses += 1;
+        }
+    });
+}
+
+/// The plant task (SysTick, priority [`hw::PRIO_SAMPLE`]).
+#[cortex_m_rt::exception]
+fn SysTick() {
+    if PHASE.load(Ordering::Acquire) != RUNNING {
+        return;
+    }
+    sample_priority(|s| {
+        // The tick closes the last window.
+        let switch_now = busy_switch();
+        let window = s.window.wrapping_add(switch_now.wrapping_sub(s.window_switch));
+        s.window_max = s.window_max.max(window);
+        s.window = 0;
+        s.window_switch = switch_now;
+        let Some(plant) = s.plant.as_mut() else {
+            return;
+        };
+        let target = s.next_tick;
+        s.next_tick = s.next_tick.wrapping_add(s.tick);
+        if let Err(e) = plant.advance_to(target) {
+            fail(s, e);
+        }
+        if SCB::is_pendst_pending() {
+            s.misses += 1;
+        }
+    });
+}
+
+/// The end task (software interrupt, priority [`hw::PRIO_SAMPLE`]),
+/// pended by the switch task at `tf` or by a failed task.
+pub unsafe extern "C" fn end_task() {
+    if PHASE.load(Ordering::Acquire) != RUNNING {
+        return;
+    }
+    sample_priority(|s| {
+        if s.error.is_none() {
+            if let Some(plant) = s.plant.as_mut() {
+                // Samples still due before tf were missed.
+                while !s.sampler.done() && s.sampler.due() != Some(s.end) {
+                    s.misses += 1;
+                    if let Err(e) = s.sampler.sample(plant) {
+                        s.error = Some(e);
+                        break;
+                    }
+                }
+                if s.error.is_none() {
+                    if let Err(e) = s.sampler.sample(plant) {
+                        s.error = Some(e);
+                    }
+                }
+            }
+        }
+    });
+    stop_timers();
+    PHASE.store(DONE, Ordering::Release);
+    NVIC::pend(Irq::Protocol);
+}
+
+fn stop_timers() {
+    TIMER0.stop();
+    TIMER1.stop();
+    // SAFETY: SysTick belongs to the trial; stealing its registers to stop
+    // it is a single write.
+    unsafe {
+        let mut syst = cortex_m::Peripherals::steal().SYST;
+        syst.disable_counter();
+        syst.disable_interrupt();
+    }
+    NVIC::unpend(Irq::Timer0);
+    NVIC::unpend(Irq::Timer1);
+    SCB::clear_pendst();
+}
+
+/// Sets the priorities and unmasks the trial's and the UART's interrupts,
+/// and starts the time base. Call once at start-up.
+pub fn init(nvic: &mut NVIC, scb: &mut SCB) {
+    hw::start_time_base();
+    stop_timers();
+    // SAFETY: priorities are set before the interrupts are unmasked; the
+    // plan is in `hw`'s docs.
+    unsafe {
+        nvic.set_priority(Irq::Timer0, hw::PRIO_SWITCH);
+        nvic.set_priority(Irq::Timer1, hw::PRIO_SAMPLE);
+        nvic.set_priority(Irq::End, hw::PRIO_SAMPLE);
+        scb.set_priority(SystemHandler::SysTick, hw::PRIO_SAMPLE);
+        nvic.set_priority(Irq::Uart0Rx, hw::PRIO_UART);
+        nvic.set_priority(Irq::Uart0Tx, hw::PRIO_UART);
+        nvic.set_priority(Irq::Protocol, hw::PRIO_PROTOCOL);
+        for irq in [
+            Irq::Timer0,
+            Irq::Timer1,
+            Irq::End,
+            Irq::Uart0Rx,
+            Irq::Uart0Tx,
+            Irq::Protocol,
+        ] {
+            NVIC::unmask(irq);
+        }
+    }
+}
+
+/// The board's plant: the simulated acrobot driven by the real-time tasks
+/// on the AN386's timers. One per image ([`RtPlant::take`]).
+pub struct RtPlant {
+    clock: Clock,
+    model: Option<Model>,
+    x0: [f32; 4],
+    period: f64,
+    period_counts: u32,
+    tf: f64,
+    trial_misses: u32,
+}
+
+impl RtPlant {
+    /// The plant; `None` the second time (it owns the trial statics).
+    pub fn take() -> Option<Self> {
+        static TAKEN: core::sync::atomic::AtomicBool = core::sync::atomic::AtomicBool::new(false);
+        if TAKEN.swap(true, Ordering::AcqRel) {
+            return None;
+        }
+        let clock = Clock::new(CLOCK_HZ).ok()?;
+        // SAFETY: `TAKEN` makes this the only split; no trial runs yet.
+        let (producer, consumer) = unsafe { EVENTS.get() }.split();
+        let nominal = Model::new(AcrobotParams::paper_plant()).ok()?;
+        let plant = SimPlant::new(nominal, clock, [0.0; 4], [0.0], consumer).ok()?;
+        // SAFETY: no trial runs yet: the protocol side owns the statics.
+        unsafe {
+            SWITCH.get().actuator = Some(SimActuator::new(producer));
+            SAMPLE.get().plant = Some(plant);
+        }
+        Some(Self {
+            clock,
+            model: None,
+            x0: [0.0; 4],
+            period: 0.0,
+            period_counts: 0,
+            tf: 0.0,
+            trial_misses: 0,
+        })
+    }
+
+    fn stop(&mut self) {
+        stop_timers();
+        NVIC::unpend(Irq::End);
+        PHASE.store(IDLE, Ordering::Release);
+    }
+}
+
+impl BoardPlant for RtPlant {
+    fn states(&self) -> usize {
+        4
+    }
+
+    fn inputs(&self) -> usize {
+        1
+    }
+
+    fn max_samples(&self) -> usize {
+        SAMPLES
+    }
+
+    fn clock_hz(&self) -> u32 {
+        CLOCK_HZ
+    }
+
+    fn configure(&mut self, setup: &PlantSetup) -> Result<(), Error> {
+        if PHASE.load(Ordering::Acquire) == RUNNING {
+            return Err(Error::InvalidSettings {
+                reason: "a trial is running",
+            });
+        }
+        let (model, x0, period) = realtime_setup::<Model, 4, 1>(setup, &self.clock)?;
+        self.model = Some(model);
+        self.x0 = x0;
+        self.period = setup.period;
+        self.period_counts = period;
+        Ok(())
+    }
+
+    fn configured(&self) -> bool {
+        self.model.is_some()
+    }
+
+    fn check<const K: usize>(&self, schedule: &Schedule<K>) -> Result<(), Error> {
+        match self.model.as_ref() {
+            Some(m) => realtime_plan::<Model, 4, 1, INTERVALS, K>(m, schedule, &self.clock).map(|_| ()),
+            None => schedule.validate(),
+        }
+    }
+
+    fn start<const K: usize>(&mut self, _trial: u32, schedule: &Schedule<K>) -> Result<(), Error> {
+        self.stop();
+        let model = self.model.ok_or(Error::InvalidSettings {
+            reason: "the plant is not set up",
+        })?;
+        let plan = realtime_plan::<Model, 4, 1, INTERVALS, K>(&model, schedule, &self.clock)?;
+        let tick = self.clock.counts(CONTROL_TICK_S)?;
+        // SAFETY: `stop` left the phase IDLE with every trial timer off:
+        // the protocol task (this one) owns the statics.
+        let (sw, sa) = unsafe { (SWITCH.get(), SAMPLE.get()) };
+        sa.sampler.arm(self.period_counts, plan.end())?;
+        self.tf = plan.tf();
+        let Some(plant) = sa.plant.as_mut() else {
+            return Err(Error::InvalidSettings {
+                reason: "the simulated plant is missing",
+            });
+        };
+        plant.set_model(model);
+        plant.reset(self.x0, plan.safe());
+        sa.end = plan.end();
+        sa.tick = tick;
+        sa.next_tick = tick;
+        sa.window = 0;
+        sa.window_max = 0;
+        sa.misses = 0;
+        sa.error = None;
+        // The sample at t = 0.
+        sa.sampler.sample(plant)?;
+        let mut executor = Executor::new(plan);
+        let (u0, first) = executor.start();
+        sw.executor = Some(executor);
+        sw.busy = 0;
+        sa.window_switch = 0;
+        let Some(actuator) = sw.actuator.as_mut() else {
+            return Err(Error::InvalidSettings {
+                reason: "the actuator is missing",
+            });
+        };
+        PHASE.store(RUNNING, Ordering::Release);
+        // Count 0 of the trial: the first input, then the timers.
+        let t0 = hw::now();
+        sw.t0 = t0;
+        sa.t0 = t0;
+        actuator.apply(&u0, 0);
+        TIMER0.start_one_shot();
+        TIMER0.fire_in(first - hw::now().wrapping_sub(t0));
+        TIMER1.start_periodic(self.period_counts);
+        // SAFETY: SysTick belongs to the trial.
+        let mut syst: SYST = unsafe { cortex_m::Peripherals::steal().SYST };
+        syst.set_clock_source(SystClkSource::Core);
+        syst.set_reload(tick - 1);
+        syst.clear_current();
+        syst.enable_interrupt();
+        syst.enable_counter();
+        Ok(())
+    }
+
+    fn poll(&mut self) -> Option<Result<TrialReport, Error>> {
+        if PHASE.load(Ordering::Acquire) != DONE {
+            return None;
+        }
+        PHASE.store(IDLE, Ordering::Release);
+        // SAFETY: DONE: the timers are off, the protocol task owns the
+        // statics.
+        let (sw, sa) = unsafe { (SWITCH.get(), SAMPLE.get()) };
+        let executor = sw.executor.take()?;
+        if let Some(e) = sa.error.take() {
+            sa.sampler.clear();
+            return Some(Err(e));
+        }
+        if !sa.sampler.done() {
+            return Some(Err(Error::InvalidSettings {
+                reason: "the trial ended without its terminal sample",
+            }));
+        }
+        self.trial_misses = executor.misses() + sa.misses;
+        Some(Ok(TrialReport {
+            samples: sa.sampler.states().len(),
+            timing: Timing {
+                deadline_misses: self.trial_misses,
+                switch_error_max_s: self.clock.seconds(executor.late_max()),
+                tick_busy_max_s: self.clock.seconds(sa.window_max),
+            },
+        }))
+    }
+
+    fn sample(&self, index: usize) -> Option<Sample> {
+        if PHASE.load(Ordering::Acquire) == RUNNING {
+            return None;
+        }
+        // SAFETY: no trial runs: the protocol task owns the statics.
+        let sa = unsafe { SAMPLE.get() };
+        sample_of(&sa.sampler, index, self.period, self.tf)
+    }
+
+    fn abort(&mut self) {
+        self.stop();
+        // SAFETY: stopped: the protocol task owns the statics. With no
+        // executor the switch task applies nothing: the safe input holds.
+        let (sw, sa) = unsafe { (SWITCH.get(), SAMPLE.get()) };
+        sw.executor = None;
+        sa.sampler.clear();
+    }
+}
+
+/// What the protocol task serves: the board and the UART's queue ends.
+static PROTOCOL: Static<Option<(&'static mut crate::FirmwareBoard, crate::uart::Uart)>> =
+    Static::new(None);
+
+/// Hands the board and the UART to the protocol task. Call once, before
+/// the interrupts are unmasked.
+pub fn serve(board: &'static mut crate::FirmwareBoard, uart: crate::uart::Uart) {
+    // SAFETY: the protocol task cannot run yet (see the contract).
+    unsafe { *PROTOCOL.get() = Some((board, uart)) };
+}
+
+/// The protocol task (software interrupt, priority [`hw::PRIO_PROTOCOL`]):
+/// every received byte through the board's decoder and service, then the
+/// answer to a `Run` whose trial has ended.
+pub unsafe extern "C" fn protocol_task() {
+    // SAFETY: the only task at the lowest priority uses `PROTOCOL`.
+    let Some((board, uart)) = (unsafe { PROTOCOL.get() }).as_mut() else {
+        return;
+    };
+    while let Some(byte) = uart.read_byte() {
+        board.receive(&[byte], uart);
+    }
+    board.poll(uart);
+}
