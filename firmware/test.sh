@@ -6,15 +6,22 @@
 #   2. fmt, clippy (-D warnings) and the release build of the firmware
 #      workspace (firmware/, its own workspace, built into firmware/target);
 #   3. the firmware's plant tested on the host (golden-host/tests);
-#   4. the on-target selftest under QEMU (mps2-an386, -icount shift=0,
-#      semihosting exit code), which also prints the golden vectors and the
-#      benchmarks;
+#   4. the on-target selftest under QEMU (mps2-an386, -icount shift=6:
+#      one instruction per 64 ns of guest time; semihosting exit code): a
+#      real-time trial on the timers with 0 missed deadlines, the switching
+#      error, at most 5,000 guest instructions in one 1 ms tick; it also
+#      prints the golden vectors and the benchmarks;
 #   5. the golden vectors: the same f32 routines on the host
 #      (golden-host) must print the same bits;
 #   6. the UART link over QEMU's TCP serial socket: scripts/wire_client.py
 #      (garbage, truncated, oversized, non-ASCII, malformed lines: nacked,
-#      the board keeps serving; a whole trial), then `mintime learn --plant
-#      tcp:127.0.0.1:PORT` for LINK_TRIALS trials against the same QEMU.
+#      the board keeps serving; a whole trial; the same trial with garbage
+#      sent while it runs: identical samples), then `mintime learn --plant
+#      tcp:127.0.0.1:PORT` for LINK_TRIALS trials against the same QEMU;
+#   7. `mintime learn --plant qemu --learner exact`: converged in at most 10
+#      trials, board-measured terminal error <= 1e-4, learned tf within
+#      1e-5 s of the f64 plant's optimum, 0 missed deadlines; then a
+#      real-time (sleep=on) trial lasting tf of wall time.
 #
 #   bash firmware/test.sh
 #
@@ -28,7 +35,7 @@ ROOT="$(cd "$FW/.." && pwd)"
 TARGET=thumbv7em-none-eabihf
 OUT="$FW/target/$TARGET/release"
 LOGS="$FW/target/test-logs"
-QEMU=(qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -semihosting-config enable=on,target=native)
+QEMU=(qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -semihosting-config enable=on,target=native -icount shift=6,sleep=off)
 
 # `need CMD PACKAGE...` (install Debian packages when CMD is missing).
 # shellcheck source=scripts/lib.sh
@@ -68,7 +75,7 @@ fw_cargo test --release -p mintime-golden-host --target "$HOST"
 
 header "on-target selftest (QEMU mps2-an386)"
 set +e
-timeout 60 "${QEMU[@]}" -nographic -icount shift=0 -kernel "$OUT/selftest" \
+timeout 120 "${QEMU[@]}" -nographic -kernel "$OUT/selftest" \
     </dev/null >"$LOGS/selftest.txt" 2>&1
 rc=$?
 set -e
@@ -87,19 +94,7 @@ if [ "$rc" -ne 1 ] || ! grep -q "^firmware panic: " "$LOGS/panic.txt" || ! grep 
     exit 1
 fi
 echo "ok a panic exits QEMU with code 1: $(tr "\n" " " <"$LOGS/panic.txt")"
-# Instructions per SysTick count, from the selftest's calibration loop.
-awk '
-    /^bench calibration/ { split($3, a, "="); split($4, b, "="); ipc = a[2] / b[2] }
-    /^bench run/ {
-        for (i = 3; i <= NF; i++) { split($i, kv, "="); v[kv[1]] = kv[2] }
-        printf "bench: run at period %s: %d ticks, %.0f instructions per control tick\n",
-            v["period"], v["ticks"], v["systick"] * ipc / v["ticks"]
-    }
-    /^bench rk4x100/ { split($3, c, "="); printf "bench: one RK4 step of Acrobot<f32>: %.0f instructions\n", c[2] * ipc / 100 }
-    /^bench sincosf/ { split($4, c, "="); printf "bench: one libm sincosf (f32): %.0f instructions\n", c[2] * ipc / 1000 }
-    /^bench stack/ { print "bench: stack high-water marks (bytes): " $3 ", " $4 ", " $5 }
-    /^bench statics/ { print "bench: statics (bytes of .data + .bss): " $2 }
-' "$LOGS/selftest.txt"
+grep '^bench \|^goal ' "$LOGS/selftest.txt" || true
 
 header "golden vectors: target vs host"
 grep '^golden ' "$LOGS/selftest.txt" >"$LOGS/golden-target.txt"
@@ -147,24 +142,33 @@ fi
 cleanup
 trap - EXIT
 
-header "mintime learn --plant qemu (QEMU started and stopped by mintime) against --plant mock"
-# The exact learner over the emulated board: the board's executor switches
-# on 1 ms ticks (rounded up) and integrates an f32 plant, so the schedule can
-# match the mock link's (exact switching, f64) only to about one tick, and
-# the terminal error floors at what a tick of switching error leaves.
-timeout 300 "$MINTIME" learn --plant "qemu:$OUT/mintime-firmware" --learner exact --trials 6 --json >"$LOGS/qemu-learn.json"
-timeout 120 "$MINTIME" learn --plant mock --learner exact --json >"$LOGS/mock-learn.json"
-python3 - "$LOGS/qemu-learn.json" "$LOGS/mock-learn.json" <<'PY'
+header "mintime learn --plant qemu --learner exact (QEMU started and stopped by mintime)"
+timeout 300 "$MINTIME" learn --plant "qemu:$OUT/mintime-firmware" --learner exact --trials 10 --json >"$LOGS/qemu-learn.json"
+python3 - "$LOGS/qemu-learn.json" <<'PY'
 import json, sys
-q, m = (json.load(open(p)) for p in sys.argv[1:3])
-a, b = q["intervals"], m["intervals"]
-assert len(a) == len(b), (a, b)
-diff = max(abs(x - y) for x, y in zip(a, b))
-print(f"qemu vs mock: {len(a)} intervals, largest difference {diff:.2e} s (tick 1e-3 s); "
-      f"learned tf {q['learned_tf']:.9f} vs {m['learned_tf']:.9f}; terminal error {q['terminal_error']:.2e}")
-assert diff <= 1e-3, "intervals differ by more than one tick"
-assert abs(q["learned_tf"] - m["learned_tf"]) <= 1e-3
-assert q["terminal_error"] <= 5e-2, "terminal error above the tick floor"
+q = json.load(open(sys.argv[1]))
+b = q["board"]
+print(f"qemu exact learner: converged={q['converged']} after {q['trials']} trials; terminal error (1-norm) "
+      f"{q['terminal_error']:.3e}; learned tf {q['learned_tf']:.9f} vs f64 optimum {q['true_tf']:.9f}; "
+      f"board: {b['deadline_misses']} missed deadlines, switching error {b['max_switch_error_s']:.3e} s, "
+      f"{b['tick_instructions_max']} instructions in the busiest 1 ms tick")
+assert q["converged"] and q["trials"] <= 10, "not converged in 10 trials"
+assert q["terminal_error"] <= 1e-4, "terminal error above 1e-4"
+assert abs(q["learned_tf"] - q["true_tf"]) <= 1e-5, "learned tf more than 1e-5 s from the optimum"
+assert b["deadline_misses"] == 0, "missed deadlines"
+assert b["tick_instructions_max"] <= 5000, "tick budget exceeded"
+PY
+header "one real-time trial (sleep=on): it lasts tf of wall time"
+t0=$(date +%s.%N)
+timeout 120 "$MINTIME" learn --plant "qemu-realtime:$OUT/mintime-firmware" --learner exact --trials 1 --json >"$LOGS/qemu-realtime.json"
+t1=$(date +%s.%N)
+python3 - "$LOGS/qemu-realtime.json" "$t0" "$t1" <<'PY'
+import json, sys
+q = json.load(open(sys.argv[1])); wall = float(sys.argv[3]) - float(sys.argv[2])
+tf = 7.8  # the paper's 13-interval guess
+print(f"real-time trial: tf {tf} s of guest time, {wall:.2f} s of wall time for the whole run")
+assert wall >= tf, "a real-time trial must last tf of wall time"
+assert q["board"]["deadline_misses"] == 0
 PY
 pgrep -f "mintime-firmware" >/dev/null && { echo "firmware/test.sh: QEMU left running by mintime" >&2; exit 1; }
 header "all passed"

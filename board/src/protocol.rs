@@ -163,7 +163,7 @@ pub struct Timing {
     /// Missed deadlines: a switch, a sample or a plant tick that ran
     /// after its next release, or an event armed after it was due.
     pub deadline_misses: u32,
-    /// Largest lateness of an executed switching instant against the
+    /// Largest distance of an executed switching instant from the
     /// scheduled one (s).
     pub switch_error_max_s: f64,
     /// Largest time the switch, sample and plant tasks took within one

@@ -142,14 +142,16 @@ pub fn check_instants<const L: usize>(schedule: &Schedule<L>, clock: &Clock) -> 
     for &at in &instants {
         if at != previous && at - previous < min {
             return Err(Error::InvalidSchedule {
-                reason: "two switching instants are closer than the board's minimum separation of 10 µs",
+                reason:
+                    "two switching instants are closer than the board's minimum separation of 10 µs",
             });
         }
         previous = at;
     }
     if instants.last().is_some_and(|&end| end < min) {
         return Err(Error::InvalidSchedule {
-            reason: "two switching instants are closer than the board's minimum separation of 10 µs",
+            reason:
+                "two switching instants are closer than the board's minimum separation of 10 µs",
         });
     }
     Ok(())
@@ -313,9 +315,9 @@ pub struct Executor<const R: usize, const K: usize> {
     plan: SwitchPlan<R, K>,
     next: usize,
     state: ExecState,
-    /// Largest `applied − scheduled` (counts).
+    /// Largest `|applied − scheduled|` (counts).
     late_max: u32,
-    /// Events applied before they were due, or armed after they were.
+    /// Events armed after they were due.
     misses: u32,
 }
 
@@ -364,8 +366,8 @@ impl<const R: usize, const K: usize> Executor<R, K> {
             .map_or(&self.plan.safe, |s| &s.u)
     }
 
-    /// The due inputs were applied at count `applied`: records how late,
-    /// and moves on. `armable` is the earliest count the handler can still
+    /// The due inputs were applied at count `applied`: records how far
+    /// from the scheduled count, and moves on. `armable` is the earliest count the handler can still
     /// arm the timer for; a next event due before it is a missed deadline
     /// (it is then armed for `armable`).
     pub fn applied(&mut self, applied: u32, armable: u32) -> Next {
@@ -373,10 +375,9 @@ impl<const R: usize, const K: usize> Executor<R, K> {
             return Next::Finished;
         }
         let scheduled = self.scheduled();
-        match applied.checked_sub(scheduled) {
-            Some(late) => self.late_max = self.late_max.max(late),
-            None => self.misses += 1,
-        }
+        // Early or late: a handler that arms the timer ahead by its
+        // measured latency may land a count early.
+        self.late_max = self.late_max.max(applied.abs_diff(scheduled));
         if self.next >= self.plan.switches.len() {
             self.state = ExecState::Finished;
             return Next::Finished;
@@ -390,7 +391,7 @@ impl<const R: usize, const K: usize> Executor<R, K> {
         Next::At(at)
     }
 
-    /// Largest lateness of an applied event (counts).
+    /// Largest distance of an applied event from its scheduled count.
     pub fn late_max(&self) -> u32 {
         self.late_max
     }
@@ -700,7 +701,7 @@ where
 pub struct TrialTiming {
     /// Missed deadlines (switch, sample and plant tasks).
     pub deadline_misses: u32,
-    /// Largest `executed − scheduled` switching instant (s).
+    /// Largest `|executed − scheduled|` switching instant (s).
     pub switch_error_max_s: f64,
     /// Largest busy time of the switch, sample and plant tasks within one
     /// control tick (s).

@@ -12,6 +12,10 @@
 //! (about 1 ulp of 1). Beyond `|x| = 2¹²·π/2 ≈ 6434` the reduction loses
 //! accuracy; the acrobot's angles stay far below.
 
+// The constants are written as published (Cephes); the f32 literals round
+// to the same values.
+#![allow(clippy::excessive_precision)]
+
 /// `π/2 = PIO2_1 + PIO2_2 + PIO2_3`, each with few enough significant bits
 /// that `j · PIO2_k` is exact for `|j| < 2¹²`.
 const PIO2_1: f32 = 1.570_312_5;

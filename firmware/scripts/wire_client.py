@@ -10,6 +10,7 @@ RequestSamples). Exit code 0 when every check passed.
 Usage: wire_client.py PORT
 """
 import json
+import random
 import socket
 import sys
 import time
@@ -91,7 +92,7 @@ def main():
     cases = [
         ("garbage text", b"hello board\n"),
         ("binary garbage", bytes(range(256)).replace(b"\n", b"") + b"\n"),
-        ("truncated frame", frame(3, {"Hello": {"version": 1, "session": 5}})[:-8] + b"\n"),
+        ("truncated frame", frame(3, {"Hello": {"version": 2, "session": 5}})[:-8] + b"\n"),
         ("oversized line", b"9" * 5000 + b"\n"),
         ("bad CRC", b"4 00000000 \"Abort\"\n"),
         ("non-ASCII", b"5 12345678 {\"\xc3\xa9\":1}\n"),
@@ -113,7 +114,7 @@ def main():
     check(got == [(8, MALFORMED)], "a null (NaN) number is nacked Malformed", got)
     # A burst of garbage in one write, then a valid frame right behind it.
     burst = b"".join(bytes([(i * 37 + 11) % 256]) if i % 50 else b"\n" for i in range(1, 3001))
-    b.send(burst + b"\n" + frame(20, {"Hello": {"version": 1, "session": 4242}}))
+    b.send(burst + b"\n" + frame(20, {"Hello": {"version": 2, "session": 4242}}))
     got = b.lines(200, timeout=3)
     hello = [g for g in got if g[0] == 20]
     check(
@@ -158,6 +159,40 @@ def main():
     check(done is not None and start == total and last == done["terminal"],
           "all samples fetched; the last is TrialDone's terminal")
     print(f"bench wire trial: run {t_run:.3f} s, whole trial with {seq - 24} chunks {t_all:.3f} s")
+
+    def fetch(seq, total):
+        out = []
+        while len(out) < total:
+            b.send(frame(seq, {"RequestSamples": {"run": 3, "start": len(out), "count": 8}}))
+            r = b.lines(1)
+            if not r or r[0][0] != seq or "TrajectorySamples" not in r[0][1]:
+                return out, seq
+            out += r[0][1]["TrajectorySamples"]["samples"]
+            seq += 1
+        return out, seq
+
+    clean, seq = fetch(seq, total)
+    # The same trial again with garbage on the line while it runs: no
+    # switch moves, no sample drops (the UART and the protocol sit below
+    # the switch and sample tasks).
+    run_seq = seq
+    b.send(frame(run_seq, {"Run": {"id": 3, "trial": 1}}))
+    rng = random.Random(7)
+    for _ in range(20):
+        b.send(bytes(rng.randrange(256) for _ in range(400)) + b"\n")
+        time.sleep(0.01)
+    done2 = None
+    end = time.time() + 60
+    while done2 is None and time.time() < end:
+        for r in b.lines(1, timeout=5):
+            if r[0] == run_seq and isinstance(r[1], dict) and "TrialDone" in r[1]:
+                done2 = r[1]["TrialDone"]
+    check(done2 is not None and done2["samples"] == total, "the trial under garbage ran whole", done2)
+    b.lines(1000, timeout=0.5)  # the garbage's nacks
+    noisy, seq = fetch(run_seq + 1, total)
+    check(noisy == clean, f"garbage during a trial changes no sample ({len(noisy)} of {total} identical)")
+    if done2 is not None:
+        print(f"bench wire garbage: 8000 bytes during the trial; timing {done2['timing']}")
     b.send(frame(seq, "Abort"))
     check(b.lines(1) == [(seq, "Ack")], "Abort acked")
     b.s.close()

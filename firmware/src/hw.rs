@@ -105,9 +105,13 @@ impl ApbTimer {
         write(self.base + Self::INT, 1);
     }
 
-    /// One-shot mode (`RELOAD = 0`): interrupts enabled, counting.
+    /// One-shot mode (`RELOAD = 0`), interrupts enabled; counting starts
+    /// with the first [`Self::fire_in`].
     pub fn start_one_shot(&self) {
+        write(self.base + Self::CTRL, 0);
         write(self.base + Self::RELOAD, 0);
+        write(self.base + Self::VALUE, 0);
+        write(self.base + Self::INT, 1);
         write(self.base + Self::CTRL, 0b1001);
     }
 

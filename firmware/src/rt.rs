@@ -109,6 +109,9 @@ fn busy_switch() -> u32 {
 }
 
 /// The switch task (APB timer 0, priority [`hw::PRIO_SWITCH`]).
+///
+/// # Safety
+/// The vector table's entry: only the NVIC calls it, as this interrupt.
 pub unsafe extern "C" fn switch_task() {
     let entry = hw::now();
     TIMER0.clear();
@@ -154,6 +157,9 @@ fn fail(s: &mut SampleState, e: Error) {
 }
 
 /// The sample task (APB timer 1, priority [`hw::PRIO_SAMPLE`]).
+///
+/// # Safety
+/// The vector table's entry: only the NVIC calls it, as this interrupt.
 pub unsafe extern "C" fn sample_task() {
     TIMER1.clear();
     if PHASE.load(Ordering::Acquire) != RUNNING {
@@ -185,7 +191,9 @@ fn SysTick() {
     sample_priority(|s| {
         // The tick closes the last window.
         let switch_now = busy_switch();
-        let window = s.window.wrapping_add(switch_now.wrapping_sub(s.window_switch));
+        let window = s
+            .window
+            .wrapping_add(switch_now.wrapping_sub(s.window_switch));
         s.window_max = s.window_max.max(window);
         s.window = 0;
         s.window_switch = switch_now;
@@ -205,6 +213,9 @@ fn SysTick() {
 
 /// The end task (software interrupt, priority [`hw::PRIO_SAMPLE`]),
 /// pended by the switch task at `tf` or by a failed task.
+///
+/// # Safety
+/// The vector table's entry: only the NVIC calls it, as this interrupt.
 pub unsafe extern "C" fn end_task() {
     if PHASE.load(Ordering::Acquire) != RUNNING {
         return;
@@ -360,7 +371,9 @@ impl BoardPlant for RtPlant {
 
     fn check<const K: usize>(&self, schedule: &Schedule<K>) -> Result<(), Error> {
         match self.model.as_ref() {
-            Some(m) => realtime_plan::<Model, 4, 1, INTERVALS, K>(m, schedule, &self.clock).map(|_| ()),
+            Some(m) => {
+                realtime_plan::<Model, 4, 1, INTERVALS, K>(m, schedule, &self.clock).map(|_| ())
+            }
             None => schedule.validate(),
         }
     }
@@ -484,6 +497,9 @@ pub fn serve(board: &'static mut crate::FirmwareBoard, uart: crate::uart::Uart) 
 /// The protocol task (software interrupt, priority [`hw::PRIO_PROTOCOL`]):
 /// every received byte through the board's decoder and service, then the
 /// answer to a `Run` whose trial has ended.
+///
+/// # Safety
+/// The vector table's entry: only the NVIC calls it, as this interrupt.
 pub unsafe extern "C" fn protocol_task() {
     // SAFETY: the only task at the lowest priority uses `PROTOCOL`.
     let Some((board, uart)) = (unsafe { PROTOCOL.get() }).as_mut() else {

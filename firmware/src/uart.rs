@@ -138,6 +138,9 @@ impl BoardIo for Uart {
 }
 
 /// The UART0 RX interrupt.
+///
+/// # Safety
+/// The vector table's entry: only the NVIC calls it, as this interrupt.
 pub unsafe extern "C" fn uart0_rx() {
     // Clear first: a byte that arrives while we read raises it again.
     write(INT, INT_RX);
@@ -160,6 +163,9 @@ pub unsafe extern "C" fn uart0_rx() {
 }
 
 /// The UART0 TX interrupt.
+///
+/// # Safety
+/// The vector table's entry: only the NVIC calls it, as this interrupt.
 pub unsafe extern "C" fn uart0_tx() {
     write(INT, INT_TX);
     if read(STATE) & TX_FULL != 0 {

@@ -34,7 +34,8 @@ fn the_golden_trial_is_bounded_against_the_f64_plant() {
         m.push(b.0, &SVector::<f64, 4>::from_column_slice(&b.1))
             .unwrap();
     }
-    m.validate(s.tf()).expect("the learner accepts the measurement");
+    m.validate(s.tf())
+        .expect("the learner accepts the measurement");
     println!("golden trial vs the f64 plant: largest difference {worst:.3e} over {n} samples");
     assert!(worst < 2e-5, "{worst:e}");
     // Off the 40 ns grid: the terminal sample is still at tf.

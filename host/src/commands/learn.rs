@@ -186,12 +186,23 @@ pub struct BoardSummary {
     pub trials: Vec<mintime_board::protocol::Timing>,
 }
 
-fn board_summary(built: &crate::link::BuiltPlant, spec: &crate::link::PlantSpec) -> Option<BoardSummary> {
-    let timing = built.timing.as_ref()?.lock().unwrap_or_else(|e| e.into_inner()).clone();
+fn board_summary(
+    built: &crate::link::BuiltPlant,
+    spec: &crate::link::PlantSpec,
+) -> Option<BoardSummary> {
+    let timing = built
+        .timing
+        .as_ref()?
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .clone();
     let busy = timing.iter().map(|t| t.tick_busy_max_s).fold(0.0, f64::max);
     Some(BoardSummary {
         deadline_misses: timing.iter().map(|t| t.deadline_misses as u64).sum(),
-        max_switch_error_s: timing.iter().map(|t| t.switch_error_max_s).fold(0.0, f64::max),
+        max_switch_error_s: timing
+            .iter()
+            .map(|t| t.switch_error_max_s)
+            .fold(0.0, f64::max),
         tick_busy_max_s: busy,
         tick_instructions_max: matches!(spec, crate::link::PlantSpec::Qemu { .. })
             .then(|| (busy * crate::link::QEMU_INSTRUCTIONS_PER_S).round() as u64),

@@ -103,8 +103,7 @@ impl<P: BoardPlant + Send, const K: usize> ByteBoard for Board<P, K> {
 
 /// The mock board of `--plant mock`: the core's board service over the
 /// exact-switching simulation of the acrobot.
-pub type AcrobotBoard =
-    Board<mintime_board::ExactPlant<Acrobot<f64>, 4, 1, SAMPLES>, CAPACITY>;
+pub type AcrobotBoard = Board<mintime_board::ExactPlant<Acrobot<f64>, 4, 1, SAMPLES>, CAPACITY>;
 
 /// A boxed [`AcrobotBoard`] (built on the heap: its sample buffer is
 /// large).
@@ -222,7 +221,13 @@ impl QemuBoard {
             .port();
         let child = std::process::Command::new("qemu-system-arm")
             .args(["-machine", "mps2-an386", "-cpu", "cortex-m4"])
-            .args(["-icount", &format!("shift={QEMU_ICOUNT_SHIFT},sleep={}", if realtime { "on" } else { "off" })])
+            .args([
+                "-icount",
+                &format!(
+                    "shift={QEMU_ICOUNT_SHIFT},sleep={}",
+                    if realtime { "on" } else { "off" }
+                ),
+            ])
             .args(["-semihosting-config", "enable=on,target=native"])
             .args(["-display", "none", "-monitor", "none"])
             .arg("-serial")

@@ -30,11 +30,11 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime};
 
 use mintime_board::frame::{Decoder, MAX_FRAME};
-use mintime_board::realtime::{check_instants, Clock};
 use mintime_board::protocol::{
     decode_response, encode_request, Capacities, ErrorCode, NackReason, PlantSetup, Request,
     Response, Timing, WireArc, VERSION,
 };
+use mintime_board::realtime::{check_instants, Clock};
 use mintime_core::learn::plant::SplitMix64;
 use mintime_core::learn::{Measurement, Plant};
 use mintime_core::{Error, Level, Schedule};
@@ -473,7 +473,9 @@ impl<L: Link> LinkPlant<L> {
         if caps.clock_hz > 0 {
             // A real-time board: the sample period on its timer, no noise.
             let clock = Clock::new(caps.clock_hz).map_err(Fail::Limit)?;
-            clock.period_counts(self.setup.period).map_err(Fail::Limit)?;
+            clock
+                .period_counts(self.setup.period)
+                .map_err(Fail::Limit)?;
             if self.setup.noise != 0.0 {
                 return Err(Fail::Limit(Error::InvalidSettings {
                     reason: "the board measures without simulated noise: noise must be 0",
