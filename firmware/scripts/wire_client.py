@@ -172,31 +172,48 @@ def main():
         return out, seq
 
     clean, seq = fetch(seq, total)
-    # The same trial again with garbage on the line while it runs: no
-    # switch moves, no sample drops (the UART and the protocol sit below
-    # the switch and sample tasks).
-    run_seq = seq
-    b.send(frame(run_seq, {"Run": {"id": 3, "trial": 1}}))
-    rng = random.Random(7)
-    for _ in range(20):
-        b.send(bytes(rng.randrange(256) for _ in range(400)) + b"\n")
-        time.sleep(0.01)
-    done2 = None
-    end = time.time() + 60
-    while done2 is None and time.time() < end:
-        for r in b.lines(1, timeout=5):
-            if r[0] == run_seq and isinstance(r[1], dict) and "TrialDone" in r[1]:
-                done2 = r[1]["TrialDone"]
-    check(done2 is not None and done2["samples"] == total, "the trial under garbage ran whole", done2)
-    b.lines(1000, timeout=0.5)  # the garbage's nacks
-    noisy, seq = fetch(run_seq + 1, total)
-    same = sum(1 for a, c in zip(noisy, clean) if a == c)
-    # Known defect (issue 11, open): garbage during a trial changes the
-    # samples; reported here, not yet gated.
-    print(("ok" if noisy == clean else "KNOWN DEFECT") +
-          f" garbage during a trial: {same} of {total} samples identical to the clean trial's")
-    if done2 is not None:
-        print(f"bench wire garbage: 8000 bytes during the trial; timing {done2['timing']}")
+
+    def run(seq, trial, garbage):
+        b.send(frame(seq, {"Run": {"id": 3, "trial": trial}}))
+        if garbage:
+            rng = random.Random(7)
+            for _ in range(20):
+                b.send(bytes(rng.randrange(256) for _ in range(400)) + b"\n")
+                time.sleep(0.01)
+        done = None
+        end = time.time() + 60
+        while done is None and time.time() < end:
+            for r in b.lines(1, timeout=5):
+                if r[0] == seq and isinstance(r[1], dict) and "TrialDone" in r[1]:
+                    done = r[1]["TrialDone"]
+        b.lines(1000, timeout=0.5)  # the garbage's nacks
+        samples, seq = fetch(seq + 1, total)
+        return done, samples, seq
+
+    def spread(x, y):
+        if len(x) != len(y) or any(p[0] != q[0] for p, q in zip(x, y)):
+            return float("inf")
+        return max(abs(u - v) for p, q in zip(x, y) for u, v in zip(p[1], q[1]))
+
+    # The same trial again, clean, then with 8000 bytes of garbage on the
+    # line while it runs. The UART and the protocol sit below the switch
+    # and sample tasks, so garbage may not move a switch or drop a sample:
+    # every sample there, at the same instants, every switch within 1 us,
+    # and the samples within 2e-5 of the clean trial's. Two clean trials
+    # differ too (a switch's stamp is at 40 ns counts, and an interrupt
+    # lands on an instruction boundary: one or two counts of jitter, a few
+    # 1e-6 in the samples); a switch delayed by a UART handler (about
+    # 2 us) moves them by about 1e-4.
+    done1, clean2, seq = run(seq, 1, False)
+    done2, noisy, seq = run(seq, 2, True)
+    ok = done1 is not None and done2 is not None
+    check(ok and done2["samples"] == total, "the trial under garbage ran whole", done2)
+    jitter, moved = spread(clean, clean2), spread(clean, noisy)
+    timing = done2["timing"] if ok else {}
+    check(ok and timing["deadline_misses"] == 0 and timing["switch_error_max_s"] <= 1e-6,
+          "under garbage: no missed deadline, every switch within 1 us", timing)
+    check(moved <= 2e-5, f"under garbage every sample is there and within 2e-5 of the clean trial's ({moved:.2e}; two clean trials: {jitter:.2e})")
+    print(f"bench wire garbage: 8000 bytes during the trial; clean vs clean {jitter:.2e}, clean vs garbage {moved:.2e}; timing {timing}")
     b.send(frame(seq, "Abort"))
     check(b.lines(1) == [(seq, "Ack")], "Abort acked")
     b.s.close()

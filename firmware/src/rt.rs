@@ -14,7 +14,9 @@
 //! The switch task reads the time base at entry: that is the instant the
 //! input changes (the simulated actuator queues it with that stamp), and
 //! its difference from the scheduled count is the switching error. It then
-//! arms the one-shot timer for the next instant (`VALUE` = what is left).
+//! arms the one-shot timer for the next instant (`VALUE` = what is left),
+//! early by its own latency (from the armed expiry to the entry stamp, 29
+//! counts under QEMU), which it measures at every switch and at start-up.
 //! The sample task takes `x(j · period)`, the plant task advances the
 //! simulated plant to each 1 ms tick, and the end task takes `x(tf)`.
 //! Every task adds its own run time (less what preempted it) to the tick's
@@ -53,6 +55,13 @@ pub struct SwitchState {
     t0: u32,
     /// Time base counts spent in the switch task, ever (wrapping).
     busy: u32,
+    /// The count (from `t0`) the timer was armed to expire at.
+    fire_at: u32,
+    /// Counts from the armed expiry to the stamp at the task's entry (the
+    /// arming's read-to-write gap, interrupt entry and the prologue),
+    /// measured at every switch: the timer is armed this much early, so
+    /// the stamp lands on the scheduled count.
+    lead: u32,
 }
 
 /// The sample, plant and end tasks' state.
@@ -61,7 +70,6 @@ pub struct SampleState {
     plant: Option<SimPlant<'static, Model, 4, 1>>,
     t0: u32,
     tick: u32,
-    next_tick: u32,
     /// Busy counts of these tasks in the current tick.
     window: u32,
     /// The switch task's `busy` when the window opened.
@@ -79,6 +87,8 @@ pub static SWITCH: Static<SwitchState> = Static::new(SwitchState {
     actuator: None,
     t0: 0,
     busy: 0,
+    fire_at: 0,
+    lead: 0,
 });
 
 /// Owned by the sample, plant and end tasks while a trial runs.
@@ -87,7 +97,6 @@ pub static SAMPLE: Static<SampleState> = Static::new(SampleState {
     plant: None,
     t0: 0,
     tick: 0,
-    next_tick: 0,
     window: 0,
     window_switch: 0,
     window_max: 0,
@@ -101,6 +110,19 @@ static EVENTS: Static<EventQueue<1>> = Static::new(EventQueue::new());
 /// Counts the switch task needs from reading the time base to writing the
 /// timer (a next instant closer than this is a missed deadline).
 const ARM_MARGIN: u32 = 25;
+/// A measured lead above this many counts (4 µs) is not latency but a
+/// late task (it is not learned).
+const LEAD_MAX: u32 = 100;
+
+/// Arms timer 0 to expire `lead` counts before count `at` of the trial.
+#[inline(always)]
+fn arm(s: &mut SwitchState, at: u32) {
+    let target = at.saturating_sub(s.lead);
+    let now = hw::now().wrapping_sub(s.t0);
+    let delta = target.saturating_sub(now).max(1);
+    s.fire_at = now.wrapping_add(delta);
+    TIMER0.fire_in(delta);
+}
 
 fn busy_switch() -> u32 {
     // SAFETY: a plain read of a `u32` only the switch task writes; a torn
@@ -118,14 +140,18 @@ pub unsafe extern "C" fn switch_task() {
     // SAFETY: the switch task owns `SWITCH` while the trial runs, and is
     // the only task at its priority.
     let s = unsafe { SWITCH.get() };
+    let applied = entry.wrapping_sub(s.t0);
+    let lead = applied.wrapping_sub(s.fire_at);
+    if lead <= LEAD_MAX {
+        s.lead = lead;
+    }
     let (Some(executor), Some(actuator)) = (s.executor.as_mut(), s.actuator.as_mut()) else {
         return;
     };
-    let applied = entry.wrapping_sub(s.t0);
     actuator.apply(executor.due(), applied);
     let now = hw::now().wrapping_sub(s.t0);
     match executor.applied(applied, now + ARM_MARGIN) {
-        Next::At(at) => TIMER0.fire_in(at - hw::now().wrapping_sub(s.t0)),
+        Next::At(at) => arm(s, at),
         Next::Finished => {
             TIMER0.stop();
             NVIC::pend(Irq::End);
@@ -169,9 +195,12 @@ pub unsafe extern "C" fn sample_task() {
         let Some(plant) = s.plant.as_mut() else {
             return;
         };
-        // The terminal sample is the end task's.
-        if s.sampler.due() == Some(s.end) {
-            return;
+        // The terminal sample is the end task's; a sample not yet due (the
+        // timer's first expiry) waits for the next.
+        let now = hw::now().wrapping_sub(s.t0);
+        match s.sampler.due() {
+            Some(at) if at != s.end && at <= now => {}
+            _ => return,
         }
         if let Err(e) = s.sampler.sample(plant) {
             fail(s, e);
@@ -200,8 +229,10 @@ fn SysTick() {
         let Some(plant) = s.plant.as_mut() else {
             return;
         };
-        let target = s.next_tick;
-        s.next_tick = s.next_tick.wrapping_add(s.tick);
+        // The last tick boundary that is not in the future: the plant
+        // never runs ahead of the inputs it has been given.
+        let now = hw::now().wrapping_sub(s.t0);
+        let target = now - now % s.tick.max(1);
         if let Err(e) = plant.advance_to(target) {
             fail(s, e);
         }
@@ -283,6 +314,19 @@ pub fn init(nvic: &mut NVIC, scb: &mut SCB) {
             Irq::Protocol,
         ] {
             NVIC::unmask(irq);
+        }
+    }
+    // Measure the switch task's lead: shots with no trial.
+    for _ in 0..4 {
+        // SAFETY: no trial runs: the switch task touches only its timing
+        // fields, and each shot has expired before the next is armed.
+        let s = unsafe { SWITCH.get() };
+        s.t0 = hw::now();
+        TIMER0.start_one_shot();
+        arm(s, 2_000);
+        let start = hw::now();
+        while hw::now().wrapping_sub(start) < 4_000 {
+            core::hint::spin_loop();
         }
     }
 }
@@ -399,7 +443,6 @@ impl BoardPlant for RtPlant {
         plant.reset(self.x0, plan.safe());
         sa.end = plan.end();
         sa.tick = tick;
-        sa.next_tick = tick;
         sa.window = 0;
         sa.window_max = 0;
         sa.misses = 0;
@@ -423,7 +466,7 @@ impl BoardPlant for RtPlant {
         sa.t0 = t0;
         actuator.apply(&u0, 0);
         TIMER0.start_one_shot();
-        TIMER0.fire_in(first - hw::now().wrapping_sub(t0));
+        arm(sw, first);
         TIMER1.start_periodic(self.period_counts);
         // SAFETY: SysTick belongs to the trial.
         let mut syst: SYST = unsafe { cortex_m::Peripherals::steal().SYST };

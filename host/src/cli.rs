@@ -113,8 +113,9 @@ pub struct LearnArgs {
     #[arg(long, default_value_t = 1e-6, value_parser = parse_finite)]
     pub perturbation: f64,
     /// Converged once the terminal error (∞-norm) is at most this [default:
-    /// 1e-9; 1e-5 on a board over a link (serial, tcp, qemu), whose `f32`
-    /// plant measures to a few 1e-6].
+    /// 1e-9; 1e-5 on `qemu`, whose `f32` plant measures to a few 1e-6; set
+    /// it for a board over `serial:` or `tcp:` whose measurements floor
+    /// higher].
     #[arg(long, value_parser = parse_finite)]
     pub terminal_tol: Option<f64>,
     /// Attempts per trial before the run stops (state saved).

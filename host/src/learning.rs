@@ -110,9 +110,9 @@ fn default_terminal_tol() -> f64 {
     LearnSettings::default().terminal_tol
 }
 
-/// The terminal tolerance a board on a link measures to: its plant runs
-/// in `f32`, whose rounding leaves a floor of a few `1e-6` on the acrobot's
-/// terminal state (`firmware/README.md`).
+/// The terminal tolerance the firmware's board measures to (`--plant
+/// qemu`): its plant runs in `f32`, whose rounding leaves a floor of a few
+/// `1e-6` on the acrobot's terminal state (`firmware/README.md`).
 pub const BOARD_TERMINAL_TOL: f64 = 1e-5;
 
 impl Experiment {

@@ -366,17 +366,9 @@ fn trial_checks(t: &mut Checks, board: &mut FirmwareBoard) -> usize {
             "the trial lasts tf of guest time",
         );
         t.check(timing.deadline_misses == 0, "no missed deadline");
-        // The goal is 1 us; measured 1.16 us (29 counts of interrupt entry
-        // and arming gap), so it is reported, and gated at 2 us.
-        if timing.switch_error_max_s > 1e-6 {
-            hprintln!(
-                "goal missed: switching error {:e} s above 1 us",
-                timing.switch_error_max_s
-            );
-        }
         t.check(
-            timing.switch_error_max_s <= 2e-6,
-            "every switch within 2 us of its instant",
+            timing.switch_error_max_s <= 1e-6,
+            "every switch within 1 us of its instant",
         );
         let busy = instructions(libm::round(timing.tick_busy_max_s * 25e6) as u32);
         t.check(busy <= 5000, "at most 5000 instructions in one 1 ms tick");

@@ -54,8 +54,8 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
     e.period = args.period;
     e.plant_kind = args.plant.to_string();
     e.terminal_tol = args.terminal_tol.unwrap_or(match args.plant {
-        crate::link::PlantSpec::Sim | crate::link::PlantSpec::Mock => e.terminal_tol,
-        _ => crate::learning::BOARD_TERMINAL_TOL,
+        crate::link::PlantSpec::Qemu { .. } => crate::learning::BOARD_TERMINAL_TOL,
+        _ => e.terminal_tol,
     });
     e.settings()
         .validate()
