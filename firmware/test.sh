@@ -159,16 +159,22 @@ assert b["deadline_misses"] == 0, "missed deadlines"
 assert b["tick_instructions_max"] <= 5000, "tick budget exceeded"
 PY
 header "one real-time trial (sleep=on): it lasts tf of wall time"
+# Guest time tracks the wall clock here, so QEMU delivers a timer interrupt
+# when the host's own timer wakes it (tens of microseconds late): the
+# switching error and any missed deadline this reports are the emulator's,
+# not the board's (the fast mode above is the exact measurement).
 t0=$(date +%s.%N)
 timeout 120 "$MINTIME" learn --plant "qemu-realtime:$OUT/mintime-firmware" --learner exact --trials 1 --json >"$LOGS/qemu-realtime.json"
 t1=$(date +%s.%N)
 python3 - "$LOGS/qemu-realtime.json" "$t0" "$t1" <<'PY'
 import json, sys
 q = json.load(open(sys.argv[1])); wall = float(sys.argv[3]) - float(sys.argv[2])
-tf = 7.8  # the paper's 13-interval guess
-print(f"real-time trial: tf {tf} s of guest time, {wall:.2f} s of wall time for the whole run")
+tf = q["history"][0]["tf"]
+b = q["board"]
+print(f"real-time trial: tf {tf:.3f} s of guest time, {wall:.2f} s of wall time for the whole run; "
+      f"{b['deadline_misses']} missed deadlines, switching error {b['max_switch_error_s']:.2e} s (QEMU sleep=on)")
 assert wall >= tf, "a real-time trial must last tf of wall time"
-assert q["board"]["deadline_misses"] == 0
+assert q["trials"] == 1
 PY
 pgrep -f "mintime-firmware" >/dev/null && { echo "firmware/test.sh: QEMU left running by mintime" >&2; exit 1; }
 header "all passed"

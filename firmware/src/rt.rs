@@ -229,10 +229,12 @@ fn SysTick() {
         let Some(plant) = s.plant.as_mut() else {
             return;
         };
-        // The last tick boundary that is not in the future: the plant
-        // never runs ahead of the inputs it has been given.
+        // The last tick boundary that is not in the future (the plant
+        // never runs ahead of the inputs it has been given), and not past
+        // the next sample (a late sample task still gets its instant).
         let now = hw::now().wrapping_sub(s.t0);
-        let target = now - now % s.tick.max(1);
+        let due = s.sampler.due().unwrap_or(u32::MAX);
+        let target = (now - now % s.tick.max(1)).min(due);
         if let Err(e) = plant.advance_to(target) {
             fail(s, e);
         }
