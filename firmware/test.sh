@@ -68,6 +68,13 @@ fw_cargo clippy --release -p mintime-golden -p mintime-golden-host --all-targets
 fw_cargo build --release --bins
 if command -v arm-none-eabi-size >/dev/null 2>&1; then
     arm-none-eabi-size "$OUT/mintime-firmware" "$OUT/selftest"
+    # Goals (issue #11): flash (text + data) <= 128 KiB, static RAM
+    # (data + bss) <= 96 KiB; the 4096-sample buffer is 4096 x 4 f32.
+    arm-none-eabi-size "$OUT/mintime-firmware" | awk 'NR == 2 {
+        printf "sizes: flash %d bytes (text %d + data %d), static RAM %d bytes (data + bss), of which the sample buffer 65536\n",
+            $1 + $2, $1, $2, $2 + $3
+        if ($1 + $2 > 131072 || $2 + $3 > 98304) { print "firmware/test.sh: size goals exceeded" > "/dev/stderr"; exit 1 }
+    }'
 fi
 
 header "the firmware's plant on the host"

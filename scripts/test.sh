@@ -34,9 +34,9 @@ section_test() {
     cargo test --workspace --release
 }
 
-# The core on the Cortex-M4F target (no_std, no alloc).
+# The core and the board crate on the Cortex-M4F target (no_std, no alloc).
 section_no_std() {
-    cargo build -p mintime-core --target thumbv7em-none-eabihf --release
+    cargo build -p mintime-core -p mintime-board --target thumbv7em-none-eabihf --release
 }
 
 section_doc() {

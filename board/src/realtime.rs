@@ -27,14 +27,19 @@
 //!
 //! The executor reaches the actuator through [`Actuator`], the sampler the
 //! state through [`Sensors`]: a physical board implements them with its
-//! drivers, and the executor depends on no board. [`SimActuator`] and
+//! drivers, and the executor depends on no board. (They are traits of ours:
+//! embedded-hal 1.0 has digital pins, PWM duty cycles and buses, but no
+//! "set these input values, effective at this instant" nor "the state
+//! vector at this instant", which is what a plant's actuator and
+//! sensors are here.) [`SimActuator`] and
 //! [`SimPlant`] are the simulated acrobot's halves (any [`ControlAffine`]
 //! model in `f32`): the actuator queues each change with its executed
 //! instant (lock-free, single producer, single consumer), and the plant
 //! integrates by RK4 in `f32` with compensated summation, splitting its
 //! steps exactly at those instants and at the sample instants.
 //!
-//! [`VirtualBoard`] runs the same three tasks in a discrete-event loop
+//! [`run_virtual`] (and [`crate::plants::VirtualPlant`] over it) runs the
+//! same three tasks in a discrete-event loop
 //! with zero latency: the host's tests and the golden vectors use it.
 
 use heapless::spsc::{Consumer, Producer, Queue};

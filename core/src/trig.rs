@@ -7,9 +7,12 @@
 //! `|j| < 2¹²`), then minimax polynomials on `[−π/4, π/4]` (degree 7 for
 //! the sine, 8 for the cosine; the Cephes `sinf`/`cosf` coefficients).
 //!
-//! Measured maximum error against `f64` `sin`/`cos`, over 2²⁰ points each
-//! of `[−4π, 4π]` and of `[−64, 64]` (the test below): `1.2e-7` absolute
-//! (about 1 ulp of 1). Beyond `|x| = 2¹²·π/2 ≈ 6434` the reduction loses
+//! Measured maximum error against `f64` `sin`/`cos` of the same `f32`
+//! argument, over 2²⁰ + 1 points each of `[−4π, 4π]` and of `[−64, 64]`
+//! (the test below, `cargo test -p mintime-core trig -- --nocapture`):
+//! `9.2e-8` absolute on both (under 1 ulp of 1, `1.19e-7`); the test fails
+//! above `1.2e-7`. On the Cortex-M4F one call costs 48 instructions
+//! (firmware selftest), against about 2,460 for `libm`'s `sinf`. Beyond `|x| = 2¹²·π/2 ≈ 6434` the reduction loses
 //! accuracy; the acrobot's angles stay far below.
 
 // The constants are written as published (Cephes); the f32 literals round

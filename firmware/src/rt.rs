@@ -76,7 +76,8 @@ pub struct SampleState {
     window_switch: u32,
     window_max: u32,
     misses: u32,
-    error: Option<Error>,
+    /// Whether a task failed ([`TRIAL_ERROR`] says why).
+    failed: bool,
     /// The count of `tf`: the end task's sample.
     end: u32,
 }
@@ -101,9 +102,23 @@ pub static SAMPLE: Static<SampleState> = Static::new(SampleState {
     window_switch: 0,
     window_max: 0,
     misses: 0,
-    error: None,
+    failed: false,
     end: 0,
 });
+
+/// Why a task failed; owned with [`SAMPLE`]. Apart from it because its
+/// `None` is not all-zero bytes, which would put the 64 KiB sampler into
+/// `.data` (flash and a copy at boot) instead of `.bss`.
+static TRIAL_ERROR: Static<Option<Error>> = Static::new(None);
+
+/// Records the first failure of a trial.
+fn set_error(s: &mut SampleState, e: Error) {
+    if !s.failed {
+        s.failed = true;
+        // SAFETY: owned with `SAMPLE` (the caller holds it).
+        unsafe { *TRIAL_ERROR.get() = Some(e) };
+    }
+}
 
 static EVENTS: Static<EventQueue<1>> = Static::new(EventQueue::new());
 
@@ -176,9 +191,7 @@ fn sample_priority(f: impl FnOnce(&mut SampleState)) {
 }
 
 fn fail(s: &mut SampleState, e: Error) {
-    if s.error.is_none() {
-        s.error = Some(e);
-    }
+    set_error(s, e);
     NVIC::pend(Irq::End);
 }
 
@@ -254,20 +267,16 @@ pub unsafe extern "C" fn end_task() {
         return;
     }
     sample_priority(|s| {
-        if s.error.is_none() {
+        if !s.failed {
             if let Some(plant) = s.plant.as_mut() {
                 // Samples still due before tf were missed.
-                while !s.sampler.done() && s.sampler.due() != Some(s.end) {
+                let mut result = Ok(());
+                while result.is_ok() && !s.sampler.done() && s.sampler.due() != Some(s.end) {
                     s.misses += 1;
-                    if let Err(e) = s.sampler.sample(plant) {
-                        s.error = Some(e);
-                        break;
-                    }
+                    result = s.sampler.sample(plant);
                 }
-                if s.error.is_none() {
-                    if let Err(e) = s.sampler.sample(plant) {
-                        s.error = Some(e);
-                    }
+                if let Err(e) = result.and_then(|()| s.sampler.sample(plant)) {
+                    set_error(s, e);
                 }
             }
         }
@@ -448,7 +457,9 @@ impl BoardPlant for RtPlant {
         sa.window = 0;
         sa.window_max = 0;
         sa.misses = 0;
-        sa.error = None;
+        sa.failed = false;
+        // SAFETY: as for `sa`.
+        unsafe { *TRIAL_ERROR.get() = None };
         // The sample at t = 0.
         sa.sampler.sample(plant)?;
         let mut executor = Executor::new(plan);
@@ -489,9 +500,13 @@ impl BoardPlant for RtPlant {
         // statics.
         let (sw, sa) = unsafe { (SWITCH.get(), SAMPLE.get()) };
         let executor = sw.executor.take()?;
-        if let Some(e) = sa.error.take() {
+        if sa.failed {
             sa.sampler.clear();
-            return Some(Err(e));
+            // SAFETY: as for `sa`.
+            let e = unsafe { TRIAL_ERROR.get() }.take();
+            return Some(Err(e.unwrap_or(Error::InvalidSettings {
+                reason: "a real-time task failed",
+            })));
         }
         if !sa.sampler.done() {
             return Some(Err(Error::InvalidSettings {
