@@ -885,4 +885,36 @@ mod tests {
         println!("f32 virtual board vs f64 plant at tf: {worst:.3e}");
         assert!(worst < 2e-5, "f32 board vs f64: {worst:e}");
     }
+
+    /// The scale of the firmware's garbage test (`wire_client.py`): one
+    /// count of switching jitter moves the samples by a few 1e-6, a switch
+    /// delayed by a handler's 2 µs by far more than its 2e-5 bound.
+    #[test]
+    fn the_samples_tell_a_moved_switch() {
+        let run = |shift: f64| {
+            let mut signed = acrobot::PAPER_LEARNED;
+            // Moves the second switch only.
+            signed[1] += shift;
+            signed[2] -= shift;
+            let s = Schedule::<32>::from_signed(&signed).unwrap();
+            let plan = SwitchPlan::<1, 32>::compile(&s, [-3.0], [3.0], &clock()).unwrap();
+            let mut sampler = Sampler::<4, 1024>::new();
+            let model = Acrobot::<f32>::new(AcrobotParams::paper_plant()).unwrap();
+            let period = clock().period_counts(0.01).unwrap();
+            run_virtual(&plan, model, clock(), [0.0; 4], period, &mut sampler).unwrap();
+            sampler.states().to_vec()
+        };
+        let spread = |a: &[[f32; 4]], b: &[[f32; 4]]| {
+            a.iter()
+                .zip(b)
+                .flat_map(|(x, y)| x.iter().zip(y).map(|(p, q)| (p - q).abs()))
+                .fold(0.0f32, f32::max)
+        };
+        let base = run(0.0);
+        let count = spread(&base, &run(40e-9));
+        let handler = spread(&base, &run(2e-6));
+        println!("one count: {count:.2e}; 2 µs: {handler:.2e}");
+        assert!(count < 1e-5, "{count:e}");
+        assert!(handler > 2e-5, "{handler:e}");
+    }
 }

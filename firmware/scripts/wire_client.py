@@ -202,8 +202,8 @@ def main():
     # and the samples within 2e-5 of the clean trial's. Two clean trials
     # differ too (a switch's stamp is at 40 ns counts, and an interrupt
     # lands on an instruction boundary: one or two counts of jitter, a few
-    # 1e-6 in the samples); a switch delayed by a UART handler (about
-    # 2 us) moves them by about 1e-4.
+    # 1e-6 in the samples); a switch delayed by a handler's 2 us moves
+    # them by 7e-5 (board/src/realtime.rs, the_samples_tell_a_moved_switch).
     done1, clean2, seq = run(seq, 1, False)
     done2, noisy, seq = run(seq, 2, True)
     ok = done1 is not None and done2 is not None
