@@ -174,7 +174,8 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
 pub struct BoardSummary {
     /// Missed deadlines, all trials.
     pub deadline_misses: u64,
-    /// Largest lateness of an executed switching instant (s).
+    /// Largest distance of an executed switching instant from the
+    /// scheduled one (s).
     pub max_switch_error_s: f64,
     /// Largest busy time of the switch, sample and plant tasks in one 1 ms
     /// tick (s).
@@ -183,7 +184,17 @@ pub struct BoardSummary {
     /// makes one instruction 64 ns of guest time).
     pub tick_instructions_max: Option<u64>,
     /// Per trial, as the board reported it.
-    pub trials: Vec<mintime_board::protocol::Timing>,
+    pub trials: Vec<BoardTrial>,
+}
+
+/// One trial's timing (`--json`: `board.trials`).
+#[derive(serde::Serialize)]
+pub struct BoardTrial {
+    /// The board's report.
+    #[serde(flatten)]
+    pub timing: mintime_board::protocol::Timing,
+    /// `tick_busy_max_s` in guest instructions (QEMU only).
+    pub tick_instructions_max: Option<u64>,
 }
 
 fn board_summary(
@@ -196,6 +207,9 @@ fn board_summary(
         .lock()
         .unwrap_or_else(|e| e.into_inner())
         .clone();
+    let qemu = matches!(spec, crate::link::PlantSpec::Qemu { .. });
+    let instructions =
+        |busy: f64| qemu.then(|| (busy * crate::link::QEMU_INSTRUCTIONS_PER_S).round() as u64);
     let busy = timing.iter().map(|t| t.tick_busy_max_s).fold(0.0, f64::max);
     Some(BoardSummary {
         deadline_misses: timing.iter().map(|t| t.deadline_misses as u64).sum(),
@@ -204,9 +218,14 @@ fn board_summary(
             .map(|t| t.switch_error_max_s)
             .fold(0.0, f64::max),
         tick_busy_max_s: busy,
-        tick_instructions_max: matches!(spec, crate::link::PlantSpec::Qemu { .. })
-            .then(|| (busy * crate::link::QEMU_INSTRUCTIONS_PER_S).round() as u64),
-        trials: timing,
+        tick_instructions_max: instructions(busy),
+        trials: timing
+            .into_iter()
+            .map(|timing| BoardTrial {
+                tick_instructions_max: instructions(timing.tick_busy_max_s),
+                timing,
+            })
+            .collect(),
     })
 }
 
