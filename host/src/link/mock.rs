@@ -1,6 +1,6 @@
 //! [`MockLink`]: an in-process board behind a faulty byte pipe.
 //!
-//! A thread runs a [`ByteBoard`] (the core's board service over a
+//! A thread runs a [`ByteBoard`] (the board crate's service over a
 //! simulated plant). Host and board are joined by two one-way pipes; each
 //! applies the [`Faults`] to every frame written into it, with its own
 //! generator seeded from the link's seed:

@@ -7,7 +7,7 @@
 //!
 //! - [`Link`]: a byte stream with timeouts (write a frame, read what has
 //!   arrived, reconnect);
-//! - [`mock::MockLink`]: an in-process board (the core's board service
+//! - [`mock::MockLink`]: an in-process board (the board crate's service
 //!   over the host's own simulated plant, in a thread) behind a byte pipe
 //!   with seeded fault injection: bit flips, lost bytes, dropped,
 //!   duplicated and delayed frames, disconnects. It records what each side
@@ -23,7 +23,7 @@
 //! - [`serve`]: a board behind any `Read + Write` stream (a test's
 //!   pseudo-terminal or socket).
 //!
-//! `mintime learn --plant sim|mock|serial:PATH[,BAUD]|tcp:HOST:PORT`
+//! `mintime learn --plant sim|mock|serial:PATH[,BAUD]|tcp:HOST:PORT|qemu[:IMAGE]|qemu-realtime[:IMAGE]`
 //! chooses the plant ([`PlantSpec`]), `--faults` the mock link's faults
 //! ([`Faults`]).
 
@@ -101,7 +101,7 @@ impl<P: BoardPlant + Send, const K: usize> ByteBoard for Board<P, K> {
     }
 }
 
-/// The mock board of `--plant mock`: the core's board service over the
+/// The mock board of `--plant mock`: the board crate's service over the
 /// exact-switching simulation of the acrobot.
 pub type AcrobotBoard = Board<mintime_board::ExactPlant<Acrobot<f64>, 4, 1, SAMPLES>, CAPACITY>;
 
@@ -581,6 +581,23 @@ mod tests {
         }
         let spec = "serial:/dev/x,9600".parse::<PlantSpec>().unwrap();
         assert_eq!(spec.to_string().parse::<PlantSpec>().unwrap(), spec);
+        for (text, image, realtime) in [
+            ("qemu", None, false),
+            ("qemu:/x/fw", Some("/x/fw"), false),
+            ("qemu-realtime", None, true),
+            ("qemu-realtime:fw", Some("fw"), true),
+        ] {
+            let spec = text.parse::<PlantSpec>().unwrap();
+            assert_eq!(
+                spec,
+                PlantSpec::Qemu {
+                    image: image.map(String::from),
+                    realtime
+                }
+            );
+            assert_eq!(spec.to_string(), text);
+        }
+        assert!("qemux".parse::<PlantSpec>().is_err());
 
         let f: Faults = "flip=0.01,drop=0.05,dup=0.02,delay=0.02,disconnect=1"
             .parse()
