@@ -77,6 +77,29 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
     // A progress bar on the terminal (stderr), whatever stdout is.
     let bar = std::io::stderr().is_terminal();
     let trials = args.trials;
+    let timing = built.timing.clone();
+    let qemu = matches!(args.plant, crate::link::PlantSpec::Qemu { .. });
+    // The board's timing of the trial just run (a board over a link).
+    let board_line = || -> String {
+        let Some(t) = timing
+            .as_ref()
+            .and_then(|t| t.lock().unwrap_or_else(|e| e.into_inner()).last().copied())
+        else {
+            return String::new();
+        };
+        let busy = if qemu {
+            format!(
+                "{} instructions",
+                (t.tick_busy_max_s * crate::link::QEMU_INSTRUCTIONS_PER_S).round()
+            )
+        } else {
+            format!("{:.2e} s", t.tick_busy_max_s)
+        };
+        format!(
+            "  board: {} missed, switch error {:.1e} s, busiest tick {busy}",
+            t.deadline_misses, t.switch_error_max_s
+        )
+    };
     let mut observer = |event: &Event| {
         if bar {
             if let Event::Trial(o) = event {
@@ -101,12 +124,13 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
         let line = match event {
             Event::Resumed(n) => format!("resuming after {n} trials\n"),
             Event::Trial(o) => format!(
-                "trial {:>4}  intervals {:>2}  tf {:.6} s  terminal error {:.3e}{}\n",
+                "trial {:>4}  intervals {:>2}  tf {:.6} s  terminal error {:.3e}{}{}\n",
                 o.trial,
                 o.intervals,
                 o.tf,
                 o.terminal_error_l1,
-                if o.converged { "  converged" } else { "" }
+                if o.converged { "  converged" } else { "" },
+                board_line()
             ),
             Event::Failed(f) => format!(
                 "trial {:>4}  attempt {} FAILED, not used: {}\n",
