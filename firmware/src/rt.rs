@@ -23,7 +23,7 @@
 //! busy time; a task whose timer expired again before it finished counts
 //! a missed deadline.
 
-use core::sync::atomic::{AtomicU8, Ordering};
+use core::sync::atomic::{AtomicU32, AtomicU8, Ordering};
 
 use cortex_m::peripheral::{scb::SystemHandler, syst::SystClkSource, NVIC, SCB, SYST};
 use mintime_board::plants::{realtime_plan, realtime_setup, sample_of};
@@ -53,8 +53,6 @@ pub struct SwitchState {
     executor: Option<Executor<1, INTERVALS>>,
     actuator: Option<SimActuator<'static, 1>>,
     t0: u32,
-    /// Time base counts spent in the switch task, ever (wrapping).
-    busy: u32,
     /// The count (from `t0`) the timer was armed to expire at.
     fire_at: u32,
     /// Counts from the armed expiry to the stamp at the task's entry (the
@@ -87,7 +85,6 @@ pub static SWITCH: Static<SwitchState> = Static::new(SwitchState {
     executor: None,
     actuator: None,
     t0: 0,
-    busy: 0,
     fire_at: 0,
     lead: 0,
 });
@@ -139,10 +136,12 @@ fn arm(s: &mut SwitchState, at: u32) {
     TIMER0.fire_in(delta);
 }
 
+/// Time base counts spent in the switch task since the trial started
+/// (wrapping); written by the switch task only, read by the sample tasks.
+static SWITCH_BUSY: AtomicU32 = AtomicU32::new(0);
+
 fn busy_switch() -> u32 {
-    // SAFETY: a plain read of a `u32` only the switch task writes; a torn
-    // value is impossible (aligned word).
-    unsafe { core::ptr::read_volatile(&SWITCH.get().busy) }
+    SWITCH_BUSY.load(Ordering::Relaxed)
 }
 
 /// The switch task (APB timer 0, priority [`hw::PRIO_SWITCH`]).
@@ -172,7 +171,11 @@ pub unsafe extern "C" fn switch_task() {
             NVIC::pend(Irq::End);
         }
     }
-    s.busy = s.busy.wrapping_add(hw::now().wrapping_sub(entry));
+    // The only writer: a load and a store are enough.
+    SWITCH_BUSY.store(
+        busy_switch().wrapping_add(hw::now().wrapping_sub(entry)),
+        Ordering::Relaxed,
+    );
 }
 
 /// Runs `f` as a task of the sample priority: adds its run time (less the
@@ -465,7 +468,7 @@ impl BoardPlant for RtPlant {
         let mut executor = Executor::new(plan);
         let (u0, first) = executor.start();
         sw.executor = Some(executor);
-        sw.busy = 0;
+        SWITCH_BUSY.store(0, Ordering::Relaxed);
         sa.window_switch = 0;
         let Some(actuator) = sw.actuator.as_mut() else {
             return Err(Error::InvalidSettings {
