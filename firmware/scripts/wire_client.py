@@ -174,11 +174,17 @@ def main():
     clean, seq = fetch(seq, total)
 
     def run(seq, trial, garbage):
-        b.send(frame(seq, {"Run": {"id": 3, "trial": trial}}))
-        if garbage:
+        run = frame(seq, {"Run": {"id": 3, "trial": trial}})
+        if not garbage:
+            b.send(run)
+        else:
+            # The first burst in the same write as the Run, so that it
+            # arrives while the board starts the trial; then more during it.
             rng = random.Random(7)
-            for _ in range(20):
-                b.send(bytes(rng.randrange(256) for _ in range(400)) + b"\n")
+            junk = lambda: bytes(rng.randrange(256) for _ in range(400)) + b"\n"
+            b.send(run + junk())
+            for _ in range(19):
+                b.send(junk())
                 time.sleep(0.01)
         done = None
         end = time.time() + 60

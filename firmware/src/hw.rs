@@ -26,10 +26,13 @@
 //! | `0x80` | UART RX, UART TX | bytes to and from the SPSC queues only |
 //! | `0xC0` | protocol | decoding, the service, encoding: the lowest priority, so it never delays a switch or a sample |
 //!
-//! Thread mode only sleeps (`wfi`). No code masks interrupts: every queue
-//! between priorities is a lock-free single-producer single-consumer one,
-//! and a trial's state changes hands through an atomic phase (see
-//! [`crate::rt`]).
+//! Thread mode only sleeps (`wfi`). Every queue between priorities is a
+//! lock-free single-producer single-consumer one, and a trial's state
+//! changes hands through an atomic phase (see [`crate::rt`]). The one mask:
+//! the few instructions that start a trial (read `t0`, arm the first
+//! switch and the periodic timers) run with BASEPRI at [`PRIO_UART`], so
+//! that a UART interrupt cannot split them; the switch and sample tasks
+//! are never masked.
 
 use cortex_m::interrupt::InterruptNumber;
 

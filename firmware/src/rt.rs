@@ -122,12 +122,27 @@ static EVENTS: Static<EventQueue<1>> = Static::new(EventQueue::new());
 /// Counts the switch task needs from reading the time base to writing the
 /// timer (a next instant closer than this is a missed deadline).
 const ARM_MARGIN: u32 = 25;
-/// A measured lead above this many counts (4 µs) is not latency but a
-/// late task (it is not learned).
-const LEAD_MAX: u32 = 100;
+/// A measured lead above this many counts (2 µs) is not latency but a
+/// late task (it is not learned; the calibrated one is 29 under QEMU).
+const LEAD_MAX: u32 = 50;
+
+/// Runs `f` with the UART and protocol interrupts masked (BASEPRI at
+/// [`hw::PRIO_UART`]); the switch and sample tasks stay unmasked.
+fn critical_below_sample(f: impl FnOnce()) {
+    let previous = cortex_m::register::basepri::read();
+    // Raising BASEPRI only defers the UART and protocol handlers.
+    cortex_m::register::basepri_max::write(hw::PRIO_UART);
+    f();
+    // SAFETY: restores the caller's mask.
+    unsafe { cortex_m::register::basepri::write(previous) };
+}
 
 /// Arms timer 0 to expire `lead` counts before count `at` of the trial.
-#[inline(always)]
+/// Never inlined: the switch task, the start of a trial and the
+/// calibration all arm through these same instructions, so the gap from
+/// reading the time base to writing the timer, which the lead measures,
+/// is the same wherever the timer was armed.
+#[inline(never)]
 fn arm(s: &mut SwitchState, at: u32) {
     let target = at.saturating_sub(s.lead);
     let now = hw::now().wrapping_sub(s.t0);
@@ -470,27 +485,36 @@ impl BoardPlant for RtPlant {
         sw.executor = Some(executor);
         SWITCH_BUSY.store(0, Ordering::Relaxed);
         sa.window_switch = 0;
-        let Some(actuator) = sw.actuator.as_mut() else {
+        if sw.actuator.is_none() {
             return Err(Error::InvalidSettings {
                 reason: "the actuator is missing",
             });
-        };
-        PHASE.store(RUNNING, Ordering::Release);
-        // Count 0 of the trial: the first input, then the timers.
-        let t0 = hw::now();
-        sw.t0 = t0;
-        sa.t0 = t0;
-        actuator.apply(&u0, 0);
-        TIMER0.start_one_shot();
-        arm(sw, first);
-        TIMER1.start_periodic(self.period_counts);
+        }
         // SAFETY: SysTick belongs to the trial.
         let mut syst: SYST = unsafe { cortex_m::Peripherals::steal().SYST };
         syst.set_clock_source(SystClkSource::Core);
         syst.set_reload(tick - 1);
         syst.clear_current();
-        syst.enable_interrupt();
-        syst.enable_counter();
+        PHASE.store(RUNNING, Ordering::Release);
+        // Count 0 of the trial: the first input, then the timers. A UART
+        // interrupt between reading t0 and arming the first switch would
+        // make that switch late and its measured lead wrong, so the UART
+        // and the protocol are masked here (BASEPRI at the UART's
+        // priority); the switch and sample tasks are not, and none of
+        // this trial's runs yet.
+        critical_below_sample(|| {
+            let t0 = hw::now();
+            sw.t0 = t0;
+            sa.t0 = t0;
+            if let Some(actuator) = sw.actuator.as_mut() {
+                actuator.apply(&u0, 0);
+            }
+            TIMER0.start_one_shot();
+            arm(sw, first);
+            TIMER1.start_periodic(self.period_counts);
+            syst.enable_interrupt();
+            syst.enable_counter();
+        });
         Ok(())
     }
 
