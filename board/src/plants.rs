@@ -217,17 +217,116 @@ where
     }
 }
 
+/// What a real-time board is set up with: its timer clock, and from the
+/// host's [`PlantSetup`] the model (`f32`), the initial state and the
+/// sample period in counts. [`VirtualPlant`] and the firmware's plant keep
+/// one each.
+#[derive(Clone, Debug)]
+pub struct RealtimeSetup<M, const N: usize, const R: usize> {
+    clock: Clock,
+    model: Option<M>,
+    x0: [f32; N],
+    period: f64,
+    period_counts: u32,
+}
+
+impl<M, const N: usize, const R: usize> RealtimeSetup<M, N, R>
+where
+    M: BoardModel<f32, N, R>,
+{
+    /// Not set up yet, on `clock`.
+    pub fn new(clock: Clock) -> Self {
+        Self {
+            clock,
+            model: None,
+            x0: [0.0; N],
+            period: 0.0,
+            period_counts: 0,
+        }
+    }
+
+    /// Takes `setup` after checking it whole (nothing changes on an
+    /// error): the model, the initial state, a period of whole counts of
+    /// at least the control tick, no noise.
+    pub fn configure(&mut self, setup: &PlantSetup) -> Result<(), Error> {
+        let model = M::from_params(&setup.params)?;
+        let x0 = state_of::<f32, N>(&setup.x0)?;
+        if setup.noise != 0.0 {
+            return Err(Error::InvalidSettings {
+                reason: "the board measures without simulated noise: noise must be 0",
+            });
+        }
+        self.period_counts = self.clock.period_counts(setup.period)?;
+        self.model = Some(model);
+        self.x0 = x0.into();
+        self.period = setup.period;
+        Ok(())
+    }
+
+    /// Whether [`Self::configure`] has succeeded.
+    pub fn configured(&self) -> bool {
+        self.model.is_some()
+    }
+
+    /// The timer clock.
+    pub fn clock(&self) -> Clock {
+        self.clock
+    }
+
+    /// The model, once set up.
+    pub fn model(&self) -> Option<&M> {
+        self.model.as_ref()
+    }
+
+    /// The initial state of every trial.
+    pub fn x0(&self) -> [f32; N] {
+        self.x0
+    }
+
+    /// The sample period (s).
+    pub fn period(&self) -> f64 {
+        self.period
+    }
+
+    /// The sample period (counts).
+    pub fn period_counts(&self) -> u32 {
+        self.period_counts
+    }
+
+    /// Compiles `schedule` with the model's bounds (an error before the
+    /// setup).
+    pub fn plan<const K: usize, const L: usize>(
+        &self,
+        schedule: &Schedule<L>,
+    ) -> Result<SwitchPlan<R, K>, Error> {
+        let model = self.model.as_ref().ok_or(Error::InvalidSettings {
+            reason: "the plant is not set up",
+        })?;
+        let (lower, upper) = model.input_bounds();
+        SwitchPlan::compile(schedule, lower.into(), upper.into(), &self.clock)
+    }
+
+    /// [`BoardPlant::check`] of a real-time board: the plan compiles (or,
+    /// before the setup, the schedule is valid).
+    pub fn check<const K: usize, const L: usize>(
+        &self,
+        schedule: &Schedule<L>,
+    ) -> Result<(), Error> {
+        if self.configured() {
+            self.plan::<K, L>(schedule).map(|_| ())
+        } else {
+            schedule.validate()
+        }
+    }
+}
+
 /// The firmware's real-time tasks in a zero-latency discrete-event loop
 /// ([`run_virtual`]): model `M` in `f32`, `K` intervals, `S` samples, a
 /// timer clock of `hz`. Samples are timestamped at their scheduled
 /// instants, `j · period` and `tf`. No measurement noise.
 #[derive(Clone, Debug)]
 pub struct VirtualPlant<M, const N: usize, const R: usize, const K: usize, const S: usize> {
-    clock: Clock,
-    model: Option<M>,
-    x0: [f32; N],
-    period: f64,
-    period_counts: u32,
+    setup: RealtimeSetup<M, N, R>,
     sampler: Sampler<N, S>,
     tf: f64,
     finished: Option<Result<TrialReport, Error>>,
@@ -240,50 +339,12 @@ where
     /// A plant on a timer of `hz`, waiting for its [`PlantSetup`].
     pub fn new(hz: u32) -> Result<Self, Error> {
         Ok(Self {
-            clock: Clock::new(hz)?,
-            model: None,
-            x0: [0.0; N],
-            period: 0.0,
-            period_counts: 0,
+            setup: RealtimeSetup::new(Clock::new(hz)?),
             sampler: Sampler::new(),
             tf: 0.0,
             finished: None,
         })
     }
-}
-
-/// The checks of a [`PlantSetup`] for a board on `clock`: the model, the
-/// initial state, a period of whole counts of at least the control tick,
-/// no noise. Returns the model, `x0` in `f32` and the period in counts.
-pub fn realtime_setup<M, const N: usize, const R: usize>(
-    setup: &PlantSetup,
-    clock: &Clock,
-) -> Result<(M, [f32; N], u32), Error>
-where
-    M: BoardModel<f32, N, R>,
-{
-    let model = M::from_params(&setup.params)?;
-    let x0 = state_of::<f32, N>(&setup.x0)?;
-    if setup.noise != 0.0 {
-        return Err(Error::InvalidSettings {
-            reason: "the board measures without simulated noise: noise must be 0",
-        });
-    }
-    let period = clock.period_counts(setup.period)?;
-    Ok((model, x0.into(), period))
-}
-
-/// Compiles `schedule` for a board on `clock` with `model`'s bounds.
-pub fn realtime_plan<M, const N: usize, const R: usize, const K: usize, const L: usize>(
-    model: &M,
-    schedule: &Schedule<L>,
-    clock: &Clock,
-) -> Result<SwitchPlan<R, K>, Error>
-where
-    M: ControlAffine<f32, N, R>,
-{
-    let (lower, upper) = model.input_bounds();
-    SwitchPlan::compile(schedule, lower.into(), upper.into(), clock)
 }
 
 impl<M, const N: usize, const R: usize, const K: usize, const S: usize> BoardPlant
@@ -304,46 +365,40 @@ where
     }
 
     fn clock_hz(&self) -> u32 {
-        self.clock.hz()
+        self.setup.clock().hz()
     }
 
     fn configure(&mut self, setup: &PlantSetup) -> Result<(), Error> {
-        let (model, x0, period) = realtime_setup::<M, N, R>(setup, &self.clock)?;
-        self.model = Some(model);
-        self.x0 = x0;
-        self.period = setup.period;
-        self.period_counts = period;
+        self.setup.configure(setup)?;
         self.sampler.clear();
         self.finished = None;
         Ok(())
     }
 
     fn configured(&self) -> bool {
-        self.model.is_some()
+        self.setup.configured()
     }
 
     fn check<const L: usize>(&self, schedule: &Schedule<L>) -> Result<(), Error> {
-        match self.model.as_ref() {
-            Some(model) => realtime_plan::<M, N, R, K, L>(model, schedule, &self.clock).map(|_| ()),
-            None => schedule.validate(),
-        }
+        self.setup.check::<K, L>(schedule)
     }
 
     fn start<const L: usize>(&mut self, _trial: u32, schedule: &Schedule<L>) -> Result<(), Error> {
         self.sampler.clear();
         self.finished = None;
-        let model = self.model.as_ref().ok_or(Error::InvalidSettings {
+        let plan = self.setup.plan::<K, L>(schedule)?;
+        let model = self.setup.model().cloned().ok_or(Error::InvalidSettings {
             reason: "the plant is not set up",
         })?;
-        let plan = realtime_plan::<M, N, R, K, L>(model, schedule, &self.clock)?;
         self.tf = plan.tf();
-        self.sampler.arm(self.period_counts, plan.end())?;
+        let period = self.setup.period_counts();
+        self.sampler.arm(period, plan.end())?;
         let result = run_virtual(
             &plan,
-            model.clone(),
-            self.clock,
-            self.x0,
-            self.period_counts,
+            model,
+            self.setup.clock(),
+            self.setup.x0(),
+            period,
             &mut self.sampler,
         );
         if result.is_err() {
@@ -361,7 +416,7 @@ where
     }
 
     fn sample(&self, index: usize) -> Option<Sample> {
-        sample_of(&self.sampler, index, self.period, self.tf)
+        sample_of(&self.sampler, index, self.setup.period(), self.tf)
     }
 
     fn abort(&mut self) {

@@ -26,7 +26,7 @@
 use core::sync::atomic::{AtomicU32, AtomicU8, Ordering};
 
 use cortex_m::peripheral::{scb::SystemHandler, syst::SystClkSource, NVIC, SCB, SYST};
-use mintime_board::plants::{realtime_plan, realtime_setup, sample_of};
+use mintime_board::plants::{sample_of, RealtimeSetup};
 use mintime_board::protocol::{PlantSetup, Sample, Timing};
 use mintime_board::realtime::{
     Actuator, Clock, EventQueue, Executor, Next, Sampler, SimActuator, SimPlant, CONTROL_TICK_S,
@@ -363,13 +363,8 @@ pub fn init(nvic: &mut NVIC, scb: &mut SCB) {
 /// The board's plant: the simulated acrobot driven by the real-time tasks
 /// on the AN386's timers. One per image ([`RtPlant::take`]).
 pub struct RtPlant {
-    clock: Clock,
-    model: Option<Model>,
-    x0: [f32; 4],
-    period: f64,
-    period_counts: u32,
+    setup: RealtimeSetup<Model, 4, 1>,
     tf: f64,
-    trial_misses: u32,
 }
 
 impl RtPlant {
@@ -390,13 +385,8 @@ impl RtPlant {
             SAMPLE.get().plant = Some(plant);
         }
         Some(Self {
-            clock,
-            model: None,
-            x0: [0.0; 4],
-            period: 0.0,
-            period_counts: 0,
+            setup: RealtimeSetup::new(clock),
             tf: 0.0,
-            trial_misses: 0,
         })
     }
 
@@ -430,38 +420,29 @@ impl BoardPlant for RtPlant {
                 reason: "a trial is running",
             });
         }
-        let (model, x0, period) = realtime_setup::<Model, 4, 1>(setup, &self.clock)?;
-        self.model = Some(model);
-        self.x0 = x0;
-        self.period = setup.period;
-        self.period_counts = period;
-        Ok(())
+        self.setup.configure(setup)
     }
 
     fn configured(&self) -> bool {
-        self.model.is_some()
+        self.setup.configured()
     }
 
     fn check<const K: usize>(&self, schedule: &Schedule<K>) -> Result<(), Error> {
-        match self.model.as_ref() {
-            Some(m) => {
-                realtime_plan::<Model, 4, 1, INTERVALS, K>(m, schedule, &self.clock).map(|_| ())
-            }
-            None => schedule.validate(),
-        }
+        self.setup.check::<INTERVALS, K>(schedule)
     }
 
     fn start<const K: usize>(&mut self, _trial: u32, schedule: &Schedule<K>) -> Result<(), Error> {
         self.stop();
-        let model = self.model.ok_or(Error::InvalidSettings {
+        let plan = self.setup.plan::<INTERVALS, K>(schedule)?;
+        let model = self.setup.model().copied().ok_or(Error::InvalidSettings {
             reason: "the plant is not set up",
         })?;
-        let plan = realtime_plan::<Model, 4, 1, INTERVALS, K>(&model, schedule, &self.clock)?;
-        let tick = self.clock.counts(CONTROL_TICK_S)?;
+        let clock = self.setup.clock();
+        let tick = clock.counts(CONTROL_TICK_S)?;
         // SAFETY: `stop` left the phase IDLE with every trial timer off:
         // the protocol task (this one) owns the statics.
         let (sw, sa) = unsafe { (SWITCH.get(), SAMPLE.get()) };
-        sa.sampler.arm(self.period_counts, plan.end())?;
+        sa.sampler.arm(self.setup.period_counts(), plan.end())?;
         self.tf = plan.tf();
         let Some(plant) = sa.plant.as_mut() else {
             return Err(Error::InvalidSettings {
@@ -469,7 +450,7 @@ impl BoardPlant for RtPlant {
             });
         };
         plant.set_model(model);
-        plant.reset(self.x0, plan.safe());
+        plant.reset(self.setup.x0(), plan.safe());
         sa.end = plan.end();
         sa.tick = tick;
         sa.window = 0;
@@ -511,7 +492,7 @@ impl BoardPlant for RtPlant {
             }
             TIMER0.start_one_shot();
             arm(sw, first);
-            TIMER1.start_periodic(self.period_counts);
+            TIMER1.start_periodic(self.setup.period_counts());
             syst.enable_interrupt();
             syst.enable_counter();
         });
@@ -527,6 +508,7 @@ impl BoardPlant for RtPlant {
         // statics.
         let (sw, sa) = unsafe { (SWITCH.get(), SAMPLE.get()) };
         let executor = sw.executor.take()?;
+        let clock = self.setup.clock();
         if sa.failed {
             sa.sampler.clear();
             // SAFETY: as for `sa`.
@@ -540,13 +522,12 @@ impl BoardPlant for RtPlant {
                 reason: "the trial ended without its terminal sample",
             }));
         }
-        self.trial_misses = executor.misses() + sa.misses;
         Some(Ok(TrialReport {
             samples: sa.sampler.states().len(),
             timing: Timing {
-                deadline_misses: self.trial_misses,
-                switch_error_max_s: self.clock.seconds(executor.late_max()),
-                tick_busy_max_s: self.clock.seconds(sa.window_max),
+                deadline_misses: executor.misses() + sa.misses,
+                switch_error_max_s: clock.seconds(executor.late_max()),
+                tick_busy_max_s: clock.seconds(sa.window_max),
             },
         }))
     }
@@ -557,7 +538,7 @@ impl BoardPlant for RtPlant {
         }
         // SAFETY: no trial runs: the protocol task owns the statics.
         let sa = unsafe { SAMPLE.get() };
-        sample_of(&sa.sampler, index, self.period, self.tf)
+        sample_of(&sa.sampler, index, self.setup.period(), self.tf)
     }
 
     fn abort(&mut self) {

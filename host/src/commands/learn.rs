@@ -90,7 +90,7 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
         let busy = if qemu {
             format!(
                 "{} instructions",
-                (t.tick_busy_max_s * crate::link::QEMU_INSTRUCTIONS_PER_S).round()
+                crate::link::qemu_instructions(t.tick_busy_max_s)
             )
         } else {
             format!("{:.2e} s", t.tick_busy_max_s)
@@ -232,8 +232,7 @@ fn board_summary(
         .unwrap_or_else(|e| e.into_inner())
         .clone();
     let qemu = matches!(spec, crate::link::PlantSpec::Qemu { .. });
-    let instructions =
-        |busy: f64| qemu.then(|| (busy * crate::link::QEMU_INSTRUCTIONS_PER_S).round() as u64);
+    let instructions = |busy: f64| qemu.then(|| crate::link::qemu_instructions(busy));
     let busy = timing.iter().map(|t| t.tick_busy_max_s).fold(0.0, f64::max);
     Some(BoardSummary {
         deadline_misses: timing.iter().map(|t| t.deadline_misses as u64).sum(),

@@ -192,6 +192,12 @@ pub const QEMU_ICOUNT_SHIFT: u32 = 6;
 /// Guest instructions per second of guest time under [`QEMU_ICOUNT_SHIFT`].
 pub const QEMU_INSTRUCTIONS_PER_S: f64 = 1e9 / (1u64 << QEMU_ICOUNT_SHIFT) as f64;
 
+/// The guest instructions `seconds` of busy guest time stand for under
+/// QEMU's `-icount`.
+pub fn qemu_instructions(seconds: f64) -> u64 {
+    (seconds * QEMU_INSTRUCTIONS_PER_S).round() as u64
+}
+
 /// A QEMU process serving the firmware; killed when dropped.
 pub struct QemuBoard {
     child: std::process::Child,
