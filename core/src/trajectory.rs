@@ -206,19 +206,66 @@ where
     let mut x = *x0;
     simulate_sampled::<M, N, R, K>(model, x0, schedule, integrator, None, &mut |_, xs| {
         x = *xs;
+        Ok(())
     })?;
     Ok(x)
 }
 
+/// The number of samples [`simulate_sampled`] takes of a schedule of final
+/// time `tf` every `period` seconds: `t = 0`, every `j·period < tf` (less
+/// the tie tolerance) and `tf`. Computed arithmetically, so that a tiny
+/// period or a huge `tf` is refused before anything is integrated: more
+/// than `limit` samples is [`Error::Capacity`] (`what` names the buffer).
+pub fn sample_count(
+    tf: f64,
+    period: f64,
+    limit: usize,
+    what: &'static str,
+) -> Result<usize, Error> {
+    if !(period.is_finite() && period > 0.0) {
+        return Err(Error::InvalidSettings {
+            reason: "sample period must be positive and finite",
+        });
+    }
+    if !(tf.is_finite() && tf >= 0.0) {
+        return Err(Error::NonFinite { what: "final time" });
+    }
+    let full = Error::Capacity {
+        what,
+        capacity: limit,
+    };
+    // Samples strictly inside: j = 1, 2, … with j·period < end.
+    let end = tf - TIE * tf.max(1.0);
+    let estimate = end / period;
+    // Beyond every capacity a fixed buffer can have, whatever the rounding.
+    if !(estimate < limit as f64 + 2.0) {
+        return Err(full);
+    }
+    let mut inner = libm::floor(estimate.max(0.0)) as usize;
+    // The rounding of the division: settle on the count the loop takes.
+    while inner > 0 && inner as f64 * period >= end {
+        inner -= 1;
+    }
+    while (inner + 1) as f64 * period < end {
+        inner += 1;
+    }
+    let count = inner + 2;
+    if count > limit {
+        return Err(full);
+    }
+    Ok(count)
+}
+
 /// Simulates a schedule from `x0`, calling `sample(t, x)` at `t = 0`, at
-/// every multiple of `period` (when given) and at `T`.
+/// every multiple of `period` (when given) and at `T`; the first error
+/// `sample` returns (a full buffer, say) stops the simulation.
 pub fn simulate_sampled<M, const N: usize, const R: usize, const K: usize>(
     model: &M,
     x0: &SVector<f64, N>,
     schedule: &Schedule<K>,
     integrator: &mut Dopri5,
     period: Option<f64>,
-    sample: &mut dyn FnMut(f64, &SVector<f64, N>),
+    sample: &mut dyn FnMut(f64, &SVector<f64, N>) -> Result<(), Error>,
 ) -> Result<Stats, Error>
 where
     M: ControlAffine<f64, N, R>,
@@ -237,7 +284,7 @@ where
     integrator.reset();
     let mut stats = Stats::default();
     let mut state = (*x0, SMatrix::<f64, N, 0>::zeros());
-    sample(0.0, x0);
+    sample(0.0, x0)?;
     let mut next_sample = 1usize;
     for seg in plan.segments.iter() {
         let u = input_vector(&bounds, &seg.levels);
@@ -252,7 +299,7 @@ where
                 let ts = (next_sample as f64 * p).max(t);
                 stats += integrator.integrate(&mut rhs, &mut state, t, ts - t)?;
                 t = ts;
-                sample(t, &state.0);
+                sample(t, &state.0)?;
                 next_sample += 1;
             }
         }
@@ -262,7 +309,7 @@ where
         next_sample += 1;
     }
     let _ = next_sample;
-    sample(plan.tf, &state.0);
+    sample(plan.tf, &state.0)?;
     Ok(stats)
 }
 

@@ -42,7 +42,7 @@ pub struct PlotArgs {
     #[command(flatten)]
     pub model: ModelArgs,
     /// Signed intervals to plot (`LIST` or `LIST;LIST`).
-    #[arg(long, value_parser = parse_lists, allow_hyphen_values = true)]
+    #[arg(long, value_parser = parse_lists, allow_hyphen_values = true, conflicts_with = "state")]
     pub schedule: Option<SignedLists>,
     /// A learning state file: plots its learning curve and learned schedule.
     #[arg(long, value_name = "FILE")]
@@ -91,36 +91,39 @@ pub struct LearnArgs {
     /// Trials at most (resumed ones included).
     #[arg(long, default_value_t = 3000)]
     pub trials: usize,
-    /// Standard deviation of the measurement noise on every sampled state.
-    #[arg(long, default_value_t = 0.0, value_parser = parse_finite)]
+    /// Standard deviation of the measurement noise on every sampled state
+    /// (≥ 0).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_non_negative)]
     pub noise: f64,
     /// Seed of the measurement noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Sample period of the measurement (s).
-    #[arg(long, default_value_t = 0.01, value_parser = parse_finite)]
+    /// Sample period of the measurement (s); a trial holds at most 4096
+    /// samples.
+    #[arg(long, default_value_t = 0.01, allow_hyphen_values = true, value_parser = parse_positive)]
     pub period: f64,
-    /// Gain k_r of the paper learner.
-    #[arg(long, default_value_t = 0.05, value_parser = parse_finite)]
-    pub kr: f64,
-    /// Gain k_n of the paper learner.
-    #[arg(long, default_value_t = 0.0125, value_parser = parse_finite)]
-    pub kn: f64,
-    /// Where the paper learner's Jacobian comes from.
-    #[arg(long, value_enum, default_value_t = JacobianArg::Model)]
-    pub jacobian: JacobianArg,
-    /// Perturbation of one interval for `--jacobian perturbation` (s).
-    #[arg(long, default_value_t = 1e-6, value_parser = parse_finite)]
-    pub perturbation: f64,
+    /// Gain k_r of the paper learner [default: 0.05].
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_finite)]
+    pub kr: Option<f64>,
+    /// Gain k_n of the paper learner [default: 0.0125].
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_finite)]
+    pub kn: Option<f64>,
+    /// Where the paper learner's Jacobian comes from [default: model].
+    #[arg(long, value_enum)]
+    pub jacobian: Option<JacobianArg>,
+    /// Perturbation of one interval for `--jacobian perturbation`, in
+    /// (0, 1] s [default: 1e-6].
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_positive)]
+    pub perturbation: Option<f64>,
     /// Converged once the terminal error (∞-norm) is at most this [default:
     /// 1e-9; 1e-5 on `qemu`, whose `f32` plant measures to a few 1e-6; set
     /// it for a board over `serial:` or `tcp:` whose measurements floor
     /// higher].
-    #[arg(long, value_parser = parse_finite)]
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_positive)]
     pub terminal_tol: Option<f64>,
-    /// Attempts per trial before the run stops (state saved).
-    #[arg(long, default_value_t = 3)]
-    pub retries: usize,
+    /// Attempts per trial (at least 1) before the run stops.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
+    pub retries: u32,
     /// Save the learning state here after every trial, and resume from it.
     #[arg(long, value_name = "FILE")]
     pub state: Option<std::path::PathBuf>,
@@ -317,6 +320,26 @@ pub fn parse_finite(text: &str) -> Result<f64, String> {
         Ok(value)
     } else {
         Err(format!("'{t}' is not a finite number"))
+    }
+}
+
+/// A finite number `> 0`.
+pub fn parse_positive(text: &str) -> Result<f64, String> {
+    let value = parse_finite(text)?;
+    if value > 0.0 {
+        Ok(value)
+    } else {
+        Err(format!("'{}' must be positive", text.trim()))
+    }
+}
+
+/// A finite number `≥ 0`.
+pub fn parse_non_negative(text: &str) -> Result<f64, String> {
+    let value = parse_finite(text)?;
+    if value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(format!("'{}' must not be negative", text.trim()))
     }
 }
 

@@ -37,6 +37,11 @@ impl CliError {
         }
     }
 
+    /// A core error caused by the arguments: a usage error naming them.
+    pub fn usage(context: &'static str) -> impl FnOnce(mintime_core::Error) -> Self {
+        move |source| CliError::Usage(format!("{context}: {source}"))
+    }
+
     /// Wraps a core error with its context.
     pub fn core(context: &'static str) -> impl FnOnce(mintime_core::Error) -> Self {
         move |source| CliError::Core { context, source }

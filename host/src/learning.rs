@@ -172,8 +172,29 @@ pub struct SavedState {
 
 const STATE_VERSION: u32 = 1;
 
+/// The largest state file read (bytes): 3000 trials of the acrobot take
+/// about 2 MB, so this is far above any real session and far below what
+/// would hurt.
+pub const MAX_STATE_BYTES: u64 = 64 << 20;
+
+/// Refuses a state path that exists but is not a regular file (a device,
+/// a directory, a FIFO): reading one may never end, and the atomic rename
+/// would replace it.
+fn check_state_path(path: &Path) -> Result<Option<std::fs::Metadata>, CliError> {
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_file() => Ok(Some(m)),
+        Ok(_) => Err(CliError::State(format!(
+            "{} is not a regular file; --state must name a file (it is created if missing)",
+            path.display()
+        ))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(CliError::State(format!("reading {}: {e}", path.display()))),
+    }
+}
+
 /// Writes the state atomically (temporary file, then rename).
 pub fn save_state(path: &Path, state: &SavedState) -> Result<(), CliError> {
+    check_state_path(path)?;
     let text = serde_json::to_string_pretty(state).map_err(CliError::Json)?;
     let tmp = path.with_extension("tmp");
     let io = |e: std::io::Error| CliError::State(format!("saving {}: {e}", path.display()));
@@ -181,13 +202,35 @@ pub fn save_state(path: &Path, state: &SavedState) -> Result<(), CliError> {
     std::fs::rename(&tmp, path).map_err(io)
 }
 
-/// Reads a state file; `None` when it does not exist.
+/// Reads a state file; `None` when it does not exist. Only a regular file
+/// of at most [`MAX_STATE_BYTES`] is read.
 pub fn load_state(path: &Path) -> Result<Option<SavedState>, CliError> {
-    let text = match std::fs::read_to_string(path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(CliError::State(format!("reading {}: {e}", path.display()))),
+    use std::io::Read;
+    let read_error =
+        |e: std::io::Error| CliError::State(format!("reading {}: {e}", path.display()));
+    let Some(meta) = check_state_path(path)? else {
+        return Ok(None);
     };
+    let too_big = || {
+        CliError::State(format!(
+            "{} is larger than {} MiB, the limit of a state file",
+            path.display(),
+            MAX_STATE_BYTES >> 20
+        ))
+    };
+    if meta.len() > MAX_STATE_BYTES {
+        return Err(too_big());
+    }
+    let mut text = String::new();
+    std::fs::File::open(path)
+        .map_err(read_error)?
+        // The file may grow after the check.
+        .take(MAX_STATE_BYTES + 1)
+        .read_to_string(&mut text)
+        .map_err(read_error)?;
+    if text.len() as u64 > MAX_STATE_BYTES {
+        return Err(too_big());
+    }
     let state: SavedState = serde_json::from_str(&text)
         .map_err(|e| CliError::State(format!("{} is not a learning state: {e}", path.display())))?;
     if state.version != STATE_VERSION {
@@ -198,6 +241,36 @@ pub fn load_state(path: &Path) -> Result<Option<SavedState>, CliError> {
         )));
     }
     Ok(Some(state))
+}
+
+/// Where a stopped session's work is: the state file and how to resume,
+/// or that nothing was saved.
+pub fn saved_where(state: Option<&Path>, trials: usize) -> String {
+    match state {
+        Some(path) => format!(
+            "state of {trials} trials saved to {}; run the same command again to resume",
+            path.display()
+        ),
+        None => format!(
+            "nothing saved (no --state): the {trials} trials are lost; give --state FILE to make a run resumable"
+        ),
+    }
+}
+
+/// Whether a trial of `schedule`, sampled every `period`, fits one
+/// measurement ([`SAMPLES`]); the message says which period would.
+pub fn check_samples(schedule: &Sched, period: f64) -> Result<(), String> {
+    let tf = schedule.tf();
+    mintime_core::trajectory::sample_count(tf, period, SAMPLES, "measurement samples")
+        .map(|_| ())
+        .map_err(|e| match e {
+            mintime_core::Error::Capacity { .. } => format!(
+                "a trial of tf = {tf:.6e} s sampled every {period:e} s needs more than \
+                 the {SAMPLES} samples a measurement holds (the period must be at least {:.3e} s)",
+                tf / (SAMPLES - 2) as f64
+            ),
+            e => e.to_string(),
+        })
 }
 
 /// The learner in use (boxed: they hold fixed-capacity work space).
@@ -245,7 +318,7 @@ pub enum Event<'a> {
 pub struct SessionOptions {
     /// Stop after this many trials in all (resumed ones included).
     pub trials: usize,
-    /// Attempts per trial before the session stops.
+    /// Attempts per trial (at least one) before the session stops.
     pub retries: usize,
     /// Where to save the state after every trial.
     pub state: Option<PathBuf>,
@@ -402,6 +475,10 @@ pub fn run_session(
     'trials: while learner.state().trial < options.trials && !learner.state().converged {
         let trial = learner.state().trial;
         let schedule = learner.next_schedule();
+        // Bounded before it runs: a schedule (from a state file, say) whose
+        // measurement cannot fit is refused, not retried.
+        check_samples(&schedule, experiment.period)
+            .map_err(|e| CliError::State(format!("trial {trial}: {e}")))?;
         for attempt in 0..options.retries.max(1) {
             let result = match plant.run(trial, &schedule, &mut measurement) {
                 // The plant cannot execute this schedule or setup at all.
@@ -436,14 +513,16 @@ pub fn run_session(
                 }
             }
         }
+        let attempts = options.retries.max(1);
         return Err(CliError::State(format!(
-            "trial {trial} failed {} times (last: {}); state saved{}",
-            options.retries.max(1),
+            "trial {trial} failed {} (last: {}); {}",
+            if attempts == 1 {
+                "its only attempt".to_string()
+            } else {
+                format!("all {attempts} attempts")
+            },
             failures.last().map_or("", |f| f.reason.as_str()),
-            options
-                .state
-                .as_ref()
-                .map_or(String::new(), |p| format!(" to {}", p.display()))
+            saved_where(options.state.as_deref(), trial)
         )));
     }
     // Table 1.

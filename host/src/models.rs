@@ -108,8 +108,23 @@ fn unknown(model: ModelName, name: &str, known: &[(&'static str, f64)]) -> CliEr
     ))
 }
 
-/// The last value given for every name, after checking each name exists.
+/// Refuses a parameter given twice to `flag`.
+pub fn refuse_repeats(flag: &str, params: &[Param]) -> Result<(), CliError> {
+    for (i, p) in params.iter().enumerate() {
+        if let Some(q) = params[..i].iter().find(|q| q.name == p.name) {
+            return Err(CliError::Usage(format!(
+                "{flag} {} is given twice ({} and {}); give each parameter once",
+                p.name, q.value, p.value
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The value given for every name, after checking each name exists and
+/// is given once.
 fn overrides(model: ModelName, params: &[Param]) -> Result<Vec<(&'static str, f64)>, CliError> {
+    refuse_repeats("--param", params)?;
     let (known, _) = describe(model);
     let mut out: Vec<(&'static str, f64)> = Vec::new();
     for p in params {
@@ -131,7 +146,7 @@ fn overrides(model: ModelName, params: &[Param]) -> Result<Vec<(&'static str, f6
 fn acrobot_params(changes: &[(&'static str, f64)]) -> Result<AcrobotParams, CliError> {
     AcrobotParams::nominal()
         .with_all(changes)
-        .map_err(CliError::core("acrobot parameters"))
+        .map_err(CliError::usage("--param"))
 }
 
 /// Builds the model named in `args`.
@@ -151,7 +166,7 @@ pub fn load(args: &ModelArgs) -> Result<Loaded, CliError> {
     Ok(match args.model {
         ModelName::Acrobot => {
             let p = acrobot_params(&changes)?;
-            let model = Acrobot::<f64>::new(p).map_err(CliError::core("acrobot parameters"))?;
+            let model = Acrobot::<f64>::new(p).map_err(CliError::usage("--param"))?;
             let params = AcrobotParams::NAMES
                 .iter()
                 .map(|&n| (n, p.get(n).unwrap_or(f64::NAN)))
@@ -167,8 +182,7 @@ pub fn load(args: &ModelArgs) -> Result<Loaded, CliError> {
         ModelName::DoubleIntegrator => {
             let u_max = value("u_max");
             Loaded::DoubleIntegrator(Instance {
-                model: DoubleIntegrator::new(u_max)
-                    .map_err(CliError::core("double-integrator parameters"))?,
+                model: DoubleIntegrator::new(u_max).map_err(CliError::usage("--param"))?,
                 x0: SVector::<f64, 2>::new(value("x0_1"), value("x0_2")),
                 xf: SVector::zeros(),
                 params: listed(&defaults),
@@ -178,8 +192,7 @@ pub fn load(args: &ModelArgs) -> Result<Loaded, CliError> {
         ModelName::HarmonicOscillator => {
             let u_max = value("u_max");
             Loaded::HarmonicOscillator(Instance {
-                model: HarmonicOscillator::new(u_max)
-                    .map_err(CliError::core("harmonic-oscillator parameters"))?,
+                model: HarmonicOscillator::new(u_max).map_err(CliError::usage("--param"))?,
                 x0: SVector::<f64, 2>::new(value("x0_1"), value("x0_2")),
                 xf: SVector::zeros(),
                 params: listed(&defaults),
@@ -189,8 +202,7 @@ pub fn load(args: &ModelArgs) -> Result<Loaded, CliError> {
         ModelName::PlanarDoubleIntegrator => {
             let (b1, b2) = (value("b1"), value("b2"));
             Loaded::PlanarDoubleIntegrator(Instance {
-                model: PlanarDoubleIntegrator::new(b1, b2)
-                    .map_err(CliError::core("planar-double-integrator parameters"))?,
+                model: PlanarDoubleIntegrator::new(b1, b2).map_err(CliError::usage("--param"))?,
                 x0: SVector::<f64, 4>::new(value("p1"), value("v1"), value("p2"), value("v2")),
                 xf: SVector::zeros(),
                 params: listed(&defaults),

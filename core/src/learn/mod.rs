@@ -95,9 +95,11 @@ impl LearnSettings {
             });
         }
         if let JacobianSource::Perturbation { step } = self.jacobian {
-            if !(step.is_finite() && step > 0.0) {
+            // A forward difference of one interval: a step of a second or
+            // more is no derivative, and a huge one a trial without end.
+            if !(step.is_finite() && step > 0.0 && step <= 1.0) {
                 return Err(Error::InvalidSettings {
-                    reason: "perturbation step must be positive",
+                    reason: "perturbation step must be in (0, 1] s",
                 });
             }
         }

@@ -8,7 +8,7 @@ use nalgebra::SVector;
 use super::measurement::Measurement;
 use crate::integrate::{Dopri5, Sensitivity, Tolerances};
 use crate::schedule::Schedule;
-use crate::trajectory::simulate_sampled;
+use crate::trajectory::{sample_count, simulate_sampled};
 use crate::{ControlAffine, Error};
 
 /// Executes a schedule and measures it.
@@ -129,14 +129,17 @@ where
         out: &mut Measurement<N, S>,
     ) -> Result<(), Error> {
         out.clear();
+        let schedule = schedule.normalized();
+        // Refused before anything is integrated: a tiny period or a huge
+        // final time would otherwise integrate up to the capacity first.
+        sample_count(schedule.tf(), self.period, S, "measurement samples")?;
         let mut rng =
             SplitMix64::new(self.seed ^ (trial as u64).wrapping_mul(0xD1B5_4A32_D192_ED03));
         let noise = self.noise;
-        let mut overflow = None;
         simulate_sampled::<M, N, R, K>(
             &self.model,
             &self.x0,
-            &schedule.normalized(),
+            &schedule,
             &mut self.integrator,
             Some(self.period),
             &mut |t, x| {
@@ -145,11 +148,9 @@ where
                 } else {
                     *x
                 };
-                if let Err(e) = out.push(t, &measured) {
-                    overflow = Some(e);
-                }
+                out.push(t, &measured)
             },
         )?;
-        overflow.map_or(Ok(()), Err)
+        Ok(())
     }
 }

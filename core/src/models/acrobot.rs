@@ -184,6 +184,9 @@ struct Solved<T> {
     qdd2: T,
 }
 
+/// The largest magnitude of any acrobot parameter (SI units).
+pub const MAX_PARAMETER: f64 = 1e6;
+
 fn invalid(name: &'static str, reason: &'static str) -> Error {
     Error::InvalidParameter { name, reason }
 }
@@ -191,7 +194,8 @@ fn invalid(name: &'static str, reason: &'static str) -> Error {
 impl<T: Real> Acrobot<T> {
     /// Validates the parameters and builds the model.
     ///
-    /// Refuses non-finite values and `m1, m2, l1, l2, u_max ≤ 0` or
+    /// Refuses non-finite values, magnitudes above [`MAX_PARAMETER`],
+    /// `m1, m2, l1, l2, u_max ≤ 0` or
     /// `lc1, lc2, i1, i2 < 0` with [`Error::InvalidParameter`], and a mass
     /// matrix that is not positive definite for every `θ2`
     /// (`b ≤ 0` or `a b − k² ≤ 10⁻¹² (a + b)²`, see the module docs) with
@@ -213,6 +217,11 @@ impl<T: Real> Acrobot<T> {
         for (name, v) in all {
             if !v.is_finite() {
                 return Err(invalid(name, "must be finite"));
+            }
+            // SI units; past this the mass matrix's products overflow or
+            // lose every digit, which would read as "singular".
+            if v.abs() > MAX_PARAMETER {
+                return Err(invalid(name, "must be at most 1e6 in magnitude"));
             }
         }
         for (name, v) in [("m1", p.m1), ("m2", p.m2), ("l1", p.l1), ("l2", p.l2)] {

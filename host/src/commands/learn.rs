@@ -15,23 +15,56 @@ use crate::learning::{
 };
 use crate::output::{compact, emit};
 
+/// `base` with the command line's `--model-param` or `--plant-param`
+/// changes (`flag`); each name at most once, the result a valid acrobot.
 fn params(
     base: AcrobotParams,
     changes: &[Param],
-    what: &'static str,
+    flag: &'static str,
 ) -> Result<AcrobotParams, CliError> {
+    crate::models::refuse_repeats(flag, changes)?;
     let list: Vec<(&str, f64)> = changes.iter().map(|p| (p.name.as_str(), p.value)).collect();
     for p in changes {
         if !AcrobotParams::NAMES.contains(&p.name.as_str()) {
             return Err(CliError::Usage(format!(
-                "unknown {what} parameter '{}' (expected one of: {})",
+                "{flag}: unknown parameter '{}' (expected one of: {})",
                 p.name,
                 AcrobotParams::NAMES.join(", ")
             )));
         }
     }
-    base.with_all(&list).map_err(CliError::core(what))
+    let params = base.with_all(&list).map_err(CliError::usage(flag))?;
+    mintime_core::models::Acrobot::<f64>::new(params).map_err(CliError::usage(flag))?;
+    Ok(params)
 }
+
+/// Refuses the paper learner's flags with `--learner exact`, and
+/// `--perturbation` without `--jacobian perturbation`.
+fn refuse_inapplicable(args: &LearnArgs) -> Result<(), CliError> {
+    if args.learner == LearnerArg::Exact {
+        for (flag, given) in [
+            ("--kr", args.kr.is_some()),
+            ("--kn", args.kn.is_some()),
+            ("--jacobian", args.jacobian.is_some()),
+            ("--perturbation", args.perturbation.is_some()),
+        ] {
+            if given {
+                return Err(CliError::Usage(format!(
+                    "{flag} applies to the paper learner only, not to --learner exact"
+                )));
+            }
+        }
+    }
+    if args.perturbation.is_some() && args.jacobian != Some(JacobianArg::Perturbation) {
+        return Err(CliError::Usage(
+            "--perturbation applies only with --jacobian perturbation".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// `--perturbation`'s default (s).
+pub const DEFAULT_PERTURBATION: f64 = 1e-6;
 
 /// The experiment the arguments describe.
 pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
@@ -39,14 +72,15 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
         LearnerArg::Paper => LearnerKind::Paper,
         LearnerArg::Exact => LearnerKind::Exact,
     };
+    refuse_inapplicable(args)?;
     let mut e = Experiment::paper(learner);
-    e.model = params(e.model, &args.model_params, "model")?;
-    e.plant = params(e.plant, &args.plant_params, "plant")?;
-    e.gains = (args.kr, args.kn);
-    e.jacobian = match args.jacobian {
+    e.model = params(e.model, &args.model_params, "--model-param")?;
+    e.plant = params(e.plant, &args.plant_params, "--plant-param")?;
+    e.gains = (args.kr.unwrap_or(e.gains.0), args.kn.unwrap_or(e.gains.1));
+    e.jacobian = match args.jacobian.unwrap_or(JacobianArg::Model) {
         JacobianArg::Model => JacobianSource::Model,
         JacobianArg::Perturbation => JacobianSource::Perturbation {
-            step: args.perturbation,
+            step: args.perturbation.unwrap_or(DEFAULT_PERTURBATION),
         },
     };
     e.noise = args.noise;
@@ -57,9 +91,14 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
         crate::link::PlantSpec::Qemu { .. } => crate::learning::BOARD_TERMINAL_TOL,
         _ => e.terminal_tol,
     });
+    // Every setting comes from a flag: a refusal is a usage error.
     e.settings()
         .validate()
-        .map_err(CliError::core("learning settings"))?;
+        .map_err(CliError::usage("learning settings"))?;
+    let initial = crate::learning::Sched::from_signed(&e.initial)
+        .map_err(CliError::core("the initial schedule"))?;
+    crate::learning::check_samples(&initial, e.period)
+        .map_err(|m| CliError::Usage(format!("--period {:e}: {m}", args.period)))?;
     Ok(e)
 }
 
@@ -69,7 +108,7 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let mut built = crate::link::build_plant(&args.plant, &args.faults, &experiment)?;
     let options = SessionOptions {
         trials: args.trials,
-        retries: args.retries,
+        retries: args.retries as usize,
         state: args.state.clone(),
     };
     let json = args.output.json;

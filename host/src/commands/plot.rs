@@ -102,6 +102,7 @@ where
             for (i, s) in states.iter_mut().enumerate() {
                 s.push((t, x[i]));
             }
+            Ok(())
         },
     )
     .map_err(CliError::core("simulating for the plots"))?;
