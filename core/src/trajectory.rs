@@ -237,8 +237,9 @@ pub fn sample_count(
     // Samples strictly inside: j = 1, 2, … with j·period < end.
     let end = tf - TIE * tf.max(1.0);
     let estimate = end / period;
-    // Beyond every capacity a fixed buffer can have, whatever the rounding.
-    if !(estimate < limit as f64 + 2.0) {
+    // Beyond every capacity a fixed buffer can have, whatever the rounding
+    // (NaN cannot occur: both operands are finite and the period positive).
+    if estimate >= limit as f64 + 2.0 {
         return Err(full);
     }
     let mut inner = libm::floor(estimate.max(0.0)) as usize;
@@ -256,6 +257,11 @@ pub fn sample_count(
     Ok(count)
 }
 
+/// What [`simulate_sampled`] hands each sample `(t, x(t))` to; an error
+/// stops the simulation.
+pub type SampleSink<'a, const N: usize> =
+    dyn FnMut(f64, &SVector<f64, N>) -> Result<(), Error> + 'a;
+
 /// Simulates a schedule from `x0`, calling `sample(t, x)` at `t = 0`, at
 /// every multiple of `period` (when given) and at `T`; the first error
 /// `sample` returns (a full buffer, say) stops the simulation.
@@ -265,7 +271,7 @@ pub fn simulate_sampled<M, const N: usize, const R: usize, const K: usize>(
     schedule: &Schedule<K>,
     integrator: &mut Dopri5,
     period: Option<f64>,
-    sample: &mut dyn FnMut(f64, &SVector<f64, N>) -> Result<(), Error>,
+    sample: &mut SampleSink<'_, N>,
 ) -> Result<Stats, Error>
 where
     M: ControlAffine<f64, N, R>,

@@ -183,12 +183,12 @@ pub const MAX_STATE_BYTES: u64 = 64 << 20;
 fn check_state_path(path: &Path) -> Result<Option<std::fs::Metadata>, CliError> {
     match std::fs::metadata(path) {
         Ok(m) if m.is_file() => Ok(Some(m)),
-        Ok(_) => Err(CliError::State(format!(
+        Ok(_) => Err(CliError::Usage(format!(
             "{} is not a regular file; --state must name a file (it is created if missing)",
             path.display()
         ))),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(e) => Err(CliError::State(format!("reading {}: {e}", path.display()))),
+        Err(e) => Err(CliError::Usage(format!("reading {}: {e}", path.display()))),
     }
 }
 
@@ -207,12 +207,12 @@ pub fn save_state(path: &Path, state: &SavedState) -> Result<(), CliError> {
 pub fn load_state(path: &Path) -> Result<Option<SavedState>, CliError> {
     use std::io::Read;
     let read_error =
-        |e: std::io::Error| CliError::State(format!("reading {}: {e}", path.display()));
+        |e: std::io::Error| CliError::Usage(format!("reading {}: {e}", path.display()));
     let Some(meta) = check_state_path(path)? else {
         return Ok(None);
     };
     let too_big = || {
-        CliError::State(format!(
+        CliError::Usage(format!(
             "{} is larger than {} MiB, the limit of a state file",
             path.display(),
             MAX_STATE_BYTES >> 20
@@ -232,9 +232,9 @@ pub fn load_state(path: &Path) -> Result<Option<SavedState>, CliError> {
         return Err(too_big());
     }
     let state: SavedState = serde_json::from_str(&text)
-        .map_err(|e| CliError::State(format!("{} is not a learning state: {e}", path.display())))?;
+        .map_err(|e| CliError::Usage(format!("{} is not a learning state: {e}", path.display())))?;
     if state.version != STATE_VERSION {
-        return Err(CliError::State(format!(
+        return Err(CliError::Usage(format!(
             "{} has state version {}, expected {STATE_VERSION}",
             path.display(),
             state.version
@@ -252,7 +252,12 @@ pub fn saved_where(state: Option<&Path>, trials: usize) -> String {
             path.display()
         ),
         None => format!(
-            "nothing saved (no --state): the {trials} trials are lost; give --state FILE to make a run resumable"
+            "nothing saved (no --state){}; give --state FILE to make a run resumable",
+            if trials > 0 {
+                format!(": the {trials} trials run are lost")
+            } else {
+                String::new()
+            }
         ),
     }
 }
@@ -311,6 +316,8 @@ pub enum Event<'a> {
     Trial(&'a TrialOutcome),
     /// A trial attempt failed and was not used.
     Failed(&'a FailedTrial),
+    /// The state file now holds this many recorded trials.
+    Saved(usize),
 }
 
 /// How to run a session.
@@ -421,7 +428,7 @@ pub fn run_session(
     };
     let (mut history, mut failures, learner_state) = match saved {
         Some(s) if s.experiment != *experiment => {
-            return Err(CliError::State(format!(
+            return Err(CliError::Usage(format!(
                 "{} belongs to another experiment; remove it or choose another --state",
                 options
                     .state
@@ -453,10 +460,11 @@ pub fn run_session(
     };
     let save = |learner: &AnyLearner,
                 history: &Vec<TrialOutcome>,
-                failures: &Vec<FailedTrial>|
+                failures: &Vec<FailedTrial>,
+                observer: &mut dyn FnMut(&Event)|
      -> Result<(), CliError> {
-        match &options.state {
-            Some(path) => save_state(
+        if let Some(path) = &options.state {
+            save_state(
                 path,
                 &SavedState {
                     version: STATE_VERSION,
@@ -465,11 +473,12 @@ pub fn run_session(
                     history: history.clone(),
                     failures: failures.clone(),
                 },
-            ),
-            None => Ok(()),
+            )?;
+            observer(&Event::Saved(learner.state().trial));
         }
+        Ok(())
     };
-    save(&learner, &history, &failures)?;
+    save(&learner, &history, &failures, observer)?;
     let mut measurement = Box::new(Meas::new());
     let start_trials = learner.state().trial;
     'trials: while learner.state().trial < options.trials && !learner.state().converged {
@@ -498,7 +507,7 @@ pub fn run_session(
                 Ok(outcome) => {
                     observer(&Event::Trial(&outcome));
                     history.push(outcome);
-                    save(&learner, &history, &failures)?;
+                    save(&learner, &history, &failures, observer)?;
                     continue 'trials;
                 }
                 Err(reason) => {
@@ -509,7 +518,7 @@ pub fn run_session(
                     };
                     observer(&Event::Failed(&failed));
                     failures.push(failed);
-                    save(&learner, &history, &failures)?;
+                    save(&learner, &history, &failures, observer)?;
                 }
             }
         }

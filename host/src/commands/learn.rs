@@ -3,6 +3,10 @@
 //! [`crate::learning::run_session`].
 
 use std::io::{IsTerminal, Write};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+
+use indicatif::{ProgressBar, ProgressStyle};
 
 use mintime_core::learn::JacobianSource;
 use mintime_core::model::Parameters;
@@ -102,9 +106,63 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
     Ok(e)
 }
 
+/// Checks `--plot DIR` before the run: the directory is created and must
+/// take a file, so that a run's figures are not lost at its end.
+pub fn check_plot_dir(dir: &std::path::Path) -> Result<(), CliError> {
+    let refuse = |e: std::io::Error| {
+        CliError::Usage(format!(
+            "--plot {}: cannot write figures there: {e}",
+            dir.display()
+        ))
+    };
+    std::fs::create_dir_all(dir).map_err(refuse)?;
+    let probe = dir.join(".mintime-write-test");
+    std::fs::write(&probe, b"").map_err(refuse)?;
+    std::fs::remove_file(&probe).map_err(refuse)
+}
+
+/// On SIGINT (Ctrl-C) or SIGTERM, says where the run's work is and how to
+/// resume, then exits with `128 + signal` (QEMU, if any, dies with us by
+/// its death signal). The state file is always whole: it is replaced by a
+/// rename, so an interruption at any instant leaves the last saved state.
+fn report_signals(
+    state: Option<std::path::PathBuf>,
+    saved: Arc<AtomicUsize>,
+    run: Arc<AtomicUsize>,
+    bar: Option<ProgressBar>,
+) -> Result<(), CliError> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM])
+        .map_err(|e| CliError::State(format!("installing the signal handler: {e}")))?;
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            if let Some(bar) = &bar {
+                bar.abandon();
+            }
+            let name = if signal == SIGINT {
+                "SIGINT"
+            } else {
+                "SIGTERM"
+            };
+            let where_ = match &state {
+                Some(_) => {
+                    crate::learning::saved_where(state.as_deref(), saved.load(Ordering::SeqCst))
+                }
+                None => crate::learning::saved_where(None, run.load(Ordering::SeqCst)),
+            };
+            eprintln!("\nmintime learn: interrupted by {name}; {where_}");
+            std::process::exit(128 + signal);
+        }
+    });
+    Ok(())
+}
+
 /// Runs the subcommand.
 pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let experiment = experiment(args)?;
+    if let Some(dir) = &args.plot {
+        check_plot_dir(dir)?;
+    }
     let mut built = crate::link::build_plant(&args.plant, &args.faults, &experiment)?;
     let options = SessionOptions {
         trials: args.trials,
@@ -113,9 +171,26 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
     };
     let json = args.output.json;
     let mut io_error = None;
-    // A progress bar on the terminal (stderr), whatever stdout is.
-    let bar = std::io::stderr().is_terminal();
+    // A progress bar on the terminal (stderr), whatever stdout is; the
+    // trial lines go above it (`suspend`), never onto its line.
     let trials = args.trials;
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let bar = ProgressBar::new(trials as u64);
+        bar.set_style(
+            ProgressStyle::with_template("[{bar:30}] trial {pos}/{len}  {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("#> "),
+        );
+        bar
+    });
+    let saved = Arc::new(AtomicUsize::new(0));
+    let run_trials = Arc::new(AtomicUsize::new(0));
+    report_signals(
+        args.state.clone(),
+        saved.clone(),
+        run_trials.clone(),
+        bar.clone(),
+    )?;
     let timing = built.timing.clone();
     let qemu = matches!(args.plant, crate::link::PlantSpec::Qemu { .. });
     // The board's timing of the trial just run (a board over a link).
@@ -140,22 +215,28 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
         )
     };
     let mut observer = |event: &Event| {
-        if bar {
-            if let Event::Trial(o) = event {
-                let done = (o.trial + 1).min(trials);
-                let width = 30;
-                let filled = done * width / trials.max(1);
-                eprint!(
-                    "\r[{}{}] trial {done}/{trials}  tf {:.6} s  terminal error {:.2e} ",
-                    "#".repeat(filled),
-                    " ".repeat(width - filled),
-                    o.tf,
-                    o.terminal_error_l1
-                );
-                if o.converged || done == trials {
-                    eprintln!();
+        match event {
+            Event::Saved(n) => {
+                saved.store(*n, Ordering::SeqCst);
+                return;
+            }
+            Event::Trial(o) => {
+                run_trials.fetch_add(1, Ordering::SeqCst);
+                if let Some(bar) = &bar {
+                    bar.set_position(((o.trial + 1) as u64).min(trials as u64));
+                    bar.set_message(format!(
+                        "tf {:.6} s  terminal error {:.2e}",
+                        o.tf, o.terminal_error
+                    ));
                 }
             }
+            Event::Resumed(n) => {
+                saved.store(*n, Ordering::SeqCst);
+                if let Some(bar) = &bar {
+                    bar.set_position((*n as u64).min(trials as u64));
+                }
+            }
+            Event::Failed(_) => {}
         }
         if json {
             return;
@@ -175,33 +256,68 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
                 "trial {:>4}  attempt {} FAILED, not used: {}\n",
                 f.trial, f.attempt, f.reason
             ),
+            Event::Saved(_) => return,
         };
-        if let Err(e) = out.write_all(line.as_bytes()) {
+        let mut write = || out.write_all(line.as_bytes()).and_then(|()| out.flush());
+        let written = match &bar {
+            Some(bar) => bar.suspend(write),
+            None => write(),
+        };
+        if let Err(e) = written {
             io_error.get_or_insert(e);
         }
     };
-    let report = run_session(&experiment, built.plant.as_mut(), &options, &mut observer)?;
+    let session = run_session(&experiment, built.plant.as_mut(), &options, &mut observer);
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+    let report = match session {
+        Ok(report) => report,
+        // A board under QEMU that fails: what QEMU said belongs in the message.
+        Err(CliError::State(message)) => {
+            return Err(CliError::State(
+                match built.qemu.as_mut().and_then(|q| q.diagnostics()) {
+                    Some(d) => format!("{message} ({d})"),
+                    None => message,
+                },
+            ))
+        }
+        Err(e) => return Err(e),
+    };
     if let Some(e) = io_error {
         return Err(CliError::Io(e));
     }
+    let mut figures = Vec::new();
     if let Some(dir) = &args.plot {
-        super::plot::learning_figures(&report.history, dir)?;
+        figures.extend(super::plot::learning_figures(&report.history, dir)?);
         let learned = crate::learning::Sched::from_signed(&report.intervals)
             .map_err(CliError::core("learned schedule"))?;
         let inst = crate::learning::acrobot_instance(experiment.plant)?;
-        super::plot::schedule_figures::<_, 4, 1>(
+        figures.extend(super::plot::schedule_figures::<_, 4, 1>(
             &inst,
             &learned,
             &mintime_core::solver::Settings::default(),
             dir,
             true,
-        )?;
+        )?);
     }
+    let figure_files = |dir: &std::path::Path| -> Vec<String> {
+        figures
+            .iter()
+            .flat_map(|name| ["svg", "png"].map(|ext| dir.join(format!("{name}.{ext}"))))
+            .map(|p| p.display().to_string())
+            .collect()
+    };
     let board = board_summary(&built, &args.plant);
     if json {
         let mut value = serde_json::to_value(&report)?;
-        if let (Some(b), Some(map)) = (&board, value.as_object_mut()) {
-            map.insert("board".into(), serde_json::to_value(b)?);
+        if let Some(map) = value.as_object_mut() {
+            if let Some(b) = &board {
+                map.insert("board".into(), serde_json::to_value(b)?);
+            }
+            if let Some(dir) = &args.plot {
+                map.insert("figures".into(), serde_json::to_value(figure_files(dir))?);
+            }
         }
         writeln!(out, "{value}")?;
         out.flush()?;
@@ -228,6 +344,9 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
             args.plant, s.frames_sent, s.frames_accepted, s.frames_rejected, s.frames_stale,
             s.timeouts, s.resends, s.reconnects, s.runs, s.trials
         )?;
+    }
+    if let (false, Some(dir)) = (json, &args.plot) {
+        writeln!(out, "figures written: {}", figure_files(dir).join(", "))?;
     }
     Ok(())
 }

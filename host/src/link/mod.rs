@@ -176,8 +176,8 @@ pub enum PlantSpec {
     /// (fast: idle guest time is skipped) unless `realtime` (`sleep=on`:
     /// guest time tracks the wall clock, a trial lasts `tf`).
     Qemu {
-        /// The image; `None`: `$MINTIME_FIRMWARE`, else
-        /// `firmware/target/thumbv7em-none-eabihf/release/mintime-firmware`.
+        /// The image; `None`: the first of [`firmware_candidates`] that
+        /// exists (`$MINTIME_FIRMWARE` when set).
         image: Option<String>,
         /// Guest time tracks the wall clock.
         realtime: bool,
@@ -198,10 +198,17 @@ pub fn qemu_instructions(seconds: f64) -> u64 {
     (seconds * QEMU_INSTRUCTIONS_PER_S).round() as u64
 }
 
-/// A QEMU process serving the firmware; killed when dropped.
+/// A QEMU process serving the firmware; killed when dropped, and by the
+/// kernel when mintime dies (`PR_SET_PDEATHSIG`), so that no kill leaves
+/// it running.
 pub struct QemuBoard {
     child: std::process::Child,
+    /// The last [`QEMU_STDERR_KEEP`] bytes QEMU wrote to its stderr.
+    stderr: std::sync::Arc<std::sync::Mutex<Vec<u8>>>,
 }
+
+/// How much of QEMU's stderr is kept to show when the board fails (bytes).
+pub const QEMU_STDERR_KEEP: usize = 4096;
 
 impl Drop for QemuBoard {
     fn drop(&mut self) {
@@ -210,22 +217,80 @@ impl Drop for QemuBoard {
     }
 }
 
+/// Where `--plant qemu` looks for the image when none is given, in order:
+/// `$MINTIME_FIRMWARE`; the firmware build beside the workspace the
+/// running executable belongs to (`…/target/release/mintime` →
+/// `…/firmware/target/…`); the one of the workspace mintime was built in;
+/// and the path relative to the current directory.
+pub fn firmware_candidates() -> Vec<std::path::PathBuf> {
+    use std::path::{Path, PathBuf};
+    const IMAGE: &str = "firmware/target/thumbv7em-none-eabihf/release/mintime-firmware";
+    let mut out = Vec::new();
+    if let Some(p) = std::env::var_os("MINTIME_FIRMWARE") {
+        out.push(PathBuf::from(p));
+        return out;
+    }
+    if let Ok(exe) = std::env::current_exe() {
+        // target/<profile>/mintime, or target/<profile>/deps/… for tests.
+        for root in exe.ancestors().skip(1).take(4) {
+            if root.join("Cargo.toml").is_file() {
+                out.push(root.join(IMAGE));
+                break;
+            }
+        }
+    }
+    let built_in = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(IMAGE);
+    out.push(built_in);
+    out.push(PathBuf::from(IMAGE));
+    out.dedup();
+    out
+}
+
+/// The image `--plant qemu` runs: `image` when given, else the first of
+/// [`firmware_candidates`] that exists.
+pub fn resolve_firmware(image: Option<&str>) -> io::Result<std::path::PathBuf> {
+    if let Some(image) = image {
+        let path = std::path::PathBuf::from(image);
+        return if path.is_file() {
+            Ok(path)
+        } else {
+            Err(io::Error::new(
+                io::ErrorKind::NotFound,
+                format!("no firmware image at {image}"),
+            ))
+        };
+    }
+    let candidates = firmware_candidates();
+    if let Some(found) = candidates.iter().find(|p| p.is_file()) {
+        return Ok(found.clone());
+    }
+    let tried: Vec<String> = candidates.iter().map(|p| p.display().to_string()).collect();
+    Err(io::Error::new(
+        io::ErrorKind::NotFound,
+        format!(
+            "no firmware image (looked at {}{}); build it with `cd firmware && cargo build --release`, or name it with qemu:IMAGE or MINTIME_FIRMWARE=IMAGE",
+            tried.join(", "),
+            if std::env::var_os("MINTIME_FIRMWARE").is_some() {
+                ", from MINTIME_FIRMWARE"
+            } else {
+                ""
+            }
+        ),
+    ))
+}
+
 impl QemuBoard {
     /// Starts QEMU with `image` and its UART0 on a free loopback port;
     /// returns the process and the port.
-    pub fn start(image: &str, realtime: bool) -> io::Result<(Self, u16)> {
-        if !std::path::Path::new(image).is_file() {
-            return Err(io::Error::new(
-                io::ErrorKind::NotFound,
-                format!(
-                    "no firmware image at {image} (build it: cd firmware && cargo build --release)"
-                ),
-            ));
-        }
+    pub fn start(image: &std::path::Path, realtime: bool) -> io::Result<(Self, u16)> {
+        use std::io::Read;
+        use std::os::unix::process::CommandExt;
         let port = std::net::TcpListener::bind("127.0.0.1:0")?
             .local_addr()?
             .port();
-        let child = std::process::Command::new("qemu-system-arm")
+        let parent = std::process::id();
+        let mut command = std::process::Command::new("qemu-system-arm");
+        command
             .args(["-machine", "mps2-an386", "-cpu", "cortex-m4"])
             .args([
                 "-icount",
@@ -242,10 +307,58 @@ impl QemuBoard {
             .arg(image)
             .stdin(std::process::Stdio::null())
             .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped());
+        // SAFETY: the closure runs in the forked child before exec and
+        // calls only async-signal-safe functions (prctl, getppid).
+        unsafe {
+            command.pre_exec(move || {
+                // The child is killed when the thread that forked it (the
+                // main thread) ends, however mintime ends.
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                    return Err(io::Error::last_os_error());
+                }
+                // The parent may have died before the prctl took effect.
+                if libc::getppid() as u32 != parent {
+                    return Err(io::Error::other("mintime exited while QEMU started"));
+                }
+                Ok(())
+            });
+        }
+        let mut child = command
             .spawn()
             .map_err(|e| io::Error::new(e.kind(), format!("starting qemu-system-arm: {e}")))?;
-        Ok((Self { child }, port))
+        let stderr = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        if let Some(mut pipe) = child.stderr.take() {
+            let keep = stderr.clone();
+            std::thread::spawn(move || {
+                let mut buf = [0u8; 512];
+                while let Ok(n @ 1..) = pipe.read(&mut buf) {
+                    let mut kept = keep.lock().unwrap_or_else(|e| e.into_inner());
+                    kept.extend_from_slice(&buf[..n]);
+                    let excess = kept.len().saturating_sub(QEMU_STDERR_KEEP);
+                    kept.drain(..excess);
+                }
+            });
+        }
+        Ok((Self { child, stderr }, port))
+    }
+
+    /// What QEMU wrote to its stderr (the last [`QEMU_STDERR_KEEP`]
+    /// bytes), and its exit status if it has exited: for the message of a
+    /// failed run.
+    pub fn diagnostics(&mut self) -> Option<String> {
+        let exited = self.child.try_wait().ok().flatten();
+        let text = String::from_utf8_lossy(&self.stderr.lock().unwrap_or_else(|e| e.into_inner()))
+            .trim()
+            .replace('\n', " | ");
+        match (exited, text.is_empty()) {
+            (None, true) => None,
+            (Some(status), true) => Some(format!(
+                "QEMU exited ({status}) and wrote nothing to stderr"
+            )),
+            (None, false) => Some(format!("QEMU's stderr: {text}")),
+            (Some(status), false) => Some(format!("QEMU exited ({status}); its stderr: {text}")),
+        }
     }
 }
 
@@ -519,12 +632,9 @@ pub fn build_plant(
             boxed(LinkPlant::new(Box::new(link), setup, LinkOptions::serial()))
         }
         PlantSpec::Qemu { image, realtime } => {
-            let image = image.clone().unwrap_or_else(|| {
-                std::env::var("MINTIME_FIRMWARE").unwrap_or_else(|_| {
-                    "firmware/target/thumbv7em-none-eabihf/release/mintime-firmware".into()
-                })
-            });
-            let (qemu, port) =
+            let image = resolve_firmware(image.as_deref())
+                .map_err(|e| CliError::Usage(format!("--plant qemu: {e}")))?;
+            let (mut qemu, port) =
                 QemuBoard::start(&image, *realtime).map_err(|e| link_error("starting QEMU", e))?;
             // QEMU opens its server socket a moment after it starts.
             let addr = format!("127.0.0.1:{port}");
@@ -538,8 +648,13 @@ pub fn build_plant(
                     Err(_) => std::thread::sleep(std::time::Duration::from_millis(50)),
                 }
             }
-            let link = link
-                .ok_or_else(|| CliError::State(format!("QEMU did not open {addr} within 5 s")))?;
+            let link = link.ok_or_else(|| {
+                CliError::State(format!(
+                    "QEMU did not open {addr} within 5 s{}",
+                    qemu.diagnostics()
+                        .map_or(String::new(), |d| format!(" ({d})"))
+                ))
+            })?;
             let mut built = boxed(LinkPlant::new(Box::new(link), setup, LinkOptions::serial()));
             built.qemu = Some(qemu);
             built
