@@ -15,6 +15,12 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
+/* The version of the library this header was generated for (mintime-ffi's
+ * version in Cargo); mintime_version() returns MINTIME_VERSION at run time. */
+#define MINTIME_VERSION "0.1.0"
+#define MINTIME_VERSION_MAJOR 0
+#define MINTIME_VERSION_MINOR 1
+#define MINTIME_VERSION_PATCH 0
 
 /**
  * Largest number of states of a user plant.
@@ -35,6 +41,17 @@
  * Largest number of samples of one measured trial.
  */
 #define MINTIME_MAX_SAMPLES 8192
+
+/**
+ * Size in bytes of the stack that the solver and learner calls
+ * (`mintime_solve`, `mintime_solve_verified`, `mintime_check`,
+ * `mintime_learner_new`, `mintime_learner_record`,
+ * `mintime_plant_new_simulated`, `mintime_plant_run`) run on: allocated
+ * for each call on the heap (with a guard page), on the calling thread,
+ * and freed when the call returns. The user plant's callbacks run on it
+ * too.
+ */
+#define MINTIME_WORK_STACK_SIZE (4 << 20)
 
 /**
  * The outcome of a call. The values are fixed: new codes are only ever
@@ -83,7 +100,7 @@ enum mintime_status
   MINTIME_STATUS_UNSUPPORTED = 7,
   /**
    * The information was not computed (the Pontryagin report of a plain
-   * solve).
+   * solve; the callback code when the last failure was not a callback's).
    */
   MINTIME_STATUS_UNAVAILABLE = 8,
   /**
@@ -107,7 +124,8 @@ enum mintime_status
    */
   MINTIME_STATUS_CAPACITY = 13,
   /**
-   * A user callback returned non-zero (the message has its code).
+   * A user callback returned non-zero (the code is in the message and
+   * from `mintime_last_error_callback_code`).
    */
   MINTIME_STATUS_MODEL_CALLBACK = 14,
   /**
@@ -444,6 +462,20 @@ mintime_status mintime_last_error(char *buf, size_t cap, size_t *len);
 mintime_status mintime_last_error_status(void);
 
 /**
+ * Writes the code that a user plant's callback returned, when the calling
+ * thread's last failure is `MINTIME_STATUS_MODEL_CALLBACK` (the non-zero
+ * `int` the callback returned, unchanged). Otherwise returns
+ * `MINTIME_STATUS_UNAVAILABLE` and leaves `*code` alone; a NULL `code` is
+ * `MINTIME_STATUS_NULL_ARGUMENT`. Never changes the last error, whatever
+ * it returns.
+ *
+ * # Safety
+ *
+ * `code` is NULL or writable.
+ */
+mintime_status mintime_last_error_callback_code(int *code);
+
+/**
  * The C name of a status code (`"MINTIME_STATUS_NON_FINITE"`), a static
  * NUL-terminated string; `"MINTIME_STATUS_UNKNOWN"` for a value that is
  * not a code. Never NULL.
@@ -742,8 +774,9 @@ mintime_status mintime_schedule_signed(const struct mintime_schedule *schedule,
                                        size_t *len);
 
 /**
- * Writes the input vector at time `t ≥ 0` (`u_len ≥` the schedule's
- * inputs; that many values are written). At a switching instant the later
+ * Writes the input vector at time `t ≥ 0` into `u` (`u_len` values, the
+ * schedule's number of inputs; another length is
+ * `MINTIME_STATUS_DIMENSION_MISMATCH`). At a switching instant the later
  * interval wins; at and after `tf`, the last interval's input.
  * Allocation-free: suitable for a control loop.
  *
@@ -758,7 +791,8 @@ mintime_status mintime_schedule_input_at(const struct mintime_schedule *schedule
 
 /**
  * Writes the input vector of tick `tick` of a loop with period `period`
- * (`> 0`): tick `k` covers `[kT, (k+1)T)` and takes the input at
+ * (`> 0`) into `u` (`u_len` values, as [`mintime_schedule_input_at`]):
+ * tick `k` covers `[kT, (k+1)T)` and takes the input at
  * `t = (double)k * T`, so a switch takes effect on the first tick whose
  * start is `≥` the switch instant.
  *

@@ -5,7 +5,7 @@
 //! thread's last error; [`mintime_last_error`] copies it out.
 
 use std::cell::RefCell;
-use std::ffi::{c_char, CStr};
+use std::ffi::{c_char, c_int, CStr};
 
 use mintime_core::Error;
 
@@ -37,7 +37,7 @@ pub enum mintime_status {
     /// plant, the exact learner on a user plant).
     Unsupported = 7,
     /// The information was not computed (the Pontryagin report of a plain
-    /// solve).
+    /// solve; the callback code when the last failure was not a callback's).
     Unavailable = 8,
     /// An unknown model parameter name.
     UnknownParameter = 9,
@@ -49,7 +49,8 @@ pub enum mintime_status {
     InvalidSchedule = 12,
     /// A fixed capacity (intervals, samples) would overflow.
     Capacity = 13,
-    /// A user callback returned non-zero (the message has its code).
+    /// A user callback returned non-zero (the code is in the message and
+    /// from `mintime_last_error_callback_code`).
     ModelCallback = 14,
     /// The integrator failed (step size underflow, step budget exceeded).
     IntegrationFailed = 15,
@@ -138,16 +139,35 @@ pub(crate) fn status_of(error: &Error) -> mintime_status {
     }
 }
 
+/// The thread's last failure.
+struct LastError {
+    status: mintime_status,
+    message: String,
+    /// The user callback's code of a `MINTIME_STATUS_MODEL_CALLBACK` failure.
+    callback_code: Option<c_int>,
+}
+
 thread_local! {
-    static LAST_ERROR: RefCell<(mintime_status, String)> =
-        const { RefCell::new((mintime_status::Ok, String::new())) };
+    static LAST_ERROR: RefCell<LastError> = const {
+        RefCell::new(LastError {
+            status: mintime_status::Ok,
+            message: String::new(),
+            callback_code: None,
+        })
+    };
 }
 
 /// Stores a failure as the thread's last error.
 pub(crate) fn set_last_error(function: &str, failure: &Failure) {
     let mut message = format!("{function}: {}", failure.message);
     message.retain(|c| c != '\0');
-    LAST_ERROR.with(|last| *last.borrow_mut() = (failure.status, message));
+    LAST_ERROR.with(|last| {
+        *last.borrow_mut() = LastError {
+            status: failure.status,
+            message,
+            callback_code: failure.callback_code,
+        }
+    });
 }
 
 /// Copies the calling thread's last error message, NUL-terminated, into
@@ -173,7 +193,7 @@ pub unsafe extern "C" fn mintime_last_error(
         let len = ffi::out(len, "len").map_err(|f| f.status)?;
         LAST_ERROR.with(|last| {
             let last = last.borrow();
-            let bytes = last.1.as_bytes();
+            let bytes = last.message.as_bytes();
             let needed = bytes.len() + 1;
             if buf.is_null() && cap == 0 {
                 len.write(needed);
@@ -208,8 +228,38 @@ pub unsafe extern "C" fn mintime_last_error(
 /// when none has failed yet). Never changes the last error.
 #[no_mangle]
 pub extern "C" fn mintime_last_error_status() -> mintime_status {
-    std::panic::catch_unwind(|| LAST_ERROR.with(|last| last.borrow().0))
+    std::panic::catch_unwind(|| LAST_ERROR.with(|last| last.borrow().status))
         .unwrap_or(mintime_status::Panic)
+}
+
+/// Writes the code that a user plant's callback returned, when the calling
+/// thread's last failure is `MINTIME_STATUS_MODEL_CALLBACK` (the non-zero
+/// `int` the callback returned, unchanged). Otherwise returns
+/// `MINTIME_STATUS_UNAVAILABLE` and leaves `*code` alone; a NULL `code` is
+/// `MINTIME_STATUS_NULL_ARGUMENT`. Never changes the last error, whatever
+/// it returns.
+///
+/// # Safety
+///
+/// `code` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn mintime_last_error_callback_code(code: *mut c_int) -> mintime_status {
+    let body = || -> Result<(), mintime_status> {
+        let out = ffi::out(code, "code").map_err(|f| f.status)?;
+        let last = LAST_ERROR.with(|last| last.borrow().callback_code);
+        match last {
+            Some(c) => {
+                out.write(c);
+                Ok(())
+            }
+            None => Err(mintime_status::Unavailable),
+        }
+    };
+    match std::panic::catch_unwind(body) {
+        Ok(Ok(())) => mintime_status::Ok,
+        Ok(Err(status)) => status,
+        Err(_) => mintime_status::Panic,
+    }
 }
 
 /// The C name of a status code (`"MINTIME_STATUS_NON_FINITE"`), a static

@@ -1,7 +1,7 @@
 //! The boundary: the panic guard, handle casts, and checked views of the
 //! caller's pointers (rustls-ffi's `ffi.rs` and `panic.rs`).
 
-use std::ffi::{c_char, CStr};
+use std::ffi::{c_char, c_int, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use mintime_core::Error;
@@ -13,6 +13,8 @@ use crate::error::{mintime_status, set_last_error, status_of};
 pub(crate) struct Failure {
     pub status: mintime_status,
     pub message: String,
+    /// The code a user callback returned (`MINTIME_STATUS_MODEL_CALLBACK`).
+    pub callback_code: Option<c_int>,
 }
 
 impl Failure {
@@ -20,13 +22,18 @@ impl Failure {
         Self {
             status,
             message: message.into(),
+            callback_code: None,
         }
     }
 }
 
 impl From<Error> for Failure {
     fn from(error: Error) -> Self {
-        Self::new(status_of(&error), error.to_string())
+        let mut failure = Self::new(status_of(&error), error.to_string());
+        if let Error::Model { code } = error {
+            failure.callback_code = Some(code);
+        }
+        failure
     }
 }
 
@@ -56,6 +63,20 @@ pub(crate) fn boundary(
     // Storing the message cannot panic in practice; guard it all the same.
     let _ = catch_unwind(AssertUnwindSafe(|| set_last_error(function, &failure)));
     failure.status
+}
+
+/// As [`boundary`], with `body` on a stack of [`crate::MINTIME_WORK_STACK_SIZE`]
+/// bytes allocated for the call (with a guard page) and freed after it, on
+/// the calling thread: the solver's and learners' working memory is not on
+/// the caller's stack. A panic on that stack is carried back and caught as
+/// in [`boundary`].
+pub(crate) fn boundary_on_work_stack(
+    function: &'static str,
+    body: impl FnOnce() -> Result<()>,
+) -> mintime_status {
+    boundary(function, || {
+        stacker::grow(crate::MINTIME_WORK_STACK_SIZE, body)
+    })
 }
 
 /// Runs a body that returns nothing (the `_free` functions).
@@ -202,7 +223,20 @@ pub(crate) unsafe fn finite_slice<'a>(
     Ok(values)
 }
 
-/// Checks every value is finite.
+/// Checks scalar arguments, `(name, value)`, are finite; the message names
+/// the first that is not (`` `k_n` is NaN ``).
+pub(crate) fn finite_args(args: &[(&str, f64)]) -> Result<()> {
+    match args.iter().find(|(_, v)| !v.is_finite()) {
+        None => Ok(()),
+        Some((name, v)) => Err(Failure::new(
+            mintime_status::NonFinite,
+            format!("`{name}` is {v}"),
+        )),
+    }
+}
+
+/// Checks every value of the array `what` is finite; the message names the
+/// element (`` `x0[2]` is NaN ``).
 pub(crate) fn finite(values: &[f64], what: &str) -> Result<()> {
     match values.iter().position(|v| !v.is_finite()) {
         None => Ok(()),

@@ -254,7 +254,7 @@ pub unsafe extern "C" fn mintime_learner_new(
     settings: *const mintime_settings,
     out: *mut *mut mintime_learner,
 ) -> mintime_status {
-    ffi::boundary("mintime_learner_new", || {
+    ffi::boundary_on_work_stack("mintime_learner_new", || {
         let out = ffi::out(out, "out")?;
         // SAFETY: forwarded contract.
         let model = *unsafe { ffi::borrow(model, "model") }?;
@@ -378,7 +378,7 @@ pub unsafe extern "C" fn mintime_learner_record(
     states_len: usize,
     outcome: *mut mintime_trial_outcome,
 ) -> mintime_status {
-    ffi::boundary("mintime_learner_record", || {
+    ffi::boundary_on_work_stack("mintime_learner_record", || {
         // SAFETY: forwarded contract.
         let l = unsafe { ffi::borrow_mut(learner, "learner") }?;
         let outcome = ffi::out_opt(outcome, "outcome")?;

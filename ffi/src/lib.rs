@@ -101,6 +101,15 @@ pub const MINTIME_MAX_INTERVALS: usize = 32;
 /// Largest number of samples of one measured trial.
 pub const MINTIME_MAX_SAMPLES: usize = 8192;
 
+/// Size in bytes of the stack that the solver and learner calls
+/// (`mintime_solve`, `mintime_solve_verified`, `mintime_check`,
+/// `mintime_learner_new`, `mintime_learner_record`,
+/// `mintime_plant_new_simulated`, `mintime_plant_run`) run on: allocated
+/// for each call on the heap (with a guard page), on the calling thread,
+/// and freed when the call returns. The user plant's callbacks run on it
+/// too.
+pub const MINTIME_WORK_STACK_SIZE: usize = 4 << 20;
+
 /// Schedule capacity of the core's generic types.
 pub(crate) const K: usize = MINTIME_MAX_INTERVALS;
 /// Measurement capacity of the core's generic types.

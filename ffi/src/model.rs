@@ -338,7 +338,7 @@ pub unsafe extern "C" fn mintime_model_set_param(
         let model = unsafe { ffi::borrow_mut(model, "model") }?;
         // SAFETY: forwarded contract.
         let name = unsafe { ffi::str_arg(name, "name") }?;
-        ffi::finite(&[value], "value")?;
+        ffi::finite_args(&[("value", value)])?;
         let acrobot = acrobot_mut(model)?;
         let params = acrobot.params().with(name, value).map_err(|e| match e {
             Error::UnknownParameter => Failure::new(

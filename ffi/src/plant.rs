@@ -105,7 +105,7 @@ pub unsafe extern "C" fn mintime_plant_new_simulated(
     seed: u64,
     out: *mut *mut mintime_plant,
 ) -> mintime_status {
-    ffi::boundary("mintime_plant_new_simulated", || {
+    ffi::boundary_on_work_stack("mintime_plant_new_simulated", || {
         let out = ffi::out(out, "out")?;
         // SAFETY: forwarded contract.
         let model = *unsafe { ffi::borrow(model, "model") }?;
@@ -114,7 +114,7 @@ pub unsafe extern "C" fn mintime_plant_new_simulated(
         // SAFETY: forwarded contract.
         let x0s = unsafe { ffi::finite_slice(x0, n_states, "x0") }?;
         crate::schedule::check_period(period)?;
-        ffi::finite(&[noise], "noise")?;
+        ffi::finite_args(&[("noise", noise)])?;
         if noise < 0.0 {
             return Err(ffi::invalid(format!("noise = {noise} is negative")));
         }
@@ -165,7 +165,7 @@ pub unsafe extern "C" fn mintime_plant_run(
     cap: usize,
     n_samples: *mut usize,
 ) -> mintime_status {
-    ffi::boundary("mintime_plant_run", || {
+    ffi::boundary_on_work_stack("mintime_plant_run", || {
         // SAFETY: forwarded contract.
         let p = unsafe { ffi::borrow_mut(plant, "plant") }?;
         // SAFETY: forwarded contract.

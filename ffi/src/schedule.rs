@@ -258,22 +258,27 @@ pub unsafe extern "C" fn mintime_schedule_signed(
     })
 }
 
-/// The caller's input vector, checked to hold the schedule's inputs.
+/// The caller's input vector, checked to be as long as the schedule has
+/// inputs (`MINTIME_STATUS_DIMENSION_MISMATCH` otherwise).
 ///
 /// # Safety
 ///
 /// `u` is NULL or holds `u_len` doubles for `'a`.
 unsafe fn check_u<'a>(s: &ScheduleData, u: *mut f64, u_len: usize) -> Result<&'a mut [f64]> {
     let r = s.schedule.inputs();
-    if u_len < r {
-        return Err(ffi::too_small("u", u_len, r));
+    if u_len != r {
+        return Err(Failure::new(
+            mintime_status::DimensionMismatch,
+            format!("`u_len` is {u_len}, the schedule has {r} inputs"),
+        ));
     }
-    // SAFETY: `u` holds `u_len ≥ r` doubles (contract).
+    // SAFETY: `u` holds `u_len = r` doubles (contract).
     unsafe { ffi::slice_mut(u, r, "u") }
 }
 
-/// Writes the input vector at time `t ≥ 0` (`u_len ≥` the schedule's
-/// inputs; that many values are written). At a switching instant the later
+/// Writes the input vector at time `t ≥ 0` into `u` (`u_len` values, the
+/// schedule's number of inputs; another length is
+/// `MINTIME_STATUS_DIMENSION_MISMATCH`). At a switching instant the later
 /// interval wins; at and after `tf`, the last interval's input.
 /// Allocation-free: suitable for a control loop.
 ///
@@ -290,7 +295,7 @@ pub unsafe extern "C" fn mintime_schedule_input_at(
     ffi::boundary("mintime_schedule_input_at", || {
         // SAFETY: forwarded contract.
         let s = unsafe { ffi::borrow(schedule, "schedule") }?;
-        ffi::finite(&[t], "t")?;
+        ffi::finite_args(&[("t", t)])?;
         if t < 0.0 {
             return Err(ffi::invalid(format!("t = {t} is negative")));
         }
@@ -302,7 +307,8 @@ pub unsafe extern "C" fn mintime_schedule_input_at(
 }
 
 /// Writes the input vector of tick `tick` of a loop with period `period`
-/// (`> 0`): tick `k` covers `[kT, (k+1)T)` and takes the input at
+/// (`> 0`) into `u` (`u_len` values, as [`mintime_schedule_input_at`]):
+/// tick `k` covers `[kT, (k+1)T)` and takes the input at
 /// `t = (double)k * T`, so a switch takes effect on the first tick whose
 /// start is `≥` the switch instant.
 ///
@@ -322,7 +328,7 @@ pub unsafe extern "C" fn mintime_schedule_input_at_tick(
         let s = unsafe { ffi::borrow(schedule, "schedule") }?;
         check_period(period)?;
         let t = tick as f64 * period;
-        ffi::finite(&[t], "tick * period")?;
+        ffi::finite_args(&[("tick * period", t)])?;
         // SAFETY: forwarded contract.
         let dst = unsafe { check_u(s, u, u_len) }?;
         s.input_at(t, dst);
@@ -331,7 +337,7 @@ pub unsafe extern "C" fn mintime_schedule_input_at_tick(
 }
 
 pub(crate) fn check_period(period: f64) -> Result<()> {
-    ffi::finite(&[period], "period")?;
+    ffi::finite_args(&[("period", period)])?;
     if period <= 0.0 {
         return Err(ffi::invalid(format!("period = {period} must be positive")));
     }

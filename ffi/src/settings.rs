@@ -143,7 +143,7 @@ pub unsafe extern "C" fn mintime_settings_set_gains(
     // SAFETY: forwarded contract.
     unsafe {
         update("mintime_settings_set_gains", settings, |s| {
-            ffi::finite(&[k_r, k_n], "gains")?;
+            ffi::finite_args(&[("k_r", k_r), ("k_n", k_n)])?;
             s.gains = (k_r, k_n);
             if let Strategy::Paper { .. } = s.solver.strategy {
                 s.solver.strategy = Strategy::Paper { k_r, k_n };
@@ -170,7 +170,7 @@ pub unsafe extern "C" fn mintime_settings_set_integrator_tolerances(
             "mintime_settings_set_integrator_tolerances",
             settings,
             |s| {
-                ffi::finite(&[rtol, atol], "tolerances")?;
+                ffi::finite_args(&[("rtol", rtol), ("atol", atol)])?;
                 s.solver.tolerances.rtol = rtol;
                 s.solver.tolerances.atol = atol;
                 Ok(())
@@ -194,7 +194,10 @@ pub unsafe extern "C" fn mintime_settings_set_solver_tolerances(
     // SAFETY: forwarded contract.
     unsafe {
         update("mintime_settings_set_solver_tolerances", settings, |s| {
-            ffi::finite(&[feasibility_tol, optimality_tol], "tolerances")?;
+            ffi::finite_args(&[
+                ("feasibility_tol", feasibility_tol),
+                ("optimality_tol", optimality_tol),
+            ])?;
             s.solver.feasibility_tol = feasibility_tol;
             s.solver.optimality_tol = optimality_tol;
             Ok(())
@@ -256,7 +259,7 @@ pub unsafe extern "C" fn mintime_settings_set_learn_tolerances(
     // SAFETY: forwarded contract.
     unsafe {
         update("mintime_settings_set_learn_tolerances", settings, |s| {
-            ffi::finite(&[terminal_tol, step_tol], "tolerances")?;
+            ffi::finite_args(&[("terminal_tol", terminal_tol), ("step_tol", step_tol)])?;
             s.terminal_tol = terminal_tol;
             s.step_tol = step_tol;
             Ok(())

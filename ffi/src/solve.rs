@@ -256,7 +256,7 @@ unsafe fn solve_common(
     settings: *const mintime_settings,
     out: *mut *mut mintime_solution,
 ) -> mintime_status {
-    ffi::boundary(function, || {
+    ffi::boundary_on_work_stack(function, || {
         let out = ffi::out(out, "out")?;
         // SAFETY: forwarded contract.
         let args = unsafe { problem_args(model, x0, xf, n_states, initial, "initial") }?;
@@ -476,7 +476,7 @@ pub unsafe extern "C" fn mintime_check(
     settings: *const mintime_settings,
     summary: *mut mintime_pmp_summary,
 ) -> mintime_status {
-    ffi::boundary("mintime_check", || {
+    ffi::boundary_on_work_stack("mintime_check", || {
         let out = ffi::out(summary, "summary")?;
         // SAFETY: forwarded contract.
         let args = unsafe { problem_args(model, x0, xf, n_states, schedule, "schedule") }?;

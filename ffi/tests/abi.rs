@@ -545,3 +545,230 @@ fn out_parameters_are_written_only_on_success_and_the_error_is_per_thread() {
         mintime_schedule_free(sched);
     }
 }
+
+// ---- stack, version, messages -------------------------------------------------
+
+/// Runs `f` on a thread with a 64 KiB stack (a stack overflow aborts the
+/// test process, which fails the test).
+fn on_64_kib_stack<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> T {
+    std::thread::Builder::new()
+        .stack_size(64 * 1024)
+        .spawn(f)
+        .unwrap()
+        .join()
+        .unwrap()
+}
+
+#[test]
+fn solves_and_the_exact_learning_loop_run_on_a_64_kib_thread_stack() {
+    let (tf, trials) = on_64_kib_stack(|| abi_learned_tf(mintime_learner_kind::Exact as u32, 30));
+    let (rust, rust_trials) = rust_learned_tf(Kind::Exact);
+    assert!((tf - rust).abs() <= 1e-9, "{tf} vs {rust}");
+    assert_eq!(trials, rust_trials);
+    let pmp = on_64_kib_stack(|| {
+        let mut guess = [0.0; MINTIME_MAX_INTERVALS];
+        let (mut n, mut model, mut initial, mut sol, mut sched) =
+            (0, null_mut(), null_mut(), null_mut(), null_mut());
+        // SAFETY: live locals and handles made here.
+        unsafe {
+            ok(mintime_model_new_acrobot(&mut model));
+            ok(mintime_acrobot_initial_guess(
+                guess.as_mut_ptr(),
+                guess.len(),
+                &mut n,
+            ));
+            ok(mintime_schedule_new(guess.as_ptr(), &n, 1, &mut initial));
+            ok(mintime_solve_verified(
+                model,
+                X0.as_ptr(),
+                XF.as_ptr(),
+                4,
+                initial,
+                null(),
+                &mut sol,
+            ));
+            ok(mintime_solution_schedule(sol, &mut sched));
+            let mut pmp = std::mem::MaybeUninit::<mintime_pmp_summary>::uninit();
+            ok(mintime_check(
+                model,
+                X0.as_ptr(),
+                XF.as_ptr(),
+                4,
+                sched,
+                null(),
+                pmp.as_mut_ptr(),
+            ));
+            mintime_schedule_free(sched);
+            mintime_solution_free(sol);
+            mintime_schedule_free(initial);
+            mintime_model_free(model);
+            pmp.assume_init()
+        }
+    });
+    assert!(pmp.verified, "{pmp:?}");
+}
+
+#[test]
+fn a_callback_failure_on_the_work_stack_reaches_the_caller_as_status_message_and_code() {
+    // The callback runs on the work stack; its code comes back on the
+    // calling thread: the status, the message and the integer.
+    let code = Cell::new(9 as c_int);
+    let callbacks = mintime_callbacks {
+        user: (&code as *const Cell<c_int>).cast_mut().cast(),
+        drift: Some(di_drift),
+        input_matrix: Some(di_input),
+        jacobian: Some(di_jacobian),
+    };
+    let (mut model, mut initial, mut sol) = (null_mut(), null_mut(), null_mut());
+    // SAFETY: live locals and handles made here; `code` outlives the model.
+    unsafe {
+        ok(mintime_model_new_user(
+            2,
+            1,
+            [-1.0].as_ptr(),
+            [1.0].as_ptr(),
+            &callbacks,
+            &mut model,
+        ));
+        ok(mintime_schedule_new(
+            [-0.5, 0.5].as_ptr(),
+            [2].as_ptr(),
+            1,
+            &mut initial,
+        ));
+        let st = mintime_solve(
+            model,
+            [1.0, 0.0].as_ptr(),
+            [0.0, 0.0].as_ptr(),
+            2,
+            initial,
+            null(),
+            &mut sol,
+        );
+        assert_eq!(st, mintime_status::ModelCallback);
+        assert!(sol.is_null());
+        assert_eq!(mintime_last_error_status(), mintime_status::ModelCallback);
+        let mut got = 0;
+        ok(mintime_last_error_callback_code(&mut got));
+        assert_eq!(got, 9);
+        mintime_schedule_free(initial);
+        mintime_model_free(model);
+    }
+}
+
+#[test]
+fn the_headers_version_macros_are_cargos_version() {
+    let header =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/include/mintime.h")).unwrap();
+    for (name, value) in [
+        (
+            "MINTIME_VERSION",
+            format!("\"{}\"", env!("CARGO_PKG_VERSION")),
+        ),
+        (
+            "MINTIME_VERSION_MAJOR",
+            env!("CARGO_PKG_VERSION_MAJOR").to_string(),
+        ),
+        (
+            "MINTIME_VERSION_MINOR",
+            env!("CARGO_PKG_VERSION_MINOR").to_string(),
+        ),
+        (
+            "MINTIME_VERSION_PATCH",
+            env!("CARGO_PKG_VERSION_PATCH").to_string(),
+        ),
+    ] {
+        let line = format!("#define {name} {value}\n");
+        assert!(
+            header.contains(&line),
+            "ffi/include/mintime.h has no `{}`: regenerate it with bash ffi/tests/check_header.sh --write",
+            line.trim()
+        );
+    }
+    // SAFETY: a static NUL-terminated string.
+    let runtime = unsafe { CStr::from_ptr(mintime_version()) };
+    assert_eq!(runtime.to_str().unwrap(), env!("CARGO_PKG_VERSION"));
+}
+
+#[test]
+fn messages_name_scalar_arguments_without_array_notation() {
+    let (mut model, mut settings, mut sched) = (null_mut(), null_mut(), null_mut());
+    // SAFETY: live locals and handles made here.
+    unsafe {
+        ok(mintime_model_new_acrobot(&mut model));
+        ok(mintime_settings_new(&mut settings));
+        ok(mintime_schedule_new(
+            [-0.5, 0.5].as_ptr(),
+            [2].as_ptr(),
+            1,
+            &mut sched,
+        ));
+        let mut u = [0.0];
+        let mut ticks = 0;
+        let (u, ticks): (*mut f64, *mut u64) = (u.as_mut_ptr(), &mut ticks);
+        let probes: [(&dyn Fn() -> mintime_status, &str); 7] = [
+            (
+                &|| mintime_model_set_param(model, c"m1".as_ptr(), f64::NAN),
+                "mintime_model_set_param: `value` is NaN",
+            ),
+            (
+                &|| mintime_settings_set_gains(settings, 0.1, f64::INFINITY),
+                "mintime_settings_set_gains: `k_n` is inf",
+            ),
+            (
+                &|| mintime_settings_set_integrator_tolerances(settings, f64::NAN, 1e-9),
+                "mintime_settings_set_integrator_tolerances: `rtol` is NaN",
+            ),
+            (
+                &|| mintime_settings_set_solver_tolerances(settings, 1e-9, f64::NAN),
+                "mintime_settings_set_solver_tolerances: `optimality_tol` is NaN",
+            ),
+            (
+                &|| mintime_settings_set_learn_tolerances(settings, 1e-9, f64::NEG_INFINITY),
+                "mintime_settings_set_learn_tolerances: `step_tol` is -inf",
+            ),
+            (
+                &|| mintime_schedule_input_at(sched, f64::NAN, u, 1),
+                "mintime_schedule_input_at: `t` is NaN",
+            ),
+            (
+                &|| mintime_schedule_tick_count(sched, f64::NAN, ticks),
+                "mintime_schedule_tick_count: `period` is NaN",
+            ),
+        ];
+        for (call, expected) in probes {
+            assert_eq!(call(), mintime_status::NonFinite, "{expected}");
+            assert_eq!(last_error(), expected);
+        }
+        // An array element keeps its index.
+        let mut other = null_mut();
+        assert_eq!(
+            mintime_schedule_new([-0.5, f64::NAN].as_ptr(), [2].as_ptr(), 1, &mut other),
+            mintime_status::NonFinite
+        );
+        assert_eq!(
+            last_error(),
+            "mintime_schedule_new: `signed_intervals[1]` is NaN"
+        );
+        // Wrong input lengths are dimension mismatches, shorter or longer.
+        let mut two = [3.0; 2];
+        for len in [0, 2] {
+            assert_eq!(
+                mintime_schedule_input_at(sched, 0.1, two.as_mut_ptr(), len),
+                mintime_status::DimensionMismatch
+            );
+            assert_eq!(
+                mintime_schedule_input_at_tick(sched, 1, 0.1, two.as_mut_ptr(), len),
+                mintime_status::DimensionMismatch
+            );
+        }
+        assert_eq!(two, [3.0; 2]);
+        assert_eq!(
+            last_error(),
+            "mintime_schedule_input_at_tick: `u_len` is 2, the schedule has 1 inputs"
+        );
+        mintime_schedule_free(sched);
+        mintime_settings_free(settings);
+        mintime_model_free(model);
+    }
+}

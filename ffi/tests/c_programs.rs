@@ -47,6 +47,39 @@ fn lib_dir() -> PathBuf {
     dir
 }
 
+/// The SONAME by the rule of ffi/build.rs and ffi/README.md ("Versions"):
+/// `libmintime.so.MAJOR`, or `libmintime.so.0.MINOR` before 1.0.
+fn soname() -> String {
+    let (major, minor) = (
+        env!("CARGO_PKG_VERSION_MAJOR"),
+        env!("CARGO_PKG_VERSION_MINOR"),
+    );
+    if major == "0" {
+        format!("libmintime.so.0.{minor}")
+    } else {
+        format!("libmintime.so.{major}")
+    }
+}
+
+/// The libraries installed as a package installs them, into a directory
+/// of this test run: `libmintime.so.X.Y.Z`, the SONAME and `libmintime.so`
+/// as symbolic links to it, and `libmintime.a`.
+fn install_dir() -> PathBuf {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = out_dir().join("lib");
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let real = format!("libmintime.so.{}", env!("CARGO_PKG_VERSION"));
+        std::fs::copy(lib_dir().join("libmintime.so"), dir.join(&real)).unwrap();
+        std::os::unix::fs::symlink(&real, dir.join(soname())).unwrap();
+        std::os::unix::fs::symlink(soname(), dir.join("libmintime.so")).unwrap();
+        std::fs::copy(lib_dir().join("libmintime.a"), dir.join("libmintime.a")).unwrap();
+        dir
+    })
+    .clone()
+}
+
 fn out_dir() -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("ffi-c");
     std::fs::create_dir_all(&dir).unwrap();
@@ -83,7 +116,7 @@ fn pkg_config_dir() -> PathBuf {
         let template = std::fs::read_to_string(repo().join("ffi/mintime.pc.in")).unwrap();
         let pc = template
             .replace("@PREFIX@", &repo().display().to_string())
-            .replace("@LIBDIR@", &lib_dir().display().to_string())
+            .replace("@LIBDIR@", &install_dir().display().to_string())
             .replace(
                 "@INCLUDEDIR@",
                 &repo().join("ffi/include").display().to_string(),
@@ -112,12 +145,13 @@ fn build(sources: &[&str], name: &str, link: Link) -> PathBuf {
         cmd.arg("-Iffi/include");
     }
     cmd.args(sources).arg("-o").arg(&exe);
-    let dir = lib_dir();
+    let dir = install_dir();
     match link {
         Link::Shared => {
             cmd.arg(format!("-L{}", dir.display()))
                 .arg("-lmintime")
                 .arg("-lm")
+                .arg("-lpthread")
                 .arg(format!("-Wl,-rpath,{}", dir.display()));
         }
         Link::Static => {
@@ -131,6 +165,7 @@ fn build(sources: &[&str], name: &str, link: Link) -> PathBuf {
             );
             cmd.args(flags.split_whitespace())
                 .arg("-lm")
+                .arg("-lpthread")
                 .arg(format!("-Wl,-rpath,{}", dir.display()));
         }
     }
@@ -350,4 +385,105 @@ fn valgrind_finds_no_leak_and_no_invalid_access() {
         Link::Shared,
     );
     valgrind(&cpp, &[]);
+}
+
+/// The `NEEDED` and `SONAME` entries of an ELF file's dynamic section.
+fn dynamic_entries(file: &Path, kind: &str) -> Vec<String> {
+    let out = run_checked(Command::new("readelf").arg("-d").arg(file));
+    out.lines()
+        .filter(|l| l.contains(&format!("({kind})")))
+        .filter_map(|l| Some(l.split_once('[')?.1.split_once(']')?.0.to_string()))
+        .collect()
+}
+
+#[test]
+#[ignore = "needs gcc and readelf: scripts/test.sh ffi"]
+fn the_shared_library_has_the_soname_of_its_version_and_programs_load_it_by_that_name() {
+    let built = lib_dir().join("libmintime.so");
+    let sonames = dynamic_entries(&built, "SONAME");
+    println!("{}: SONAME {sonames:?}", built.display());
+    assert_eq!(sonames, [soname()]);
+    let exe = build(
+        &["ffi/examples/c/double_integrator.c"],
+        "double_integrator_soname",
+        Link::Shared,
+    );
+    let needed = dynamic_entries(&exe, "NEEDED");
+    println!("{}: NEEDED {needed:?}", exe.display());
+    assert!(needed.contains(&soname()), "{needed:?}");
+    assert!(!needed.iter().any(|n| n == "libmintime.so"), "{needed:?}");
+    // It runs against the installed layout, found by the SONAME link.
+    let ldd = run_checked(Command::new("ldd").arg(&exe));
+    let line = ldd
+        .lines()
+        .find(|l| l.contains(&soname()))
+        .unwrap_or_else(|| panic!("{ldd}"));
+    assert!(
+        line.contains(&install_dir().display().to_string()),
+        "{line}"
+    );
+    run_checked(&mut Command::new(&exe));
+}
+
+/// `key = value` lines of small_stack's output with this prefix, the value
+/// parsed as the number before its unit.
+fn figures(stdout: &str, prefix: &str) -> Vec<(String, usize)> {
+    stdout
+        .lines()
+        .filter_map(|l| l.strip_prefix(prefix))
+        .map(|l| {
+            let (name, value) = l.rsplit_once(" = ").unwrap();
+            let number = value.split_whitespace().next().unwrap();
+            (name.to_string(), number.parse().unwrap())
+        })
+        .collect()
+}
+
+/// Every step of tests/c/small_stack.c: the solve, check and learner
+/// calls, the exact learner's included.
+const SMALL_STACK_STEPS: usize = 21;
+
+#[test]
+#[ignore = "needs gcc: scripts/test.sh ffi"]
+fn every_solve_and_learner_call_runs_on_a_64_kib_thread_stack() {
+    for link in [Link::Shared, Link::Static] {
+        let exe = build(&["ffi/tests/c/small_stack.c"], "small_stack", link);
+        // A stack overflow is a SIGSEGV on the guard page: run_checked fails.
+        let out = run_checked(Command::new(&exe).args(["--stack", "64"]));
+        let last = out.lines().last().unwrap_or_default();
+        println!("small_stack ({link:?}): {last}");
+        assert_eq!(
+            last,
+            format!("{SMALL_STACK_STEPS} steps passed, 0 failed"),
+            "{out}"
+        );
+        let used = figures(&out, "stack ");
+        assert_eq!(used.len(), SMALL_STACK_STEPS, "{out}");
+        for (step, bytes) in &used {
+            println!("  {step}: high-water {bytes} bytes of the thread's stack");
+            assert!(*bytes > 0 && *bytes < 64 * 1024, "{step}: {bytes}");
+        }
+    }
+}
+
+#[test]
+#[ignore = "needs gcc: scripts/test.sh ffi"]
+fn the_smallest_stack_of_every_solve_and_learner_call_is_the_documented_16_kib() {
+    let exe = build(&["ffi/tests/c/small_stack.c"], "small_stack", Link::Shared);
+    let out = run_checked(Command::new(&exe).args(["--stack", "64", "--bisect"]));
+    assert!(
+        out.ends_with(&format!("{SMALL_STACK_STEPS} steps passed, 0 failed\n")),
+        "{out}"
+    );
+    let smallest = figures(&out, "smallest ");
+    assert_eq!(smallest.len(), SMALL_STACK_STEPS, "{out}");
+    let used = figures(&out, "stack ");
+    for ((step, kib), (_, bytes)) in smallest.iter().zip(&used) {
+        println!("  {step}: smallest stack {kib} KiB, high-water {bytes} bytes");
+        // ffi/README.md and lib.rs: every call runs on glibc's smallest
+        // thread stack, PTHREAD_STACK_MIN = 16 KiB.
+        assert!(*kib <= 16, "{step}: needs {kib} KiB");
+    }
+    let max = used.iter().map(|(_, b)| *b).max().unwrap();
+    println!("largest high-water mark: {max} bytes");
 }

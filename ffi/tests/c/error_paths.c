@@ -112,6 +112,22 @@ static void null_handles_and_free(void) {
     EXPECT(strcmp(mintime_status_name(MINTIME_STATUS_NON_FINITE), "MINTIME_STATUS_NON_FINITE") == 0);
     EXPECT(strcmp(mintime_status_name(12345), "MINTIME_STATUS_UNKNOWN") == 0);
     EXPECT(mintime_version() != NULL && strlen(mintime_version()) > 0);
+
+    /* The header's version macros are the library's version. */
+    EXPECT(strcmp(mintime_version(), MINTIME_VERSION) == 0);
+    {
+        char expected[64];
+        snprintf(expected, sizeof expected, "%d.%d.%d", MINTIME_VERSION_MAJOR, MINTIME_VERSION_MINOR,
+                 MINTIME_VERSION_PATCH);
+        EXPECT(strncmp(mintime_version(), expected, strlen(expected)) == 0);
+        printf("version: header %s (%s), library %s\n", MINTIME_VERSION, expected, mintime_version());
+    }
+#if !defined(MINTIME_VERSION_MAJOR) || !defined(MINTIME_VERSION_MINOR) || !defined(MINTIME_VERSION_PATCH)
+#error "mintime.h has no version macros"
+#endif
+#if MINTIME_VERSION_MAJOR < 0 || MINTIME_VERSION_MINOR < 0 || MINTIME_VERSION_PATCH < 0
+#error "mintime.h's version macros are not numbers usable in #if"
+#endif
 }
 
 static void buffers(void) {
@@ -150,16 +166,27 @@ static void buffers(void) {
     EXPECT(mintime_last_error_status() == MINTIME_STATUS_BUFFER_TOO_SMALL);
 
     /* Input vectors. */
-    EXPECT_STATUS(mintime_schedule_input_at(s, 0.1, u, 0), MINTIME_STATUS_BUFFER_TOO_SMALL);
+    /* u_len must be the schedule's number of inputs (1), as every length
+     * that must match: shorter or longer is a dimension mismatch, and u is
+     * left alone. */
+    EXPECT_STATUS(mintime_schedule_input_at(s, 0.1, u, 0), MINTIME_STATUS_DIMENSION_MISMATCH);
+    EXPECT(last_error_has("`u_len` is 0, the schedule has 1 inputs"));
+    EXPECT_STATUS(mintime_schedule_input_at(s, 0.1, u, 2), MINTIME_STATUS_DIMENSION_MISMATCH);
+    EXPECT_STATUS(mintime_schedule_input_at_tick(s, 1, 0.1, u, 2), MINTIME_STATUS_DIMENSION_MISMATCH);
+    EXPECT_STATUS(mintime_schedule_input_at_tick(s, 1, 0.1, u, 0), MINTIME_STATUS_DIMENSION_MISMATCH);
+    EXPECT(u[0] == 5.0 && u[1] == 5.0);
     EXPECT_STATUS(mintime_schedule_input_at(s, 0.1, NULL, 1), MINTIME_STATUS_NULL_ARGUMENT);
     EXPECT_STATUS(mintime_schedule_input_at(s, -0.1, u, 1), MINTIME_STATUS_INVALID_ARGUMENT);
     EXPECT_STATUS(mintime_schedule_input_at(s, NAN, u, 1), MINTIME_STATUS_NON_FINITE);
+    /* A scalar argument is named as such, not as an array element. */
+    EXPECT(last_error_has("`t` is NaN") && !last_error_has("t[0]"));
     EXPECT_STATUS(mintime_schedule_input_at(s, INFINITY, u, 1), MINTIME_STATUS_NON_FINITE);
     EXPECT_STATUS(mintime_schedule_input_at_tick(s, 1, 0.0, u, 1), MINTIME_STATUS_INVALID_ARGUMENT);
     EXPECT_STATUS(mintime_schedule_input_at_tick(s, 1, NAN, u, 1), MINTIME_STATUS_NON_FINITE);
+    EXPECT(last_error_has("`period` is NaN") && !last_error_has("period[0]"));
     EXPECT(u[0] == 5.0);
     /* Bounds: default ±1, then set. */
-    EXPECT_STATUS(mintime_schedule_input_at(s, 0.3, u, 2), MINTIME_STATUS_OK);
+    EXPECT_STATUS(mintime_schedule_input_at(s, 0.3, u, 1), MINTIME_STATUS_OK);
     EXPECT(u[0] == 1.0 && u[1] == 5.0);
     {
         const double lo[1] = {-2.0}, hi[1] = {3.0}, bad_hi[1] = {-2.0};
@@ -224,11 +251,19 @@ static void bad_numbers_and_capacities(void) {
 
     EXPECT_STATUS(mintime_settings_new(&settings), MINTIME_STATUS_OK);
     EXPECT_STATUS(mintime_settings_set_gains(settings, NAN, 0.01), MINTIME_STATUS_NON_FINITE);
+    EXPECT(last_error_has("`k_r` is NaN") && !last_error_has("["));
+    EXPECT_STATUS(mintime_settings_set_gains(settings, 0.01, -INFINITY), MINTIME_STATUS_NON_FINITE);
+    EXPECT(last_error_has("`k_n` is -inf") && !last_error_has("["));
+    EXPECT_STATUS(mintime_settings_set_integrator_tolerances(settings, 1e-9, NAN), MINTIME_STATUS_NON_FINITE);
+    EXPECT(last_error_has("`atol` is NaN") && !last_error_has("["));
+    EXPECT_STATUS(mintime_settings_set_learn_tolerances(settings, NAN, 1e-9), MINTIME_STATUS_NON_FINITE);
+    EXPECT(last_error_has("`terminal_tol` is NaN") && !last_error_has("["));
     EXPECT_STATUS(mintime_settings_set_gains(settings, 0.01, 0.5), MINTIME_STATUS_INVALID_SETTINGS);
     EXPECT_STATUS(mintime_settings_set_strategy(settings, 99), MINTIME_STATUS_INVALID_ARGUMENT);
     EXPECT_STATUS(mintime_settings_set_max_iterations(settings, 0), MINTIME_STATUS_INVALID_SETTINGS);
     EXPECT_STATUS(mintime_settings_set_integrator_tolerances(settings, -1.0, 1e-9), MINTIME_STATUS_INVALID_SETTINGS);
     EXPECT_STATUS(mintime_settings_set_solver_tolerances(settings, INFINITY, 1e-9), MINTIME_STATUS_NON_FINITE);
+    EXPECT(last_error_has("`feasibility_tol` is inf") && !last_error_has("["));
     EXPECT_STATUS(mintime_settings_set_learn_tolerances(settings, 0.0, 1e-9), MINTIME_STATUS_INVALID_SETTINGS);
     /* Still usable after the errors. */
     EXPECT_STATUS(mintime_settings_set_strategy(settings, MINTIME_STRATEGY_PAPER), MINTIME_STATUS_OK);
@@ -245,6 +280,7 @@ static void acrobot_parameters(void) {
     EXPECT_STATUS(mintime_model_dims(model, &n, &r), MINTIME_STATUS_OK);
     EXPECT(n == 4 && r == 1);
     EXPECT_STATUS(mintime_model_set_param(model, "m1", NAN), MINTIME_STATUS_NON_FINITE);
+    EXPECT(last_error_has("mintime_model_set_param: `value` is NaN") && !last_error_has("value[0]"));
     EXPECT_STATUS(mintime_model_set_param(model, "m1", -1.0), MINTIME_STATUS_INVALID_PARAMETER);
     EXPECT_STATUS(mintime_model_set_param(model, "mass", 1.0), MINTIME_STATUS_UNKNOWN_PARAMETER);
     EXPECT(last_error_has("u_max"));
@@ -274,6 +310,7 @@ static void user_plants(void) {
     mintime_solution *sol = NULL;
     mintime_learner *learner = NULL;
     mintime_solution_summary summary;
+    int code = 12345;
     mintime_pmp_summary pmp;
     double v = 0.0;
     no_jacobian.jacobian = NULL;
@@ -299,16 +336,29 @@ static void user_plants(void) {
     EXPECT_STATUS(mintime_solve(model, x0, xf, 2, initial, NULL, NULL), MINTIME_STATUS_NULL_ARGUMENT);
     EXPECT(sol == NULL);
 
-    /* Callbacks that fail. */
+    /* Callbacks that fail: the code reaches the caller as an integer too. */
+    EXPECT_STATUS(mintime_last_error_callback_code(&code), MINTIME_STATUS_UNAVAILABLE);
+    EXPECT(code == 12345);
     data.mode = DRIFT_FAILS;
     EXPECT_STATUS(mintime_solve(model, x0, xf, 2, initial, NULL, &sol), MINTIME_STATUS_MODEL_CALLBACK);
     EXPECT(last_error_has("code 7"));
+    EXPECT_STATUS(mintime_last_error_callback_code(&code), MINTIME_STATUS_OK);
+    EXPECT(code == 7);
+    EXPECT_STATUS(mintime_last_error_callback_code(NULL), MINTIME_STATUS_NULL_ARGUMENT);
+    /* Reading it changes nothing: the last error is still the callback's. */
+    EXPECT(mintime_last_error_status() == MINTIME_STATUS_MODEL_CALLBACK && last_error_has("code 7"));
     data.mode = JACOBIAN_FAILS;
     EXPECT_STATUS(mintime_solve(model, x0, xf, 2, initial, NULL, &sol), MINTIME_STATUS_MODEL_CALLBACK);
     EXPECT(last_error_has("code -3"));
+    EXPECT_STATUS(mintime_last_error_callback_code(&code), MINTIME_STATUS_OK);
+    EXPECT(code == -3);
     data.mode = DRIFT_FORGETS;
     EXPECT_STATUS(mintime_solve(model, x0, xf, 2, initial, NULL, &sol), MINTIME_STATUS_NON_FINITE);
     EXPECT(last_error_has("drift callback output"));
+    /* A later failure of another kind has no code. */
+    code = 12345;
+    EXPECT_STATUS(mintime_last_error_callback_code(&code), MINTIME_STATUS_UNAVAILABLE);
+    EXPECT(code == 12345);
     EXPECT(sol == NULL);
 
     /* Use after the errors: the same handles work. */
