@@ -64,7 +64,9 @@ pub const FUNCTIONS: [&str; 34] = [
 /// Runs `f` on the instance behind `c` inside the panic boundary.
 ///
 /// # Safety
-/// `c` is NULL or an instance of `M` from [`instantiate`], not freed.
+/// `c` is NULL or an instance of `M` from [`instantiate`], not freed, and
+/// no other call on it runs at the same time (FMI 2.0 never calls one
+/// instance from two threads at once).
 unsafe fn with<M: Model>(
     c: fmi2Component,
     fname: &str,
@@ -74,13 +76,17 @@ unsafe fn with<M: Model>(
         return fmi2Error;
     }
     let ptr = c.cast::<Instance<M>>();
-    // SAFETY: the caller passes an instance it got from fmi2Instantiate,
-    // and FMI 2.0 never calls one instance from two threads at once.
+    // SAFETY: `ptr` is non-NULL and, by this function's contract, the
+    // `Box<Instance<M>>` that `instantiate` leaked, still live; no other
+    // call uses it meanwhile, so this is the only reference for the call.
     match catch_unwind(AssertUnwindSafe(|| f(unsafe { &mut *ptr }))) {
         Ok(status) => status,
         Err(_) => {
             let _ = catch_unwind(AssertUnwindSafe(|| {
-                // SAFETY: as above; the closure that panicked has ended.
+                // SAFETY: as above; the closure that panicked has unwound,
+                // so its reference is gone and this one is again the only
+                // one. The instance may be half-updated, which is why it
+                // only enters the error state and logs.
                 let instance = unsafe { &mut *ptr };
                 instance.force_error();
                 instance.fail(
@@ -97,7 +103,8 @@ unsafe fn with<M: Model>(
 /// logged refusal of a NULL array.
 ///
 /// # Safety
-/// A non-NULL `ptr` points to `len` initialized elements.
+/// A non-NULL `ptr` points to `len` initialized, aligned elements that stay
+/// valid and unmodified for `'a` (the FMI call).
 unsafe fn array<'a, T, M: Model>(
     inst: &Instance<M>,
     fname: &str,
@@ -111,14 +118,18 @@ unsafe fn array<'a, T, M: Model>(
     if ptr.is_null() {
         return Err(inst.fail(fname, &format!("{what} is NULL")));
     }
-    // SAFETY: the caller's array of `len` elements (FMI 2.0).
+    // SAFETY: `ptr` is non-NULL and `len > 0`; by this function's contract
+    // it is the importer's array of `len` initialized elements of `T`
+    // (FMI 2.0: `vr[nvr]`, `value[nvr]`, …), one allocation, valid and
+    // unmodified for the call.
     Ok(unsafe { slice::from_raw_parts(ptr, len) })
 }
 
 /// The mutable counterpart of [`array`].
 ///
 /// # Safety
-/// A non-NULL `ptr` points to `len` writable elements.
+/// A non-NULL `ptr` points to `len` aligned, writable elements that nothing
+/// else reads or writes for `'a` (the FMI call).
 unsafe fn array_mut<'a, T, M: Model>(
     inst: &Instance<M>,
     fname: &str,
@@ -132,7 +143,11 @@ unsafe fn array_mut<'a, T, M: Model>(
     if ptr.is_null() {
         return Err(inst.fail(fname, &format!("{what} is NULL")));
     }
-    // SAFETY: the caller's array of `len` elements (FMI 2.0).
+    // SAFETY: `ptr` is non-NULL and `len > 0`; by this function's contract
+    // it is the importer's output array of `len` elements of `T` (plain C
+    // numbers: any bits are a valid value, so uninitialized memory the
+    // importer allocated is not read as an invalid value), exclusively ours
+    // for the call.
     Ok(unsafe { slice::from_raw_parts_mut(ptr, len) })
 }
 
@@ -161,8 +176,8 @@ pub fn get_version() -> *const c_char {
 /// `fmi2Instantiate`.
 ///
 /// # Safety
-/// FMI 2.0 arguments: NUL-terminated strings or NULL, `functions` NULL or
-/// valid for the call.
+/// FMI 2.0 arguments: `name` and `guid` NULL or NUL-terminated strings,
+/// `functions` NULL or a valid callback struct, all valid for the call.
 pub unsafe fn instantiate<M: Model>(
     name: fmi2String,
     fmu_type: fmi2Type,
@@ -173,7 +188,9 @@ pub unsafe fn instantiate<M: Model>(
     logging_on: fmi2Boolean,
 ) -> fmi2Component {
     let result = catch_unwind(AssertUnwindSafe(|| {
-        // SAFETY: NULL or the importer's callback struct.
+        // SAFETY: by this function's contract `functions` is NULL (`None`)
+        // or points to the importer's callback struct, valid for the call;
+        // the logger copies the callback and its environment out of it.
         let callbacks = unsafe { functions.as_ref() };
         let log_refusal = |message: &str| {
             crate::instance::Logger::new(callbacks, c"?", true).error(message);
@@ -186,7 +203,9 @@ pub unsafe fn instantiate<M: Model>(
             log_refusal("fmi2Instantiate: fmuGUID is NULL");
             return core::ptr::null_mut();
         }
-        // SAFETY: non-NULL, NUL-terminated (FMI 2.0).
+        // SAFETY: both are non-NULL and, by this function's contract,
+        // NUL-terminated strings valid for the call; the instance copies
+        // the name and only compares the GUID.
         let (name, guid) = unsafe { (CStr::from_ptr(name), CStr::from_ptr(guid)) };
         match Instance::<M>::instantiate(
             name,
@@ -205,12 +224,14 @@ pub unsafe fn instantiate<M: Model>(
 /// `fmi2FreeInstance` (NULL: nothing to do).
 ///
 /// # Safety
-/// `c` is NULL or an instance of `M`, freed only once.
+/// `c` is NULL or an instance of `M`, freed only once and not used after.
 pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
     if c.is_null() {
         return;
     }
-    // SAFETY: the instance from fmi2Instantiate, given back once.
+    // SAFETY: `c` is non-NULL and, by this function's contract, the pointer
+    // `instantiate` got from `Box::into_raw(Box<Instance<M>>)`, given back
+    // once: ownership returns to the box, which frees it.
     let instance = unsafe { Box::from_raw(c.cast::<Instance<M>>()) };
     let _ = catch_unwind(AssertUnwindSafe(move || drop(instance)));
 }
@@ -218,7 +239,8 @@ pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
 /// `fmi2SetDebugLogging`.
 ///
 /// # Safety
-/// FMI 2.0 arguments.
+/// FMI 2.0 arguments: `c` as for [`with`], `categories` NULL or `n`
+/// pointers, each NULL or a NUL-terminated string, valid for the call.
 pub unsafe fn set_debug_logging<M: Model>(
     c: fmi2Component,
     on: fmi2Boolean,
@@ -226,29 +248,33 @@ pub unsafe fn set_debug_logging<M: Model>(
     categories: *const fmi2String,
 ) -> fmi2Status {
     const F: &str = "fmi2SetDebugLogging";
-    unsafe {
-        with::<M>(c, F, |inst| {
-            let list = match array(inst, F, "categories[]", categories, n) {
-                Ok(l) => l,
-                Err(s) => return s,
-            };
-            let mut names = Vec::with_capacity(n);
-            for &p in list {
-                if p.is_null() {
-                    return inst.fail(F, "a category name is NULL");
-                }
-                // SAFETY: non-NULL, NUL-terminated.
-                names.push(CStr::from_ptr(p));
+    let body = |inst: &mut Instance<M>| {
+        // SAFETY: by this function's contract `categories` is NULL or `n`
+        // string pointers valid for the call.
+        let list = match unsafe { array(inst, F, "categories[]", categories, n) } {
+            Ok(l) => l,
+            Err(s) => return s,
+        };
+        let mut names = Vec::with_capacity(n);
+        for &p in list {
+            if p.is_null() {
+                return inst.fail(F, "a category name is NULL");
             }
-            inst.set_debug_logging(boolean(on), &names)
-        })
-    }
+            // SAFETY: non-NULL and, by this function's contract, a
+            // NUL-terminated string valid for the call; the names are only
+            // compared, and dropped before the call returns.
+            names.push(unsafe { CStr::from_ptr(p) });
+        }
+        inst.set_debug_logging(boolean(on), &names)
+    };
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
+    unsafe { with::<M>(c, F, body) }
 }
 
 /// `fmi2SetupExperiment`.
 ///
 /// # Safety
-/// `c` as for every instance function.
+/// `c` as for [`with`].
 pub unsafe fn setup_experiment<M: Model>(
     c: fmi2Component,
     _tolerance_defined: fmi2Boolean,
@@ -257,6 +283,7 @@ pub unsafe fn setup_experiment<M: Model>(
     stop_defined: fmi2Boolean,
     stop: fmi2Real,
 ) -> fmi2Status {
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
     unsafe {
         with::<M>(c, "fmi2SetupExperiment", |i| {
             i.setup_experiment(start, boolean(stop_defined).then_some(stop))
@@ -267,8 +294,9 @@ pub unsafe fn setup_experiment<M: Model>(
 /// `fmi2EnterInitializationMode`.
 ///
 /// # Safety
-/// `c` as for every instance function.
+/// `c` as for [`with`].
 pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
     unsafe {
         with::<M>(c, "fmi2EnterInitializationMode", |i| {
             i.enter_initialization_mode()
@@ -279,8 +307,9 @@ pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Statu
 /// `fmi2ExitInitializationMode`.
 ///
 /// # Safety
-/// `c` as for every instance function.
+/// `c` as for [`with`].
 pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
     unsafe {
         with::<M>(c, "fmi2ExitInitializationMode", |i| {
             i.exit_initialization_mode()
@@ -291,23 +320,27 @@ pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status
 /// `fmi2Terminate`.
 ///
 /// # Safety
-/// `c` as for every instance function.
+/// `c` as for [`with`].
 pub unsafe fn terminate<M: Model>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
     unsafe { with::<M>(c, "fmi2Terminate", |i| i.terminate()) }
 }
 
 /// `fmi2Reset`.
 ///
 /// # Safety
-/// `c` as for every instance function.
+/// `c` as for [`with`].
 pub unsafe fn reset<M: Model>(c: fmi2Component) -> fmi2Status {
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
     unsafe { with::<M>(c, "fmi2Reset", |i| i.reset()) }
 }
 
 /// `fmi2GetReal`, `fmi2GetInteger`, `fmi2GetBoolean`.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `vr` and `value` hold `nvr` elements.
+/// FMI 2.0 arguments: `c` as for [`with`]; `vr` (read) and `value`
+/// (written) are NULL or hold `nvr` elements, do not overlap, and are valid
+/// for the call.
 pub unsafe fn get<M: Model, T>(
     c: fmi2Component,
     fname: &'static str,
@@ -317,25 +350,30 @@ pub unsafe fn get<M: Model, T>(
     value: *mut T,
     convert: fn(Value) -> T,
 ) -> fmi2Status {
-    unsafe {
-        with::<M>(c, fname, |inst| {
-            let vrs = match array(inst, fname, "vr[]", vr, nvr) {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            let out = match array_mut(inst, fname, "value[]", value, nvr) {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            inst.get(fname, ty, vrs, &mut |i, v| out[i] = convert(v))
-        })
-    }
+    let body = |inst: &mut Instance<M>| {
+        // SAFETY: by this function's contract `vr` is NULL or `nvr` value
+        // references valid for the call.
+        let vrs = match unsafe { array(inst, fname, "vr[]", vr, nvr) } {
+            Ok(v) => v,
+            Err(s) => return s,
+        };
+        // SAFETY: by this function's contract `value` is NULL or `nvr`
+        // writable elements, apart from `vr`, valid for the call.
+        let out = match unsafe { array_mut(inst, fname, "value[]", value, nvr) } {
+            Ok(v) => v,
+            Err(s) => return s,
+        };
+        inst.get(fname, ty, vrs, &mut |i, v| out[i] = convert(v))
+    };
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
+    unsafe { with::<M>(c, fname, body) }
 }
 
 /// `fmi2SetReal`, `fmi2SetInteger`, `fmi2SetBoolean`.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `vr` and `value` hold `nvr` elements.
+/// FMI 2.0 arguments: `c` as for [`with`]; `vr` and `value` are NULL or
+/// hold `nvr` initialized elements, valid for the call.
 pub unsafe fn set<M: Model, T: Copy>(
     c: fmi2Component,
     fname: &'static str,
@@ -345,19 +383,23 @@ pub unsafe fn set<M: Model, T: Copy>(
     value: *const T,
     convert: fn(T) -> Value,
 ) -> fmi2Status {
-    unsafe {
-        with::<M>(c, fname, |inst| {
-            let vrs = match array(inst, fname, "vr[]", vr, nvr) {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            let vals = match array(inst, fname, "value[]", value, nvr) {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            inst.set(fname, ty, vrs, &|i| convert(vals[i]))
-        })
-    }
+    let body = |inst: &mut Instance<M>| {
+        // SAFETY: by this function's contract `vr` is NULL or `nvr` value
+        // references valid for the call.
+        let vrs = match unsafe { array(inst, fname, "vr[]", vr, nvr) } {
+            Ok(v) => v,
+            Err(s) => return s,
+        };
+        // SAFETY: by this function's contract `value` is NULL or `nvr`
+        // initialized values valid for the call.
+        let vals = match unsafe { array(inst, fname, "value[]", value, nvr) } {
+            Ok(v) => v,
+            Err(s) => return s,
+        };
+        inst.set(fname, ty, vrs, &|i| convert(vals[i]))
+    };
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
+    unsafe { with::<M>(c, fname, body) }
 }
 
 /// Real conversion for [`get`].
@@ -399,7 +441,8 @@ pub fn from_boolean(v: fmi2Boolean) -> Value {
 /// `fmi2GetString`, `fmi2SetString`: there are no String variables.
 ///
 /// # Safety
-/// FMI 2.0 arguments.
+/// FMI 2.0 arguments: `c` as for [`with`], `vr` NULL or `nvr` elements
+/// valid for the call (the values are never touched).
 pub unsafe fn strings<M: Model>(
     c: fmi2Component,
     fname: &'static str,
@@ -407,24 +450,26 @@ pub unsafe fn strings<M: Model>(
     vr: *const fmi2ValueReference,
     nvr: usize,
 ) -> fmi2Status {
-    unsafe {
-        with::<M>(c, fname, |inst| {
-            if !inst.allowed(fname, if set { mask::SET } else { mask::GET }) {
-                return fmi2Error;
-            }
-            let vrs = match array(inst, fname, "vr[]", vr, nvr) {
-                Ok(v) => v,
-                Err(s) => return s,
-            };
-            match vrs.first() {
-                None => fmi2OK,
-                Some(vr) => inst.fail(
-                    fname,
-                    &format!("value reference {vr} is not a String variable (this FMU has none)"),
-                ),
-            }
-        })
-    }
+    let body = |inst: &mut Instance<M>| {
+        if !inst.allowed(fname, if set { mask::SET } else { mask::GET }) {
+            return fmi2Error;
+        }
+        // SAFETY: by this function's contract `vr` is NULL or `nvr` value
+        // references valid for the call.
+        let vrs = match unsafe { array(inst, fname, "vr[]", vr, nvr) } {
+            Ok(v) => v,
+            Err(s) => return s,
+        };
+        match vrs.first() {
+            None => fmi2OK,
+            Some(vr) => inst.fail(
+                fname,
+                &format!("value reference {vr} is not a String variable (this FMU has none)"),
+            ),
+        }
+    };
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
+    unsafe { with::<M>(c, fname, body) }
 }
 
 fn can_get_set<M: Model>(inst: &Instance<M>, fname: &str) -> bool {
@@ -452,7 +497,9 @@ fn can_serialize<M: Model>(inst: &Instance<M>, fname: &str) -> bool {
 /// The snapshot behind an `fmi2FMUstate`, if it is one of this FMU's.
 ///
 /// # Safety
-/// `state` is NULL or an FMU state of `M` from this library, not freed.
+/// `state` is NULL or an FMU state of `M` from this library (a
+/// `Box<Snapshot<M>>` that [`store`] leaked), not freed, and not used by
+/// anything else for `'a` (the FMI call).
 unsafe fn snapshot<'a, M: Model>(
     inst: &Instance<M>,
     fname: &str,
@@ -461,7 +508,11 @@ unsafe fn snapshot<'a, M: Model>(
     if state.is_null() {
         return Err(inst.fail(fname, "FMUstate is NULL"));
     }
-    // SAFETY: an FMU state this library returned (FMI 2.0).
+    // SAFETY: `state` is non-NULL and, by this function's contract, a live
+    // `Snapshot<M>` from `store`'s `Box::into_raw`, used by nothing else
+    // for the call. (The tag check below catches a state of another
+    // instance type of this library; it cannot make a foreign pointer
+    // sound, which the contract excludes.)
     let s = unsafe { &mut *state.cast::<Snapshot<M>>() };
     if inst.owns(s) {
         Ok(s)
@@ -474,7 +525,8 @@ unsafe fn snapshot<'a, M: Model>(
 /// (FMI 2.0 allows reuse), else in a new allocation.
 ///
 /// # Safety
-/// `out` is valid; `*out` NULL or an FMU state of `M`.
+/// `out` is NULL or the importer's writable `fmi2FMUstate` variable, valid
+/// for the call; `*out` is NULL or an FMU state of `M` as for [`snapshot`].
 unsafe fn store<M: Model>(
     inst: &Instance<M>,
     fname: &str,
@@ -484,13 +536,15 @@ unsafe fn store<M: Model>(
     if out.is_null() {
         return inst.fail(fname, "FMUstate* is NULL");
     }
-    // SAFETY: checked non-NULL; the importer's variable.
+    // SAFETY: `out` is non-NULL and, by this function's contract, the
+    // importer's `fmi2FMUstate` variable, valid and ours for the call.
     let slot = unsafe { &mut *out };
     if slot.is_null() {
         *slot = Box::into_raw(Box::new(snap)).cast::<c_void>();
         return fmi2OK;
     }
-    // SAFETY: *out is a previous FMU state of this FMU (checked).
+    // SAFETY: `*slot` is non-NULL and, by this function's contract, a
+    // previous FMU state of `M` that `snapshot` may borrow for the call.
     match unsafe { snapshot(inst, fname, *slot) } {
         Ok(previous) => {
             *previous = snap;
@@ -503,104 +557,125 @@ unsafe fn store<M: Model>(
 /// `fmi2GetFMUstate`.
 ///
 /// # Safety
-/// FMI 2.0 arguments.
+/// FMI 2.0 arguments: `c` as for [`with`], `out` as for [`store`].
 pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, out: *mut fmi2FMUstate) -> fmi2Status {
     const F: &str = "fmi2GetFMUstate";
-    unsafe {
-        with::<M>(c, F, |inst| {
-            if !can_get_set(inst, F) {
-                return fmi2Error;
-            }
-            let snap = inst.snapshot();
-            store(inst, F, out, snap)
-        })
-    }
+    let body = |inst: &mut Instance<M>| {
+        if !can_get_set(inst, F) {
+            return fmi2Error;
+        }
+        let snap = inst.snapshot();
+        // SAFETY: `out` satisfies `store`'s contract, this function's own.
+        unsafe { store(inst, F, out, snap) }
+    };
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
+    unsafe { with::<M>(c, F, body) }
 }
 
 /// `fmi2SetFMUstate`.
 ///
 /// # Safety
-/// FMI 2.0 arguments.
+/// FMI 2.0 arguments: `c` as for [`with`], `state` as for [`snapshot`].
 pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
     const F: &str = "fmi2SetFMUstate";
-    unsafe {
-        with::<M>(c, F, |inst| {
-            if !can_get_set(inst, F) {
-                return fmi2Error;
+    let body = |inst: &mut Instance<M>| {
+        if !can_get_set(inst, F) {
+            return fmi2Error;
+        }
+        // SAFETY: `state` satisfies `snapshot`'s contract, this function's
+        // own; the borrow ends with the clone.
+        match unsafe { snapshot(inst, F, state) } {
+            Ok(s) => {
+                let s = s.clone();
+                inst.restore(&s);
+                fmi2OK
             }
-            match snapshot(inst, F, state) {
-                Ok(s) => {
-                    let s = s.clone();
-                    inst.restore(&s);
-                    fmi2OK
-                }
-                Err(status) => status,
-            }
-        })
-    }
+            Err(status) => status,
+        }
+    };
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
+    unsafe { with::<M>(c, F, body) }
 }
 
 /// `fmi2FreeFMUstate` (`*state` NULL: nothing to do).
 ///
 /// # Safety
-/// FMI 2.0 arguments.
+/// FMI 2.0 arguments: `c` as for [`with`]; `state` NULL or the importer's
+/// writable `fmi2FMUstate` variable, holding NULL or an FMU state of `M`
+/// as for [`snapshot`] that is not used after it is freed.
 pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
     const F: &str = "fmi2FreeFMUstate";
-    unsafe {
-        with::<M>(c, F, |inst| {
-            if !can_get_set(inst, F) {
-                return fmi2Error;
-            }
-            if state.is_null() {
-                return inst.fail(F, "FMUstate* is NULL");
-            }
-            if (*state).is_null() {
-                return fmi2OK;
-            }
-            if let Err(s) = snapshot(inst, F, *state) {
-                return s;
-            }
-            drop(Box::from_raw((*state).cast::<Snapshot<M>>()));
-            *state = core::ptr::null_mut();
-            fmi2OK
-        })
-    }
+    let body = |inst: &mut Instance<M>| {
+        if !can_get_set(inst, F) {
+            return fmi2Error;
+        }
+        if state.is_null() {
+            return inst.fail(F, "FMUstate* is NULL");
+        }
+        // SAFETY: `state` is non-NULL and, by this function's contract, the
+        // importer's variable, valid and ours for the call.
+        let slot = unsafe { &mut *state };
+        if slot.is_null() {
+            return fmi2OK;
+        }
+        // SAFETY: `*slot` is non-NULL: an FMU state of `M` by this
+        // function's contract; the borrow ends at once.
+        if let Err(s) = unsafe { snapshot(inst, F, *slot) } {
+            return s;
+        }
+        // SAFETY: `*slot` is the pointer `store` got from
+        // `Box::into_raw(Box<Snapshot<M>>)` (its tag is this FMU's, and the
+        // contract says it is live), freed here once: the slot is cleared
+        // and the importer does not use the state after freeing it.
+        drop(unsafe { Box::from_raw(slot.cast::<Snapshot<M>>()) });
+        *slot = core::ptr::null_mut();
+        fmi2OK
+    };
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
+    unsafe { with::<M>(c, F, body) }
 }
 
 /// `fmi2SerializedFMUstateSize`.
 ///
 /// # Safety
-/// FMI 2.0 arguments.
+/// FMI 2.0 arguments: `c` as for [`with`], `state` as for [`snapshot`],
+/// `size` NULL or a writable `size_t`, valid for the call.
 pub unsafe fn serialized_size<M: Model>(
     c: fmi2Component,
     state: fmi2FMUstate,
     size: *mut usize,
 ) -> fmi2Status {
     const F: &str = "fmi2SerializedFMUstateSize";
-    unsafe {
-        with::<M>(c, F, |inst| {
-            if !can_serialize(inst, F) {
-                return fmi2Error;
+    let body = |inst: &mut Instance<M>| {
+        if !can_serialize(inst, F) {
+            return fmi2Error;
+        }
+        if size.is_null() {
+            return inst.fail(F, "size is NULL");
+        }
+        // SAFETY: `state` satisfies `snapshot`'s contract, this function's
+        // own.
+        match unsafe { snapshot(inst, F, state) } {
+            Ok(s) => {
+                let n = inst.serialize(s).len();
+                // SAFETY: `size` is non-NULL and, by this function's
+                // contract, a writable `size_t` (`usize`) valid for the call.
+                unsafe { *size = n };
+                fmi2OK
             }
-            if size.is_null() {
-                return inst.fail(F, "size is NULL");
-            }
-            match snapshot(inst, F, state) {
-                Ok(s) => {
-                    *size = inst.serialize(s).len();
-                    fmi2OK
-                }
-                Err(status) => status,
-            }
-        })
-    }
+            Err(status) => status,
+        }
+    };
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
+    unsafe { with::<M>(c, F, body) }
 }
 
 /// `fmi2SerializeFMUstate`: `size` must be what
 /// `fmi2SerializedFMUstateSize` returned.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `buffer` holds `size` bytes.
+/// FMI 2.0 arguments: `c` as for [`with`], `state` as for [`snapshot`],
+/// `buffer` NULL or `size` writable bytes, valid for the call.
 pub unsafe fn serialize<M: Model>(
     c: fmi2Component,
     state: fmi2FMUstate,
@@ -608,41 +683,46 @@ pub unsafe fn serialize<M: Model>(
     size: usize,
 ) -> fmi2Status {
     const F: &str = "fmi2SerializeFMUstate";
-    unsafe {
-        with::<M>(c, F, |inst| {
-            if !can_serialize(inst, F) {
-                return fmi2Error;
-            }
-            let bytes = match snapshot(inst, F, state) {
-                Ok(s) => inst.serialize(s),
-                Err(status) => return status,
-            };
-            if size != bytes.len() {
-                return inst.fail(
-                    F,
-                    &format!(
-                        "size is {size}, the serialized state has {} bytes",
-                        bytes.len()
-                    ),
-                );
-            }
-            match array_mut(inst, F, "serializedState", buffer, size) {
-                Ok(out) => {
-                    for (o, b) in out.iter_mut().zip(&bytes) {
-                        *o = *b as fmi2Byte;
-                    }
-                    fmi2OK
+    let body = |inst: &mut Instance<M>| {
+        if !can_serialize(inst, F) {
+            return fmi2Error;
+        }
+        // SAFETY: `state` satisfies `snapshot`'s contract, this function's
+        // own.
+        let bytes = match unsafe { snapshot(inst, F, state) } {
+            Ok(s) => inst.serialize(s),
+            Err(status) => return status,
+        };
+        if size != bytes.len() {
+            return inst.fail(
+                F,
+                &format!(
+                    "size is {size}, the serialized state has {} bytes",
+                    bytes.len()
+                ),
+            );
+        }
+        // SAFETY: by this function's contract `buffer` is NULL or `size`
+        // writable bytes, ours for the call.
+        match unsafe { array_mut(inst, F, "serializedState", buffer, size) } {
+            Ok(out) => {
+                for (o, b) in out.iter_mut().zip(&bytes) {
+                    *o = *b as fmi2Byte;
                 }
-                Err(status) => status,
+                fmi2OK
             }
-        })
-    }
+            Err(status) => status,
+        }
+    };
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
+    unsafe { with::<M>(c, F, body) }
 }
 
 /// `fmi2DeSerializeFMUstate`.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `buffer` holds `size` bytes.
+/// FMI 2.0 arguments: `c` as for [`with`], `buffer` NULL or `size` bytes
+/// valid for the call, `out` as for [`store`].
 pub unsafe fn deserialize<M: Model>(
     c: fmi2Component,
     buffer: *const fmi2Byte,
@@ -650,34 +730,40 @@ pub unsafe fn deserialize<M: Model>(
     out: *mut fmi2FMUstate,
 ) -> fmi2Status {
     const F: &str = "fmi2DeSerializeFMUstate";
-    unsafe {
-        with::<M>(c, F, |inst| {
-            if !can_serialize(inst, F) {
-                return fmi2Error;
-            }
-            let bytes = match array(inst, F, "serializedState", buffer.cast::<u8>(), size) {
-                Ok(b) => b,
-                Err(status) => return status,
-            };
-            match inst.deserialize(bytes) {
-                Ok(snap) => store(inst, F, out, snap),
-                Err(e) => inst.fail(F, &e),
-            }
-        })
-    }
+    let body = |inst: &mut Instance<M>| {
+        if !can_serialize(inst, F) {
+            return fmi2Error;
+        }
+        // SAFETY: by this function's contract `buffer` is NULL or `size`
+        // bytes valid for the call; `fmi2Byte` is a C `char`, of the size
+        // and alignment of `u8`, and every bit pattern is a valid `u8`.
+        let bytes = match unsafe { array(inst, F, "serializedState", buffer.cast::<u8>(), size) } {
+            Ok(b) => b,
+            Err(status) => return status,
+        };
+        match inst.deserialize(bytes) {
+            // SAFETY: `out` satisfies `store`'s contract, this function's
+            // own.
+            Ok(snap) => unsafe { store(inst, F, out, snap) },
+            Err(e) => inst.fail(F, &e),
+        }
+    };
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
+    unsafe { with::<M>(c, F, body) }
 }
 
 /// Functions this FMU does not support: the call sequence is checked, then
 /// `fmi2Error` with the capability flag that says why.
 ///
 /// # Safety
-/// `c` as for every instance function.
+/// `c` as for [`with`].
 pub unsafe fn unsupported<M: Model>(
     c: fmi2Component,
     fname: &'static str,
     allowed: u8,
     why: &'static str,
 ) -> fmi2Status {
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
     unsafe {
         with::<M>(c, fname, |inst| {
             if inst.allowed(fname, allowed) {
@@ -692,22 +778,24 @@ pub unsafe fn unsupported<M: Model>(
 /// `fmi2DoStep`.
 ///
 /// # Safety
-/// `c` as for every instance function.
+/// `c` as for [`with`].
 pub unsafe fn do_step<M: Model>(
     c: fmi2Component,
     t: fmi2Real,
     h: fmi2Real,
     _no_set_prior: fmi2Boolean,
 ) -> fmi2Status {
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
     unsafe { with::<M>(c, "fmi2DoStep", |i| i.do_step(t, h)) }
 }
 
 /// `fmi2CancelStep`: never a step to cancel.
 ///
 /// # Safety
-/// `c` as for every instance function.
+/// `c` as for [`with`].
 pub unsafe fn cancel_step<M: Model>(c: fmi2Component) -> fmi2Status {
     const F: &str = "fmi2CancelStep";
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
     unsafe {
         with::<M>(c, F, |inst| {
             inst.fail(F, "no step to cancel: fmi2DoStep never returns fmi2Pending (canRunAsynchronuously = false)")
@@ -718,7 +806,8 @@ pub unsafe fn cancel_step<M: Model>(c: fmi2Component) -> fmi2Status {
 /// `fmi2Get…Status`.
 ///
 /// # Safety
-/// FMI 2.0 arguments.
+/// FMI 2.0 arguments: `c` as for [`with`], `value` NULL or a writable `T`
+/// valid for the call.
 pub unsafe fn get_status<M: Model, T>(
     c: fmi2Component,
     fname: &'static str,
@@ -726,20 +815,23 @@ pub unsafe fn get_status<M: Model, T>(
     value: *mut T,
     convert: fn(Value) -> T,
 ) -> fmi2Status {
-    unsafe {
-        with::<M>(c, fname, |inst| {
-            if value.is_null() {
-                return inst.fail(fname, "value is NULL");
+    let body = |inst: &mut Instance<M>| {
+        if value.is_null() {
+            return inst.fail(fname, "value is NULL");
+        }
+        match inst.status(fname, kind) {
+            Ok(v) => {
+                // SAFETY: `value` is non-NULL and, by this function's
+                // contract, a writable `T` valid for the call (a C number
+                // or pointer: the old value needs no drop).
+                unsafe { value.write(convert(v)) };
+                fmi2OK
             }
-            match inst.status(fname, kind) {
-                Ok(v) => {
-                    *value = convert(v);
-                    fmi2OK
-                }
-                Err(s) => s,
-            }
-        })
-    }
+            Err(s) => s,
+        }
+    };
+    // SAFETY: `c` satisfies `with`'s contract, this function's own.
+    unsafe { with::<M>(c, fname, body) }
 }
 
 /// Status conversion for `fmi2GetStatus` (never called with a value).
@@ -787,6 +879,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments; `c` from `fmi2Instantiate`.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2SetDebugLogging(c: fmi2Component, on: fmi2Boolean, n: usize, categories: *const fmi2String) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::set_debug_logging`'s.
             unsafe { ex::set_debug_logging::<$model>(c, on, n, categories) }
         }
         const _: $crate::fmi2::fmi2SetDebugLoggingTYPE = Some(fmi2SetDebugLogging);
@@ -805,6 +899,8 @@ macro_rules! export_fmu {
             visible: fmi2Boolean,
             logging_on: fmi2Boolean,
         ) -> fmi2Component {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::instantiate`'s.
             unsafe { ex::instantiate::<$model>(name, fmu_type, guid, resources, functions, visible, logging_on) }
         }
         const _: $crate::fmi2::fmi2InstantiateTYPE = Some(fmi2Instantiate);
@@ -815,6 +911,8 @@ macro_rules! export_fmu {
         /// `c` from `fmi2Instantiate`, freed once.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::free_instance`'s.
             unsafe { ex::free_instance::<$model>(c) }
         }
         const _: $crate::fmi2::fmi2FreeInstanceTYPE = Some(fmi2FreeInstance);
@@ -832,6 +930,8 @@ macro_rules! export_fmu {
             stop_defined: fmi2Boolean,
             stop: fmi2Real,
         ) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::setup_experiment`'s.
             unsafe { ex::setup_experiment::<$model>(c, tolerance_defined, tolerance, start, stop_defined, stop) }
         }
         const _: $crate::fmi2::fmi2SetupExperimentTYPE = Some(fmi2SetupExperiment);
@@ -842,6 +942,8 @@ macro_rules! export_fmu {
         /// `c` from `fmi2Instantiate`.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::enter_initialization_mode`'s.
             unsafe { ex::enter_initialization_mode::<$model>(c) }
         }
         const _: $crate::fmi2::fmi2EnterInitializationModeTYPE = Some(fmi2EnterInitializationMode);
@@ -852,6 +954,8 @@ macro_rules! export_fmu {
         /// `c` from `fmi2Instantiate`.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::exit_initialization_mode`'s.
             unsafe { ex::exit_initialization_mode::<$model>(c) }
         }
         const _: $crate::fmi2::fmi2ExitInitializationModeTYPE = Some(fmi2ExitInitializationMode);
@@ -862,6 +966,8 @@ macro_rules! export_fmu {
         /// `c` from `fmi2Instantiate`.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::terminate`'s.
             unsafe { ex::terminate::<$model>(c) }
         }
         const _: $crate::fmi2::fmi2TerminateTYPE = Some(fmi2Terminate);
@@ -872,6 +978,8 @@ macro_rules! export_fmu {
         /// `c` from `fmi2Instantiate`.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::reset`'s.
             unsafe { ex::reset::<$model>(c) }
         }
         const _: $crate::fmi2::fmi2ResetTYPE = Some(fmi2Reset);
@@ -882,6 +990,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments: `vr` and `value` hold `nvr` elements.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2GetReal(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2Real) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::get`'s.
             unsafe { ex::get::<$model, _>(c, "fmi2GetReal", Ty::Real, vr, nvr, value, ex::to_real) }
         }
         const _: $crate::fmi2::fmi2GetRealTYPE = Some(fmi2GetReal);
@@ -892,6 +1002,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments: `vr` and `value` hold `nvr` elements.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2GetInteger(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2Integer) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::get`'s.
             unsafe { ex::get::<$model, _>(c, "fmi2GetInteger", Ty::Integer, vr, nvr, value, ex::to_integer) }
         }
         const _: $crate::fmi2::fmi2GetIntegerTYPE = Some(fmi2GetInteger);
@@ -902,6 +1014,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments: `vr` and `value` hold `nvr` elements.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2GetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2Boolean) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::get`'s.
             unsafe { ex::get::<$model, _>(c, "fmi2GetBoolean", Ty::Boolean, vr, nvr, value, ex::to_boolean) }
         }
         const _: $crate::fmi2::fmi2GetBooleanTYPE = Some(fmi2GetBoolean);
@@ -912,6 +1026,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments: `vr` and `value` hold `nvr` elements.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2GetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, _value: *mut fmi2String) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::strings`'s.
             unsafe { ex::strings::<$model>(c, "fmi2GetString", false, vr, nvr) }
         }
         const _: $crate::fmi2::fmi2GetStringTYPE = Some(fmi2GetString);
@@ -922,6 +1038,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments: `vr` and `value` hold `nvr` elements.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2SetReal(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2Real) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::set`'s.
             unsafe { ex::set::<$model, _>(c, "fmi2SetReal", Ty::Real, vr, nvr, value, ex::from_real) }
         }
         const _: $crate::fmi2::fmi2SetRealTYPE = Some(fmi2SetReal);
@@ -932,6 +1050,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments: `vr` and `value` hold `nvr` elements.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2SetInteger(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2Integer) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::set`'s.
             unsafe { ex::set::<$model, _>(c, "fmi2SetInteger", Ty::Integer, vr, nvr, value, ex::from_integer) }
         }
         const _: $crate::fmi2::fmi2SetIntegerTYPE = Some(fmi2SetInteger);
@@ -942,6 +1062,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments: `vr` and `value` hold `nvr` elements.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2SetBoolean(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const fmi2Boolean) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::set`'s.
             unsafe { ex::set::<$model, _>(c, "fmi2SetBoolean", Ty::Boolean, vr, nvr, value, ex::from_boolean) }
         }
         const _: $crate::fmi2::fmi2SetBooleanTYPE = Some(fmi2SetBoolean);
@@ -952,6 +1074,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments: `vr` and `value` hold `nvr` elements.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2SetString(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, _value: *const fmi2String) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::strings`'s.
             unsafe { ex::strings::<$model>(c, "fmi2SetString", true, vr, nvr) }
         }
         const _: $crate::fmi2::fmi2SetStringTYPE = Some(fmi2SetString);
@@ -962,6 +1086,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::get_fmu_state`'s.
             unsafe { ex::get_fmu_state::<$model>(c, state) }
         }
         const _: $crate::fmi2::fmi2GetFMUstateTYPE = Some(fmi2GetFMUstate);
@@ -972,6 +1098,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::set_fmu_state`'s.
             unsafe { ex::set_fmu_state::<$model>(c, state) }
         }
         const _: $crate::fmi2::fmi2SetFMUstateTYPE = Some(fmi2SetFMUstate);
@@ -982,6 +1110,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::free_fmu_state`'s.
             unsafe { ex::free_fmu_state::<$model>(c, state) }
         }
         const _: $crate::fmi2::fmi2FreeFMUstateTYPE = Some(fmi2FreeFMUstate);
@@ -992,6 +1122,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, state: fmi2FMUstate, size: *mut usize) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::serialized_size`'s.
             unsafe { ex::serialized_size::<$model>(c, state, size) }
         }
         const _: $crate::fmi2::fmi2SerializedFMUstateSizeTYPE = Some(fmi2SerializedFMUstateSize);
@@ -1002,6 +1134,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments: `buffer` holds `size` bytes.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2SerializeFMUstate(c: fmi2Component, state: fmi2FMUstate, buffer: *mut fmi2Byte, size: usize) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::serialize`'s.
             unsafe { ex::serialize::<$model>(c, state, buffer, size) }
         }
         const _: $crate::fmi2::fmi2SerializeFMUstateTYPE = Some(fmi2SerializeFMUstate);
@@ -1012,6 +1146,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments: `buffer` holds `size` bytes.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: fmi2Component, buffer: *const fmi2Byte, size: usize, state: *mut fmi2FMUstate) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::deserialize`'s.
             unsafe { ex::deserialize::<$model>(c, buffer, size, state) }
         }
         const _: $crate::fmi2::fmi2DeSerializeFMUstateTYPE = Some(fmi2DeSerializeFMUstate);
@@ -1030,6 +1166,8 @@ macro_rules! export_fmu {
             _dv_known: *const fmi2Real,
             _dv_unknown: *mut fmi2Real,
         ) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::unsupported`'s.
             unsafe {
                 ex::unsupported::<$model>(
                     c,
@@ -1053,6 +1191,8 @@ macro_rules! export_fmu {
             _order: *const fmi2Integer,
             _value: *const fmi2Real,
         ) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::unsupported`'s.
             unsafe {
                 ex::unsupported::<$model>(
                     c,
@@ -1076,6 +1216,8 @@ macro_rules! export_fmu {
             _order: *const fmi2Integer,
             _value: *mut fmi2Real,
         ) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::unsupported`'s.
             unsafe {
                 ex::unsupported::<$model>(
                     c,
@@ -1093,6 +1235,8 @@ macro_rules! export_fmu {
         /// `c` from `fmi2Instantiate`.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2DoStep(c: fmi2Component, t: fmi2Real, h: fmi2Real, no_set_prior: fmi2Boolean) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::do_step`'s.
             unsafe { ex::do_step::<$model>(c, t, h, no_set_prior) }
         }
         const _: $crate::fmi2::fmi2DoStepTYPE = Some(fmi2DoStep);
@@ -1103,6 +1247,8 @@ macro_rules! export_fmu {
         /// `c` from `fmi2Instantiate`.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::cancel_step`'s.
             unsafe { ex::cancel_step::<$model>(c) }
         }
         const _: $crate::fmi2::fmi2CancelStepTYPE = Some(fmi2CancelStep);
@@ -1113,6 +1259,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::get_status`'s.
             unsafe { ex::get_status::<$model, _>(c, "fmi2GetStatus", kind, value, ex::to_status) }
         }
         const _: $crate::fmi2::fmi2GetStatusTYPE = Some(fmi2GetStatus);
@@ -1123,6 +1271,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::get_status`'s.
             unsafe { ex::get_status::<$model, _>(c, "fmi2GetRealStatus", kind, value, ex::to_real) }
         }
         const _: $crate::fmi2::fmi2GetRealStatusTYPE = Some(fmi2GetRealStatus);
@@ -1133,6 +1283,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2GetIntegerStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Integer) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::get_status`'s.
             unsafe { ex::get_status::<$model, _>(c, "fmi2GetIntegerStatus", kind, value, ex::to_integer) }
         }
         const _: $crate::fmi2::fmi2GetIntegerStatusTYPE = Some(fmi2GetIntegerStatus);
@@ -1143,6 +1295,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Boolean) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::get_status`'s.
             unsafe { ex::get_status::<$model, _>(c, "fmi2GetBooleanStatus", kind, value, ex::to_boolean) }
         }
         const _: $crate::fmi2::fmi2GetBooleanStatusTYPE = Some(fmi2GetBooleanStatus);
@@ -1153,6 +1307,8 @@ macro_rules! export_fmu {
         /// FMI 2.0 arguments.
         #[no_mangle]
         pub unsafe extern "C" fn fmi2GetStringStatus(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2String) -> fmi2Status {
+            // SAFETY: the importer's arguments, passed on unchanged: this
+            // function's contract (FMI 2.0) is `ex::get_status`'s.
             unsafe { ex::get_status::<$model, _>(c, "fmi2GetStringStatus", kind, value, ex::to_string_status) }
         }
         const _: $crate::fmi2::fmi2GetStringStatusTYPE = Some(fmi2GetStringStatus);

@@ -33,6 +33,8 @@
 //! the plant sees every input change exactly at its switching instant and
 //! the measurement holds every sample.
 
+use core::cmp::Ordering;
+
 use mintime_core::learn::exact::ExactLearner;
 use mintime_core::learn::paper::PaperLearner;
 use mintime_core::learn::{
@@ -63,6 +65,17 @@ pub type Meas = Measurement<4, SAMPLES>;
 /// The core's tie tolerance of switching and sample instants
 /// (`trajectory::TIE`, private there), relative to `max(tf, 1)`.
 pub const TIE: f64 = 1e-12;
+
+/// How far beyond the energy bound of [`plausible_bounds`] a measured state
+/// may lie before it is refused as implausible: a plant whose smallest
+/// inertia is ten times smaller than the model's (or whose torque is ten
+/// times larger) still passes.
+pub const PLAUSIBILITY_FACTOR: f64 = 10.0;
+
+/// Added to both bounds of [`plausible_bounds`] (rad, rad/s): sensor offsets
+/// of a turn and measurement noise, which the energy bound (zero at `t = 0`)
+/// does not allow for.
+pub const PLAUSIBILITY_SLACK: f64 = 2.0 * core::f64::consts::PI;
 
 /// Value references.
 pub mod vr {
@@ -142,9 +155,14 @@ pub mod status {
     pub const UPDATED: i32 = 1;
     /// The convergence test is met: `next_schedule` is the schedule that ran.
     pub const CONVERGED: i32 = 2;
-    /// The update failed (reason logged): `next_…` hold this trial's
-    /// state, to run it again.
+    /// The update failed (reason logged; also when the updated schedule
+    /// could not be run, its samples exceeding [`SAMPLES`](super::SAMPLES)):
+    /// `next_…` hold this trial's state, to run it again.
     pub const FAILED: i32 = -1;
+    /// The measurement is implausible (reason logged): a measured state is
+    /// not finite or lies beyond [`plausible_bounds`](super::plausible_bounds).
+    /// No update is computed; `next_…` hold this trial's state.
+    pub const IMPLAUSIBLE: i32 = -2;
 }
 
 /// Which learner.
@@ -165,6 +183,145 @@ pub struct Point {
     pub sample: Option<f64>,
     /// A segment ends here (the input switches, or the trial ends).
     pub switch: bool,
+}
+
+/// The number of samples a trial of final time `tf` sampled every `period`
+/// takes (the sample points of [`timeline`], and of the core's
+/// `simulate_sampled`): `t = 0`, every `k·period < tf − tie` (`k ≥ 1`, `tie =
+/// TIE · max(tf, 1)`, [`TIE`]) and `tf`. Counted arithmetically, before anything
+/// is built: `(tf − tie) / period` is compared with [`SAMPLES`] first, so a
+/// tiny period or a huge `tf` is refused in constant time, and a NaN or an
+/// infinity on either side is refused too (the comparisons are written so
+/// that NaN fails them). An error is the reason, naming the limit.
+///
+/// Exact when `period` exceeds the tie tolerance (then no two sample
+/// instants are one point); an upper bound otherwise.
+pub fn sample_count(tf: f64, period: f64) -> Result<usize, String> {
+    let (tf_s, period_s) = (number(tf), number(period));
+    if !(period.is_finite() && period > 0.0) {
+        return Err(format!(
+            "sample_period = {period_s} must be positive and finite"
+        ));
+    }
+    if !(tf.is_finite() && tf >= 0.0) {
+        return Err(format!(
+            "tf = {tf_s} s: the schedule's intervals must add up to a finite final time"
+        ));
+    }
+    let end = tf - TIE * tf.max(1.0);
+    // The multiples k·period, k ≥ 1, below `end`: about end / period.
+    let estimate = end / period;
+    // NaN (0/0, ∞/∞) or ∞ fails `<`.
+    if !matches!(
+        estimate.partial_cmp(&(SAMPLES as f64)),
+        Some(Ordering::Less)
+    ) {
+        let about = estimate + 2.0;
+        let about = if about < 1e9 {
+            format!("{about:.0}")
+        } else {
+            format!("{about:.3e}")
+        };
+        return Err(format!(
+            "tf = {tf_s} s sampled every {period_s} s needs about {about} samples; the learner holds at most {SAMPLES} per trial (lengthen sample_period or shorten the schedule)"
+        ));
+    }
+    // Settle the rounding of the division on the loop's own comparison
+    // (`k as f64 * period < end`); each loop runs at most a few times, and
+    // never more than SAMPLES + 1, since estimate < SAMPLES.
+    let mut inner = estimate.max(0.0) as usize;
+    while inner > 0 && inner as f64 * period >= end {
+        inner -= 1;
+    }
+    while ((inner + 1) as f64) * period < end {
+        inner += 1;
+    }
+    let count = inner + 2;
+    if count > SAMPLES {
+        return Err(format!(
+            "tf = {tf_s} s sampled every {period_s} s needs {count} samples; the learner holds at most {SAMPLES} per trial (lengthen sample_period or shorten the schedule)"
+        ));
+    }
+    Ok(count)
+}
+
+/// `x` for a message: plain between 1e-4 and 1e6, else in exponent form
+/// (`1e-7`, `3e298`, not 298 digits).
+fn number(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-4..1e6).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// The largest plausible `(|θ1|, |θ2|)` and `(|θ̇1|, |θ̇2|)` of a trial of
+/// final time `tf` of `model`, from the state `x0` (straight down at rest).
+///
+/// The energy argument: the actuator's power is `u θ̇2` and gravity is
+/// conservative, so the energy above the rest state, `E = T + V − V(x0) ≥ T
+/// = ½ q̇ᵀ M(q) q̇ ≥ ½ λ |q̇|²` (`λ` the smallest eigenvalue of the mass
+/// matrix over all `θ2`), grows at most as `dE/dt ≤ u_max |θ̇2| ≤ u_max
+/// √(2E/λ)`: `√E(t) ≤ u_max t / √(2λ)`, hence `|q̇(t)| ≤ u_max t / λ` and
+/// `|q(t)| ≤ u_max t² / (2λ)`. Both bounds, at `t = tf`, times
+/// [`PLAUSIBILITY_FACTOR`] (the plant is not the model) plus
+/// [`PLAUSIBILITY_SLACK`]. The mass matrix `[[a + b + 2k c, b + k c], [b + k
+/// c, b]]` (`c = cos θ2`) is affine in `c` and its smallest eigenvalue is
+/// concave in the matrix, so `λ` is the smaller of its values at `c = ±1`.
+///
+/// For the nominal model and the paper's initial guess (`tf = 7.8` s):
+/// about 2680 rad and 690 rad/s, where the acrobot's swing-up stays within
+/// 10 rad and 15 rad/s.
+pub fn plausible_bounds(model: &Acrobot<f64>, tf: f64) -> (f64, f64) {
+    let [a, b, k, _, _] = model.parameters();
+    let lambda = [-1.0, 1.0]
+        .map(|c: f64| {
+            let (m11, m12, m22) = (a + b + 2.0 * k * c, b + k * c, b);
+            let trace = m11 + m22;
+            let det = m11 * m22 - m12 * m12;
+            // The smaller root of λ² − trace λ + det, without cancellation.
+            2.0 * det / (trace + (trace * trace - 4.0 * det).max(0.0).sqrt())
+        })
+        .into_iter()
+        .fold(f64::INFINITY, f64::min);
+    let u_max = model.input_bounds().1[0];
+    let tf = tf.max(0.0);
+    (
+        PLAUSIBILITY_FACTOR * u_max * tf * tf / (2.0 * lambda) + PLAUSIBILITY_SLACK,
+        PLAUSIBILITY_FACTOR * u_max * tf / lambda + PLAUSIBILITY_SLACK,
+    )
+}
+
+/// The first measured value of `m` (and of `terminal`, measured at `tf`)
+/// beyond the [`plausible_bounds`] of a trial of `model` of final time `tf`,
+/// or a non-finite one: the reason.
+fn implausible(model: &Acrobot<f64>, tf: f64, m: &Meas) -> Option<String> {
+    let (angle, rate) = plausible_bounds(model, tf);
+    for (t, x) in m.times().iter().zip(m.states()) {
+        for (i, v) in x.iter().enumerate() {
+            let (bound, unit) = if i < 2 {
+                (angle, "rad")
+            } else {
+                (rate, "rad/s")
+            };
+            // NaN fails `<=`.
+            if !matches!(
+                v.abs().partial_cmp(&bound),
+                Some(Ordering::Less | Ordering::Equal)
+            ) {
+                let name = STATES[i].0;
+                return Some(if v.is_finite() {
+                    format!(
+                        "the measured {name} = {} {unit} at t = {t} s is implausible: from rest with |u| <= u_max for tf = {tf} s, |{name}| stays below {bound:.4e} {unit} ({PLAUSIBILITY_FACTOR} x the energy bound, plus {PLAUSIBILITY_SLACK:.4})",
+                        number(*v)
+                    )
+                } else {
+                    format!("the measured {name} = {v} at t = {t} s is not finite")
+                });
+            }
+        }
+    }
+    None
 }
 
 /// The communication points of a trial of `plan` sampled every `period`,
@@ -238,6 +395,8 @@ pub struct LearnerFmu {
     start: LearnerState<CAPACITY>,
     /// `theta[0..4]` as given (passed through by the paper learner).
     theta: [f64; THETA],
+    /// `sample_period`.
+    period: f64,
     /// The schedule this trial runs.
     plan: Plan<1, CAPACITY>,
     points: Vec<Point>,
@@ -411,10 +570,27 @@ impl LearnerFmu {
         values.set_real(vr::TERMINAL_ERROR, error.amax());
         values.set_real(vr::TERMINAL_ERROR_L1, error.iter().map(|v| v.abs()).sum());
         let mut m = (*self.measurement).clone();
-        let result = m
-            .push(self.plan.tf, &terminal)
-            .and_then(|()| self.record(&m));
         self.learned = Some(Learned { inputs: bits });
+        let result = match m.push(self.plan.tf, &terminal) {
+            Err(e) => Err((status::FAILED, format!("the learning update failed ({e})"))),
+            Ok(()) => match implausible(&self.model, self.plan.tf, &m) {
+                Some(reason) => Err((status::IMPLAUSIBLE, format!("{reason}; no update computed"))),
+                None => self
+                    .record(&m)
+                    .map_err(|e| (status::FAILED, format!("the learning update failed ({e})")))
+                    .and_then(|(o, state)| {
+                        // The next trial must be runnable: the same check
+                        // as at its initialization.
+                        match sample_count(state.schedule.normalized().tf(), self.period) {
+                            Ok(_) => Ok((o, state)),
+                            Err(e) => Err((
+                                status::FAILED,
+                                format!("the updated schedule cannot be run: {e}"),
+                            )),
+                        }
+                    }),
+            },
+        };
         let outcome = match result {
             Ok((o, state)) => {
                 self.write_state(values, &state);
@@ -443,14 +619,14 @@ impl LearnerFmu {
                 ));
                 Outcome::Ok
             }
-            Err(e) => {
+            Err((code, reason)) => {
                 let start = self.start.clone();
                 self.write_state(values, &start);
                 values.set_real(vr::STEP, f64::NAN);
                 values.set_boolean(vr::CONVERGED, false);
-                values.set_integer(vr::STATUS, status::FAILED);
+                values.set_integer(vr::STATUS, code);
                 log.warning(&format!(
-                    "trial {}: the learning update failed ({e}); next_… hold this trial's schedule to run it again",
+                    "trial {}: {reason}; status = {code}, next_… hold this trial's schedule to run it again",
                     self.start.trial
                 ));
                 Outcome::Warning
@@ -484,7 +660,7 @@ impl Model for LearnerFmu {
             "sample_period",
             0.01,
             Some("s"),
-            "Sample period of the measurement (samples at t = 0, its multiples and tf)",
+            "Sample period of the measurement (samples at t = 0, its multiples and tf; at most 4096 per trial)",
         );
         t.parameter(
             "terminal_tol",
@@ -681,7 +857,7 @@ impl Model for LearnerFmu {
             &mut t,
             "status",
             true,
-            "0 running, 1 updated, 2 converged (schedule kept), -1 update failed (see the log)",
+            "0 running, 1 updated, 2 converged (schedule kept), -1 update failed, -2 implausible measurement (see the log)",
         );
         int(
             &mut t,
@@ -735,6 +911,9 @@ impl Model for LearnerFmu {
         }
         let settings = settings(values)?;
         let initial = signed_schedule(values)?;
+        // Before anything is built: the trial's samples must fit (a tiny
+        // period or a huge carried-in tf is refused here, in constant time).
+        sample_count(initial.normalized().tf(), period)?;
         let trial = values.integer(vr::TRIAL);
         let estimates = values.integer(vr::ESTIMATES);
         if trial < 0 || estimates < 0 {
@@ -780,6 +959,8 @@ impl Model for LearnerFmu {
         start.trial = trial as usize;
         let running = start.schedule.normalized();
         let plan = Plan::<1, CAPACITY>::new(&running).map_err(core_err("schedule"))?;
+        // Bounded by the check above (at most SAMPLES + 1 samples and one
+        // point per interval); the exact count, once more.
         let points = timeline(&plan, period);
         let samples = points.iter().filter(|p| p.sample.is_some()).count();
         if samples > SAMPLES {
@@ -794,6 +975,7 @@ impl Model for LearnerFmu {
             settings,
             start,
             theta,
+            period,
             plan,
             points,
             cursor: 0,
@@ -955,6 +1137,98 @@ mod tests {
                 assert_eq!(x.to_bits(), y.to_bits(), "{signed:?}: {x} vs {y}");
             }
         }
+    }
+
+    #[test]
+    fn sample_count_is_the_timelines_count_without_building_it() {
+        let schedules: [&[f64]; 4] = [
+            &acrobot::paper_initial_guess(),
+            &acrobot::PAPER_LEARNED,
+            &[0.33, -0.5, 0.25],
+            &[-0.3697, 0.9805, -1.0187],
+        ];
+        for signed in schedules {
+            let s = Sched::from_signed(signed).unwrap().normalized();
+            let plan = Plan::<1, CAPACITY>::new(&s).unwrap();
+            let tf = s.tf();
+            // Periods that divide tf, miss it by an ulp, and straddle the
+            // capacity (4096 samples: tf / 4095 fits, tf / 4095.5 not).
+            let mut periods = vec![0.01, 0.03, 0.125, 0.33, tf, 2.0 * tf, 1e3];
+            for n in [1.0, 2.0, 100.0, 4094.0, 4094.5, 4095.0, 4095.5, 4096.0] {
+                let p = tf / n;
+                periods.extend([
+                    p,
+                    f64::from_bits(p.to_bits() - 1),
+                    f64::from_bits(p.to_bits() + 1),
+                ]);
+            }
+            for period in periods {
+                let timeline = timeline(&plan, period)
+                    .iter()
+                    .filter(|p| p.sample.is_some())
+                    .count();
+                match sample_count(tf, period) {
+                    Ok(n) => assert_eq!(n, timeline, "tf {tf}, period {period}"),
+                    Err(e) => {
+                        assert!(timeline > SAMPLES, "tf {tf}, period {period}: {e}");
+                        assert!(e.contains("at most 4096"), "{e}");
+                    }
+                }
+            }
+        }
+        // Refused in constant time, whatever the magnitudes.
+        for (tf, period) in [
+            (7.8, 5e-324),
+            (7.8, f64::MIN_POSITIVE),
+            (1e308, 0.01),
+            (f64::MAX, f64::MIN_POSITIVE),
+            (f64::INFINITY, 0.01),
+            (f64::NAN, 0.01),
+            (7.8, f64::NAN),
+            (7.8, f64::INFINITY),
+            (7.8, 0.0),
+            (7.8, -0.01),
+            (-1.0, 0.01),
+        ] {
+            assert!(sample_count(tf, period).is_err(), "{tf}, {period}");
+        }
+        assert_eq!(sample_count(0.0, 0.01), Ok(2));
+    }
+
+    #[test]
+    fn implausible_names_the_first_absurd_sample() {
+        let model = Acrobot::<f64>::new(AcrobotParams::nominal()).unwrap();
+        let (angle, rate) = plausible_bounds(&model, 7.8);
+        let mut m = Meas::new();
+        m.push(0.0, &SVector::zeros()).unwrap();
+        m.push(1.0, &SVector::from([angle, -angle, rate, -rate]))
+            .unwrap();
+        assert_eq!(implausible(&model, 7.8, &m), None);
+        let mut bad = m.clone();
+        bad.push(2.0, &SVector::from([0.0, 0.0, 0.0, rate * 1.001]))
+            .unwrap();
+        let reason = implausible(&model, 7.8, &bad).unwrap();
+        assert!(
+            reason.contains("dtheta2") && reason.contains("t = 2 s"),
+            "{reason}"
+        );
+        let mut nan = m.clone();
+        nan.push(3.0, &SVector::from([f64::NAN, 0.0, 0.0, 0.0]))
+            .unwrap();
+        let reason = implausible(&model, 7.8, &nan).unwrap();
+        assert!(
+            reason.contains("theta1 = NaN") && reason.contains("not finite"),
+            "{reason}"
+        );
+        // A heavier model has more inertia: tighter bounds.
+        let heavy = Acrobot::<f64>::new(AcrobotParams {
+            m1: 1.4,
+            m2: 1.4,
+            ..AcrobotParams::nominal()
+        })
+        .unwrap();
+        let (a2, r2) = plausible_bounds(&heavy, 7.8);
+        assert!(a2 < angle && r2 < rate);
     }
 
     #[test]

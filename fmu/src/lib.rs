@@ -33,6 +33,11 @@
 //! (one `export_fmu!` line each); `cargo run -p mintime-fmu --release --bin
 //! pack` builds them and writes `Acrobot.fmu` and `BangBangLearner.fmu`
 //! ([`pack`]).
+//!
+//! Every `unsafe` block states why it is sound (`// SAFETY: …`), which
+//! clippy enforces.
+
+#![deny(clippy::undocumented_unsafe_blocks)]
 
 pub mod acrobot;
 pub mod export;

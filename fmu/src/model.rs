@@ -93,7 +93,13 @@ pub struct Log<'a> {
     pub(crate) logger: &'a Logger,
 }
 
-impl Log<'_> {
+impl<'a> Log<'a> {
+    /// A model's logger writing through `logger` (for calling a model
+    /// directly, as the tests do).
+    pub fn new(logger: &'a Logger) -> Self {
+        Self { logger }
+    }
+
     /// A debug event (category `logEvents`).
     pub fn event(&self, message: &str) {
         self.logger.event(message);
