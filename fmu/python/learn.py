@@ -45,7 +45,7 @@ STATES = ["theta1", "theta2", "dtheta1", "dtheta2"]
 CAPACITY = 32
 THETA = 5
 LEARNERS = {"paper": 0, "exact": 1}
-STATUS = {0: "running", 1: "updated", 2: "converged", -1: "failed"}
+STATUS = {0: "running", 1: "updated", 2: "converged", -1: "failed", -2: "implausible"}
 
 # One logger for every instance of this process: fmpy's native proxy (which
 # formats the FMU's printf-style messages) is installed once.
@@ -297,6 +297,8 @@ def learn(
                 on_trial(result)
             if result.status == -1:
                 raise RuntimeError(f"trial {result.trial}: the learning update failed (see the log)")
+            if result.status == -2:
+                raise RuntimeError(f"trial {result.trial}: the measurement is implausible (see the log)")
             carry = nxt
             if result.converged:
                 break

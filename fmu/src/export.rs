@@ -13,6 +13,21 @@
 //! Unsupported functions (directional derivatives, input and output
 //! derivatives, asynchronous steps) check the call sequence and return
 //! `fmi2Error` with a message through the importer's logger.
+//!
+//! # Safety contract
+//!
+//! The FMI 2.0 contract, which every `unsafe fn` here states for its
+//! arguments and every `unsafe` block relies on:
+//!
+//! - *instance*: `c` is NULL or an instance of this FMU from
+//!   [`instantiate`], not freed, and no other call on it runs at the same
+//!   time;
+//! - *arrays*: a pointer with a length is NULL or that many aligned elements,
+//!   valid for the call (output arrays writable, not overlapping the inputs);
+//! - *FMU states*: an `fmi2FMUstate` is NULL or one this FMU returned and
+//!   has not freed; an `fmi2FMUstate*` is NULL or the importer's writable
+//!   variable;
+//! - *strings*: NULL or NUL-terminated, valid for the call.
 
 use std::ffi::{c_char, c_void, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -239,7 +254,7 @@ pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
 /// `fmi2SetDebugLogging`.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `c` as for [`with`], `categories` NULL or `n`
+/// FMI 2.0 arguments: `c` an *instance*, `categories` NULL or `n`
 /// pointers, each NULL or a NUL-terminated string, valid for the call.
 pub unsafe fn set_debug_logging<M: Model>(
     c: fmi2Component,
@@ -274,7 +289,7 @@ pub unsafe fn set_debug_logging<M: Model>(
 /// `fmi2SetupExperiment`.
 ///
 /// # Safety
-/// `c` as for [`with`].
+/// `c` an *instance*.
 pub unsafe fn setup_experiment<M: Model>(
     c: fmi2Component,
     _tolerance_defined: fmi2Boolean,
@@ -294,7 +309,7 @@ pub unsafe fn setup_experiment<M: Model>(
 /// `fmi2EnterInitializationMode`.
 ///
 /// # Safety
-/// `c` as for [`with`].
+/// `c` an *instance*.
 pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
     // SAFETY: `c` satisfies `with`'s contract, this function's own.
     unsafe {
@@ -307,7 +322,7 @@ pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Statu
 /// `fmi2ExitInitializationMode`.
 ///
 /// # Safety
-/// `c` as for [`with`].
+/// `c` an *instance*.
 pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
     // SAFETY: `c` satisfies `with`'s contract, this function's own.
     unsafe {
@@ -320,7 +335,7 @@ pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status
 /// `fmi2Terminate`.
 ///
 /// # Safety
-/// `c` as for [`with`].
+/// `c` an *instance*.
 pub unsafe fn terminate<M: Model>(c: fmi2Component) -> fmi2Status {
     // SAFETY: `c` satisfies `with`'s contract, this function's own.
     unsafe { with::<M>(c, "fmi2Terminate", |i| i.terminate()) }
@@ -329,7 +344,7 @@ pub unsafe fn terminate<M: Model>(c: fmi2Component) -> fmi2Status {
 /// `fmi2Reset`.
 ///
 /// # Safety
-/// `c` as for [`with`].
+/// `c` an *instance*.
 pub unsafe fn reset<M: Model>(c: fmi2Component) -> fmi2Status {
     // SAFETY: `c` satisfies `with`'s contract, this function's own.
     unsafe { with::<M>(c, "fmi2Reset", |i| i.reset()) }
@@ -338,7 +353,7 @@ pub unsafe fn reset<M: Model>(c: fmi2Component) -> fmi2Status {
 /// `fmi2GetReal`, `fmi2GetInteger`, `fmi2GetBoolean`.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `c` as for [`with`]; `vr` (read) and `value`
+/// FMI 2.0 arguments: `c` an *instance*; `vr` (read) and `value`
 /// (written) are NULL or hold `nvr` elements, do not overlap, and are valid
 /// for the call.
 pub unsafe fn get<M: Model, T>(
@@ -372,7 +387,7 @@ pub unsafe fn get<M: Model, T>(
 /// `fmi2SetReal`, `fmi2SetInteger`, `fmi2SetBoolean`.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `c` as for [`with`]; `vr` and `value` are NULL or
+/// FMI 2.0 arguments: `c` an *instance*; `vr` and `value` are NULL or
 /// hold `nvr` initialized elements, valid for the call.
 pub unsafe fn set<M: Model, T: Copy>(
     c: fmi2Component,
@@ -441,7 +456,7 @@ pub fn from_boolean(v: fmi2Boolean) -> Value {
 /// `fmi2GetString`, `fmi2SetString`: there are no String variables.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `c` as for [`with`], `vr` NULL or `nvr` elements
+/// FMI 2.0 arguments: `c` an *instance*, `vr` NULL or `nvr` elements
 /// valid for the call (the values are never touched).
 pub unsafe fn strings<M: Model>(
     c: fmi2Component,
@@ -557,7 +572,7 @@ unsafe fn store<M: Model>(
 /// `fmi2GetFMUstate`.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `c` as for [`with`], `out` as for [`store`].
+/// FMI 2.0 arguments: `c` an *instance*, `out` an `fmi2FMUstate*` holding NULL or an *FMU state*.
 pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, out: *mut fmi2FMUstate) -> fmi2Status {
     const F: &str = "fmi2GetFMUstate";
     let body = |inst: &mut Instance<M>| {
@@ -575,7 +590,7 @@ pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, out: *mut fmi2FMUstate) 
 /// `fmi2SetFMUstate`.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `c` as for [`with`], `state` as for [`snapshot`].
+/// FMI 2.0 arguments: `c` an *instance*, `state` an *FMU state*.
 pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
     const F: &str = "fmi2SetFMUstate";
     let body = |inst: &mut Instance<M>| {
@@ -600,9 +615,9 @@ pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> 
 /// `fmi2FreeFMUstate` (`*state` NULL: nothing to do).
 ///
 /// # Safety
-/// FMI 2.0 arguments: `c` as for [`with`]; `state` NULL or the importer's
+/// FMI 2.0 arguments: `c` an *instance*; `state` NULL or the importer's
 /// writable `fmi2FMUstate` variable, holding NULL or an FMU state of `M`
-/// as for [`snapshot`] that is not used after it is freed.
+/// that is not used after it is freed.
 pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
     const F: &str = "fmi2FreeFMUstate";
     let body = |inst: &mut Instance<M>| {
@@ -638,7 +653,7 @@ pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstat
 /// `fmi2SerializedFMUstateSize`.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `c` as for [`with`], `state` as for [`snapshot`],
+/// FMI 2.0 arguments: `c` an *instance*, `state` an *FMU state*,
 /// `size` NULL or a writable `size_t`, valid for the call.
 pub unsafe fn serialized_size<M: Model>(
     c: fmi2Component,
@@ -674,7 +689,7 @@ pub unsafe fn serialized_size<M: Model>(
 /// `fmi2SerializedFMUstateSize` returned.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `c` as for [`with`], `state` as for [`snapshot`],
+/// FMI 2.0 arguments: `c` an *instance*, `state` an *FMU state*,
 /// `buffer` NULL or `size` writable bytes, valid for the call.
 pub unsafe fn serialize<M: Model>(
     c: fmi2Component,
@@ -721,8 +736,8 @@ pub unsafe fn serialize<M: Model>(
 /// `fmi2DeSerializeFMUstate`.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `c` as for [`with`], `buffer` NULL or `size` bytes
-/// valid for the call, `out` as for [`store`].
+/// FMI 2.0 arguments: `c` an *instance*, `buffer` NULL or `size` bytes
+/// valid for the call, `out` an `fmi2FMUstate*` holding NULL or an *FMU state*.
 pub unsafe fn deserialize<M: Model>(
     c: fmi2Component,
     buffer: *const fmi2Byte,
@@ -756,7 +771,7 @@ pub unsafe fn deserialize<M: Model>(
 /// `fmi2Error` with the capability flag that says why.
 ///
 /// # Safety
-/// `c` as for [`with`].
+/// `c` an *instance*.
 pub unsafe fn unsupported<M: Model>(
     c: fmi2Component,
     fname: &'static str,
@@ -778,7 +793,7 @@ pub unsafe fn unsupported<M: Model>(
 /// `fmi2DoStep`.
 ///
 /// # Safety
-/// `c` as for [`with`].
+/// `c` an *instance*.
 pub unsafe fn do_step<M: Model>(
     c: fmi2Component,
     t: fmi2Real,
@@ -792,7 +807,7 @@ pub unsafe fn do_step<M: Model>(
 /// `fmi2CancelStep`: never a step to cancel.
 ///
 /// # Safety
-/// `c` as for [`with`].
+/// `c` an *instance*.
 pub unsafe fn cancel_step<M: Model>(c: fmi2Component) -> fmi2Status {
     const F: &str = "fmi2CancelStep";
     // SAFETY: `c` satisfies `with`'s contract, this function's own.
@@ -806,7 +821,7 @@ pub unsafe fn cancel_step<M: Model>(c: fmi2Component) -> fmi2Status {
 /// `fmi2Get…Status`.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `c` as for [`with`], `value` NULL or a writable `T`
+/// FMI 2.0 arguments: `c` an *instance*, `value` NULL or a writable `T`
 /// valid for the call.
 pub unsafe fn get_status<M: Model, T>(
     c: fmi2Component,

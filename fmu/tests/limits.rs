@@ -7,8 +7,9 @@
 //! Every case runs in a child process (this test binary again, running the
 //! ignored test `child` with `MINTIME_FMU_CASE` set), so that an abort on a
 //! huge allocation or a hang fails that case, not the suite: the parent
-//! kills a child after [`DEADLINE`]. The child times the FMI call itself and
-//! reports its peak memory (`VmHWM`).
+//! kills a child after [`DEADLINE`], and gives it [`ADDRESS_SPACE_KIB`] of
+//! address space. The child times the FMI call itself and reports its peak
+//! memory (`VmHWM`).
 
 use std::io::Read;
 use std::process::{Command, Stdio};
@@ -29,6 +30,8 @@ const DEADLINE: Duration = Duration::from_secs(20);
 const FAST: Duration = Duration::from_millis(100);
 /// Peak memory of a child (the test binary itself needs a few MiB).
 const MEMORY_KIB: u64 = 64 * 1024;
+/// The address space a child may reserve: beyond it an allocation fails.
+const ADDRESS_SPACE_KIB: u64 = 4 * 1024 * 1024;
 
 const NO_LOGGER: fmi2CallbackFunctions = fmi2CallbackFunctions {
     logger: None,
@@ -360,7 +363,14 @@ fn child() {
 /// The report of `case`, run in a child process killed after [`DEADLINE`];
 /// panics (fails the test) when the child hangs, aborts or fails.
 fn isolated(case: &str) -> std::collections::HashMap<String, String> {
-    let mut child = Command::new(std::env::current_exe().unwrap())
+    // Through the shell for `ulimit -v`: a regression must not take the
+    // machine's memory (the old learner grew a vector to 8 GiB and more).
+    let mut child = Command::new("/bin/sh")
+        .args([
+            "-c",
+            &format!("ulimit -v {ADDRESS_SPACE_KIB} && exec \"$0\" \"$@\""),
+        ])
+        .arg(std::env::current_exe().unwrap())
         .args([
             "child",
             "--exact",
