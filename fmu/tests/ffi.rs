@@ -444,3 +444,109 @@ fn a_panic_is_caught_and_puts_the_instance_in_the_error_state() {
     assert_eq!(unsafe { ex::reset::<Panicky>(s.c) }, fmi2OK);
     assert_eq!(s.start(&[], &[]), fmi2OK);
 }
+
+/// Every pointer argument that may be NULL is checked before it is used:
+/// `fmi2Error`, no dereference, and the instance keeps working.
+#[test]
+fn null_pointers_are_refused_not_dereferenced() {
+    let s = Slave::<AcrobotFmu>::new();
+    assert_eq!(s.start(&[], &[]), fmi2OK);
+    let c = s.c;
+    let vr = [plant_fmu::vr::U];
+    unsafe {
+        // set/get with a NULL value array (nvr > 0); nvr = 0 needs none.
+        let set_null = ex::set::<AcrobotFmu, f64>(
+            c,
+            "fmi2SetReal",
+            Type::Real,
+            vr.as_ptr(),
+            1,
+            core::ptr::null(),
+            ex::from_real,
+        );
+        assert_eq!(set_null, fmi2Error);
+        let get_null = ex::get::<AcrobotFmu, f64>(
+            c,
+            "fmi2GetReal",
+            Type::Real,
+            vr.as_ptr(),
+            1,
+            null_mut(),
+            ex::to_real,
+        );
+        assert_eq!(get_null, fmi2Error);
+        let none = ex::get::<AcrobotFmu, f64>(
+            c,
+            "fmi2GetReal",
+            Type::Real,
+            core::ptr::null(),
+            0,
+            null_mut(),
+            ex::to_real,
+        );
+        assert_eq!(none, fmi2OK);
+        // Logging categories: a NULL list, and a NULL name in a list.
+        assert_eq!(
+            ex::set_debug_logging::<AcrobotFmu>(c, 1, 1, core::ptr::null()),
+            fmi2Error
+        );
+        let names = [c"logEvents".as_ptr(), core::ptr::null()];
+        assert_eq!(
+            ex::set_debug_logging::<AcrobotFmu>(c, 1, 2, names.as_ptr()),
+            fmi2Error
+        );
+        // FMU states: NULL slots, NULL states, NULL sizes and buffers.
+        assert_eq!(ex::get_fmu_state::<AcrobotFmu>(c, null_mut()), fmi2Error);
+        assert_eq!(ex::set_fmu_state::<AcrobotFmu>(c, null_mut()), fmi2Error);
+        assert_eq!(ex::free_fmu_state::<AcrobotFmu>(c, null_mut()), fmi2Error);
+        let mut state: fmi2FMUstate = null_mut();
+        assert_eq!(ex::get_fmu_state::<AcrobotFmu>(c, &mut state), fmi2OK);
+        assert_eq!(
+            ex::serialized_size::<AcrobotFmu>(c, state, null_mut()),
+            fmi2Error
+        );
+        let mut size = 0;
+        assert_eq!(
+            ex::serialized_size::<AcrobotFmu>(c, null_mut(), &mut size),
+            fmi2Error
+        );
+        assert_eq!(
+            ex::serialized_size::<AcrobotFmu>(c, state, &mut size),
+            fmi2OK
+        );
+        assert_eq!(
+            ex::serialize::<AcrobotFmu>(c, state, null_mut(), size),
+            fmi2Error
+        );
+        let mut restored: fmi2FMUstate = null_mut();
+        assert_eq!(
+            ex::deserialize::<AcrobotFmu>(c, core::ptr::null(), size, &mut restored),
+            fmi2Error
+        );
+        let mut bytes = vec![0 as fmi2Byte; size];
+        assert_eq!(
+            ex::serialize::<AcrobotFmu>(c, state, bytes.as_mut_ptr(), size),
+            fmi2OK
+        );
+        assert_eq!(
+            ex::deserialize::<AcrobotFmu>(c, bytes.as_ptr(), size, null_mut()),
+            fmi2Error
+        );
+        assert!(restored.is_null());
+        // Status queries with a NULL value.
+        assert_eq!(
+            ex::get_status::<AcrobotFmu, fmi2Real>(
+                c,
+                "fmi2GetRealStatus",
+                fmi2LastSuccessfulTime,
+                null_mut(),
+                ex::to_real
+            ),
+            fmi2Error
+        );
+        assert_eq!(ex::free_fmu_state::<AcrobotFmu>(c, &mut state), fmi2OK);
+        // None of these changed the state machine: the plant steps.
+        assert_eq!(s.set_real(&vr, &[1.0]), fmi2OK);
+        assert_eq!(s.step(0.0, 0.01), fmi2OK);
+    }
+}
