@@ -63,6 +63,12 @@ pub enum Error {
         /// Why.
         reason: &'static str,
     },
+    /// The plant cannot be reached at all (a board that has never
+    /// answered): running the trial again cannot help.
+    Unreachable {
+        /// Why.
+        reason: &'static str,
+    },
 }
 
 impl fmt::Display for Error {
@@ -89,6 +95,7 @@ impl fmt::Display for Error {
             Error::Model { code } => write!(f, "the model reported failure (code {code})"),
             Error::InvalidSettings { reason } => write!(f, "invalid settings: {reason}"),
             Error::BadMeasurement { reason } => write!(f, "unusable measurement: {reason}"),
+            Error::Unreachable { reason } => write!(f, "plant unreachable: {reason}"),
         }
     }
 }

@@ -499,6 +499,13 @@ pub fn run_session(
                         "trial {trial}: the plant refused it before it started: {e}"
                     )))
                 }
+                // Nothing answers: another attempt cannot help.
+                Err(e @ mintime_core::Error::Unreachable { .. }) => {
+                    return Err(CliError::State(format!(
+                        "trial {trial}: {e}; {}",
+                        saved_where(options.state.as_deref(), trial)
+                    )))
+                }
                 r => r
                     .map_err(|e| format!("plant: {e}"))
                     .and_then(|()| learner.record(&measurement).map_err(|e| e.to_string())),

@@ -163,7 +163,6 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
     if let Some(dir) = &args.plot {
         check_plot_dir(dir)?;
     }
-    let mut built = crate::link::build_plant(&args.plant, &args.faults, &experiment)?;
     let options = SessionOptions {
         trials: args.trials,
         retries: args.retries as usize,
@@ -183,6 +182,16 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
         );
         bar
     });
+    // A link's long waits, on stderr (above the bar).
+    let progress: crate::link::plant::Progress = {
+        let bar = bar.clone();
+        Box::new(move |message: &str| match &bar {
+            Some(bar) => bar.println(format!("link: {message}")),
+            None => eprintln!("link: {message}"),
+        })
+    };
+    let mut built =
+        crate::link::build_plant(&args.plant, &args.faults, &experiment, Some(progress))?;
     let saved = Arc::new(AtomicUsize::new(0));
     let run_trials = Arc::new(AtomicUsize::new(0));
     report_signals(

@@ -572,11 +572,12 @@ pub struct BuiltPlant {
 }
 
 /// Builds the plant `spec` names for `experiment`; `faults` apply to the
-/// mock link only.
+/// mock link only; a link's long waits are reported to `progress`.
 pub fn build_plant(
     spec: &PlantSpec,
     faults: &Faults,
     experiment: &Experiment,
+    progress: Option<plant::Progress>,
 ) -> Result<BuiltPlant, CliError> {
     if faults.any() && *spec != PlantSpec::Mock {
         return Err(CliError::Usage(
@@ -585,7 +586,11 @@ pub fn build_plant(
     }
     let setup = plant_setup(experiment);
     let link_error = |what: &str, e: io::Error| CliError::State(format!("{what}: {e}"));
-    let boxed = |plant: LinkPlant<Box<dyn Link>>| {
+    let mut progress = progress;
+    let mut boxed = |mut plant: LinkPlant<Box<dyn Link>>| {
+        if let Some(p) = progress.take() {
+            plant.on_progress(p);
+        }
         let stats = Some(plant.stats_handle());
         let timing = Some(plant.timing_handle());
         BuiltPlant {

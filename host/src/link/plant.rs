@@ -43,6 +43,9 @@ use serde::Serialize;
 
 use super::Link;
 
+/// The most bytes of an earlier session discarded when a session opens.
+const DISCARD_LIMIT: usize = 64 * 1024;
+
 /// Tries at one chunk of more than one sample before it is asked for
 /// again at half the size.
 const CHUNK_TRIES: usize = 3;
@@ -63,6 +66,8 @@ pub struct LinkOptions {
     /// Attempts at one trial (re-opening the session, reconnecting) within
     /// one [`Plant::run`].
     pub attempts: usize,
+    /// How often an exchange still waiting for its answer is reported.
+    pub progress_every: Duration,
 }
 
 impl LinkOptions {
@@ -75,6 +80,7 @@ impl LinkOptions {
             retries: 40,
             resends: 2000,
             attempts: 4,
+            progress_every: Duration::from_secs(2),
         }
     }
 
@@ -88,6 +94,7 @@ impl LinkOptions {
             retries: 20,
             resends: 500,
             attempts: 3,
+            progress_every: Duration::from_secs(2),
         }
     }
 }
@@ -129,8 +136,16 @@ pub struct LinkStats {
 enum Fail {
     /// The link broke.
     Io(std::io::Error),
-    /// No answer after every retry (to this request).
+    /// No answer after every retry (to this request), and not a byte.
     Silent(&'static str),
+    /// Bytes but no frame answering this request, after every retry: a
+    /// board that floods the line, another baud rate, another program.
+    Garbage {
+        /// The request.
+        request: &'static str,
+        /// Bytes received meanwhile.
+        bytes: u64,
+    },
     /// Only corrupted answers.
     Noisy,
     /// The board refused a request for good.
@@ -144,12 +159,18 @@ enum Fail {
     /// The board cannot do what is asked (its timer, its limits): refused
     /// before the trial starts.
     Limit(Error),
+    /// The board has never answered on this link: trying again cannot
+    /// help (the inner failure says how it failed).
+    Unreachable(Box<Fail>),
 }
 
 impl Fail {
     /// Whether another attempt cannot help.
     fn is_final(&self) -> bool {
-        matches!(self, Fail::Refused(_) | Fail::Board(_) | Fail::Limit(_))
+        matches!(
+            self,
+            Fail::Refused(_) | Fail::Board(_) | Fail::Limit(_) | Fail::Unreachable(_)
+        )
     }
 
     /// The static reason for the core error.
@@ -157,6 +178,18 @@ impl Fail {
         match self {
             Fail::Io(_) => "link: the link to the board broke",
             Fail::Silent(_) => "link: no answer from the board",
+            Fail::Garbage { .. } => {
+                "link: the board sends bytes but no answer (another baud rate or program?)"
+            }
+            Fail::Unreachable(inner) => match **inner {
+                Fail::Garbage { .. } => {
+                    "link: the board never answered: it sends bytes but no frame (another baud rate or program?)"
+                }
+                Fail::Noisy => {
+                    "link: the board never answered: it sends only broken lines (another baud rate or program?)"
+                }
+                _ => "link: the board never answered (not a byte: powered, flashed, this port?)",
+            },
             Fail::Noisy => "link: only corrupted answers from the board",
             Fail::Refused(NackReason::InvalidSchedule) => "link: the board refused the schedule",
             Fail::Refused(NackReason::Capacity) => {
@@ -177,6 +210,13 @@ impl Fail {
             Fail::Refused(r) => format!("{} ({r:?})", self.reason()),
             Fail::Board(c) => format!("{} ({c:?})", self.reason()),
             Fail::Silent(r) => format!("{} (to {r})", self.reason()),
+            Fail::Garbage { request, bytes } => {
+                format!(
+                    "{} ({bytes} bytes, none of them an answer to {request})",
+                    self.reason()
+                )
+            }
+            Fail::Unreachable(inner) => format!("{}: {}", self.reason(), inner.detail()),
             Fail::Limit(e) => format!("{}: {e}", self.reason()),
             _ => self.reason().to_string(),
         }
@@ -227,7 +267,15 @@ pub struct LinkPlant<L: Link> {
     stats: Arc<Mutex<LinkStats>>,
     failures: Vec<String>,
     timing: Arc<Mutex<Vec<Timing>>>,
+    /// Bytes received during the current exchange.
+    exchange_bytes: u64,
+    /// Told how a long wait is going (see [`LinkPlant::on_progress`]).
+    progress: Option<Progress>,
 }
+
+/// A callback told, every [`LinkOptions::progress_every`] of an
+/// unanswered exchange, what the link is waiting for.
+pub type Progress = Box<dyn FnMut(&str) + Send>;
 
 impl<L: Link> LinkPlant<L> {
     /// A plant over `link`, set up with `setup` on every session.
@@ -253,7 +301,16 @@ impl<L: Link> LinkPlant<L> {
             stats: Arc::new(Mutex::new(LinkStats::default())),
             failures: Vec::new(),
             timing: Arc::new(Mutex::new(Vec::new())),
+            exchange_bytes: 0,
+            progress: None,
         }
+    }
+
+    /// Reports each exchange that has waited
+    /// [`LinkOptions::progress_every`] without an answer, and as often
+    /// after, to `progress`.
+    pub fn on_progress(&mut self, progress: Progress) {
+        self.progress = Some(progress);
     }
 
     /// What was counted.
@@ -313,7 +370,10 @@ impl<L: Link> LinkPlant<L> {
                 }
                 match self.link.recv(&mut buf, left) {
                     Ok(0) => continue,
-                    Ok(n) => buf[..n].to_vec(),
+                    Ok(n) => {
+                        self.exchange_bytes += n as u64;
+                        buf[..n].to_vec()
+                    }
                     Err(e) => {
                         self.broken = true;
                         return Err(Fail::Io(e));
@@ -393,6 +453,9 @@ impl<L: Link> LinkPlant<L> {
         }
         self.count(|s| s.exchanges += 1);
         self.send_frame(n)?;
+        self.exchange_bytes = 0;
+        let started = Instant::now();
+        let mut reported = started;
         let mut troubled = false;
         for attempt in 1..=tries.max(1) {
             match self.wait(seq, timeout)? {
@@ -407,9 +470,30 @@ impl<L: Link> LinkPlant<L> {
                 Wait::Silence => {
                     budget.silent += 1;
                     if budget.silent > self.options.retries {
-                        return Err(Fail::Silent(kind(request)));
+                        return Err(if self.exchange_bytes > 0 {
+                            Fail::Garbage {
+                                request: kind(request),
+                                bytes: self.exchange_bytes,
+                            }
+                        } else {
+                            Fail::Silent(kind(request))
+                        });
                     }
                     self.count(|s| s.timeouts += 1);
+                }
+            }
+            if reported.elapsed() >= self.options.progress_every {
+                reported = Instant::now();
+                let message = format!(
+                    "waiting for the board's answer to {} for {:.0} s ({} of {} resends after silence, {} bytes received meanwhile)",
+                    kind(request),
+                    started.elapsed().as_secs_f64(),
+                    budget.silent,
+                    self.options.retries,
+                    self.exchange_bytes
+                );
+                if let Some(progress) = self.progress.as_mut() {
+                    progress(&message);
                 }
             }
             troubled = true;
@@ -433,13 +517,21 @@ impl<L: Link> LinkPlant<L> {
             self.broken = true;
             Fail::Io(e)
         })?;
-        // Whatever is waiting belongs to an earlier session.
+        // Whatever is waiting belongs to an earlier session; a board that
+        // floods the line would keep this going forever, so it is bounded
+        // (what is left is refused frame by frame).
         let mut buf = [0u8; 4096];
-        while self.link.recv(&mut buf, Duration::ZERO).map_err(|e| {
-            self.broken = true;
-            Fail::Io(e)
-        })? > 0
-        {}
+        let mut discarded = 0usize;
+        while discarded < DISCARD_LIMIT {
+            let n = self.link.recv(&mut buf, Duration::ZERO).map_err(|e| {
+                self.broken = true;
+                Fail::Io(e)
+            })?;
+            if n == 0 {
+                break;
+            }
+            discarded += n;
+        }
         self.backlog.clear();
         self.decoder.reset();
         let session = self.nonce.next_u64() as u32;
@@ -448,7 +540,16 @@ impl<L: Link> LinkPlant<L> {
             version: VERSION,
             session,
         };
-        let caps = match self.transact(&hello, self.options.timeout)?.0 {
+        let answered_before = self.stats().frames_accepted > 0;
+        let hello_answer = match self.transact(&hello, self.options.timeout) {
+            Err(fail @ (Fail::Silent(_) | Fail::Garbage { .. } | Fail::Noisy))
+                if !answered_before =>
+            {
+                return Err(Fail::Unreachable(Box::new(fail)))
+            }
+            r => r?,
+        };
+        let caps = match hello_answer.0 {
             Response::Hello {
                 version,
                 session: s,
@@ -672,6 +773,9 @@ impl<L: Link, const N: usize, const K: usize, const S: usize> Plant<N, K, S> for
         }
         match last {
             Fail::Limit(e) => Err(e),
+            fail @ Fail::Unreachable(_) => Err(Error::Unreachable {
+                reason: fail.reason(),
+            }),
             last => Err(Error::BadMeasurement {
                 reason: last.reason(),
             }),
@@ -747,6 +851,86 @@ mod tests {
             let v: serde_json::Value =
                 serde_json::from_str(self.0).map_err(serde::ser::Error::custom)?;
             v.serialize(s)
+        }
+    }
+
+    /// A board that never answers: silent, or flooding the line with bytes
+    /// that never make a frame (no newline), or with broken lines.
+    struct Dead {
+        flood: Option<&'static [u8]>,
+    }
+
+    impl Link for Dead {
+        fn send(&mut self, _: &[u8]) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> std::io::Result<usize> {
+            match self.flood {
+                None => {
+                    std::thread::sleep(timeout);
+                    Ok(0)
+                }
+                Some(bytes) => {
+                    std::thread::sleep(timeout.min(Duration::from_millis(1)));
+                    let n = buf.len().min(bytes.len());
+                    buf[..n].copy_from_slice(&bytes[..n]);
+                    Ok(n)
+                }
+            }
+        }
+        fn reconnect(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn describe(&self) -> String {
+            "dead".into()
+        }
+    }
+
+    /// The failure of one trial on `link`, how long it took, and the
+    /// progress reports meanwhile.
+    fn fail_on<L: Link>(link: L) -> (Error, Vec<String>, Duration, LinkStats) {
+        let experiment = Experiment::paper(LearnerKind::Exact);
+        let options = LinkOptions {
+            progress_every: Duration::from_millis(100),
+            ..LinkOptions::mock()
+        };
+        let mut plant = LinkPlant::new(link, plant_setup(&experiment), options);
+        let reports = Arc::new(Mutex::new(Vec::new()));
+        let sink = reports.clone();
+        plant.on_progress(Box::new(move |m| sink.lock().unwrap().push(m.to_string())));
+        let schedule = Schedule::<CAPACITY>::from_signed(&acrobot::PAPER_LEARNED).unwrap();
+        let mut got = Box::new(Measurement::<4, SAMPLES>::new());
+        let started = Instant::now();
+        let error = Plant::<4, CAPACITY, SAMPLES>::run(&mut plant, 0, &schedule, &mut got)
+            .expect_err("a dead board cannot run a trial");
+        let reports = reports.lock().unwrap().clone();
+        (error, reports, started.elapsed(), plant.stats())
+    }
+
+    #[test]
+    fn a_board_that_never_answers_is_named_and_fails_in_one_attempt() {
+        let cases: [(Option<&'static [u8]>, &str); 3] = [
+            (None, "not a byte"),
+            (Some(&[b'A'; 64]), "sends bytes but no frame"),
+            (Some(b"7 0000 {}\n"), "only broken lines"),
+        ];
+        for (flood, named) in cases {
+            let (error, reports, took, stats) = fail_on(Dead { flood });
+            let message = error.to_string();
+            assert!(
+                matches!(error, Error::Unreachable { .. }) && message.contains(named),
+                "{flood:?}: {message}"
+            );
+            // One Hello exchange: no second attempt at a board that never
+            // spoke (41 silent waits of 15 ms, or 2000 broken lines).
+            assert_eq!(stats.sessions, 1, "{stats:?}");
+            assert!(took < Duration::from_secs(4), "{took:?}");
+            if flood.is_none_or(|b| !b.ends_with(b"\n")) {
+                assert!(
+                    reports.iter().any(|r| r.contains("answer to Hello")),
+                    "{reports:?}"
+                );
+            }
         }
     }
 
