@@ -25,15 +25,25 @@
 //! - **Errors**: a failing call stores a message in a *thread-local* last
 //!   error (one per thread, not per handle), readable with
 //!   [`mintime_last_error`]; successful calls leave it as it was (as
-//!   `errno`). [`mintime_last_error`] itself never changes it.
+//!   `errno`). [`mintime_last_error`] itself never changes it. When a user
+//!   plant's callback failed the call (`MINTIME_STATUS_MODEL_CALLBACK`),
+//!   [`mintime_last_error_callback_code`] gives the code it returned.
 //! - **NULL**: a NULL handle, buffer or out-pointer is
 //!   `MINTIME_STATUS_NULL_ARGUMENT`, except where a parameter is documented
 //!   as optional (settings: NULL means the defaults; a trial's outcome: NULL
 //!   means not wanted).
 //! - **Numbers** coming in are checked: NaN or infinity is
-//!   `MINTIME_STATUS_NON_FINITE`, a wrong length
-//!   `MINTIME_STATUS_DIMENSION_MISMATCH` or
+//!   `MINTIME_STATUS_NON_FINITE` (the message names a scalar argument,
+//!   `` `k_n` ``, or an array's element, `` `x0[2]` ``), a length that must
+//!   match the model or schedule and does not
+//!   `MINTIME_STATUS_DIMENSION_MISMATCH`, other bad lengths
 //!   `MINTIME_STATUS_INVALID_ARGUMENT`.
+//! - **Versions**: the header's `MINTIME_VERSION` (`"0.1.0"`) and
+//!   `MINTIME_VERSION_MAJOR`, `_MINOR`, `_PATCH` are the package version
+//!   the header was generated for, and [`mintime_version`] returns the
+//!   library's at run time. `libmintime.so`'s SONAME is
+//!   `libmintime.so.0.MINOR` before 1.0 and `libmintime.so.MAJOR` from
+//!   1.0 on (`build.rs`).
 //! - **Query-length convention** for results copied into caller buffers
 //!   `(buf, cap, *len)`: `*len` receives the number of elements the result
 //!   needs. `buf == NULL && cap == 0` is a query and returns
@@ -46,12 +56,24 @@
 //!   and never keeps a pointer into it, except a user model's `user`
 //!   pointer, which must stay valid while the model or anything made from
 //!   it (learner, plant) lives.
-//! - **Stack**: the solver keeps its working memory on the stack (up to
-//!   about 1 MiB); call it from a thread with a normal stack, not from a
-//!   small real-time one. The schedule evaluation functions
-//!   ([`mintime_schedule_input_at`], [`mintime_schedule_input_at_tick`])
-//!   use almost none and allocate nothing: they are the ones for a
-//!   control loop.
+//! - **Stack**: the solver and learner calls ([`mintime_solve`],
+//!   [`mintime_solve_verified`], [`mintime_check`], [`mintime_learner_new`],
+//!   [`mintime_learner_record`], [`mintime_plant_new_simulated`],
+//!   [`mintime_plant_run`]) do their work on a stack of
+//!   [`MINTIME_WORK_STACK_SIZE`] (4 MiB) that the call allocates on the heap
+//!   (with a guard page) and frees before it returns, on the calling
+//!   thread; a user plant's callbacks run there too. The core keeps its
+//!   work space in stack frames, up to 463 KiB for the exact learner's
+//!   record (205 KiB for a verified solve), measured by
+//!   `tests/c/small_stack.c`'s high-water marks before the move. What
+//!   remains on the caller's stack is at most 8.7 KiB (high-water mark of
+//!   the whole thread, glibc's thread descriptor and TLS included), and
+//!   every call, the exact learner's included, runs on a thread with
+//!   glibc's smallest stack, `PTHREAD_STACK_MIN` = 16 KiB (bisection in
+//!   `tests/c/small_stack.c`, x86-64 Linux, release build). The schedule
+//!   evaluation functions ([`mintime_schedule_input_at`],
+//!   [`mintime_schedule_input_at_tick`]) stay on the caller's stack and
+//!   allocate nothing: they are the ones for a control loop.
 //!
 //! ## Dimensions
 //!

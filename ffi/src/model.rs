@@ -8,8 +8,9 @@
 //! Matrices cross the boundary **row-major**: `G` as `g[i * R + j]`
 //! (`= (g_j(x))_i`), the Jacobian as `jac[i * N + k] = ∂(f + G u)_i/∂x_k`.
 //! A callback returns 0 on success; any other value fails the call that
-//! was running with `MINTIME_STATUS_MODEL_CALLBACK` and the code in the
-//! message (the core's `Error::Model { code }`). Outputs are pre-filled with
+//! was running with `MINTIME_STATUS_MODEL_CALLBACK`, the code in the
+//! message (the core's `Error::Model { code }`) and from
+//! [`crate::mintime_last_error_callback_code`]. Outputs are pre-filled with
 //! NaN, so an entry the callback forgot to write is caught as
 //! `MINTIME_STATUS_NON_FINITE`.
 
