@@ -63,10 +63,10 @@
 //!   [`MINTIME_WORK_STACK_SIZE`] (4 MiB) that the call allocates on the heap
 //!   (with a guard page) and frees before it returns, on the calling
 //!   thread; a user plant's callbacks run there too. The core keeps its
-//!   work space in stack frames, up to 463 KiB for the exact learner's
-//!   record (205 KiB for a verified solve), measured by
+//!   work space in stack frames, up to 452 KiB for the exact learner's
+//!   record (200 KiB for a verified solve), measured by
 //!   `tests/c/small_stack.c`'s high-water marks before the move. What
-//!   remains on the caller's stack is at most 8.7 KiB (high-water mark of
+//!   remains on the caller's stack is at most 8744 bytes (high-water mark of
 //!   the whole thread, glibc's thread descriptor and TLS included), and
 //!   every call, the exact learner's included, runs on a thread with
 //!   glibc's smallest stack, `PTHREAD_STACK_MIN` = 16 KiB (bisection in
