@@ -1,7 +1,13 @@
 //! `mintime plot` and the `--plot DIR` of `solve` and `learn`: the paper's
 //! Fig. 2 (switching function `∂H/∂u = λᵀg` with the switching instants
-//! marked), Fig. 3 (joint angles), Fig. 4 (torque), and the learning curve,
+//! marked), Fig. 3 (joint angles), Fig. 4 (torque), and the learning curves,
 //! each as SVG and PNG (see [`crate::plot`]).
+//!
+//! Reference lines: the final time tf as a vertical line on the three
+//! time-axis figures (`tf*` when the Pontryagin check passed); θ₁ = π (the
+//! target, upright) on the acrobot's joint angles; the input bounds `±u_max`
+//! on the input figure; and on the learning curves the plant's true minimum
+//! time and the convergence tolerance, when known ([`LearningReferences`]).
 
 use std::io::Write;
 use std::path::Path;
@@ -9,16 +15,16 @@ use std::path::Path;
 use mintime_core::integrate::Dopri5;
 use mintime_core::learn::TrialOutcome;
 use mintime_core::pmp::{check, PmpSettings};
-use mintime_core::solver::{Problem, Settings};
+use mintime_core::solver::{solve, Problem, Settings, Status};
 use mintime_core::trajectory::{input_vector, simulate_sampled, Plan};
 use mintime_core::ControlAffine;
 
 use super::apply_integrator;
 use crate::cli::PlotArgs;
 use crate::error::CliError;
-use crate::learning::load_state;
+use crate::learning::{load_state, Experiment};
 use crate::models::{self, Instance, Sched, CAPACITY};
-use crate::plot::{Figure, Series};
+use crate::plot::{short, Figure, RefKind, Reference, Series};
 use crate::with_model;
 
 const COLORS: [&str; 4] = ["#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd"];
@@ -59,6 +65,16 @@ where
             switches.push(t);
         }
     }
+    let tf = schedule.tf();
+    let final_time = Reference::vertical(
+        RefKind::FinalTime,
+        tf,
+        if report.verified {
+            format!("tf* = {} s (final time, optimal)", short(tf))
+        } else {
+            format!("tf = {} s (final time)", short(tf))
+        },
+    );
     let mut names = Vec::new();
     let fig2 = Figure {
         title: format!(
@@ -79,10 +95,12 @@ where
                 points,
                 color: COLORS[j % 4],
                 step: false,
+                dots: false,
             })
             .collect(),
         markers: switches.clone(),
         marker_label: Some("switching instants".into()),
+        references: vec![final_time.clone()],
         log_y: false,
         integer_x: false,
     };
@@ -134,10 +152,23 @@ where
                 points,
                 color: COLORS[i % 4],
                 step: false,
+                dots: false,
             })
             .collect(),
         markers: switches.clone(),
         marker_label: Some("switching instants".into()),
+        references: if acrobot {
+            vec![
+                Reference::horizontal(
+                    RefKind::Target,
+                    vec![inst.xf[0]],
+                    "θ1 = π (target: upright)",
+                ),
+                final_time.clone(),
+            ]
+        } else {
+            vec![final_time.clone()]
+        },
         log_y: false,
         integer_x: false,
     };
@@ -184,10 +215,16 @@ where
                 points,
                 color: COLORS[j % 4],
                 step: true,
+                dots: false,
             })
             .collect(),
         markers: Vec::new(),
         marker_label: None,
+        references: {
+            let mut refs = bound_references(&inst.bounds, if acrobot { " N·m" } else { "" });
+            refs.push(final_time);
+            refs
+        },
         log_y: false,
         integer_x: false,
     };
@@ -197,8 +234,85 @@ where
     Ok(names)
 }
 
-/// Writes the learning curve (tf and terminal error per trial).
+/// The input bounds as reference lines, one legend entry per distinct
+/// `(u_min, u_max)`: `±u_max` for a single input, else naming the inputs.
+fn bound_references(bounds: &[(f64, f64)], unit: &str) -> Vec<Reference> {
+    let mut groups: Vec<((f64, f64), Vec<usize>)> = Vec::new();
+    for (j, &b) in bounds.iter().enumerate() {
+        match groups.iter_mut().find(|(g, _)| *g == b) {
+            Some((_, inputs)) => inputs.push(j),
+            None => groups.push((b, vec![j])),
+        }
+    }
+    groups
+        .into_iter()
+        .map(|((lo, hi), inputs)| {
+            let range = if lo == -hi {
+                format!("±{}{unit}", short(hi))
+            } else {
+                format!("[{}, {}]{unit}", short(lo), short(hi))
+            };
+            let label = if bounds.len() == 1 {
+                if lo == -hi {
+                    format!("±u_max = {range} (input bounds)")
+                } else {
+                    format!("input bounds {range}")
+                }
+            } else {
+                let names: Vec<String> = inputs.iter().map(|j| format!("u{}", j + 1)).collect();
+                format!("bounds of {}: {range}", names.join(", "))
+            };
+            Reference::horizontal(RefKind::Bound, vec![lo, hi], label)
+        })
+        .collect()
+}
+
+/// What the learning curves mark besides the data, when known.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LearningReferences {
+    /// The plant's true minimum time `tf*`: a horizontal line on
+    /// `learning_tf` (`LearnReport::true_tf`).
+    pub true_tf: Option<f64>,
+    /// The convergence test's terminal tolerance on `‖x_m(tf) − xf‖∞`: a
+    /// horizontal line on `learning_terminal_error` (`Experiment::terminal_tol`).
+    pub terminal_tol: Option<f64>,
+}
+
+impl LearningReferences {
+    /// Both lines for `experiment`, with the true optimum solved on its
+    /// plant's parameters from its initial schedule (as `learn` does for
+    /// Table 1); `true_tf` is `None` if that solve does not converge.
+    pub fn of(experiment: &Experiment) -> Self {
+        Self {
+            true_tf: true_optimum_tf(experiment),
+            terminal_tol: Some(experiment.terminal_tol),
+        }
+    }
+}
+
+/// The plant's minimum time, solved on its parameters from the experiment's
+/// initial schedule.
+fn true_optimum_tf(experiment: &Experiment) -> Option<f64> {
+    let inst = crate::learning::acrobot_instance(experiment.plant).ok()?;
+    let initial = crate::models::Sched::from_signed(&experiment.initial).ok()?;
+    let problem = Problem {
+        model: &inst.model,
+        x0: inst.x0,
+        xf: inst.xf,
+    };
+    let sol = solve::<_, 4, 1, CAPACITY>(&problem, &initial, &Settings::default()).ok()?;
+    (sol.status == Status::Converged).then(|| sol.schedule.tf())
+}
+
+/// Writes the learning curves (tf and terminal error per trial), without
+/// reference lines; see [`learning_figures_with`].
 pub fn learning_figures(history: &[TrialOutcome], dir: &Path) -> Result<Vec<String>, CliError> {
+    learning_figures_with(history, dir, &LearningReferences::default())
+}
+
+/// The two learning curves, a dot per trial (thinned beyond
+/// [`crate::plot::MAX_DOTS`] trials), with the lines of `refs`.
+pub fn learning_curves(history: &[TrialOutcome], refs: &LearningReferences) -> [Figure; 2] {
     let tf = Figure {
         title: "learning curve: final time per trial".into(),
         x_label: "trial".into(),
@@ -208,28 +322,76 @@ pub fn learning_figures(history: &[TrialOutcome], dir: &Path) -> Result<Vec<Stri
             points: history.iter().map(|o| (o.trial as f64, o.tf)).collect(),
             color: COLORS[0],
             step: false,
+            dots: true,
         }],
+        references: refs
+            .true_tf
+            .filter(|t| t.is_finite())
+            .map(|t| {
+                Reference::horizontal(
+                    RefKind::Optimum,
+                    vec![t],
+                    format!("true optimum tf* = {} s", short(t)),
+                )
+            })
+            .into_iter()
+            .collect(),
         integer_x: true,
         ..Figure::default()
     };
-    tf.write(dir, "learning_tf")?;
     let err = Figure {
         title: "learning curve: terminal error on the plant per trial".into(),
         x_label: "trial".into(),
-        y_label: "‖x_m(tf) − xf‖₁ (rad, rad/s)".into(),
-        series: vec![Series {
-            label: "measured terminal error".into(),
-            points: history
-                .iter()
-                .map(|o| (o.trial as f64, o.terminal_error_l1))
-                .collect(),
-            color: COLORS[2],
-            step: false,
-        }],
+        y_label: "terminal error ‖x_m(tf) − xf‖ (rad, rad/s)".into(),
+        series: vec![
+            Series {
+                label: "‖x_m(tf) − xf‖₁ (1-norm, Table 1)".into(),
+                points: history
+                    .iter()
+                    .map(|o| (o.trial as f64, o.terminal_error_l1))
+                    .collect(),
+                color: COLORS[2],
+                step: false,
+                dots: true,
+            },
+            Series {
+                label: "‖x_m(tf) − xf‖∞ (max-norm, the convergence test)".into(),
+                points: history
+                    .iter()
+                    .map(|o| (o.trial as f64, o.terminal_error))
+                    .collect(),
+                color: COLORS[0],
+                step: false,
+                dots: true,
+            },
+        ],
+        references: refs
+            .terminal_tol
+            .filter(|t| t.is_finite() && *t > 0.0)
+            .map(|t| {
+                Reference::horizontal(
+                    RefKind::Tolerance,
+                    vec![t],
+                    format!("convergence tolerance on ‖·‖∞ = {}", short(t)),
+                )
+            })
+            .into_iter()
+            .collect(),
         log_y: true,
         integer_x: true,
         ..Figure::default()
     };
+    [tf, err]
+}
+
+/// Writes the learning curves of [`learning_curves`]; returns the stems.
+pub fn learning_figures_with(
+    history: &[TrialOutcome],
+    dir: &Path,
+    refs: &LearningReferences,
+) -> Result<Vec<String>, CliError> {
+    let [tf, err] = learning_curves(history, refs);
+    tf.write(dir, "learning_tf")?;
     err.write(dir, "learning_terminal_error")?;
     Ok(vec!["learning_tf".into(), "learning_terminal_error".into()])
 }
@@ -242,7 +404,11 @@ pub fn run(args: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
     if let Some(path) = &args.state {
         let state = load_state(path)?
             .ok_or_else(|| CliError::Usage(format!("no state file at {}", path.display())))?;
-        written.extend(learning_figures(&state.history, &args.out)?);
+        written.extend(learning_figures_with(
+            &state.history,
+            &args.out,
+            &LearningReferences::of(&state.experiment),
+        )?);
         let inst = crate::learning::acrobot_instance(state.experiment.plant)?;
         let learned = state.learner.schedule.normalized();
         written.extend(schedule_figures::<_, 4, 1>(
