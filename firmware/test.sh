@@ -156,11 +156,11 @@ import json, sys
 q = json.load(open(sys.argv[1]))
 b = q["board"]
 print(f"qemu exact learner: converged={q['converged']} after {q['trials']} trials; terminal error (1-norm) "
-      f"{q['terminal_error']:.3e}; learned tf {q['learned_tf']:.9f} vs f64 optimum {q['true_tf']:.9f}; "
+      f"{q['terminal_error_l1']:.3e}; learned tf {q['learned_tf']:.9f} vs f64 optimum {q['true_tf']:.9f}; "
       f"board: {b['deadline_misses']} missed deadlines, switching error {b['max_switch_error_s']:.3e} s, "
       f"{b['tick_instructions_max']} instructions in the busiest 1 ms tick")
 assert q["converged"] and q["trials"] <= 10, "not converged in 10 trials"
-assert q["terminal_error"] <= 1e-4, "terminal error above 1e-4"
+assert q["terminal_error_l1"] <= 1e-4, "terminal error (1-norm) above 1e-4"
 assert abs(q["learned_tf"] - q["true_tf"]) <= 1e-5, "learned tf more than 1e-5 s from the optimum"
 assert b["deadline_misses"] == 0, "missed deadlines"
 assert b["tick_instructions_max"] <= 5000, "tick budget exceeded"

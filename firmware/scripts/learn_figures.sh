@@ -29,7 +29,7 @@ print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
 for name, qs in rows:
     print(f"| {name} | {len(qs)} | {all(q['converged'] for q in qs)} | "
           f"{min(q['trials'] for q in qs)}–{max(q['trials'] for q in qs)} | "
-          f"{min(q['terminal_error'] for q in qs):.1e} to {max(q['terminal_error'] for q in qs):.1e} | "
+          f"{min(q['terminal_error_l1'] for q in qs):.1e} to {max(q['terminal_error_l1'] for q in qs):.1e} | "
           f"{min(q['learned_tf'] for q in qs):.7f} to {max(q['learned_tf'] for q in qs):.7f} | {qs[0]['true_tf']:.7f} | "
           f"{sum(q['board']['deadline_misses'] for q in qs)} | "
           f"{max(q['board']['max_switch_error_s'] for q in qs):.1e} | "

@@ -313,8 +313,8 @@ def learn(
         "trials": len(history),
         "learned_tf": final.next_tf,
         "intervals": [v for v in final.next_schedule if v != 0.0],
-        "terminal_error": final.terminal_error_l1,
-        "terminal_error_max": final.terminal_error,
+        "terminal_error": final.terminal_error,
+        "terminal_error_l1": final.terminal_error_l1,
         "wall_time_s": time.perf_counter() - started,
         "history": history,
         "trajectory": last,
@@ -411,7 +411,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{report['learner']} learner: learned tf = {report['learned_tf']:.10f} s after {report['trials']} trials"
             f" ({'converged' if report['converged'] else 'not converged'}), "
-            f"terminal error {report['terminal_error']:.3e} (1-norm), {report['wall_time_s']:.2f} s"
+            f"terminal error {report['terminal_error_l1']:.3e} (1-norm), {report['wall_time_s']:.2f} s"
         )
         print("learned intervals:", " ".join(f"{v:+.6f}" for v in report["intervals"]))
     return 0 if report["converged"] else 1

@@ -85,6 +85,22 @@ impl From<serde_json::Error> for CliError {
     }
 }
 
+/// Every subcommand, from the command-line definition itself:
+/// `solve, simulate, …, or plot`.
+pub fn subcommand_list() -> String {
+    use clap::CommandFactory;
+    let names: Vec<String> = crate::Cli::command()
+        .get_subcommands()
+        .map(|c| c.get_name().to_string())
+        .filter(|n| n != "help")
+        .collect();
+    match names.split_last() {
+        Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),
+        Some((last, _)) => last.clone(),
+        None => String::new(),
+    }
+}
+
 /// Renders a clap error as one line (without the `error:` prefix); help
 /// and version requests come back as `None` (clap prints them itself).
 pub fn clap_error_line(error: &clap::Error) -> Option<String> {
@@ -92,7 +108,10 @@ pub fn clap_error_line(error: &clap::Error) -> Option<String> {
     match error.kind() {
         ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => return None,
         ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand | ErrorKind::MissingSubcommand => {
-            return Some("a subcommand is required: solve, simulate, verify or models (see 'mintime --help')".into())
+            return Some(format!(
+                "a subcommand is required: {} (see 'mintime --help')",
+                subcommand_list()
+            ))
         }
         _ => {}
     }

@@ -192,8 +192,14 @@ fn check_state_path(path: &Path) -> Result<Option<std::fs::Metadata>, CliError> 
     }
 }
 
+/// Held while a state file is written: whoever reports the state after an
+/// interruption takes it first, so that it reads a finished file and no
+/// later one is written under it.
+pub static SAVE_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Writes the state atomically (temporary file, then rename).
 pub fn save_state(path: &Path, state: &SavedState) -> Result<(), CliError> {
+    let _saving = SAVE_LOCK.lock().unwrap_or_else(|e| e.into_inner());
     check_state_path(path)?;
     let text = serde_json::to_string_pretty(state).map_err(CliError::Json)?;
     let tmp = path.with_extension("tmp");
@@ -316,8 +322,6 @@ pub enum Event<'a> {
     Trial(&'a TrialOutcome),
     /// A trial attempt failed and was not used.
     Failed(&'a FailedTrial),
-    /// The state file now holds this many recorded trials.
-    Saved(usize),
 }
 
 /// How to run a session.
@@ -352,12 +356,13 @@ pub struct LearnReport {
     pub true_tf: f64,
     /// `100 (learned − true) / true`.
     pub percent_error: f64,
-    /// `‖x_m(tf) − xf‖₁` of the last recorded trial.
+    /// `‖x_m(tf) − xf‖∞` of the last recorded trial (the norm of
+    /// `history[].terminal_error` and of the convergence test).
     pub terminal_error: f64,
-    /// `‖x_m(tf) − xf‖∞` of the last recorded trial.
-    pub terminal_error_max: f64,
+    /// `‖x_m(tf) − xf‖₁` of the last recorded trial (Table 1's norm).
+    pub terminal_error_l1: f64,
     /// `‖x(tf) − xf‖₁` of the model's own optimum applied to the plant.
-    pub model_based_terminal_error: f64,
+    pub model_based_terminal_error_l1: f64,
     /// The model's own minimum time.
     pub model_tf: f64,
     /// Wall time of this run (s).
@@ -460,8 +465,7 @@ pub fn run_session(
     };
     let save = |learner: &AnyLearner,
                 history: &Vec<TrialOutcome>,
-                failures: &Vec<FailedTrial>,
-                observer: &mut dyn FnMut(&Event)|
+                failures: &Vec<FailedTrial>|
      -> Result<(), CliError> {
         if let Some(path) = &options.state {
             save_state(
@@ -474,11 +478,10 @@ pub fn run_session(
                     failures: failures.clone(),
                 },
             )?;
-            observer(&Event::Saved(learner.state().trial));
         }
         Ok(())
     };
-    save(&learner, &history, &failures, observer)?;
+    save(&learner, &history, &failures)?;
     let mut measurement = Box::new(Meas::new());
     let start_trials = learner.state().trial;
     'trials: while learner.state().trial < options.trials && !learner.state().converged {
@@ -514,7 +517,7 @@ pub fn run_session(
                 Ok(outcome) => {
                     observer(&Event::Trial(&outcome));
                     history.push(outcome);
-                    save(&learner, &history, &failures, observer)?;
+                    save(&learner, &history, &failures)?;
                     continue 'trials;
                 }
                 Err(reason) => {
@@ -525,7 +528,7 @@ pub fn run_session(
                     };
                     observer(&Event::Failed(&failed));
                     failures.push(failed);
-                    save(&learner, &history, &failures, observer)?;
+                    save(&learner, &history, &failures)?;
                 }
             }
         }
@@ -558,7 +561,8 @@ pub fn run_session(
     clean
         .run(0, &model_schedule, &mut measurement)
         .map_err(CliError::core("running the model-based schedule"))?;
-    let model_based_terminal_error = one_norm(&(measurement.states()[measurement.len() - 1] - xf));
+    let model_based_terminal_error_l1 =
+        one_norm(&(measurement.states()[measurement.len() - 1] - xf));
     let last = history.last();
     let true_tf = true_schedule.tf();
     Ok(LearnReport {
@@ -571,9 +575,9 @@ pub fn run_session(
         learned_tf: learned.tf(),
         true_tf,
         percent_error: 100.0 * (learned.tf() - true_tf) / true_tf,
-        terminal_error: last.map_or(f64::NAN, |o| o.terminal_error_l1),
-        terminal_error_max: last.map_or(f64::NAN, |o| o.terminal_error),
-        model_based_terminal_error,
+        terminal_error: last.map_or(f64::NAN, |o| o.terminal_error),
+        terminal_error_l1: last.map_or(f64::NAN, |o| o.terminal_error_l1),
+        model_based_terminal_error_l1,
         model_tf: model_schedule.tf(),
         wall_time_s: started.elapsed().as_secs_f64(),
         identified: learner.state().parameters.to_vec(),

@@ -259,7 +259,7 @@ pub fn schedule(
         )));
     }
     let refs: Vec<&[f64]> = lists.iter().map(Vec::as_slice).collect();
-    Sched::from_signed_inputs(&refs).map_err(CliError::core(what))
+    Sched::from_signed_inputs(&refs).map_err(CliError::usage(what))
 }
 
 #[cfg(test)]
@@ -297,12 +297,17 @@ mod tests {
     }
 
     #[test]
-    fn last_value_wins_and_defaults_are_listed() {
-        let Loaded::DoubleIntegrator(d) = load(&args(
-            ModelName::DoubleIntegrator,
-            &[("x0_1", 2.0), ("x0_1", 3.0)],
-        ))
-        .unwrap() else {
+    fn a_repeated_parameter_is_refused_and_defaults_are_listed() {
+        assert!(matches!(
+            load(&args(
+                ModelName::DoubleIntegrator,
+                &[("x0_1", 2.0), ("x0_1", 3.0)]
+            )),
+            Err(CliError::Usage(m)) if m.contains("given twice")
+        ));
+        let Loaded::DoubleIntegrator(d) =
+            load(&args(ModelName::DoubleIntegrator, &[("x0_1", 3.0)])).unwrap()
+        else {
             panic!("not a double integrator")
         };
         assert_eq!(d.x0[0], 3.0);

@@ -252,10 +252,13 @@ pub struct ModelEntry {
     pub paper_guess: bool,
 }
 
-/// The listing of `mintime models` (a JSON array).
+/// The listing of `mintime models`: one JSON object, `{"models": [...]}`
+/// like every other command's.
 #[derive(Clone, Debug, Serialize)]
-#[serde(transparent)]
-pub struct ModelList(pub Vec<ModelEntry>);
+pub struct ModelList {
+    /// Every model, in listing order.
+    pub models: Vec<ModelEntry>,
+}
 
 /// Writes the report as one JSON line or through `human`.
 pub fn emit<T: Serialize>(
@@ -540,7 +543,7 @@ pub fn human_verify(r: &VerifyReport) -> String {
 /// The human listing of `mintime models`.
 pub fn human_models(entries: &ModelList) -> String {
     let rows: Vec<Vec<String>> = entries
-        .0
+        .models
         .iter()
         .map(|e| {
             vec![

@@ -212,11 +212,8 @@ fn bad_input_is_one_error_line_and_no_panic() {
         vec!["solve", "--kr", "0.1"],
         vec!["solve", "--unknown-flag"],
         vec![],
-    ] {
-        assert_one_line_error(&args, 2);
-    }
-    // Refused by the core: exit 1.
-    for args in [
+        // Well-formed, but refused by the core's checks of the arguments
+        // (domains, capacities, settings) before anything runs: exit 2 too.
         vec!["solve", "--initial", long.as_str()],
         vec!["simulate", "--schedule", long.as_str()],
         vec!["solve", "--param", "i2=0", "--param", "lc2=0"],
@@ -225,8 +222,11 @@ fn bad_input_is_one_error_line_and_no_panic() {
         vec!["solve", "--gains", "paper", "--kr", "0.01", "--kn", "0.5"],
         vec!["solve", "--rtol", "-1"],
         vec!["solve", "--max-iterations", "0"],
-        vec!["verify", "--schedule", "1e300,-1e300"],
     ] {
+        assert_one_line_error(&args, 2);
+    }
+    // Failed while running (the integrator gives up): exit 1.
+    for args in [vec!["verify", "--schedule", "1e300,-1e300"]] {
         assert_one_line_error(&args, 1);
     }
     let out = run(&["solve", "--initial", long.as_str()]);
@@ -243,5 +243,5 @@ fn help_succeeds() {
     let out = run(&["models", "--json"]);
     assert!(out.status.success());
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v.as_array().unwrap().len(), 4);
+    assert_eq!(v["models"].as_array().unwrap().len(), 4, "{v}");
 }

@@ -50,7 +50,12 @@ fn paper_and_exact_learners_on_the_command_line() {
     assert!((paper["true_tf"].as_f64().unwrap() - 7.5512).abs() <= 1e-4);
     assert!(paper["terminal_error"].as_f64().unwrap() <= 1e-6);
     assert_eq!(intervals(&paper).len(), 8);
-    for key in ["percent_error", "trials", "model_based_terminal_error"] {
+    for key in [
+        "percent_error",
+        "trials",
+        "model_based_terminal_error_l1",
+        "terminal_error_l1",
+    ] {
         assert!(paper[key].is_number(), "{key}");
     }
 
@@ -236,7 +241,9 @@ fn failed_trials_are_reported_never_used_and_a_dead_plant_stops_cleanly() {
     .unwrap_err();
     let message = err.to_string();
     assert!(
-        message.contains("trial 2 failed 3 times") && message.contains("state saved"),
+        message.contains("trial 2 failed all 3 attempts")
+            && message.contains("state of 2 trials saved to")
+            && message.contains("run the same command again to resume"),
         "{message}"
     );
     let resumed = run_session(

@@ -32,7 +32,7 @@ def test_exact_learner_matches_the_reference(acrobot_path, learner_path, tmp_pat
         assert report["trials"] == ref["trials"]
     # The learned schedule lands on the target on the plant, and is the
     # plant's true optimum (the paper's Table 1: 7.5512 s).
-    assert report["terminal_error_max"] <= 1e-6
+    assert report["terminal_error"] <= 1e-6
     assert report["learned_tf"] == pytest.approx(7.5512, abs=1e-4)
     assert len(report["intervals"]) == 8
     # The PNG.

@@ -100,7 +100,7 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
         .validate()
         .map_err(CliError::usage("learning settings"))?;
     let initial = crate::learning::Sched::from_signed(&e.initial)
-        .map_err(CliError::core("the initial schedule"))?;
+        .map_err(CliError::usage("the initial schedule"))?;
     crate::learning::check_samples(&initial, e.period)
         .map_err(|m| CliError::Usage(format!("--period {:e}: {m}", args.period)))?;
     Ok(e)
@@ -127,7 +127,6 @@ pub fn check_plot_dir(dir: &std::path::Path) -> Result<(), CliError> {
 /// rename, so an interruption at any instant leaves the last saved state.
 fn report_signals(
     state: Option<std::path::PathBuf>,
-    saved: Arc<AtomicUsize>,
     run: Arc<AtomicUsize>,
     bar: Option<ProgressBar>,
 ) -> Result<(), CliError> {
@@ -144,10 +143,18 @@ fn report_signals(
             } else {
                 "SIGTERM"
             };
+            // No state is written after this (the lock is held to exit),
+            // and the one on disk is finished: report what it holds.
+            let _no_more_saves = crate::learning::SAVE_LOCK
+                .lock()
+                .unwrap_or_else(|e| e.into_inner());
             let where_ = match &state {
-                Some(_) => {
-                    crate::learning::saved_where(state.as_deref(), saved.load(Ordering::SeqCst))
-                }
+                Some(path) => match crate::learning::load_state(path) {
+                    Ok(Some(saved)) => {
+                        crate::learning::saved_where(Some(path), saved.learner.trial)
+                    }
+                    _ => format!("no state was saved to {} yet", path.display()),
+                },
                 None => crate::learning::saved_where(None, run.load(Ordering::SeqCst)),
             };
             eprintln!("\nmintime learn: interrupted by {name}; {where_}");
@@ -192,14 +199,8 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
     };
     let mut built =
         crate::link::build_plant(&args.plant, &args.faults, &experiment, Some(progress))?;
-    let saved = Arc::new(AtomicUsize::new(0));
     let run_trials = Arc::new(AtomicUsize::new(0));
-    report_signals(
-        args.state.clone(),
-        saved.clone(),
-        run_trials.clone(),
-        bar.clone(),
-    )?;
+    report_signals(args.state.clone(), run_trials.clone(), bar.clone())?;
     let timing = built.timing.clone();
     let qemu = matches!(args.plant, crate::link::PlantSpec::Qemu { .. });
     // The board's timing of the trial just run (a board over a link).
@@ -225,10 +226,6 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
     };
     let mut observer = |event: &Event| {
         match event {
-            Event::Saved(n) => {
-                saved.store(*n, Ordering::SeqCst);
-                return;
-            }
             Event::Trial(o) => {
                 run_trials.fetch_add(1, Ordering::SeqCst);
                 if let Some(bar) = &bar {
@@ -240,7 +237,6 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
                 }
             }
             Event::Resumed(n) => {
-                saved.store(*n, Ordering::SeqCst);
                 if let Some(bar) = &bar {
                     bar.set_position((*n as u64).min(trials as u64));
                 }
@@ -265,7 +261,6 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
                 "trial {:>4}  attempt {} FAILED, not used: {}\n",
                 f.trial, f.attempt, f.reason
             ),
-            Event::Saved(_) => return,
         };
         let mut write = || out.write_all(line.as_bytes()).and_then(|()| out.flush());
         let written = match &bar {
@@ -468,12 +463,12 @@ pub fn human_table(r: &LearnReport) -> String {
     s.push_str(&row(
         "model-based schedule on the plant, terminal error (1-norm)",
         format!("~{}", paper_table::MODEL_BASED_TERMINAL_ERROR),
-        compact(r.model_based_terminal_error),
+        compact(r.model_based_terminal_error_l1),
     ));
     s.push_str(&row(
         "learned schedule on the plant, terminal error (1-norm)",
         "-".into(),
-        format!("{:.3e}", r.terminal_error),
+        format!("{:.3e}", r.terminal_error_l1),
     ));
     s
 }

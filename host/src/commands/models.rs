@@ -26,5 +26,5 @@ pub fn run(args: &OutputArgs, out: &mut dyn Write) -> Result<(), CliError> {
             }
         })
         .collect();
-    emit(out, args.json, &ModelList(entries), human_models)
+    emit(out, args.json, &ModelList { models: entries }, human_models)
 }

@@ -38,7 +38,7 @@ where
     M: ControlAffine<f64, N, R>,
 {
     let mut integrator = Dopri5::new(settings.tolerances, settings.sensitivity)
-        .map_err(CliError::core("integrator settings"))?;
+        .map_err(CliError::usage("integrator settings"))?;
     let x = simulate::<M, N, R, CAPACITY>(&inst.model, &inst.x0, schedule, &mut integrator)
         .map_err(CliError::core("simulation"))?;
     mintime_core::error::check_finite(x.as_slice(), "terminal state")

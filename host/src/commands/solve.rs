@@ -47,7 +47,7 @@ pub fn settings(args: &SolveArgs) -> Result<Settings, CliError> {
     apply_integrator(&mut settings, &args.integrator);
     settings
         .validate()
-        .map_err(CliError::core("solver settings"))?;
+        .map_err(CliError::usage("solver settings"))?;
     Ok(settings)
 }
 

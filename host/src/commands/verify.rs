@@ -46,7 +46,7 @@ where
         xf: inst.xf,
     };
     let mut integrator = Dopri5::new(settings.tolerances, settings.sensitivity)
-        .map_err(CliError::core("integrator settings"))?;
+        .map_err(CliError::usage("integrator settings"))?;
     let x = simulate::<M, N, R, CAPACITY>(&inst.model, &inst.x0, &schedule, &mut integrator)
         .map_err(CliError::core("simulation"))?;
     let report = check::<M, N, R, CAPACITY>(
