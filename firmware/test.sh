@@ -184,4 +184,36 @@ assert wall >= tf, "a real-time trial must last tf of wall time"
 assert q["trials"] == 1
 PY
 pgrep -f "mintime-firmware" >/dev/null && { echo "firmware/test.sh: QEMU left running by mintime" >&2; exit 1; }
+
+header "a killed mintime takes QEMU with it; the image is found from any directory"
+# No image argument and another working directory: mintime finds the image
+# beside its own workspace. SIGKILL leaves no handler to run: QEMU's death
+# signal (PR_SET_PDEATHSIG) ends it. SIGTERM: the handler says where the
+# state is, and QEMU goes too.
+alive() { [ -e "/proc/$1" ] && ! grep -q '^State:.*Z' "/proc/$1/status" 2>/dev/null; }
+for sig in KILL TERM; do
+    state="$LOGS/killed-$sig.json"
+    rm -f "$state"
+    (cd / && exec "$MINTIME" learn --plant qemu --trials 50 --state "$state") \
+        >"$LOGS/killed-$sig.txt" 2>&1 &
+    MPID=$!
+    for _ in $(seq 600); do
+        [ -s "$state" ] && grep -q '"trial": [1-9]' "$state" && break
+        sleep 0.1
+    done
+    QEMU_PID=$(pgrep -P "$MPID" qemu-system-arm || true)
+    [ -n "$QEMU_PID" ] || { echo "firmware/test.sh: no QEMU under mintime ($sig)" >&2; cat "$LOGS/killed-$sig.txt" >&2; exit 1; }
+    kill -"$sig" "$MPID"
+    wait "$MPID" 2>/dev/null || true
+    for _ in $(seq 50); do alive "$QEMU_PID" || break; sleep 0.1; done
+    if alive "$QEMU_PID"; then
+        echo "firmware/test.sh: QEMU $QEMU_PID outlived mintime killed with SIG$sig" >&2
+        kill "$QEMU_PID"; exit 1
+    fi
+    if [ "$sig" = TERM ]; then
+        grep -q "interrupted by SIGTERM; state of [0-9]* trials saved to $state" "$LOGS/killed-$sig.txt" || {
+            echo "firmware/test.sh: no interruption message after SIGTERM" >&2; cat "$LOGS/killed-$sig.txt" >&2; exit 1; }
+    fi
+    echo "SIG$sig: QEMU $QEMU_PID ended with mintime"
+done
 header "all passed"
