@@ -187,62 +187,36 @@ pub struct Point {
 
 /// The number of samples a trial of final time `tf` sampled every `period`
 /// takes (the sample points of [`timeline`], and of the core's
-/// `simulate_sampled`): `t = 0`, every `k·period < tf − tie` (`k ≥ 1`, `tie =
-/// TIE · max(tf, 1)`, [`TIE`]) and `tf`. Counted arithmetically, before anything
-/// is built: `(tf − tie) / period` is compared with [`SAMPLES`] first, so a
-/// tiny period or a huge `tf` is refused in constant time, and a NaN or an
-/// infinity on either side is refused too (the comparisons are written so
-/// that NaN fails them). An error is the reason, naming the limit.
-///
-/// Exact when `period` exceeds the tie tolerance (then no two sample
-/// instants are one point); an upper bound otherwise.
+/// `simulate_sampled`), counted by the core's
+/// [`mintime_core::trajectory::sample_count`] before anything is built: a
+/// tiny period, a huge or non-finite `tf` is refused in constant time. An
+/// error is the reason, naming the limit.
 pub fn sample_count(tf: f64, period: f64) -> Result<usize, String> {
     let (tf_s, period_s) = (number(tf), number(period));
-    if !(period.is_finite() && period > 0.0) {
-        return Err(format!(
-            "sample_period = {period_s} must be positive and finite"
-        ));
-    }
-    if !(tf.is_finite() && tf >= 0.0) {
-        return Err(format!(
+    let hint = format!(
+        "the learner holds at most {SAMPLES} per trial (lengthen sample_period or shorten the schedule)"
+    );
+    mintime_core::trajectory::sample_count(tf, period, SAMPLES, "samples").map_err(|e| match e {
+        Error::InvalidSettings { .. } => {
+            format!("sample_period = {period_s} must be positive and finite")
+        }
+        Error::NonFinite { .. } => format!(
             "tf = {tf_s} s: the schedule's intervals must add up to a finite final time"
-        ));
-    }
-    let end = tf - TIE * tf.max(1.0);
-    // The multiples k·period, k ≥ 1, below `end`: about end / period.
-    let estimate = end / period;
-    // NaN (0/0, ∞/∞) or ∞ fails `<`.
-    if !matches!(
-        estimate.partial_cmp(&(SAMPLES as f64)),
-        Some(Ordering::Less)
-    ) {
-        let about = estimate + 2.0;
-        let about = if about < 1e9 {
-            format!("{about:.0}")
-        } else {
-            format!("{about:.3e}")
-        };
-        return Err(format!(
-            "tf = {tf_s} s sampled every {period_s} s needs about {about} samples; the learner holds at most {SAMPLES} per trial (lengthen sample_period or shorten the schedule)"
-        ));
-    }
-    // Settle the rounding of the division on the loop's own comparison
-    // (`k as f64 * period < end`); each loop runs at most a few times, and
-    // never more than SAMPLES + 1, since estimate < SAMPLES.
-    let mut inner = estimate.max(0.0) as usize;
-    while inner > 0 && inner as f64 * period >= end {
-        inner -= 1;
-    }
-    while ((inner + 1) as f64) * period < end {
-        inner += 1;
-    }
-    let count = inner + 2;
-    if count > SAMPLES {
-        return Err(format!(
-            "tf = {tf_s} s sampled every {period_s} s needs {count} samples; the learner holds at most {SAMPLES} per trial (lengthen sample_period or shorten the schedule)"
-        ));
-    }
-    Ok(count)
+        ),
+        // Past the limit: the exact count when it is near, else about.
+        _ => match mintime_core::trajectory::sample_count(tf, period, SAMPLES + 4, "samples") {
+            Ok(count) => format!("tf = {tf_s} s sampled every {period_s} s needs {count} samples; {hint}"),
+            Err(_) => {
+                let about = (tf - TIE * tf.max(1.0)) / period + 2.0;
+                let about = if about < 1e9 {
+                    format!("{about:.0}")
+                } else {
+                    format!("{about:.3e}")
+                };
+                format!("tf = {tf_s} s sampled every {period_s} s needs about {about} samples; {hint}")
+            }
+        },
+    })
 }
 
 /// `x` for a message: plain between 1e-4 and 1e6, else in exponent form
