@@ -211,7 +211,7 @@ for sig in KILL TERM; do
         kill "$QEMU_PID"; exit 1
     fi
     if [ "$sig" = TERM ]; then
-        grep -q "interrupted by SIGTERM; state of [0-9]* trials saved to $state" "$LOGS/killed-$sig.txt" || {
+        grep -q "interrupted by SIGTERM; state saved to $state (trials recorded: [0-9]*)" "$LOGS/killed-$sig.txt" || {
             echo "firmware/test.sh: no interruption message after SIGTERM" >&2; cat "$LOGS/killed-$sig.txt" >&2; exit 1; }
     fi
     echo "SIG$sig: QEMU $QEMU_PID ended with mintime"

@@ -254,7 +254,7 @@ pub fn load_state(path: &Path) -> Result<Option<SavedState>, CliError> {
 pub fn saved_where(state: Option<&Path>, trials: usize) -> String {
     match state {
         Some(path) => format!(
-            "state of {trials} trials saved to {}; run the same command again to resume",
+            "state saved to {} (trials recorded: {trials}); run the same command again to resume",
             path.display()
         ),
         None => format!(

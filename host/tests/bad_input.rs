@@ -228,7 +228,11 @@ fn nothing_is_said_to_be_saved_without_a_state_file() {
             path.to_str().unwrap(),
         ],
         1,
-        &["state of 0 trials saved to", "run the same command again"],
+        &[
+            "state saved to",
+            "(trials recorded: 0)",
+            "run the same command again",
+        ],
     );
     assert!(path.is_file());
 }
@@ -319,11 +323,14 @@ fn an_interrupted_run_says_where_its_state_is() {
             .unwrap();
         // Until the state file holds a few trials.
         let started = Instant::now();
-        while !std::fs::read(&path)
-            .ok()
-            .and_then(|b| serde_json::from_slice::<Value>(&b).ok())
-            .is_some_and(|v| v["learner"]["trial"].as_u64() >= Some(3))
-        {
+        let trials_saved = || {
+            std::fs::read(&path)
+                .ok()
+                .and_then(|b| serde_json::from_slice::<Value>(&b).ok())
+                .and_then(|v| v["learner"]["trial"].as_u64())
+                .unwrap_or(0)
+        };
+        while trials_saved() < 3 {
             assert!(started.elapsed() < Duration::from_secs(60), "no progress");
             std::thread::sleep(Duration::from_millis(10));
         }
@@ -350,7 +357,7 @@ fn an_interrupted_run_says_where_its_state_is() {
         let saved: Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
         let trials = saved["learner"]["trial"].as_u64().unwrap();
         assert!(
-            stderr.contains(&format!("state of {trials} trials")),
+            stderr.contains(&format!("(trials recorded: {trials})")),
             "{stderr} vs {trials}"
         );
     }

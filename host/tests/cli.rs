@@ -226,9 +226,7 @@ fn bad_input_is_one_error_line_and_no_panic() {
         assert_one_line_error(&args, 2);
     }
     // Failed while running (the integrator gives up): exit 1.
-    for args in [vec!["verify", "--schedule", "1e300,-1e300"]] {
-        assert_one_line_error(&args, 1);
-    }
+    assert_one_line_error(&["verify", "--schedule", "1e300,-1e300"], 1);
     let out = run(&["solve", "--initial", long.as_str()]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("capacity of 32"));
     let out = run(&["solve", "--param", "i2=0", "--param", "lc2=0"]);

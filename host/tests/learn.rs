@@ -242,7 +242,7 @@ fn failed_trials_are_reported_never_used_and_a_dead_plant_stops_cleanly() {
     let message = err.to_string();
     assert!(
         message.contains("trial 2 failed all 3 attempts")
-            && message.contains("state of 2 trials saved to")
+            && message.contains("(trials recorded: 2)")
             && message.contains("run the same command again to resume"),
         "{message}"
     );
@@ -338,9 +338,9 @@ fn learn_and_plot_write_the_papers_figures() {
     let fig2 = std::fs::read_to_string(dir.join("fig2_switching_function.svg")).unwrap();
     assert!(fig2.contains("Pontryagin check passed"));
     assert_eq!(
-        fig2.matches("stroke-dasharray").count(),
-        7 + 1,
-        "seven switching instants and the legend entry"
+        fig2.matches(r#"<line class="switch""#).count(),
+        7,
+        "seven switching instants"
     );
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_file(&state);

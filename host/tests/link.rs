@@ -268,17 +268,22 @@ fn an_unreachable_board_fails_the_trial_and_the_session_resumes() {
     let mut m = Box::new(Measurement::<4, SAMPLES>::new());
     let schedule = Sched::from_signed(&acrobot::PAPER_LEARNED).unwrap();
     let err = Plant::<4, CAPACITY, SAMPLES>::run(&mut plant, 1, &schedule, &mut m).unwrap_err();
+    // A board that has never answered on this link: named, and final
+    // (one attempt, not `attempts`).
     assert!(
-        err.to_string().contains("no answer from the board"),
+        err.to_string()
+            .contains("the board never answered (not a byte"),
         "{err}"
     );
+    assert_eq!(plant.stats().sessions, 1);
     assert!(m.is_empty(), "a failed trial leaves no measurement");
     let err = run_session(&experiment, &mut plant, &opts, &mut |_| {}).unwrap_err();
     let message = err.to_string();
     assert!(
-        message.contains("trial 1 failed 3 times") && message.contains("no answer"),
+        message.contains("trial 1: plant unreachable") && message.contains("(trials recorded: 1)"),
         "{message}"
     );
+    assert_eq!(plant.stats().sessions, 2, "run_session does not retry it");
     let mut plant = mock_plant(Faults::NONE, 5, &experiment);
     let resumed = run_session(&experiment, &mut plant, &opts, &mut |_| {}).unwrap();
     assert_same(&reference, &resumed, "resumed");

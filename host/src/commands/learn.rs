@@ -293,7 +293,14 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
     }
     let mut figures = Vec::new();
     if let Some(dir) = &args.plot {
-        figures.extend(super::plot::learning_figures(&report.history, dir)?);
+        figures.extend(super::plot::learning_figures_with(
+            &report.history,
+            dir,
+            &super::plot::LearningReferences {
+                true_tf: Some(report.true_tf),
+                terminal_tol: Some(experiment.terminal_tol),
+            },
+        )?);
         let learned = crate::learning::Sched::from_signed(&report.intervals)
             .map_err(CliError::core("learned schedule"))?;
         let inst = crate::learning::acrobot_instance(experiment.plant)?;

@@ -108,7 +108,7 @@ where
     names.push("fig2_switching_function".into());
 
     let mut integrator = Dopri5::new(settings.tolerances, settings.sensitivity)
-        .map_err(CliError::core("integrator"))?;
+        .map_err(CliError::usage("integrator settings"))?;
     let mut states: Vec<Vec<(f64, f64)>> = vec![Vec::new(); N];
     simulate_sampled::<M, N, R, CAPACITY>(
         &inst.model,
