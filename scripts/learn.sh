@@ -7,6 +7,7 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 # shellcheck source=scripts/lib.sh
 . scripts/lib.sh
-setup_rust >&2
-setup_build_deps >&2
+# Learning needs the toolchain and a linker only: no cross target, no
+# libclang (that is the FMU crate's), no QEMU (unless --plant qemu).
+setup_rust minimal >&2
 exec cargo run --release -q -p mintime-host -- learn "$@"

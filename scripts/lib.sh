@@ -32,8 +32,11 @@ need() {
     command -v "$cmd" >/dev/null 2>&1 || apt_install "$@"
 }
 
-# The Rust toolchain, its components and the microcontroller target.
+# The Rust toolchain, its components and the microcontroller target;
+# `setup_rust minimal`: the toolchain and a C linker only (what building
+# and running the host binary needs).
 setup_rust() {
+    local what=${1:-all}
     header "setup: Rust toolchain"
     need cc gcc libc6-dev
     if ! command -v cargo >/dev/null 2>&1 && [ -f "$HOME/.cargo/env" ]; then
@@ -47,7 +50,7 @@ setup_rust() {
         # shellcheck disable=SC1091
         . "$HOME/.cargo/env"
     fi
-    if command -v rustup >/dev/null 2>&1; then
+    if [ "$what" != minimal ] && command -v rustup >/dev/null 2>&1; then
         local installed
         installed=$(rustup component list --installed)
         for component in rustfmt clippy; do

@@ -276,8 +276,9 @@ pub fn check_samples(schedule: &Sched, period: f64) -> Result<(), String> {
         .map(|_| ())
         .map_err(|e| match e {
             mintime_core::Error::Capacity { .. } => format!(
-                "a trial of tf = {tf:.6e} s sampled every {period:e} s needs more than \
+                "a trial of tf = {} s sampled every {period:e} s needs more than \
                  the {SAMPLES} samples a measurement holds (the period must be at least {:.3e} s)",
+                crate::output::compact(tf),
                 tf / (SAMPLES - 2) as f64
             ),
             e => e.to_string(),
