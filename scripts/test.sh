@@ -82,6 +82,13 @@ section_ffi() {
 SECTIONS+=(ffi)
 # --- end ffi -------------------------------------------------------------------
 
+# The C and C++ programs against the library built with AddressSanitizer
+# (nightly, -Zsanitizer=address, std rebuilt; issue 14): any report fails.
+section_asan() {
+    bash ffi/tests/asan.sh
+}
+SECTIONS+=(asan)
+
 # The FMUs (issue #7): build and pack, nm -D, fmpy validate and simulate, and
 # the pytest suite in a virtual environment it creates (fmu/test.sh).
 section_fmu() {
