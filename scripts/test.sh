@@ -14,7 +14,7 @@ set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-SECTIONS=(fmt clippy test no_std doc)
+SECTIONS=(fmt clippy test no_std doc figures)
 
 # shellcheck source=scripts/lib.sh
 . scripts/lib.sh
@@ -41,6 +41,22 @@ section_no_std() {
 
 section_doc() {
     RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
+}
+
+# The README's measured tables that hold no timings (the noise table) are
+# measured again and must match (the README's command examples are checked
+# by host/tests/readme.rs in the test section).
+section_figures() {
+    local copy
+    copy=$(mktemp)
+    cp README.md "$copy"
+    bash scripts/figures.sh --only noise --write "$copy"
+    if ! diff <(grep -v '^\*`scripts/figures.sh' README.md) <(grep -v '^\*`scripts/figures.sh' "$copy"); then
+        echo "test.sh: README's noise table differs from a new measurement: bash scripts/figures.sh --write README.md" >&2
+        rm -f "$copy"
+        return 1
+    fi
+    rm -f "$copy"
 }
 
 # --- main ----------------------------------------------------------------------
