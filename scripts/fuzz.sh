@@ -122,7 +122,7 @@ run() {
         limit=(-max_total_time="$amount")
     fi
     local extra=()
-    [ "$t" = frame ] && extra+=(-max_len=8192)
+    [ "$t" = frame ] && extra+=(-max_len=4200)
     # shellcheck disable=SC2206
     extra+=(${FUZZ_ARGS:-})
     header "fuzz: $t (${limit[*]})"

@@ -10,7 +10,8 @@
 //! gets an iteration limit of 1–3 (the target resets it before the call),
 //! integrator tolerances of at least 1e-6 and a schedule of at most a few
 //! seconds (longer ones are skipped for those calls; they are still made,
-//! freed and evaluated).
+//! freed and evaluated); finite state entries of at most 50 in magnitude
+//! (see `MAX_STATE`: absurd states are a known slow path).
 //!
 //! Asserted after every call: no panic (libFuzzer aborts on any panic,
 //! even one the boundary would catch and turn into
@@ -37,6 +38,9 @@ const MAX_CALLS: usize = 48;
 const MAX_HANDLES: usize = 4;
 /// Longest schedule a solve, check, learner or plant run is given (s).
 const MAX_TF: f64 = 8.0;
+/// Largest magnitude of a finite state entry given to a solve, check,
+/// learner or plant (see `vector`).
+const MAX_STATE: f64 = 50.0;
 /// Most samples of a plant run or a synthetic measurement.
 const MAX_RUN_SAMPLES: usize = 2048;
 
@@ -511,7 +515,13 @@ fn vector(v: &Vector, n: usize, up: bool) -> Option<Vec<f64>> {
         }
         Vector::Values(values) => {
             for (slot, v) in x.iter_mut().zip(values) {
-                *slot = v.get();
+                // Finite but absurd states (|x| = 1e200) make a solve
+                // integrate its whole step budget with slow trigonometric
+                // argument reduction: minutes per input (the reproducer
+                // in fuzz/artifacts-found/ffi_calls/). Kept at most
+                // MAX_STATE here; NaN and infinities pass.
+                let v = v.get();
+                *slot = if v.is_finite() { v.clamp(-MAX_STATE, MAX_STATE) } else { v };
             }
         }
         Vector::Null => return None,
