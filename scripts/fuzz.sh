@@ -166,7 +166,8 @@ found() {
         [ -f "$f" ] || continue
         case $f in *.md|*.txt) continue ;; esac
         n=$((n + 1))
-        if ! "$(binary "$t")" -timeout="${FUZZ_TIMEOUT:-20}" -rss_limit_mb="${FUZZ_RSS_MB:-2560}" \
+        # The targets' bounds on known slow inputs are lifted here.
+        if ! MINTIME_FUZZ_RAW_STATES=1 "$(binary "$t")" -timeout="${FUZZ_TIMEOUT:-20}" -rss_limit_mb="${FUZZ_RSS_MB:-2560}" \
             "$f" >"fuzz/artifacts/$t.found.log" 2>&1; then
             bad=$((bad + 1))
             echo "$t: $f still fails (fuzz/artifacts/$t.found.log)"

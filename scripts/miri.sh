@@ -43,14 +43,13 @@ SKIP_CORE=(
     # 12 000 and 3 000 RK4 steps of the acrobot.
     models::acrobot::tests::energy_conserved_without_input
     models::acrobot::tests::energy_rate_is_input_power
+    # 4 cases of 4000 RK4 steps each.
+    models::harmonic_oscillator::tests::closed_form_reaches_origin
 )
 SKIP_BOARD=(
     # Property tests with fixed case counts (300 to 2000 cases each).
     frame::tests::never_panics_on_random_bytes
     frame::tests::a_mutated_frame_is_never_accepted_altered
-    protocol::tests::decoders_never_panic_on_json_like_text
-    protocol::tests::decoders_never_panic_on_random_bytes
-    protocol::tests::decoders_never_panic_on_mutated_messages
     service::tests::the_board_never_panics
     # Whole trials (7.6 s of the acrobot at 1e-12, or the real-time tasks).
     plants::tests::exact_plant_is_the_simulated_plant

@@ -520,13 +520,24 @@ fn vector(v: &Vector, n: usize, up: bool) -> Option<Vec<f64>> {
                 // argument reduction: minutes per input (the reproducer
                 // in fuzz/artifacts-found/ffi_calls/). Kept at most
                 // MAX_STATE here; NaN and infinities pass.
+                // `MINTIME_FUZZ_RAW_STATES=1` lifts the bound (to check a fix
+                // with `scripts/fuzz.sh --found`).
                 let v = v.get();
-                *slot = if v.is_finite() { v.clamp(-MAX_STATE, MAX_STATE) } else { v };
+                *slot = if v.is_finite() && !raw_states() {
+                    v.clamp(-MAX_STATE, MAX_STATE)
+                } else {
+                    v
+                };
             }
         }
         Vector::Null => return None,
     }
     Some(x)
+}
+
+fn raw_states() -> bool {
+    static RAW: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *RAW.get_or_init(|| std::env::var_os("MINTIME_FUZZ_RAW_STATES").is_some_and(|v| v == "1"))
 }
 
 fn ptr(v: &Option<Vec<f64>>) -> *const f64 {

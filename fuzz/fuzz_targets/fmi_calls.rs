@@ -498,7 +498,10 @@ impl World {
         let period = [0.01, 0.05, 0.1, 0.2][period as usize % 4];
         // SAFETY: live instances; every array holds the length passed.
         unsafe {
-            for k in 0..(trials % 3 + 1) {
+            // The exact learner re-solves after each trial (200 iterations at
+            // the FMU's tolerances): one trial of it per session.
+            let trials = if exact { 1 } else { trials % 3 + 1 };
+            for k in 0..trials {
                 if k > 0 {
                     status(ex::reset::<AcrobotFmu>(p));
                     status(ex::reset::<LearnerFmu>(l));
