@@ -63,6 +63,13 @@ pub enum Error {
         /// Why.
         reason: &'static str,
     },
+    /// A state entry is finite but beyond [`MAX_STATE`] in magnitude: no
+    /// model of a machine gets there, and integrating from it would only
+    /// spend the integrator's whole step budget.
+    OutOfRange {
+        /// What held the number.
+        what: &'static str,
+    },
     /// The plant cannot be reached at all (a board that has never
     /// answered): running the trial again cannot help.
     Unreachable {
@@ -96,11 +103,30 @@ impl fmt::Display for Error {
             Error::InvalidSettings { reason } => write!(f, "invalid settings: {reason}"),
             Error::BadMeasurement { reason } => write!(f, "unusable measurement: {reason}"),
             Error::Unreachable { reason } => write!(f, "plant unreachable: {reason}"),
+            Error::OutOfRange { what } => {
+                write!(f, "{what} has an entry beyond 1e9 in magnitude")
+            }
         }
     }
 }
 
 impl core::error::Error for Error {}
+
+/// The largest magnitude of a state entry (initial, target or measured
+/// state) the core accepts.
+pub const MAX_STATE: f64 = 1e9;
+
+/// Checks a state: every entry finite ([`Error::NonFinite`]) and at most
+/// [`MAX_STATE`] in magnitude ([`Error::OutOfRange`]).
+pub fn check_state<T: crate::Real>(values: &[T], what: &'static str) -> Result<(), Error> {
+    check_finite(values, what)?;
+    let limit = T::c(MAX_STATE);
+    if values.iter().all(|v| *v <= limit && *v >= -limit) {
+        Ok(())
+    } else {
+        Err(Error::OutOfRange { what })
+    }
+}
 
 /// Returns `Err(NonFinite)` unless every entry is finite.
 pub fn check_finite<T: crate::Real>(values: &[T], what: &'static str) -> Result<(), Error> {

@@ -276,7 +276,7 @@ pub fn simulate_sampled<M, const N: usize, const R: usize, const K: usize>(
 where
     M: ControlAffine<f64, N, R>,
 {
-    crate::error::check_finite(x0.as_slice(), "initial state")?;
+    crate::error::check_state(x0.as_slice(), "initial state")?;
     if let Some(p) = period {
         if !(p.is_finite() && p > 0.0) {
             return Err(Error::InvalidSettings {
@@ -378,8 +378,8 @@ pub fn evaluate<M, const N: usize, const R: usize, const K: usize>(
 where
     M: ControlAffine<f64, N, R>,
 {
-    crate::error::check_finite(x0.as_slice(), "initial state")?;
-    crate::error::check_finite(xf.as_slice(), "target state")?;
+    crate::error::check_state(x0.as_slice(), "initial state")?;
+    crate::error::check_state(xf.as_slice(), "target state")?;
     let rows = N + R - 1;
     if rows > K || schedule.len() > K {
         return Err(Error::Capacity {

@@ -125,3 +125,61 @@ fn simulated_plant_refuses_oversized_trials_quickly() {
         );
     }
 }
+
+/// A finite but absurd state (the fuzzer's `θ2 = -7.3e211`) is refused
+/// before anything is integrated: from it, a one-iteration solve spent the
+/// integrator's whole step budget in slow argument reductions.
+#[test]
+fn absurd_states_are_refused_before_integrating() {
+    use mintime_core::learn::exact::ExactLearner;
+    use mintime_core::learn::{LearnSettings, Learner};
+    use mintime_core::models::{acrobot, Acrobot, AcrobotParams};
+    use mintime_core::solver::{solve, Problem, Settings};
+    use nalgebra::Vector4;
+
+    let model = Acrobot::<f64>::new(AcrobotParams::nominal()).unwrap();
+    let guess = Schedule::<32>::from_signed(&acrobot::paper_initial_guess()).unwrap();
+    let absurd = Vector4::new(0.0, -7.3e211, 8.9e194, 0.0);
+    let started = Instant::now();
+    for (x0, xf) in [(absurd, acrobot::xf()), (acrobot::x0(), absurd)] {
+        let problem = Problem {
+            model: &model,
+            x0,
+            xf,
+        };
+        assert!(matches!(
+            solve::<_, 4, 1, 32>(&problem, &guess, &Settings::default()),
+            Err(Error::OutOfRange { .. })
+        ));
+    }
+    assert!(matches!(
+        SimulatedPlant::<_, 4, 1>::new(model, absurd, 0.01, 0.0, 1),
+        Err(Error::OutOfRange { .. })
+    ));
+    // 1e9 itself is accepted: the bound is on magnitude beyond it.
+    assert!(
+        SimulatedPlant::<_, 4, 1>::new(model, Vector4::new(1e9, 0.0, 0.0, 0.0), 0.01, 0.0, 1)
+            .is_ok()
+    );
+    // A measured state beyond the bound is an unusable measurement, and
+    // the learner is left as it was.
+    let mut learner = ExactLearner::<_, 4, 1, 5, 32>::new(
+        &model,
+        acrobot::x0(),
+        acrobot::xf(),
+        &guess,
+        LearnSettings::default(),
+    )
+    .unwrap();
+    let before = learner.state().clone();
+    let mut m = Box::new(Measurement::<4, 4096>::new());
+    let tf = learner.next_schedule().tf();
+    m.push(0.0, &acrobot::x0()).unwrap();
+    m.push(tf, &Vector4::new(1e300, 0.0, 0.0, 0.0)).unwrap();
+    assert!(matches!(
+        learner.record(&m),
+        Err(Error::BadMeasurement { .. })
+    ));
+    assert_eq!(learner.state(), &before);
+    assert!(started.elapsed() < Duration::from_millis(100));
+}

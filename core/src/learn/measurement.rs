@@ -83,7 +83,9 @@ impl<const N: usize, const S: usize> Measurement<N, S> {
 
     /// Checks the measurement can be used for an update: at least two
     /// samples, the first at `t = 0`, strictly increasing times, every
-    /// number finite, and the last sample at `tf` (relative `1e-9`).
+    /// number finite, every state entry at most
+    /// [`crate::error::MAX_STATE`] in magnitude, and the last sample at `tf`
+    /// (relative `1e-9`).
     pub fn validate(&self, tf: f64) -> Result<(), Error> {
         if self.len() < 2 {
             return Err(Error::BadMeasurement {
@@ -95,6 +97,16 @@ impl<const N: usize, const S: usize> Measurement<N, S> {
         {
             return Err(Error::BadMeasurement {
                 reason: "non-finite sample",
+            });
+        }
+        let limit = crate::error::MAX_STATE;
+        if self
+            .states
+            .iter()
+            .any(|x| x.iter().any(|v| !(-limit..=limit).contains(v)))
+        {
+            return Err(Error::BadMeasurement {
+                reason: "a sampled state entry beyond 1e9 in magnitude",
             });
         }
         if self.times[0].abs() > 1e-12 {

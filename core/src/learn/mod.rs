@@ -161,8 +161,8 @@ impl<const K: usize> LearnerState<K> {
         xf: &nalgebra::SVector<f64, N>,
     ) -> Result<(), Error> {
         settings.validate()?;
-        crate::error::check_finite(x0.as_slice(), "initial state")?;
-        crate::error::check_finite(xf.as_slice(), "target state")?;
+        crate::error::check_state(x0.as_slice(), "initial state")?;
+        crate::error::check_state(xf.as_slice(), "target state")?;
         self.schedule.validate()?;
         if self.schedule.inputs() != R {
             return Err(Error::InvalidSchedule {

@@ -79,7 +79,7 @@ impl<M, const N: usize, const R: usize> SimulatedPlant<M, N, R> {
         noise: f64,
         seed: u64,
     ) -> Result<Self, Error> {
-        crate::error::check_finite(x0.as_slice(), "plant initial state")?;
+        crate::error::check_state(x0.as_slice(), "plant initial state")?;
         if !(period.is_finite() && period > 0.0) {
             return Err(Error::InvalidSettings {
                 reason: "sample period must be positive and finite",

@@ -486,8 +486,8 @@ where
     M: ControlAffine<f64, N, R>,
 {
     settings.validate()?;
-    crate::error::check_finite(problem.x0.as_slice(), "initial state")?;
-    crate::error::check_finite(problem.xf.as_slice(), "target state")?;
+    crate::error::check_state(problem.x0.as_slice(), "initial state")?;
+    crate::error::check_state(problem.xf.as_slice(), "target state")?;
     crate::model::validate_bounds(&problem.model.input_bounds())?;
     initial.validate()?;
     if initial.inputs() != R {
