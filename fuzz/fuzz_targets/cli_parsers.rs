@@ -50,10 +50,7 @@ fn check_text(text: &str, clap: bool) {
             assert!(p.value.is_finite());
             let (name, value) = text.split_once('=').expect("accepted NAME=VALUE");
             assert_eq!(name.trim(), p.name);
-            assert_eq!(
-                parse_finite(value).map(f64::to_bits),
-                Ok(p.value.to_bits())
-            );
+            assert_eq!(parse_finite(value).map(f64::to_bits), Ok(p.value.to_bits()));
         }
         Err(e) => assert!(!e.is_empty()),
     }

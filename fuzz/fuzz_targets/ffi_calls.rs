@@ -246,7 +246,10 @@ impl Name {
 #[derive(Debug, Clone, Arbitrary)]
 enum Measured {
     /// The samples of the last plant run.
-    LastRun { cut: Len, states: Len },
+    LastRun {
+        cut: Len,
+        states: Len,
+    },
     /// `n` samples evenly over `[0, tf]` of the learner's next schedule
     /// (or `tf` given), states from the values.
     Synthetic {
@@ -266,11 +269,22 @@ enum Call {
     /// A whole problem at once: the acrobot with the paper's guess scaled
     /// by `(scale + 1) / 256`, or a user double integrator with `[-s, s]`;
     /// bounded settings; a learner of `kind` and a simulated plant on it.
-    Problem { user: bool, scale: u8, kind: bool, iterations: u8 },
+    Problem {
+        user: bool,
+        scale: u8,
+        kind: bool,
+        iterations: u8,
+    },
     /// Trials of learner `learner` on plant `plant`: next schedule, run,
     /// record (at most 3).
-    LearnLoop { learner: Slot, plant: Slot, trials: u8 },
-    ModelAcrobot { null_out: bool },
+    LearnLoop {
+        learner: Slot,
+        plant: Slot,
+        trials: u8,
+    },
+    ModelAcrobot {
+        null_out: bool,
+    },
     ModelUser {
         n: u8,
         r: u8,
@@ -283,20 +297,57 @@ enum Call {
         nan_at: Option<u16>,
     },
     ModelFree(Slot),
-    ModelDims { model: Slot, null_n: bool, null_r: bool },
-    SetParam { model: Slot, name: Name, value: Num },
-    GetParam { model: Slot, name: Name, null_value: bool },
+    ModelDims {
+        model: Slot,
+        null_n: bool,
+        null_r: bool,
+    },
+    SetParam {
+        model: Slot,
+        name: Name,
+        value: Num,
+    },
+    GetParam {
+        model: Slot,
+        name: Name,
+        null_value: bool,
+    },
     InitialGuess(Buffer),
 
     SettingsNew,
     SettingsFree(Slot),
-    SetStrategy { settings: Slot, strategy: u8 },
-    SetGains { settings: Slot, kr: Num, kn: Num },
-    SetIntegratorTol { settings: Slot, rtol: Num, atol: Num },
-    SetSolverTol { settings: Slot, feas: Num, opt: Num },
-    SetMaxIterations { settings: Slot, n: u16 },
-    SetPmpRestarts { settings: Slot, n: u8 },
-    SetLearnTol { settings: Slot, terminal: Num, step: Num },
+    SetStrategy {
+        settings: Slot,
+        strategy: u8,
+    },
+    SetGains {
+        settings: Slot,
+        kr: Num,
+        kn: Num,
+    },
+    SetIntegratorTol {
+        settings: Slot,
+        rtol: Num,
+        atol: Num,
+    },
+    SetSolverTol {
+        settings: Slot,
+        feas: Num,
+        opt: Num,
+    },
+    SetMaxIterations {
+        settings: Slot,
+        n: u16,
+    },
+    SetPmpRestarts {
+        settings: Slot,
+        n: u8,
+    },
+    SetLearnTol {
+        settings: Slot,
+        terminal: Num,
+        step: Num,
+    },
 
     ScheduleNew {
         intervals: Vec<Interval>,
@@ -306,13 +357,42 @@ enum Call {
         null_intervals: bool,
     },
     ScheduleFree(Slot),
-    SetBounds { schedule: Slot, lower: Vec<Num>, upper: Vec<Num>, n: Len },
-    ScheduleDims { schedule: Slot, null_out: bool },
-    ScheduleTf { schedule: Slot, null_out: bool },
-    Signed { schedule: Slot, input: u8, buffer: Buffer },
-    InputAt { schedule: Slot, t: Num, u_len: Len, null_u: bool },
-    InputAtTick { schedule: Slot, tick: u64, period: Num, u_len: Len },
-    TickCount { schedule: Slot, period: Num, null_out: bool },
+    SetBounds {
+        schedule: Slot,
+        lower: Vec<Num>,
+        upper: Vec<Num>,
+        n: Len,
+    },
+    ScheduleDims {
+        schedule: Slot,
+        null_out: bool,
+    },
+    ScheduleTf {
+        schedule: Slot,
+        null_out: bool,
+    },
+    Signed {
+        schedule: Slot,
+        input: u8,
+        buffer: Buffer,
+    },
+    InputAt {
+        schedule: Slot,
+        t: Num,
+        u_len: Len,
+        null_u: bool,
+    },
+    InputAtTick {
+        schedule: Slot,
+        tick: u64,
+        period: Num,
+        u_len: Len,
+    },
+    TickCount {
+        schedule: Slot,
+        period: Num,
+        null_out: bool,
+    },
 
     Solve {
         model: Slot,
@@ -335,9 +415,18 @@ enum Call {
         null_out: bool,
     },
     SolutionFree(Slot),
-    Summary { solution: Slot, null_out: bool },
-    SolutionSchedule { solution: Slot, null_out: bool },
-    Pmp { solution: Slot, null_out: bool },
+    Summary {
+        solution: Slot,
+        null_out: bool,
+    },
+    SolutionSchedule {
+        solution: Slot,
+        null_out: bool,
+    },
+    Pmp {
+        solution: Slot,
+        null_out: bool,
+    },
 
     LearnerNew {
         model: Slot,
@@ -350,13 +439,36 @@ enum Call {
         iterations: u8,
     },
     LearnerFree(Slot),
-    NextSchedule { learner: Slot, null_out: bool },
-    Record { learner: Slot, measured: Measured, null_outcome: bool },
-    Progress { learner: Slot, null_trials: bool, null_converged: bool },
+    NextSchedule {
+        learner: Slot,
+        null_out: bool,
+    },
+    Record {
+        learner: Slot,
+        measured: Measured,
+        null_outcome: bool,
+    },
+    Progress {
+        learner: Slot,
+        null_trials: bool,
+        null_converged: bool,
+    },
 
-    PlantNew { model: Slot, x0: Vector, n: Len, period: Num, noise: Num, seed: u64 },
+    PlantNew {
+        model: Slot,
+        x0: Vector,
+        n: Len,
+        period: Num,
+        noise: Num,
+        seed: u64,
+    },
     PlantFree(Slot),
-    PlantRun { plant: Slot, trial: u16, schedule: Slot, buffer: Buffer },
+    PlantRun {
+        plant: Slot,
+        trial: u16,
+        schedule: Slot,
+        buffer: Buffer,
+    },
 
     LastError(Buffer),
     StatusName(u32),
@@ -585,9 +697,15 @@ impl Handles {
         // SAFETY: a live settings handle.
         unsafe {
             let s = mintime_settings_set_max_iterations(settings, iterations as usize % 3 + 1);
-            assert_eq!(status("mintime_settings_set_max_iterations", s), mintime_status::Ok);
+            assert_eq!(
+                status("mintime_settings_set_max_iterations", s),
+                mintime_status::Ok
+            );
             let s = mintime_settings_set_pmp_restarts(settings, iterations as usize / 128);
-            assert_eq!(status("mintime_settings_set_pmp_restarts", s), mintime_status::Ok);
+            assert_eq!(
+                status("mintime_settings_set_pmp_restarts", s),
+                mintime_status::Ok
+            );
             let s = mintime_settings_set_integrator_tolerances(settings, 1e-6, 1e-6);
             assert_eq!(
                 status("mintime_settings_set_integrator_tolerances", s),
@@ -636,19 +754,32 @@ impl Handles {
         assert_eq!(len, needed, "{function}: the length changed");
         if cap < needed {
             assert_eq!(s, mintime_status::BufferTooSmall, "{function}");
-            assert!(buf.iter().all(|&v| v == -7.25), "{function}: buffer touched");
+            assert!(
+                buf.iter().all(|&v| v == -7.25),
+                "{function}: buffer touched"
+            );
         } else {
             assert_eq!(s, mintime_status::Ok, "{function}");
-            assert!(buf[needed..].iter().all(|&v| v == -7.25), "{function}: wrote past len");
+            assert!(
+                buf[needed..].iter().all(|&v| v == -7.25),
+                "{function}: wrote past len"
+            );
         }
     }
 
     unsafe fn call(&mut self, c: &Call) {
         match c {
-            Call::Problem { user, scale, kind, iterations } => unsafe {
-                self.problem(*user, *scale, *kind, *iterations)
-            },
-            Call::LearnLoop { learner, plant, trials } => {
+            Call::Problem {
+                user,
+                scale,
+                kind,
+                iterations,
+            } => unsafe { self.problem(*user, *scale, *kind, *iterations) },
+            Call::LearnLoop {
+                learner,
+                plant,
+                trials,
+            } => {
                 let l = pick(&self.learners, *learner);
                 let p = pick(&self.plants, *plant);
                 for _ in 0..(*trials % 3 + 1) {
@@ -675,16 +806,33 @@ impl Handles {
                     let mut states = vec![0.0; n * MINTIME_MAX_STATES];
                     let mut m = 0;
                     let st = unsafe {
-                        mintime_plant_run(p, 0, s, times.as_mut_ptr(), states.as_mut_ptr(), n, &mut m)
+                        mintime_plant_run(
+                            p,
+                            0,
+                            s,
+                            times.as_mut_ptr(),
+                            states.as_mut_ptr(),
+                            n,
+                            &mut m,
+                        )
                     };
                     unsafe { mintime_schedule_free(s) };
                     assert_eq!(status("mintime_plant_run", st), mintime_status::Ok);
                     let dim = self.plant_dims(p);
                     let mut outcome: mintime_trial_outcome = unsafe { std::mem::zeroed() };
                     let st = unsafe {
-                        mintime_learner_record(l, times.as_ptr(), n, states.as_ptr(), n * dim, &mut outcome)
+                        mintime_learner_record(
+                            l,
+                            times.as_ptr(),
+                            n,
+                            states.as_ptr(),
+                            n * dim,
+                            &mut outcome,
+                        )
                     };
-                    if status("mintime_learner_record", st) != mintime_status::Ok || outcome.converged {
+                    if status("mintime_learner_record", st) != mintime_status::Ok
+                        || outcome.converged
+                    {
                         return;
                     }
                 }
@@ -692,7 +840,10 @@ impl Handles {
             Call::ModelAcrobot { null_out } => {
                 if *null_out {
                     let s = unsafe { mintime_model_new_acrobot(null_mut()) };
-                    assert_eq!(status("mintime_model_new_acrobot", s), mintime_status::NullArgument);
+                    assert_eq!(
+                        status("mintime_model_new_acrobot", s),
+                        mintime_status::NullArgument
+                    );
                     return;
                 }
                 let mut out = sentinel();
@@ -788,7 +939,11 @@ impl Handles {
                     unsafe { mintime_model_free(h) };
                 }
             }
-            Call::ModelDims { model, null_n, null_r } => {
+            Call::ModelDims {
+                model,
+                null_n,
+                null_r,
+            } => {
                 let m = pick(&self.models, *model);
                 let (mut n, mut r) = (SENTINEL, SENTINEL);
                 let s = unsafe {
@@ -814,7 +969,11 @@ impl Handles {
                 let m = pick(&self.models, *model);
                 let name = name.get();
                 let s = unsafe {
-                    mintime_model_set_param(m, name.as_ref().map_or(null(), |n| n.as_ptr()), value.get())
+                    mintime_model_set_param(
+                        m,
+                        name.as_ref().map_or(null(), |n| n.as_ptr()),
+                        value.get(),
+                    )
                 };
                 if status("mintime_model_set_param", s) == mintime_status::Ok {
                     let mut back = f64::NAN;
@@ -825,7 +984,11 @@ impl Handles {
                     assert_eq!(back.to_bits(), value.get().to_bits());
                 }
             }
-            Call::GetParam { model, name, null_value } => {
+            Call::GetParam {
+                model,
+                name,
+                null_value,
+            } => {
                 let m = pick(&self.models, *model);
                 let name = name.get();
                 let mut v = -7.25;
@@ -842,9 +1005,11 @@ impl Handles {
                     assert_eq!(v, -7.25);
                 }
             }
-            Call::InitialGuess(b) => self.buffer_call("mintime_acrobot_initial_guess", *b, |buf, cap, len| unsafe {
-                mintime_acrobot_initial_guess(buf, cap, len)
-            }),
+            Call::InitialGuess(b) => self.buffer_call(
+                "mintime_acrobot_initial_guess",
+                *b,
+                |buf, cap, len| unsafe { mintime_acrobot_initial_guess(buf, cap, len) },
+            ),
 
             Call::SettingsNew => {
                 let mut out = sentinel();
@@ -852,7 +1017,9 @@ impl Handles {
                 let h = handle_out("mintime_settings_new", s, out);
                 keep(&mut self.settings, h, mintime_settings_free);
             }
-            Call::SettingsFree(slot) => unsafe { mintime_settings_free(take(&mut self.settings, *slot)) },
+            Call::SettingsFree(slot) => unsafe {
+                mintime_settings_free(take(&mut self.settings, *slot))
+            },
             Call::SetStrategy { settings, strategy } => {
                 let h = pick(&self.settings, *settings);
                 let s = unsafe { mintime_settings_set_strategy(h, *strategy as u32 % 4) };
@@ -863,12 +1030,22 @@ impl Handles {
                 let s = unsafe { mintime_settings_set_gains(h, kr.get(), kn.get()) };
                 status("mintime_settings_set_gains", s);
             }
-            Call::SetIntegratorTol { settings, rtol, atol } => {
+            Call::SetIntegratorTol {
+                settings,
+                rtol,
+                atol,
+            } => {
                 let h = pick(&self.settings, *settings);
-                let s = unsafe { mintime_settings_set_integrator_tolerances(h, rtol.get(), atol.get()) };
+                let s = unsafe {
+                    mintime_settings_set_integrator_tolerances(h, rtol.get(), atol.get())
+                };
                 status("mintime_settings_set_integrator_tolerances", s);
             }
-            Call::SetSolverTol { settings, feas, opt } => {
+            Call::SetSolverTol {
+                settings,
+                feas,
+                opt,
+            } => {
                 let h = pick(&self.settings, *settings);
                 let s = unsafe { mintime_settings_set_solver_tolerances(h, feas.get(), opt.get()) };
                 status("mintime_settings_set_solver_tolerances", s);
@@ -883,9 +1060,14 @@ impl Handles {
                 let s = unsafe { mintime_settings_set_pmp_restarts(h, *n as usize) };
                 status("mintime_settings_set_pmp_restarts", s);
             }
-            Call::SetLearnTol { settings, terminal, step } => {
+            Call::SetLearnTol {
+                settings,
+                terminal,
+                step,
+            } => {
                 let h = pick(&self.settings, *settings);
-                let s = unsafe { mintime_settings_set_learn_tolerances(h, terminal.get(), step.get()) };
+                let s =
+                    unsafe { mintime_settings_set_learn_tolerances(h, terminal.get(), step.get()) };
                 status("mintime_settings_set_learn_tolerances", s);
             }
 
@@ -900,11 +1082,15 @@ impl Handles {
                     let mut g = [0.0; 32];
                     let mut n = 0;
                     let s = unsafe { mintime_acrobot_initial_guess(g.as_mut_ptr(), 32, &mut n) };
-                    assert_eq!(status("mintime_acrobot_initial_guess", s), mintime_status::Ok);
+                    assert_eq!(
+                        status("mintime_acrobot_initial_guess", s),
+                        mintime_status::Ok
+                    );
                     (g[..n].to_vec(), vec![n])
                 } else {
                     let values: Vec<f64> = intervals.iter().take(40).map(|i| i.get()).collect();
-                    let mut c: Vec<usize> = counts.iter().take(4).map(|&c| c as usize % 40).collect();
+                    let mut c: Vec<usize> =
+                        counts.iter().take(4).map(|&c| c as usize % 40).collect();
                     if c.is_empty() {
                         c.push(values.len());
                     }
@@ -923,7 +1109,11 @@ impl Handles {
                 let mut out = sentinel();
                 let s = unsafe {
                     mintime_schedule_new(
-                        if *null_intervals { null() } else { buf.as_ptr() },
+                        if *null_intervals {
+                            null()
+                        } else {
+                            buf.as_ptr()
+                        },
                         counts_buf.as_ptr(),
                         n_inputs,
                         &mut out,
@@ -942,19 +1132,32 @@ impl Handles {
                     for j in 0..n_inputs {
                         let mut back = [0.0; MINTIME_MAX_INTERVALS];
                         let mut len = 0;
-                        let s = unsafe { mintime_schedule_signed(h, j, back.as_mut_ptr(), back.len(), &mut len) };
+                        let s = unsafe {
+                            mintime_schedule_signed(h, j, back.as_mut_ptr(), back.len(), &mut len)
+                        };
                         assert_eq!(status("mintime_schedule_signed", s), mintime_status::Ok);
                         assert_eq!(len, counts_buf[j]);
                         for k in 0..len {
-                            assert_eq!(back[k].to_bits(), buf[at + k].to_bits(), "input {j} interval {k}");
+                            assert_eq!(
+                                back[k].to_bits(),
+                                buf[at + k].to_bits(),
+                                "input {j} interval {k}"
+                            );
                         }
                         at += len;
                     }
                 }
                 keep(&mut self.schedules, h, mintime_schedule_free);
             }
-            Call::ScheduleFree(slot) => unsafe { mintime_schedule_free(take(&mut self.schedules, *slot)) },
-            Call::SetBounds { schedule, lower, upper, n } => {
+            Call::ScheduleFree(slot) => unsafe {
+                mintime_schedule_free(take(&mut self.schedules, *slot))
+            },
+            Call::SetBounds {
+                schedule,
+                lower,
+                upper,
+                n,
+            } => {
                 let h = pick(&self.schedules, *schedule);
                 let mut inputs = 1;
                 if !h.is_null() {
@@ -992,26 +1195,41 @@ impl Handles {
             Call::ScheduleTf { schedule, null_out } => {
                 let h = pick(&self.schedules, *schedule);
                 let mut tf = -7.25;
-                let s = unsafe { mintime_schedule_tf(h, if *null_out { null_mut() } else { &mut tf }) };
+                let s =
+                    unsafe { mintime_schedule_tf(h, if *null_out { null_mut() } else { &mut tf }) };
                 if status("mintime_schedule_tf", s) == mintime_status::Ok {
                     assert!(tf.is_finite() && tf > 0.0, "{tf}");
                 } else {
                     assert_eq!(tf, -7.25);
                 }
             }
-            Call::Signed { schedule, input, buffer } => {
+            Call::Signed {
+                schedule,
+                input,
+                buffer,
+            } => {
                 let h = pick(&self.schedules, *schedule);
                 self.buffer_call("mintime_schedule_signed", *buffer, |buf, cap, len| unsafe {
                     mintime_schedule_signed(h, *input as usize % 3, buf, cap, len)
                 });
             }
-            Call::InputAt { schedule, t, u_len, null_u } => {
+            Call::InputAt {
+                schedule,
+                t,
+                u_len,
+                null_u,
+            } => {
                 let h = pick(&self.schedules, *schedule);
                 let inputs = inputs_of(h);
                 let len = u_len.of(inputs);
                 let mut u = vec![-7.25; len.max(1)];
                 let s = unsafe {
-                    mintime_schedule_input_at(h, t.get(), if *null_u { null_mut() } else { u.as_mut_ptr() }, len)
+                    mintime_schedule_input_at(
+                        h,
+                        t.get(),
+                        if *null_u { null_mut() } else { u.as_mut_ptr() },
+                        len,
+                    )
                 };
                 if status("mintime_schedule_input_at", s) == mintime_status::Ok {
                     assert!(len >= inputs);
@@ -1020,12 +1238,19 @@ impl Handles {
                     assert!(u.iter().all(|&v| v == -7.25));
                 }
             }
-            Call::InputAtTick { schedule, tick, period, u_len } => {
+            Call::InputAtTick {
+                schedule,
+                tick,
+                period,
+                u_len,
+            } => {
                 let h = pick(&self.schedules, *schedule);
                 let inputs = inputs_of(h);
                 let len = u_len.of(inputs);
                 let mut u = vec![-7.25; len.max(1)];
-                let s = unsafe { mintime_schedule_input_at_tick(h, *tick, period.get(), u.as_mut_ptr(), len) };
+                let s = unsafe {
+                    mintime_schedule_input_at_tick(h, *tick, period.get(), u.as_mut_ptr(), len)
+                };
                 if status("mintime_schedule_input_at_tick", s) == mintime_status::Ok {
                     assert!(len >= inputs);
                     assert!(u[..inputs].iter().all(|v| v.is_finite()), "{u:?}");
@@ -1040,11 +1265,19 @@ impl Handles {
                     assert!(u.iter().all(|&v| v == -7.25));
                 }
             }
-            Call::TickCount { schedule, period, null_out } => {
+            Call::TickCount {
+                schedule,
+                period,
+                null_out,
+            } => {
                 let h = pick(&self.schedules, *schedule);
                 let mut n = u64::MAX - 7;
                 let s = unsafe {
-                    mintime_schedule_tick_count(h, period.get(), if *null_out { null_mut() } else { &mut n })
+                    mintime_schedule_tick_count(
+                        h,
+                        period.get(),
+                        if *null_out { null_mut() } else { &mut n },
+                    )
                 };
                 if status("mintime_schedule_tick_count", s) == mintime_status::Ok {
                     let mut tf = 0.0;
@@ -1052,7 +1285,10 @@ impl Handles {
                     assert_eq!(status("mintime_schedule_tf", s), mintime_status::Ok);
                     let p = period.get();
                     assert!(n as f64 * p >= tf, "{n} · {p} < {tf}");
-                    assert!(n == 0 || ((n - 1) as f64 * p) < tf, "{n} · {p} not the smallest for {tf}");
+                    assert!(
+                        n == 0 || ((n - 1) as f64 * p) < tf,
+                        "{n} · {p} not the smallest for {tf}"
+                    );
                 } else {
                     assert_eq!(n, u64::MAX - 7);
                 }
@@ -1081,13 +1317,19 @@ impl Handles {
                 let x0 = vector(x0, len.max(dim), false);
                 let xf = vector(xf, len.max(dim), true);
                 let mut out = sentinel();
-                let out_ptr = if *null_out { null_mut() } else { &mut out as *mut _ };
+                let out_ptr = if *null_out {
+                    null_mut()
+                } else {
+                    &mut out as *mut _
+                };
                 let (name, s) = if *verified {
                     ("mintime_solve_verified", unsafe {
                         mintime_solve_verified(m, ptr(&x0), ptr(&xf), len, sched, st, out_ptr)
                     })
                 } else {
-                    ("mintime_solve", unsafe { mintime_solve(m, ptr(&x0), ptr(&xf), len, sched, st, out_ptr) })
+                    ("mintime_solve", unsafe {
+                        mintime_solve(m, ptr(&x0), ptr(&xf), len, sched, st, out_ptr)
+                    })
                 };
                 if *null_out {
                     assert_ne!(status(name, s), mintime_status::Ok);
@@ -1141,13 +1383,18 @@ impl Handles {
                     assert_eq!(summary.n_states, SENTINEL);
                 }
             }
-            Call::SolutionFree(slot) => unsafe { mintime_solution_free(take(&mut self.solutions, *slot)) },
+            Call::SolutionFree(slot) => unsafe {
+                mintime_solution_free(take(&mut self.solutions, *slot))
+            },
             Call::Summary { solution, null_out } => {
                 let h = pick(&self.solutions, *solution);
                 let mut summary: mintime_solution_summary = unsafe { std::mem::zeroed() };
                 summary.n_states = SENTINEL;
                 let s = unsafe {
-                    mintime_solution_get_summary(h, if *null_out { null_mut() } else { &mut summary })
+                    mintime_solution_get_summary(
+                        h,
+                        if *null_out { null_mut() } else { &mut summary },
+                    )
                 };
                 if status("mintime_solution_get_summary", s) != mintime_status::Ok {
                     assert_eq!(summary.n_states, SENTINEL);
@@ -1166,7 +1413,9 @@ impl Handles {
                 let h = pick(&self.solutions, *solution);
                 let mut summary: mintime_pmp_summary = unsafe { std::mem::zeroed() };
                 summary.n_states = SENTINEL;
-                let s = unsafe { mintime_solution_get_pmp(h, if *null_out { null_mut() } else { &mut summary }) };
+                let s = unsafe {
+                    mintime_solution_get_pmp(h, if *null_out { null_mut() } else { &mut summary })
+                };
                 if status("mintime_solution_get_pmp", s) != mintime_status::Ok {
                     assert_eq!(summary.n_states, SENTINEL);
                 } else {
@@ -1197,7 +1446,16 @@ impl Handles {
                 let xf = vector(xf, len.max(dim), true);
                 let mut out = sentinel();
                 let s = unsafe {
-                    mintime_learner_new(m, ptr(&x0), ptr(&xf), len, sched, *kind as u32 % 3, st, &mut out)
+                    mintime_learner_new(
+                        m,
+                        ptr(&x0),
+                        ptr(&xf),
+                        len,
+                        sched,
+                        *kind as u32 % 3,
+                        st,
+                        &mut out,
+                    )
                 };
                 let h = handle_out("mintime_learner_new", s, out);
                 if let Some(h) = h {
@@ -1208,11 +1466,15 @@ impl Handles {
                 }
                 keep(&mut self.learners, h, mintime_learner_free);
             }
-            Call::LearnerFree(slot) => unsafe { mintime_learner_free(take(&mut self.learners, *slot)) },
+            Call::LearnerFree(slot) => unsafe {
+                mintime_learner_free(take(&mut self.learners, *slot))
+            },
             Call::NextSchedule { learner, null_out } => {
                 let l = pick(&self.learners, *learner);
                 let mut out = sentinel();
-                let s = unsafe { mintime_learner_next_schedule(l, if *null_out { null_mut() } else { &mut out }) };
+                let s = unsafe {
+                    mintime_learner_next_schedule(l, if *null_out { null_mut() } else { &mut out })
+                };
                 let h = handle_out("mintime_learner_next_schedule", s, out);
                 if *null_out {
                     return;
@@ -1237,7 +1499,12 @@ impl Handles {
                         x.resize(len.max(1), 0.0);
                         (Some(t[..k].to_vec()), x, len)
                     }
-                    Measured::Synthetic { n, tf, values, states } => {
+                    Measured::Synthetic {
+                        n,
+                        tf,
+                        values,
+                        states,
+                    } => {
                         let tf = match tf {
                             Some(v) => v.get(),
                             None => {
@@ -1259,7 +1526,13 @@ impl Handles {
                         };
                         let n = (*n as usize).min(MAX_RUN_SAMPLES);
                         let t: Vec<f64> = (0..n)
-                            .map(|i| if i + 1 == n { tf } else { tf * i as f64 / (n.max(2) - 1) as f64 })
+                            .map(|i| {
+                                if i + 1 == n {
+                                    tf
+                                } else {
+                                    tf * i as f64 / (n.max(2) - 1) as f64
+                                }
+                            })
                             .collect();
                         let dim = 4;
                         let len = states.of(n * dim);
@@ -1278,7 +1551,8 @@ impl Handles {
                 outcome.trial = SENTINEL;
                 let (mut before, mut c) = (0, false);
                 let progress_ok = !l.is_null()
-                    && unsafe { mintime_learner_progress(l, &mut before, &mut c) } == mintime_status::Ok;
+                    && unsafe { mintime_learner_progress(l, &mut before, &mut c) }
+                        == mintime_status::Ok;
                 let s = unsafe {
                     mintime_learner_record(
                         l,
@@ -1286,14 +1560,21 @@ impl Handles {
                         n_samples,
                         states.as_ptr(),
                         states_len,
-                        if *null_outcome { null_mut() } else { &mut outcome },
+                        if *null_outcome {
+                            null_mut()
+                        } else {
+                            &mut outcome
+                        },
                     )
                 };
                 let ok = status("mintime_learner_record", s) == mintime_status::Ok;
                 if ok && !*null_outcome {
                     assert_eq!(outcome.trial, before);
                     assert!(outcome.terminal_error.is_finite() && outcome.terminal_error >= 0.0);
-                    assert!(outcome.terminal_error <= outcome.terminal_error_l1 * (1.0 + 1e-12) + 1e-300);
+                    assert!(
+                        outcome.terminal_error
+                            <= outcome.terminal_error_l1 * (1.0 + 1e-12) + 1e-300
+                    );
                 } else if !ok {
                     assert_eq!(outcome.trial, SENTINEL);
                 }
@@ -1347,7 +1628,15 @@ impl Handles {
                 let x0 = vector(x0, len.max(dim), false);
                 let mut out = sentinel();
                 let s = unsafe {
-                    mintime_plant_new_simulated(m, ptr(&x0), len, period.get(), noise.get(), *seed, &mut out)
+                    mintime_plant_new_simulated(
+                        m,
+                        ptr(&x0),
+                        len,
+                        period.get(),
+                        noise.get(),
+                        *seed,
+                        &mut out,
+                    )
                 };
                 let h = handle_out("mintime_plant_new_simulated", s, out);
                 keep(&mut self.plants, h, mintime_plant_free);
@@ -1366,7 +1655,9 @@ impl Handles {
                 }
                 // Query first (the run is deterministic), then per `buffer`.
                 let mut n = SENTINEL;
-                let s = unsafe { mintime_plant_run(p, *trial as usize, sched, null_mut(), null_mut(), 0, &mut n) };
+                let s = unsafe {
+                    mintime_plant_run(p, *trial as usize, sched, null_mut(), null_mut(), 0, &mut n)
+                };
                 if status("mintime_plant_run", s) != mintime_status::Ok {
                     assert_eq!(n, SENTINEL);
                     return;
@@ -1386,7 +1677,15 @@ impl Handles {
                 let mut states = vec![-7.25; cap.max(1) * dim];
                 let mut m = SENTINEL;
                 let s = unsafe {
-                    mintime_plant_run(p, *trial as usize, sched, times.as_mut_ptr(), states.as_mut_ptr(), cap, &mut m)
+                    mintime_plant_run(
+                        p,
+                        *trial as usize,
+                        sched,
+                        times.as_mut_ptr(),
+                        states.as_mut_ptr(),
+                        cap,
+                        &mut m,
+                    )
                 };
                 let s = status("mintime_plant_run", s);
                 assert_eq!(m, n, "the same run gives the same samples");
@@ -1400,7 +1699,10 @@ impl Handles {
                 assert!(times[..n].windows(2).all(|w| w[0] < w[1]), "times increase");
                 assert!(times[n..].iter().all(|&v| v == -7.25));
                 // States per sample: the plant's model's (written as N per row).
-                let per = states[..].iter().rposition(|&v| v != -7.25).map_or(0, |last| last / n + 1);
+                let per = states[..]
+                    .iter()
+                    .rposition(|&v| v != -7.25)
+                    .map_or(0, |last| last / n + 1);
                 let per = per.clamp(1, dim);
                 self.last_run = Some((times[..n].to_vec(), states[..n * per].to_vec(), per));
             }
@@ -1414,7 +1716,8 @@ impl Handles {
                     Buffer::Query => return,
                     Buffer::Short => len - 1,
                     Buffer::NullWithCap(c) => {
-                        let s = unsafe { mintime_last_error(null_mut(), *c as usize + 1, &mut len) };
+                        let s =
+                            unsafe { mintime_last_error(null_mut(), *c as usize + 1, &mut len) };
                         assert_eq!(s, mintime_status::NullArgument);
                         return;
                     }
@@ -1437,7 +1740,11 @@ impl Handles {
                 } else {
                     assert_eq!(s, mintime_status::Ok);
                 }
-                assert_eq!(mintime_last_error_status(), before, "never changes the last error");
+                assert_eq!(
+                    mintime_last_error_status(),
+                    before,
+                    "never changes the last error"
+                );
             }
             Call::StatusName(code) => {
                 let name = unsafe { CStr::from_ptr(mintime_status_name(*code)) };
@@ -1455,7 +1762,10 @@ impl Handles {
     /// The states of a plant's model (remembered when the plant was made
     /// by `problem`; 4 otherwise).
     fn plant_dims(&self, p: *mut mintime_plant) -> usize {
-        self.plant_n.iter().find(|(q, _)| *q == p).map_or(4, |(_, n)| *n)
+        self.plant_n
+            .iter()
+            .find(|(q, _)| *q == p)
+            .map_or(4, |(_, n)| *n)
     }
 
     unsafe fn problem(&mut self, user: bool, scale: u8, kind: bool, iterations: u8) {
@@ -1486,7 +1796,10 @@ impl Handles {
             let mut g = [0.0; 32];
             let mut len = 0;
             let s = unsafe { mintime_acrobot_initial_guess(g.as_mut_ptr(), 32, &mut len) };
-            assert_eq!(status("mintime_acrobot_initial_guess", s), mintime_status::Ok);
+            assert_eq!(
+                status("mintime_acrobot_initial_guess", s),
+                mintime_status::Ok
+            );
             (4, g[..len].iter().map(|v| v * scale).collect())
         };
         if model == sentinel() {
@@ -1499,14 +1812,28 @@ impl Handles {
         let settings = self.bound(null_mut(), iterations);
         let x0 = vec![0.0; n];
         let mut xf = vec![0.0; n];
-        xf[0] = if user { 0.5 } else { std::f64::consts::PI * scale };
+        xf[0] = if user {
+            0.5
+        } else {
+            std::f64::consts::PI * scale
+        };
         let mut learner = sentinel();
         let s = unsafe {
-            mintime_learner_new(model, x0.as_ptr(), xf.as_ptr(), n, schedule, kind as u32, settings, &mut learner)
+            mintime_learner_new(
+                model,
+                x0.as_ptr(),
+                xf.as_ptr(),
+                n,
+                schedule,
+                kind as u32,
+                settings,
+                &mut learner,
+            )
         };
         let learner = handle_out("mintime_learner_new", s, learner);
         let mut plant = sentinel();
-        let s = unsafe { mintime_plant_new_simulated(model, x0.as_ptr(), n, 0.01, 0.0, 1, &mut plant) };
+        let s =
+            unsafe { mintime_plant_new_simulated(model, x0.as_ptr(), n, 0.01, 0.0, 1, &mut plant) };
         let plant = handle_out("mintime_plant_new_simulated", s, plant);
         if let Some(p) = plant {
             self.plant_n.push((p, n));
@@ -1542,13 +1869,20 @@ impl Handles {
         let mut summary: mintime_solution_summary = unsafe { std::mem::zeroed() };
         // SAFETY: a live solution, `summary` writable.
         let s = unsafe { mintime_solution_get_summary(h, &mut summary) };
-        assert_eq!(status("mintime_solution_get_summary", s), mintime_status::Ok);
+        assert_eq!(
+            status("mintime_solution_get_summary", s),
+            mintime_status::Ok
+        );
         // SAFETY: the outcome is a `u32` in C; read it as one.
         let outcome = unsafe { *(&summary.outcome as *const mintime_outcome as *const u32) };
         assert!(outcome <= 2, "outcome {outcome}");
         assert_eq!(summary.n_states, dim);
         assert!(summary.intervals <= MINTIME_MAX_INTERVALS);
-        assert!(summary.tf.is_finite() && summary.tf >= 0.0, "{}", summary.tf);
+        assert!(
+            summary.tf.is_finite() && summary.tf >= 0.0,
+            "{}",
+            summary.tf
+        );
         let mut pmp: mintime_pmp_summary = unsafe { std::mem::zeroed() };
         // SAFETY: as above.
         let s = unsafe { mintime_solution_get_pmp(h, &mut pmp) };

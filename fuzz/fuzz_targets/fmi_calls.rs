@@ -187,36 +187,110 @@ enum Call {
         logging_on: bool,
     },
     Free(Which),
-    DebugLogging { on: Which, logging: i32, categories: Vec<u8>, null: bool },
-    Setup { on: Which, tolerance: Option<Num>, start: Num, stop: Option<Num> },
+    DebugLogging {
+        on: Which,
+        logging: i32,
+        categories: Vec<u8>,
+        null: bool,
+    },
+    Setup {
+        on: Which,
+        tolerance: Option<Num>,
+        start: Num,
+        stop: Option<Num>,
+    },
     EnterInit(Which),
     ExitInit(Which),
     Terminate(Which),
     Reset(Which),
-    GetReal { on: Which, vrs: Vec<Vr>, len: Len },
-    GetInteger { on: Which, vrs: Vec<Vr>, len: Len },
-    GetBoolean { on: Which, vrs: Vec<Vr>, len: Len },
-    GetString { on: Which, vrs: Vec<Vr>, len: Len },
-    SetReal { on: Which, values: Vec<(Vr, Num)>, len: Len },
-    SetInteger { on: Which, values: Vec<(Vr, i32)>, len: Len },
-    SetBoolean { on: Which, values: Vec<(Vr, i32)>, len: Len },
-    SetString { on: Which, vrs: Vec<Vr>, len: Len },
+    GetReal {
+        on: Which,
+        vrs: Vec<Vr>,
+        len: Len,
+    },
+    GetInteger {
+        on: Which,
+        vrs: Vec<Vr>,
+        len: Len,
+    },
+    GetBoolean {
+        on: Which,
+        vrs: Vec<Vr>,
+        len: Len,
+    },
+    GetString {
+        on: Which,
+        vrs: Vec<Vr>,
+        len: Len,
+    },
+    SetReal {
+        on: Which,
+        values: Vec<(Vr, Num)>,
+        len: Len,
+    },
+    SetInteger {
+        on: Which,
+        values: Vec<(Vr, i32)>,
+        len: Len,
+    },
+    SetBoolean {
+        on: Which,
+        values: Vec<(Vr, i32)>,
+        len: Len,
+    },
+    SetString {
+        on: Which,
+        vrs: Vec<Vr>,
+        len: Len,
+    },
     GetState(Which),
-    SetState { on: Which, state: u8 },
-    FreeState { on: Which, state: u8, null: bool },
-    Serialize { on: Which, state: u8, bytes: StateBytes },
-    DoStep { on: Which, t: Option<Num>, h: Num },
+    SetState {
+        on: Which,
+        state: u8,
+    },
+    FreeState {
+        on: Which,
+        state: u8,
+        null: bool,
+    },
+    Serialize {
+        on: Which,
+        state: u8,
+        bytes: StateBytes,
+    },
+    DoStep {
+        on: Which,
+        t: Option<Num>,
+        h: Num,
+    },
     CancelStep(Which),
-    Status { on: Which, kind: u8, ty: u8 },
-    Unsupported { on: Which, which: u8 },
+    Status {
+        on: Which,
+        kind: u8,
+        ty: u8,
+    },
+    Unsupported {
+        on: Which,
+        which: u8,
+    },
     /// The master loop between plant `p` and learner `l`.
-    Cosimulate { plant: u8, learner: u8, steps: u16 },
+    Cosimulate {
+        plant: u8,
+        learner: u8,
+        steps: u16,
+    },
     /// Whole trials as `fmu/README.md` runs them, on new instances if
     /// there are none: reset, setup, the learner's parameters (the paper's
     /// guess scaled by `(scale + 1) / 256` at first, then what the last
     /// trial handed on), initialization, the master loop, the outcome,
     /// terminate.
-    Session { scale: u8, period: u8, exact: bool, trials: u8, plant_m: Option<Num> },
+    Session {
+        scale: u8,
+        period: u8,
+        exact: bool,
+        trials: u8,
+        plant_m: Option<Num>,
+    },
     Platform,
 }
 
@@ -288,8 +362,16 @@ fn arr<T>(v: &[T], len: Len) -> (*const T, usize) {
 unsafe fn get_reals<M: Model>(c: fmi2Component, vrs: &[u32], len: Len) -> (fmi2Status, Vec<f64>) {
     let mut out = vec![-7.25; vrs.len().max(1)];
     let (p, n) = arr(vrs, len);
-    let value = if matches!(len, Len::NullArray) { null_mut() } else { out.as_mut_ptr() };
-    let n = if matches!(len, Len::NullArray) { n } else { n.min(vrs.len()) };
+    let value = if matches!(len, Len::NullArray) {
+        null_mut()
+    } else {
+        out.as_mut_ptr()
+    };
+    let n = if matches!(len, Len::NullArray) {
+        n
+    } else {
+        n.min(vrs.len())
+    };
     // SAFETY: `p`, `value` are NULL or hold `n` elements.
     let s = unsafe { ex::get::<M, _>(c, "fmi2GetReal", Type::Real, p, n, value, ex::to_real) };
     (status(s), out)
@@ -321,9 +403,27 @@ impl World {
                 logging_on,
             } => {
                 if *plant {
-                    unsafe { self.instantiate::<AcrobotFmu>(true, *name, *fmu_type, *guid, *logger, *logging_on) }
+                    unsafe {
+                        self.instantiate::<AcrobotFmu>(
+                            true,
+                            *name,
+                            *fmu_type,
+                            *guid,
+                            *logger,
+                            *logging_on,
+                        )
+                    }
                 } else {
-                    unsafe { self.instantiate::<LearnerFmu>(false, *name, *fmu_type, *guid, *logger, *logging_on) }
+                    unsafe {
+                        self.instantiate::<LearnerFmu>(
+                            false,
+                            *name,
+                            *fmu_type,
+                            *guid,
+                            *logger,
+                            *logging_on,
+                        )
+                    }
                 }
             }
             Call::Free(w) => match *w {
@@ -457,7 +557,11 @@ impl World {
         let expect = matches!(name, Name::Plain | Name::Percent)
             && matches!(guid, Guid::Right)
             && ty == fmi2CoSimulation;
-        assert_eq!(!c.is_null(), expect, "instantiate {name:?} {guid:?} type {ty}");
+        assert_eq!(
+            !c.is_null(),
+            expect,
+            "instantiate {name:?} {guid:?} type {ty}"
+        );
         if c.is_null() {
             return;
         }
@@ -466,7 +570,11 @@ impl World {
             t: 0.0,
             states: Vec::new(),
         };
-        let list = if plant { &mut self.plants } else { &mut self.learners };
+        let list = if plant {
+            &mut self.plants
+        } else {
+            &mut self.learners
+        };
         if list.len() < MAX_INSTANCES {
             list.push(inst);
         } else {
@@ -475,14 +583,25 @@ impl World {
         }
     }
 
-    unsafe fn session(&mut self, scale: u8, period: u8, exact: bool, trials: u8, plant_m: Option<Num>) {
+    unsafe fn session(
+        &mut self,
+        scale: u8,
+        period: u8,
+        exact: bool,
+        trials: u8,
+        plant_m: Option<Num>,
+    ) {
         use mintime_fmu::acrobot::vr as pv;
         use mintime_fmu::learner::vr as lv;
         if self.plants.is_empty() {
-            unsafe { self.instantiate::<AcrobotFmu>(true, Name::Plain, 0, Guid::Right, Some(true), false) };
+            unsafe {
+                self.instantiate::<AcrobotFmu>(true, Name::Plain, 0, Guid::Right, Some(true), false)
+            };
         }
         if self.learners.is_empty() {
-            unsafe { self.instantiate::<LearnerFmu>(false, Name::Plain, 0, Guid::Right, Some(true), true) };
+            unsafe {
+                self.instantiate::<LearnerFmu>(false, Name::Plain, 0, Guid::Right, Some(true), true)
+            };
         }
         let (p, l) = (self.plants[0].c, self.learners[0].c);
         let scale = (scale as f64 + 1.0) / 256.0;
@@ -511,7 +630,15 @@ impl World {
                 if let Some(m) = plant_m {
                     let vrs = [pv::PARAMS, pv::PARAMS + 1];
                     let v = [m.get(), m.get()];
-                    status(ex::set::<AcrobotFmu, _>(p, "fmi2SetReal", Type::Real, vrs.as_ptr(), 2, v.as_ptr(), ex::from_real));
+                    status(ex::set::<AcrobotFmu, _>(
+                        p,
+                        "fmi2SetReal",
+                        Type::Real,
+                        vrs.as_ptr(),
+                        2,
+                        v.as_ptr(),
+                        ex::from_real,
+                    ));
                 }
                 let vrs: Vec<u32> = (lv::SCHEDULE..lv::SCHEDULE + 32)
                     .chain(lv::THETA..lv::THETA + 5)
@@ -520,10 +647,26 @@ impl World {
                 let mut v: Vec<f64> = schedule.to_vec();
                 v.extend(theta);
                 v.push(period);
-                status(ex::set::<LearnerFmu, _>(l, "fmi2SetReal", Type::Real, vrs.as_ptr(), vrs.len(), v.as_ptr(), ex::from_real));
+                status(ex::set::<LearnerFmu, _>(
+                    l,
+                    "fmi2SetReal",
+                    Type::Real,
+                    vrs.as_ptr(),
+                    vrs.len(),
+                    v.as_ptr(),
+                    ex::from_real,
+                ));
                 let ivrs = [lv::LEARNER, lv::N_INTERVALS, lv::TRIAL, lv::ESTIMATES];
                 let iv = [exact as i32, n_intervals, trial, estimates];
-                status(ex::set::<LearnerFmu, _>(l, "fmi2SetInteger", Type::Integer, ivrs.as_ptr(), 4, iv.as_ptr(), ex::from_integer));
+                status(ex::set::<LearnerFmu, _>(
+                    l,
+                    "fmi2SetInteger",
+                    Type::Integer,
+                    ivrs.as_ptr(),
+                    4,
+                    iv.as_ptr(),
+                    ex::from_integer,
+                ));
                 status(ex::enter_initialization_mode::<AcrobotFmu>(p));
                 status(ex::enter_initialization_mode::<LearnerFmu>(l));
                 status(ex::exit_initialization_mode::<AcrobotFmu>(p));
@@ -538,14 +681,32 @@ impl World {
                     .chain(lv::NEXT_THETA..lv::NEXT_THETA + 5)
                     .collect();
                 let mut out = vec![0.0; ovrs.len()];
-                if status(ex::get::<LearnerFmu, _>(l, "fmi2GetReal", Type::Real, ovrs.as_ptr(), ovrs.len(), out.as_mut_ptr(), ex::to_real)) > fmi2Warning {
+                if status(ex::get::<LearnerFmu, _>(
+                    l,
+                    "fmi2GetReal",
+                    Type::Real,
+                    ovrs.as_ptr(),
+                    ovrs.len(),
+                    out.as_mut_ptr(),
+                    ex::to_real,
+                )) > fmi2Warning
+                {
                     return;
                 }
                 schedule.copy_from_slice(&out[..32]);
                 theta.copy_from_slice(&out[32..]);
                 let oivrs = [lv::NEXT_N_INTERVALS, lv::NEXT_TRIAL, lv::NEXT_ESTIMATES];
                 let mut oi = [0; 3];
-                if status(ex::get::<LearnerFmu, _>(l, "fmi2GetInteger", Type::Integer, oivrs.as_ptr(), 3, oi.as_mut_ptr(), ex::to_integer)) > fmi2Warning {
+                if status(ex::get::<LearnerFmu, _>(
+                    l,
+                    "fmi2GetInteger",
+                    Type::Integer,
+                    oivrs.as_ptr(),
+                    3,
+                    oi.as_mut_ptr(),
+                    ex::to_integer,
+                )) > fmi2Warning
+                {
                     return;
                 }
                 [n_intervals, trial, estimates] = oi;
@@ -562,7 +723,8 @@ impl World {
         }
         let np = self.plants.len();
         let nl = self.learners.len();
-        let budget = (steps as usize % MAX_STEPS_PER_COSIM + 1).min(MAX_STEPS.saturating_sub(self.steps));
+        let budget =
+            (steps as usize % MAX_STEPS_PER_COSIM + 1).min(MAX_STEPS.saturating_sub(self.steps));
         let plant = self.plants[p as usize % np].c;
         let learner = &mut self.learners[l as usize % nl];
         let lc = learner.c;
@@ -575,33 +737,87 @@ impl World {
             while used < budget {
                 let state_vrs = [pv::STATE, pv::STATE + 1, pv::STATE + 2, pv::STATE + 3];
                 let mut x = [0.0; 4];
-                let s = status(ex::get::<AcrobotFmu, _>(plant, "fmi2GetReal", Type::Real, state_vrs.as_ptr(), 4, x.as_mut_ptr(), ex::to_real));
+                let s = status(ex::get::<AcrobotFmu, _>(
+                    plant,
+                    "fmi2GetReal",
+                    Type::Real,
+                    state_vrs.as_ptr(),
+                    4,
+                    x.as_mut_ptr(),
+                    ex::to_real,
+                ));
                 if s > fmi2Warning {
                     break;
                 }
                 let in_vrs = [lv::INPUTS, lv::INPUTS + 1, lv::INPUTS + 2, lv::INPUTS + 3];
-                let s = status(ex::set::<LearnerFmu, _>(lc, "fmi2SetReal", Type::Real, in_vrs.as_ptr(), 4, x.as_ptr(), ex::from_real));
+                let s = status(ex::set::<LearnerFmu, _>(
+                    lc,
+                    "fmi2SetReal",
+                    Type::Real,
+                    in_vrs.as_ptr(),
+                    4,
+                    x.as_ptr(),
+                    ex::from_real,
+                ));
                 if s > fmi2Warning {
                     break;
                 }
                 let done_vr = [lv::TRIAL_DONE];
                 let mut done = [0];
-                let s = status(ex::get::<LearnerFmu, _>(lc, "fmi2GetBoolean", Type::Boolean, done_vr.as_ptr(), 1, done.as_mut_ptr(), ex::to_boolean));
+                let s = status(ex::get::<LearnerFmu, _>(
+                    lc,
+                    "fmi2GetBoolean",
+                    Type::Boolean,
+                    done_vr.as_ptr(),
+                    1,
+                    done.as_mut_ptr(),
+                    ex::to_boolean,
+                ));
                 if s > fmi2Warning || done[0] != 0 {
                     // Read the outcome once (the update is computed here).
-                    let out_vrs = [lv::TF, lv::TERMINAL_ERROR, lv::TERMINAL_ERROR_L1, lv::STEP, lv::NEXT_TF];
+                    let out_vrs = [
+                        lv::TF,
+                        lv::TERMINAL_ERROR,
+                        lv::TERMINAL_ERROR_L1,
+                        lv::STEP,
+                        lv::NEXT_TF,
+                    ];
                     let mut out = [0.0; 5];
-                    status(ex::get::<LearnerFmu, _>(lc, "fmi2GetReal", Type::Real, out_vrs.as_ptr(), 5, out.as_mut_ptr(), ex::to_real));
+                    status(ex::get::<LearnerFmu, _>(
+                        lc,
+                        "fmi2GetReal",
+                        Type::Real,
+                        out_vrs.as_ptr(),
+                        5,
+                        out.as_mut_ptr(),
+                        ex::to_real,
+                    ));
                     break;
                 }
                 let vrs = [lv::U, lv::NEXT_SAMPLE_TIME, lv::NEXT_SWITCH_TIME];
                 let mut v = [0.0; 3];
-                let s = status(ex::get::<LearnerFmu, _>(lc, "fmi2GetReal", Type::Real, vrs.as_ptr(), 3, v.as_mut_ptr(), ex::to_real));
+                let s = status(ex::get::<LearnerFmu, _>(
+                    lc,
+                    "fmi2GetReal",
+                    Type::Real,
+                    vrs.as_ptr(),
+                    3,
+                    v.as_mut_ptr(),
+                    ex::to_real,
+                ));
                 if s > fmi2Warning {
                     break;
                 }
                 let u_vr = [pv::U];
-                status(ex::set::<AcrobotFmu, _>(plant, "fmi2SetReal", Type::Real, u_vr.as_ptr(), 1, v.as_ptr(), ex::from_real));
+                status(ex::set::<AcrobotFmu, _>(
+                    plant,
+                    "fmi2SetReal",
+                    Type::Real,
+                    u_vr.as_ptr(),
+                    1,
+                    v.as_ptr(),
+                    ex::from_real,
+                ));
                 let next = v[1].min(v[2]);
                 let h = next - t;
                 if !(h.is_finite() && h > 0.0 && h <= 10.0) {
@@ -646,7 +862,15 @@ unsafe fn on_null(call: &Call) {
             _ => {
                 let vr = [0u32];
                 let mut v = [0.0];
-                ex::get::<AcrobotFmu, _>(c, "fmi2GetReal", Type::Real, vr.as_ptr(), 1, v.as_mut_ptr(), ex::to_real)
+                ex::get::<AcrobotFmu, _>(
+                    c,
+                    "fmi2GetReal",
+                    Type::Real,
+                    vr.as_ptr(),
+                    1,
+                    v.as_mut_ptr(),
+                    ex::to_real,
+                )
             }
         }
     };
@@ -670,12 +894,22 @@ unsafe fn on_instance<M: Model>(inst: &mut Inst, call: &Call, steps_left: usize)
                 let mut ptrs: Vec<fmi2String> = categories
                     .iter()
                     .take(8)
-                    .map(|&i| if i == 255 { std::ptr::null() } else { CATS[i as usize % CATS.len()].as_ptr() })
+                    .map(|&i| {
+                        if i == 255 {
+                            std::ptr::null()
+                        } else {
+                            CATS[i as usize % CATS.len()].as_ptr()
+                        }
+                    })
                     .collect();
                 if ptrs.is_empty() {
                     ptrs.push(CATS[0].as_ptr());
                 }
-                let (p, n) = if *null { (std::ptr::null(), 1) } else { (ptrs.as_ptr(), ptrs.len()) };
+                let (p, n) = if *null {
+                    (std::ptr::null(), 1)
+                } else {
+                    (ptrs.as_ptr(), ptrs.len())
+                };
                 status(ex::set_debug_logging::<M>(c, *logging, n, p));
             }
             Call::Setup {
@@ -718,11 +952,31 @@ unsafe fn on_instance<M: Model>(inst: &mut Inst, call: &Call, steps_left: usize)
                 let vrs: Vec<u32> = vrs.iter().take(16).map(|&v| vr::<M>(v)).collect();
                 let mut out = vec![-7; vrs.len().max(1)];
                 let (p, n) = arr(&vrs, *len);
-                let value = if matches!(len, Len::NullArray) { null_mut() } else { out.as_mut_ptr() };
-                let s = if matches!(call, Call::GetInteger { .. }) {
-                    ex::get::<M, _>(c, "fmi2GetInteger", Type::Integer, p, n, value, ex::to_integer)
+                let value = if matches!(len, Len::NullArray) {
+                    null_mut()
                 } else {
-                    ex::get::<M, _>(c, "fmi2GetBoolean", Type::Boolean, p, n, value, ex::to_boolean)
+                    out.as_mut_ptr()
+                };
+                let s = if matches!(call, Call::GetInteger { .. }) {
+                    ex::get::<M, _>(
+                        c,
+                        "fmi2GetInteger",
+                        Type::Integer,
+                        p,
+                        n,
+                        value,
+                        ex::to_integer,
+                    )
+                } else {
+                    ex::get::<M, _>(
+                        c,
+                        "fmi2GetBoolean",
+                        Type::Boolean,
+                        p,
+                        n,
+                        value,
+                        ex::to_boolean,
+                    )
                 };
                 if status(s) <= fmi2Warning && matches!(call, Call::GetBoolean { .. }) {
                     assert!(out[..n].iter().all(|&b| b == 0 || b == 1), "{out:?}");
@@ -732,7 +986,11 @@ unsafe fn on_instance<M: Model>(inst: &mut Inst, call: &Call, steps_left: usize)
                 let vrs: Vec<u32> = vrs.iter().take(16).map(|&v| vr::<M>(v)).collect();
                 let (p, n) = arr(&vrs, *len);
                 let set = matches!(call, Call::SetString { .. });
-                let f = if set { "fmi2SetString" } else { "fmi2GetString" };
+                let f = if set {
+                    "fmi2SetString"
+                } else {
+                    "fmi2GetString"
+                };
                 status(ex::strings::<M>(c, f, set, p, n));
             }
             Call::SetReal { values, len, .. } => {
@@ -740,7 +998,15 @@ unsafe fn on_instance<M: Model>(inst: &mut Inst, call: &Call, steps_left: usize)
                 let vals: Vec<f64> = values.iter().take(16).map(|&(_, x)| x.get()).collect();
                 let (p, n) = arr(&vrs, *len);
                 let (vp, _) = arr(&vals, *len);
-                let s = status(ex::set::<M, _>(c, "fmi2SetReal", Type::Real, p, n, vp, ex::from_real));
+                let s = status(ex::set::<M, _>(
+                    c,
+                    "fmi2SetReal",
+                    Type::Real,
+                    p,
+                    n,
+                    vp,
+                    ex::from_real,
+                ));
                 // What was set reads back (unless a variable repeats).
                 let distinct = {
                     let mut v = vrs.clone();
@@ -758,7 +1024,12 @@ unsafe fn on_instance<M: Model>(inst: &mut Inst, call: &Call, steps_left: usize)
                                 Some(mintime_fmu::variables::Causality::Parameter)
                                     | Some(mintime_fmu::variables::Causality::Input)
                             ) {
-                                assert_eq!(a.to_bits(), b.to_bits(), "vr {} set {a} read {b}", vrs[i]);
+                                assert_eq!(
+                                    a.to_bits(),
+                                    b.to_bits(),
+                                    "vr {} set {a} read {b}",
+                                    vrs[i]
+                                );
                             }
                         }
                     }
@@ -770,9 +1041,25 @@ unsafe fn on_instance<M: Model>(inst: &mut Inst, call: &Call, steps_left: usize)
                 let (p, n) = arr(&vrs, *len);
                 let (vp, _) = arr(&vals, *len);
                 let s = if matches!(call, Call::SetInteger { .. }) {
-                    ex::set::<M, _>(c, "fmi2SetInteger", Type::Integer, p, n, vp, ex::from_integer)
+                    ex::set::<M, _>(
+                        c,
+                        "fmi2SetInteger",
+                        Type::Integer,
+                        p,
+                        n,
+                        vp,
+                        ex::from_integer,
+                    )
                 } else {
-                    ex::set::<M, _>(c, "fmi2SetBoolean", Type::Boolean, p, n, vp, ex::from_boolean)
+                    ex::set::<M, _>(
+                        c,
+                        "fmi2SetBoolean",
+                        Type::Boolean,
+                        p,
+                        n,
+                        vp,
+                        ex::from_boolean,
+                    )
                 };
                 status(s);
             }
@@ -832,7 +1119,16 @@ unsafe fn on_instance<M: Model>(inst: &mut Inst, call: &Call, steps_left: usize)
                     StateBytes::Empty => Vec::new(),
                 };
                 let mut out: fmi2FMUstate = null_mut();
-                let s = status(ex::deserialize::<M>(c, if input.is_empty() { null() } else { input.as_ptr() }, input.len(), &mut out));
+                let s = status(ex::deserialize::<M>(
+                    c,
+                    if input.is_empty() {
+                        null()
+                    } else {
+                        input.as_ptr()
+                    },
+                    input.len(),
+                    &mut out,
+                ));
                 if s <= fmi2Warning {
                     assert!(!out.is_null());
                     if !inst.states.contains(&out) {
@@ -841,10 +1137,15 @@ unsafe fn on_instance<M: Model>(inst: &mut Inst, call: &Call, steps_left: usize)
                     if matches!(bytes, StateBytes::Genuine) {
                         // Serializing the deserialized state gives the same bytes.
                         let mut size2 = 0;
-                        assert!(status(ex::serialized_size::<M>(c, out, &mut size2)) <= fmi2Warning);
+                        assert!(
+                            status(ex::serialized_size::<M>(c, out, &mut size2)) <= fmi2Warning
+                        );
                         assert_eq!(size2, size);
                         let mut again = vec![0 as fmi2Byte; size2];
-                        assert!(status(ex::serialize::<M>(c, out, again.as_mut_ptr(), size2)) <= fmi2Warning);
+                        assert!(
+                            status(ex::serialize::<M>(c, out, again.as_mut_ptr(), size2))
+                                <= fmi2Warning
+                        );
                         assert_eq!(again, buf, "serialize ∘ deserialize is not the identity");
                     }
                 } else if matches!(bytes, StateBytes::Genuine) {
@@ -872,23 +1173,53 @@ unsafe fn on_instance<M: Model>(inst: &mut Inst, call: &Call, steps_left: usize)
                 match ty % 5 {
                     0 => {
                         let mut v: fmi2Status = 0;
-                        status(ex::get_status::<M, _>(c, "fmi2GetStatus", kind, &mut v, ex::to_status));
+                        status(ex::get_status::<M, _>(
+                            c,
+                            "fmi2GetStatus",
+                            kind,
+                            &mut v,
+                            ex::to_status,
+                        ));
                     }
                     1 => {
                         let mut v = 0.0;
-                        status(ex::get_status::<M, _>(c, "fmi2GetRealStatus", kind, &mut v, ex::to_real));
+                        status(ex::get_status::<M, _>(
+                            c,
+                            "fmi2GetRealStatus",
+                            kind,
+                            &mut v,
+                            ex::to_real,
+                        ));
                     }
                     2 => {
                         let mut v = 0;
-                        status(ex::get_status::<M, _>(c, "fmi2GetIntegerStatus", kind, &mut v, ex::to_integer));
+                        status(ex::get_status::<M, _>(
+                            c,
+                            "fmi2GetIntegerStatus",
+                            kind,
+                            &mut v,
+                            ex::to_integer,
+                        ));
                     }
                     3 => {
                         let mut v = 0;
-                        status(ex::get_status::<M, _>(c, "fmi2GetBooleanStatus", kind, &mut v, ex::to_boolean));
+                        status(ex::get_status::<M, _>(
+                            c,
+                            "fmi2GetBooleanStatus",
+                            kind,
+                            &mut v,
+                            ex::to_boolean,
+                        ));
                     }
                     _ => {
                         let mut v: fmi2String = null();
-                        status(ex::get_status::<M, _>(c, "fmi2GetStringStatus", kind, &mut v, ex::to_string_status));
+                        status(ex::get_status::<M, _>(
+                            c,
+                            "fmi2GetStringStatus",
+                            kind,
+                            &mut v,
+                            ex::to_string_status,
+                        ));
                     }
                 }
             }
@@ -899,7 +1230,10 @@ unsafe fn on_instance<M: Model>(inst: &mut Inst, call: &Call, steps_left: usize)
                     1 => ("fmi2SetRealInputDerivatives", mask::SET),
                     _ => ("fmi2GetRealOutputDerivatives", mask::OUTPUT_DERIVATIVES),
                 };
-                assert_eq!(status(ex::unsupported::<M>(c, f, m, "not provided")), fmi2Error);
+                assert_eq!(
+                    status(ex::unsupported::<M>(c, f, m, "not provided")),
+                    fmi2Error
+                );
             }
             _ => unreachable!(),
         }
@@ -912,7 +1246,10 @@ fn pick_state(inst: &Inst, i: u8) -> fmi2FMUstate {
     if n == 0 {
         return null_mut();
     }
-    inst.states.get(i as usize % (n + 1)).copied().unwrap_or(null_mut())
+    inst.states
+        .get(i as usize % (n + 1))
+        .copied()
+        .unwrap_or(null_mut())
 }
 
 fuzz_target!(|calls: Vec<Call>| {

@@ -69,7 +69,10 @@ fn model<const L: usize>(stream: &[u8]) -> Vec<Owned> {
 }
 
 fn decode_all<const L: usize>(d: &mut Decoder<L>, stream: &[u8]) -> Vec<Owned> {
-    stream.iter().filter_map(|&b| d.push(b).map(owned)).collect()
+    stream
+        .iter()
+        .filter_map(|&b| d.push(b).map(owned))
+        .collect()
 }
 
 fn check_decoder<const L: usize>(data: &[u8]) {
@@ -119,7 +122,10 @@ fn one_frame(bytes: &[u8]) -> (u32, Vec<u8>) {
     let mut d = Decoder::<MAX_FRAME>::new();
     let got = decode_all(&mut d, bytes);
     assert_eq!(got.len(), 1, "{got:?}");
-    got.into_iter().next().unwrap().expect("an encoded frame decodes")
+    got.into_iter()
+        .next()
+        .unwrap()
+        .expect("an encoded frame decodes")
 }
 
 /// `Debug` prints the shortest round-trip form of every `f64` (and tells

@@ -488,11 +488,14 @@ fn check(
     m.kept = Some(r.clone());
     let reason = nack(&r);
     match (request, &r) {
-        (Request::Hello { session, .. }, Response::Hello {
-            session: s,
-            capacities,
-            ..
-        }) => assert_eq!((s, capacities), (session, caps)),
+        (
+            Request::Hello { session, .. },
+            Response::Hello {
+                session: s,
+                capacities,
+                ..
+            },
+        ) => assert_eq!((s, capacities), (session, caps)),
         (Request::SetPlantParams(_), Response::Ack) => m.done = None,
         (Request::SetPlantParams(_), _) => {
             assert_eq!(reason, Some(NackReason::InvalidParams), "{r:?}")
