@@ -44,7 +44,10 @@ pub use model::ControlAffine;
 pub use schedule::{Level, Schedule};
 
 /// The scalar type of models and integrators: `f64` on the host, `f32`
-/// where a single-precision FPU is all there is.
+/// where a single-precision FPU is all there is. Models take their
+/// transcendental functions from here ([`Real::sincos`]), not from
+/// nalgebra's `ComplexField`, so that a result never depends on the
+/// features a build unifies.
 pub trait Real: nalgebra::RealField + Copy {
     /// Converts an `f64` constant.
     fn c(value: f64) -> Self;
@@ -66,7 +69,12 @@ impl Real for f64 {
     }
     #[inline]
     fn sincos(self) -> (Self, Self) {
-        nalgebra::ComplexField::sin_cos(self)
+        // The `libm` crate itself, never the platform's: through nalgebra
+        // it would be glibc's whenever some crate in the build enables
+        // num-traits' `std` (a dev-dependency does), and the last digits of
+        // every trajectory, and so the README's figures, would depend on
+        // what else was built.
+        libm::sincos(self)
     }
 }
 

@@ -348,7 +348,7 @@ impl<T: Real> ControlAffine<T, 4, 1> for Acrobot<T> {
     }
 
     fn input_matrix(&self, x: &SVector<T, 4>) -> Result<SMatrix<T, 4, 1>, Error> {
-        let kc = self.k * x[1].cos();
+        let kc = self.k * x[1].sincos().1;
         let d22 = self.b;
         let d12 = self.b + kc;
         let d11 = self.a + self.b + T::c(2.0) * kc;
