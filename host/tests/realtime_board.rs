@@ -59,6 +59,9 @@ fn what_the_board_cannot_execute_is_refused_before_the_trial() {
         let mut experiment = Experiment::paper(LearnerKind::Exact);
         experiment.period = period;
         experiment.noise = noise;
+        // A short first trial, so that a 0.5 ms period fits the host's
+        // sample capacity and reaches the board's own limit.
+        experiment.initial = vec![-0.5, 0.5];
         let mut plant = virtual_plant(&experiment);
         let err = run_session(&experiment, &mut plant, &options(5), &mut |_| {}).unwrap_err();
         assert!(err.to_string().contains(why), "{err}");
