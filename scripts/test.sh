@@ -105,6 +105,20 @@ section_asan() {
 }
 SECTIONS+=(asan)
 
+# Every cargo-fuzz target briefly from its committed corpus, and the
+# reproducers of fuzz/artifacts-found (nightly; fuzz/README.md; long runs:
+# scripts/fuzz.sh --runs N).
+section_fuzz() {
+    bash scripts/fuzz.sh --smoke
+}
+SECTIONS+=(fuzz)
+
+# The fast unit tests of core and board under Miri (nightly).
+section_miri() {
+    bash scripts/miri.sh
+}
+SECTIONS+=(miri)
+
 # The FMUs (issue #7): build and pack, nm -D, fmpy validate and simulate, and
 # the pytest suite in a virtual environment it creates (fmu/test.sh).
 section_fmu() {
