@@ -105,6 +105,13 @@ binary() {
     echo "$CARGO_TARGET_DIR/$TRIPLE/release/$1"
 }
 
+# failures DIR: how many crash, timeout, out-of-memory and leak reports
+# libFuzzer wrote there (slow-unit reports are not failures).
+failures() {
+    find "$1" -maxdepth 1 -type f \( -name 'crash-*' -o -name 'timeout-*' \
+        -o -name 'oom-*' -o -name 'leak-*' \) | wc -l
+}
+
 # run TARGET: one libFuzzer run; appends a line to the summary.
 summary=()
 failed=0
@@ -127,7 +134,7 @@ run() {
     extra+=(${FUZZ_ARGS:-})
     header "fuzz: $t (${limit[*]})"
     local before
-    before=$(find "$art" -maxdepth 1 -type f | wc -l)
+    before=$(failures "$art")
     local start=$SECONDS rc=0
     "$bin" "$run_dir" "$seeds" "${limit[@]}" \
         -timeout="${FUZZ_TIMEOUT:-20}" -rss_limit_mb="${FUZZ_RSS_MB:-2560}" \
@@ -143,7 +150,7 @@ run() {
     fi
     execs=${execs:-0}
     local after
-    after=$(find "$art" -maxdepth 1 -type f | wc -l)
+    after=$(failures "$art")
     local crashes=$((after - before))
     local rate=0
     [ "$secs" -gt 0 ] && rate=$((execs / secs))
