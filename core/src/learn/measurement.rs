@@ -99,11 +99,12 @@ impl<const N: usize, const S: usize> Measurement<N, S> {
                 reason: "non-finite sample",
             });
         }
-        let limit = crate::error::MAX_STATE;
+        // Every entry is finite by now: what check_state refuses here is
+        // the magnitude bound.
         if self
             .states
             .iter()
-            .any(|x| x.iter().any(|v| !(-limit..=limit).contains(v)))
+            .any(|x| crate::error::check_state(x.as_slice(), "sample").is_err())
         {
             return Err(Error::BadMeasurement {
                 reason: "a sampled state entry beyond 1e9 in magnitude",
