@@ -866,7 +866,7 @@ mod tests {
             atol: 1e-12,
             ..Default::default()
         };
-        let mut dopri = mintime_core::integrate::Dopri5::new(
+        let mut dopri = mintime_core::integrate::Integrator::new(
             tol,
             mintime_core::integrate::Sensitivity::Variational,
         )

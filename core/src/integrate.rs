@@ -1,6 +1,12 @@
 //! Numerical integration.
 //!
-//! - [`Dopri5`]: the Dormand–Prince 5(4) embedded pair with adaptive steps.
+//! - [`Integrator`]: an embedded Runge–Kutta pair with adaptive steps,
+//!   [`Method::Dop853`] (Dormand–Prince 8(5,3), the default) or
+//!   [`Method::Dopri5`] (Dormand–Prince 5(4)). At the tight tolerances the
+//!   search needs, the eighth-order pair takes a sixth of the fifth-order
+//!   pair's steps for twice the evaluations per step, and its global error
+//!   stays near the tolerance (Dopri5's is about 400 times it on the
+//!   acrobot).
 //!   It carries a companion matrix `M` beside the state, so one routine
 //!   integrates the state with its state-transition matrix (`Ṁ = J M`, the
 //!   first variation of eq. 10) and the state with its costate (`λ̇ = −Jᵀλ`,
@@ -19,9 +25,25 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::{Error, Real};
 
+mod dop853;
+
+/// The embedded Runge–Kutta pair of an [`Integrator`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Method {
+    /// Dormand–Prince 5(4), seven stages with the last reused.
+    Dopri5,
+    /// Dormand–Prince 8(5,3) (`DOP853`), twelve stages with the last
+    /// evaluation reused.
+    #[default]
+    Dop853,
+}
+
 /// Error tolerances and step limits of the adaptive integrator.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Tolerances {
+    /// The embedded pair (absent in older saved settings: the default).
+    #[serde(default)]
+    pub method: Method,
     /// Relative tolerance.
     pub rtol: f64,
     /// Absolute tolerance.
@@ -37,6 +59,7 @@ pub struct Tolerances {
 impl Default for Tolerances {
     fn default() -> Self {
         Self {
+            method: Method::Dop853,
             rtol: 1e-11,
             atol: 1e-11,
             h_min: 1e-12,
@@ -138,16 +161,16 @@ const E: [f64; 7] = [
 /// A state with its companion matrix.
 pub type Pair<T, const N: usize, const M: usize> = (SVector<T, N>, SMatrix<T, N, M>);
 
-/// The adaptive Dormand–Prince 5(4) integrator. It keeps the step size from
-/// one call to the next, so consecutive intervals start with a good step.
+/// The adaptive integrator. It keeps the step size from one call to the
+/// next, so consecutive intervals start with a good step.
 #[derive(Clone, Copy, Debug)]
-pub struct Dopri5 {
+pub struct Integrator {
     tol: Tolerances,
     sensitivity: Sensitivity,
     h: f64,
 }
 
-impl Dopri5 {
+impl Integrator {
     /// A new integrator; validates the tolerances.
     pub fn new(tol: Tolerances, sensitivity: Sensitivity) -> Result<Self, Error> {
         tol.validate()?;
@@ -193,6 +216,21 @@ impl Dopri5 {
             return Ok(stats);
         }
         let with_companion = self.sensitivity == Sensitivity::Variational;
+        // Step control: err ∝ h^(q+1) for the lower order q of the estimate
+        // (4 for Dopri5; DOP853's combined estimate behaves as order 7).
+        // DOP853's safety factor is below the usual 0.9: on the acrobot at
+        // rtol 1e-11 it cuts rejected steps from 25 to 6 a pass and the
+        // evaluations by 5 %.
+        let (max_growth, safety) = match self.tol.method {
+            Method::Dopri5 => (5.0, 0.9),
+            Method::Dop853 => (6.0, 0.8),
+        };
+        // err^(−1/(q+1)); the eighth root by square roots, which cost a
+        // fraction of a `pow`.
+        let shrink = |err: f64| match self.tol.method {
+            Method::Dopri5 => libm::pow(err, -0.2),
+            Method::Dop853 => 1.0 / libm::sqrt(libm::sqrt(libm::sqrt(err))),
+        };
         let mut k1 = rhs(t0, &state.0, &state.1)?;
         stats.evaluations += 1;
         if self.h <= 0.0 {
@@ -210,8 +248,18 @@ impl Dopri5 {
             if last {
                 h = remaining;
             }
-            let (next, k7, err) = step(rhs, t0 + t, state, &k1, h, with_companion, &self.tol)?;
-            stats.evaluations += 6;
+            let (next, k_end, err) = match self.tol.method {
+                Method::Dopri5 => {
+                    dopri5_step(rhs, t0 + t, state, &k1, h, with_companion, &self.tol)?
+                }
+                Method::Dop853 => {
+                    dop853_step(rhs, t0 + t, state, &k1, h, with_companion, &self.tol)?
+                }
+            };
+            stats.evaluations += match self.tol.method {
+                Method::Dopri5 => 6,
+                Method::Dop853 => 12,
+            };
             if !err.is_finite() {
                 return Err(Error::NonFinite {
                     what: "integrated state",
@@ -221,11 +269,11 @@ impl Dopri5 {
                 stats.accepted += 1;
                 t = if last { total } else { t + h };
                 *state = next;
-                k1 = k7;
+                k1 = k_end;
                 let factor = if err == 0.0 {
-                    5.0
+                    max_growth
                 } else {
-                    (0.9 * libm::pow(err, -0.2)).clamp(0.2, 5.0)
+                    (safety * shrink(err)).clamp(0.2, max_growth)
                 };
                 // A shortened last step says nothing about the next one.
                 if !last || h >= self.h {
@@ -233,7 +281,7 @@ impl Dopri5 {
                 }
             } else {
                 stats.rejected += 1;
-                self.h = h * (0.9 * libm::pow(err, -0.2)).clamp(0.1, 0.9);
+                self.h = h * (safety * shrink(err)).clamp(0.1, 0.9);
                 if self.h < self.tol.h_min {
                     return Err(Error::StepSizeUnderflow);
                 }
@@ -286,8 +334,36 @@ fn combine<T: Real, const N: usize, const M: usize>(
     out
 }
 
+/// `Σ (e_i / sc_i)²` over the state and, `with_companion`, the companion,
+/// with `sc = atol + rtol max(|y|, |y_next|)`; and the number of terms.
+fn weighted_square<T: Real, const N: usize, const M: usize>(
+    err: &Pair<T, N, M>,
+    y: &Pair<T, N, M>,
+    next: &Pair<T, N, M>,
+    with_companion: bool,
+    tol: &Tolerances,
+) -> (f64, usize) {
+    let mut sum = 0.0;
+    let mut count = 0usize;
+    let mut add = |e: T, a: T, b: T| {
+        let sc = tol.atol + tol.rtol * a.to_f64().abs().max(b.to_f64().abs());
+        let v = e.to_f64() / sc;
+        sum += v * v;
+        count += 1;
+    };
+    for i in 0..N {
+        add(err.0[i], y.0[i], next.0[i]);
+    }
+    if with_companion {
+        for i in 0..N * M {
+            add(err.1[i], y.1[i], next.1[i]);
+        }
+    }
+    (sum, count.max(1))
+}
+
 #[allow(clippy::too_many_arguments)]
-fn step<T, const N: usize, const M: usize, F>(
+fn dopri5_step<T, const N: usize, const M: usize, F>(
     rhs: &mut F,
     t: f64,
     y: &Pair<T, N, M>,
@@ -310,23 +386,49 @@ where
     let next = combine(y, h, &ks[..6], &B);
     ks[6] = rhs(t + h_f64, &next.0, &next.1)?;
     let err = combine(&(SVector::zeros(), SMatrix::zeros()), h, &ks, &E);
-    let mut sum = 0.0;
-    let mut count = 0usize;
-    let mut add = |e: T, a: T, b: T| {
-        let sc = tol.atol + tol.rtol * a.to_f64().abs().max(b.to_f64().abs());
-        let v = e.to_f64() / sc;
-        sum += v * v;
-        count += 1;
+    let (sum, count) = weighted_square(&err, y, &next, with_companion, tol);
+    Ok((next, ks[6], libm::sqrt(sum / count as f64)))
+}
+
+/// One DOP853 step. The error is Hairer's combination of the fifth- and
+/// third-order estimates, `|h| ε₅² / √(n (ε₅² + 0.01 ε₃²))` in the weighted
+/// norm, which behaves as `O(h⁸)`.
+#[allow(clippy::too_many_arguments)]
+fn dop853_step<T, const N: usize, const M: usize, F>(
+    rhs: &mut F,
+    t: f64,
+    y: &Pair<T, N, M>,
+    k1: &Pair<T, N, M>,
+    h_f64: f64,
+    with_companion: bool,
+    tol: &Tolerances,
+) -> Result<StepResult<T, N, M>, Error>
+where
+    T: Real,
+    F: FnMut(f64, &SVector<T, N>, &SMatrix<T, N, M>) -> Result<Pair<T, N, M>, Error>,
+{
+    use dop853::{A, B, C, E3, E5, STAGES};
+    let h = T::c(h_f64);
+    let mut ks: [Pair<T, N, M>; STAGES] = [*k1; STAGES];
+    for (s, row) in A.iter().enumerate() {
+        let ys = combine(y, h, &ks[..=s], row);
+        ks[s + 1] = rhs(t + C[s + 1] * h_f64, &ys.0, &ys.1)?;
+    }
+    let next = combine(y, h, &ks, &B);
+    let k_end = rhs(t + h_f64, &next.0, &next.1)?;
+    // The estimates without the factor h, which enters once below.
+    let zero = (SVector::zeros(), SMatrix::zeros());
+    let e5 = combine(&zero, T::one(), &ks, &E5);
+    let e3 = combine(&zero, T::one(), &ks, &E3);
+    let (sum5, count) = weighted_square(&e5, y, &next, with_companion, tol);
+    let (sum3, _) = weighted_square(&e3, y, &next, with_companion, tol);
+    let denominator = sum5 + 0.01 * sum3;
+    let err = if denominator > 0.0 {
+        h_f64.abs() * sum5 / libm::sqrt(count as f64 * denominator)
+    } else {
+        0.0
     };
-    for i in 0..N {
-        add(err.0[i], y.0[i], next.0[i]);
-    }
-    if with_companion {
-        for i in 0..N * M {
-            add(err.1[i], y.1[i], next.1[i]);
-        }
-    }
-    Ok((next, ks[6], libm::sqrt(sum / count.max(1) as f64)))
+    Ok((next, k_end, err))
 }
 
 /// One classical RK4 step of `ẋ = rhs(x)` with step `h`.
@@ -375,9 +477,18 @@ mod tests {
 
     /// Harmonic oscillator: x(t) = R(t) x0 and Φ(t) = R(t), in closed form.
     #[test]
-    fn dopri5_matches_closed_form_rotation_and_its_transition_matrix() {
-        for sensitivity in [Sensitivity::Variational, Sensitivity::DiscreteMap] {
-            let mut dp = Dopri5::new(Tolerances::default(), sensitivity).unwrap();
+    fn both_pairs_match_closed_form_rotation_and_its_transition_matrix() {
+        for (sensitivity, method) in [
+            (Sensitivity::Variational, Method::Dopri5),
+            (Sensitivity::DiscreteMap, Method::Dopri5),
+            (Sensitivity::Variational, Method::Dop853),
+            (Sensitivity::DiscreteMap, Method::Dop853),
+        ] {
+            let tol = Tolerances {
+                method,
+                ..Tolerances::default()
+            };
+            let mut dp = Integrator::new(tol, sensitivity).unwrap();
             let jac = Matrix2::new(0.0, 1.0, -1.0, 0.0);
             let mut rhs = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| Ok((jac * x, jac * m));
             let mut s = (Vector2::new(1.0, 0.5), Matrix2::identity());
@@ -386,6 +497,40 @@ mod tests {
             let rot = Matrix2::new(t.cos(), t.sin(), -t.sin(), t.cos());
             assert!((s.0 - rot * Vector2::new(1.0, 0.5)).amax() < 1e-9);
             assert!((s.1 - rot).amax() < 1e-9);
+        }
+    }
+
+    /// Fixed steps (a loose tolerance, a small `h_max`): halving the step
+    /// divides the error of the pendulum's flow by 2^q, against DOP853 at
+    /// a twentieth of its step (error ~1e-21, below rounding).
+    #[test]
+    fn observed_orders_are_five_and_eight() {
+        let run = |method: Method, h_max: f64, rtol: f64| {
+            let mut rhs = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| {
+                Ok((Vector2::new(x[1], -libm::sin(x[0])), *m))
+            };
+            let tol = Tolerances {
+                method,
+                rtol,
+                atol: rtol,
+                h_min: 1e-14,
+                h_max,
+                max_steps: 1_000_000,
+            };
+            let mut dp = Integrator::new(tol, Sensitivity::DiscreteMap).unwrap();
+            let mut s = (Vector2::new(2.0, 0.0), Matrix2::identity());
+            dp.integrate(&mut rhs, &mut s, 0.0, 4.0).unwrap();
+            s.0
+        };
+        let reference = run(Method::Dop853, 0.01, 1.0);
+        for (method, h, order) in [(Method::Dopri5, 0.05, 5.0), (Method::Dop853, 0.2, 8.0)] {
+            let e1 = (run(method, h, 1.0) - reference).amax();
+            let e2 = (run(method, h / 2.0, 1.0) - reference).amax();
+            let observed = libm::log2(e1 / e2);
+            assert!(
+                (observed - order).abs() < 0.6,
+                "{method:?}: errors {e1:e}, {e2:e}, order {observed}"
+            );
         }
     }
 
@@ -403,28 +548,34 @@ mod tests {
             h_max: 0.05,
             ..Tolerances::default()
         };
-        let run = |x0: Vector2<f64>| {
-            let mut rhs = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| Ok((f(x), j(x) * m));
-            let mut dp = Dopri5::new(tol, Sensitivity::DiscreteMap).unwrap();
-            let mut s = (x0, Matrix2::identity());
-            let stats = dp.integrate(&mut rhs, &mut s, 0.0, 3.0).unwrap();
-            assert_eq!(stats.rejected, 0);
-            s
-        };
-        let x0 = Vector2::new(1.0, 0.2);
-        let s = run(x0);
-        let h = 1e-6;
-        for c in 0..2 {
-            let mut xp = x0;
-            xp[c] += h;
-            let mut xm = x0;
-            xm[c] -= h;
-            let fd = (run(xp).0 - run(xm).0) / (2.0 * h);
-            assert!(
-                (fd - s.1.column(c)).amax() < 1e-9,
-                "{fd} vs {}",
-                s.1.column(c)
-            );
+        for method in [Method::Dopri5, Method::Dop853] {
+            let tol = Tolerances { method, ..tol };
+            let run = |x0: Vector2<f64>| {
+                let mut rhs = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| Ok((f(x), j(x) * m));
+                let mut dp = Integrator::new(tol, Sensitivity::DiscreteMap).unwrap();
+                let mut s = (x0, Matrix2::identity());
+                let stats = dp.integrate(&mut rhs, &mut s, 0.0, 3.0).unwrap();
+                assert_eq!(stats.rejected, 0);
+                s
+            };
+            let x0 = Vector2::new(1.0, 0.2);
+            let s = run(x0);
+            // Fourth-order central differences: truncation ~h⁴, rounding
+            // ~1e-16/h, both near 1e-12 at h = 1e-3.
+            let h = 1e-3;
+            for c in 0..2 {
+                let at = |d: f64| {
+                    let mut x = x0;
+                    x[c] += d;
+                    run(x).0
+                };
+                let fd = (at(-2.0 * h) - at(2.0 * h) + (at(h) - at(-h)) * 8.0) / (12.0 * h);
+                assert!(
+                    (fd - s.1.column(c)).amax() < 1e-9,
+                    "{fd} vs {}",
+                    s.1.column(c)
+                );
+            }
         }
         // The variational companion at the same loose tolerance is only the
         // continuous transition matrix to tolerance, not the map's derivative.
@@ -432,14 +583,14 @@ mod tests {
 
     #[test]
     fn bad_intervals_and_blowups_are_errors() {
-        let mut dp = Dopri5::new(Tolerances::default(), Sensitivity::Variational).unwrap();
+        let mut dp = Integrator::new(Tolerances::default(), Sensitivity::Variational).unwrap();
         let mut rhs = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| Ok((x * 1.0, *m));
         let mut s = (Vector2::new(1.0, 1.0), Matrix2::identity());
         assert!(dp.integrate(&mut rhs, &mut s, 0.0, f64::NAN).is_err());
         assert!(dp.integrate(&mut rhs, &mut s, 0.0, -1.0).is_err());
         let mut blow = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| Ok((x.map(|v| v * v * v), *m));
         assert!(dp.integrate(&mut blow, &mut s, 0.0, 10.0).is_err());
-        assert!(Dopri5::new(
+        assert!(Integrator::new(
             Tolerances {
                 rtol: f64::NAN,
                 ..Tolerances::default()

@@ -20,7 +20,7 @@
 use heapless::Vec;
 use nalgebra::{SMatrix, SVector};
 
-use crate::integrate::Dopri5;
+use crate::integrate::Integrator;
 use crate::linalg::{Column, RowSvd};
 use crate::schedule::{Arc, Schedule};
 use crate::solver::{solve_observed, Problem, Progress, Settings, Solution, Status};
@@ -142,7 +142,7 @@ where
         });
     }
     let schedule = schedule.normalized();
-    let mut integrator = Dopri5::new(solver.tolerances, solver.sensitivity)?;
+    let mut integrator = Integrator::new(solver.tolerances, solver.sensitivity)?;
     let mut eval = Evaluation::<N, K>::new();
     evaluate::<M, N, R, K>(
         problem.model,

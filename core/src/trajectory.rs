@@ -28,7 +28,7 @@
 use heapless::Vec;
 use nalgebra::{SMatrix, SVector};
 
-use crate::integrate::{Dopri5, Stats};
+use crate::integrate::{Integrator, Stats};
 use crate::linalg::{Block, Column};
 use crate::schedule::Schedule;
 use crate::{ControlAffine, Error, Level};
@@ -198,7 +198,7 @@ pub fn simulate<M, const N: usize, const R: usize, const K: usize>(
     model: &M,
     x0: &SVector<f64, N>,
     schedule: &Schedule<K>,
-    integrator: &mut Dopri5,
+    integrator: &mut Integrator,
 ) -> Result<SVector<f64, N>, Error>
 where
     M: ControlAffine<f64, N, R>,
@@ -269,7 +269,7 @@ pub fn simulate_sampled<M, const N: usize, const R: usize, const K: usize>(
     model: &M,
     x0: &SVector<f64, N>,
     schedule: &Schedule<K>,
-    integrator: &mut Dopri5,
+    integrator: &mut Integrator,
     period: Option<f64>,
     sample: &mut SampleSink<'_, N>,
 ) -> Result<Stats, Error>
@@ -371,7 +371,7 @@ pub fn evaluate<M, const N: usize, const R: usize, const K: usize>(
     x0: &SVector<f64, N>,
     xf: &SVector<f64, N>,
     schedule: &Schedule<K>,
-    integrator: &mut Dopri5,
+    integrator: &mut Integrator,
     measured: Option<&dyn MeasuredStates<N>>,
     out: &mut Evaluation<N, K>,
 ) -> Result<(), Error>

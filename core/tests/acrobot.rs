@@ -6,7 +6,7 @@ use mintime_core::models::acrobot::{self, Acrobot, AcrobotParams, PAPER_TRUE_OPT
 use mintime_core::pmp::{check, PmpSettings};
 use mintime_core::solver::{solve, Problem, Settings, Status};
 use mintime_core::trajectory::simulate;
-use mintime_core::{integrate::Dopri5, Error, Schedule};
+use mintime_core::{integrate::Integrator, Error, Schedule};
 
 type S = Schedule<32>;
 
@@ -32,7 +32,7 @@ fn assert_paper_optimum(settings: &Settings) {
     }
     assert!(sol.terminal_error <= 1e-9, "{}", sol.terminal_error);
     // The terminal error re-measured by an independent simulation.
-    let mut integrator = Dopri5::new(settings.tolerances, Sensitivity::Variational).unwrap();
+    let mut integrator = Integrator::new(settings.tolerances, Sensitivity::Variational).unwrap();
     let x = simulate::<_, 4, 1, 32>(&model, &problem.x0, &sol.schedule, &mut integrator).unwrap();
     assert!((x - problem.xf).amax() <= 1e-9);
 

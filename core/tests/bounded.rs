@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use mintime_core::integrate::{Dopri5, Sensitivity, Tolerances};
+use mintime_core::integrate::{Integrator, Sensitivity, Tolerances};
 use mintime_core::learn::{Measurement, Plant, SimulatedPlant};
 use mintime_core::models::DoubleIntegrator;
 use mintime_core::trajectory::{sample_count, simulate_sampled};
@@ -21,7 +21,7 @@ fn schedule(signed: &[f64]) -> S {
 #[test]
 fn sample_count_is_the_number_simulate_sampled_takes() {
     let model = DoubleIntegrator::<f64>::new(1.0).unwrap();
-    let mut integrator = Dopri5::new(Tolerances::default(), Sensitivity::Variational).unwrap();
+    let mut integrator = Integrator::new(Tolerances::default(), Sensitivity::Variational).unwrap();
     let mut cases = 0;
     for &(a, b) in &[
         (1.0, -1.0),

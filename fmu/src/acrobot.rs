@@ -16,7 +16,7 @@
 //! (`canGetAndSetFMUstate`, `canSerializeFMUstate`) and a restored state
 //! continues bit for bit.
 
-use mintime_core::integrate::{Dopri5, Sensitivity, Tolerances};
+use mintime_core::integrate::{Integrator, Sensitivity, Tolerances};
 use mintime_core::models::acrobot::{Acrobot, AcrobotParams};
 use mintime_core::ControlAffine;
 use nalgebra::{SMatrix, SVector, Vector1};
@@ -197,7 +197,7 @@ impl Model for AcrobotFmu {
         let model = &self.model;
         let mut rhs =
             |_: f64, x: &SVector<f64, 4>, m: &SMatrix<f64, 4, 0>| Ok((model.dynamics(x, &u)?, *m));
-        let mut integrator = Dopri5::new(plant_tolerances(), Sensitivity::Variational)
+        let mut integrator = Integrator::new(plant_tolerances(), Sensitivity::Variational)
             .map_err(|e| format!("integrator: {e}"))?;
         integrator
             .integrate(&mut rhs, &mut state, 0.0, h)

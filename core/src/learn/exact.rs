@@ -34,7 +34,7 @@ use nalgebra::SVector;
 
 use super::identify::{identify, terminal_estimate, Identifiable};
 use super::{norms, LearnSettings, Learner, LearnerState, Measurement, TrialOutcome};
-use crate::integrate::Dopri5;
+use crate::integrate::Integrator;
 use crate::schedule::Schedule;
 use crate::solver::{prepare, solve, Problem};
 use crate::trajectory::{simulate, MeasuredStates};
@@ -136,7 +136,7 @@ where
         }
         let model = self.nominal.with_parameters(&mean)?;
         // 2. The bias of the identified model at the schedule that ran.
-        let mut integrator = Dopri5::new(
+        let mut integrator = Integrator::new(
             self.settings.solver.tolerances,
             self.settings.solver.sensitivity,
         )?;

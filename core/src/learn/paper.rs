@@ -6,7 +6,7 @@ use nalgebra::SVector;
 use super::{
     norms, JacobianSource, LearnSettings, Learner, LearnerState, Measurement, TrialOutcome,
 };
-use crate::integrate::Dopri5;
+use crate::integrate::Integrator;
 use crate::schedule::Schedule;
 use crate::solver::{fixed_gain_update, linearize};
 use crate::trajectory::{evaluate, Evaluation, MeasuredStates};
@@ -20,7 +20,7 @@ pub struct PaperLearner<'a, M, const N: usize, const R: usize, const K: usize> {
     xf: SVector<f64, N>,
     settings: LearnSettings,
     state: LearnerState<K>,
-    integrator: Dopri5,
+    integrator: Integrator,
     eval: Evaluation<N, K>,
     /// Perturbation round: the base terminal state, then one column per
     /// interval measured so far.
@@ -58,7 +58,7 @@ where
             xf,
             settings,
             state,
-            integrator: Dopri5::new(settings.solver.tolerances, settings.solver.sensitivity)?,
+            integrator: Integrator::new(settings.solver.tolerances, settings.solver.sensitivity)?,
             eval: Evaluation::new(),
             round: None,
         })

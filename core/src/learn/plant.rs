@@ -6,7 +6,7 @@
 use nalgebra::SVector;
 
 use super::measurement::Measurement;
-use crate::integrate::{Dopri5, Sensitivity, Tolerances};
+use crate::integrate::{Integrator, Sensitivity, Tolerances};
 use crate::schedule::Schedule;
 use crate::trajectory::{sample_count, simulate_sampled};
 use crate::{ControlAffine, Error};
@@ -62,7 +62,7 @@ impl SplitMix64 {
 pub struct SimulatedPlant<M, const N: usize, const R: usize> {
     model: M,
     x0: SVector<f64, N>,
-    integrator: Dopri5,
+    integrator: Integrator,
     period: f64,
     noise: f64,
     seed: u64,
@@ -98,7 +98,7 @@ impl<M, const N: usize, const R: usize> SimulatedPlant<M, N, R> {
         Ok(Self {
             model,
             x0,
-            integrator: Dopri5::new(tol, Sensitivity::Variational)?,
+            integrator: Integrator::new(tol, Sensitivity::Variational)?,
             period,
             noise,
             seed,

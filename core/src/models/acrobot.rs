@@ -270,7 +270,9 @@ impl<T: Real> Acrobot<T> {
         let two = T::c(2.0);
         let (s2, c2) = th2.sincos();
         let (s1, c1) = th1.sincos();
-        let (s12, c12) = (th1 + th2).sincos();
+        // The angle sum from the two: a third sincos costs more than it
+        // gains (its rounding differs in the last bit only).
+        let (s12, c12) = (s1 * c2 + c1 * s2, c1 * c2 - s1 * s2);
         let kc = self.k * c2;
         let d22 = self.b;
         let d12 = self.b + kc;

@@ -21,7 +21,7 @@ pub mod step;
 
 use nalgebra::SVector;
 
-use crate::integrate::{Dopri5, Sensitivity, Tolerances};
+use crate::integrate::{Integrator, Sensitivity, Tolerances};
 use crate::linalg::{Block, Column, RankTolerance};
 use crate::schedule::Schedule;
 use crate::trajectory::{evaluate, simulate, Evaluation};
@@ -194,6 +194,58 @@ pub struct Solution<const N: usize, const K: usize> {
 /// on the acrobot, where `(0.5, 0.1)` already strays to another stationary
 /// point) ...
 const APPROACH_GAINS: (f64, f64) = (0.2, 0.05);
+/// A Hessian differenced for a step that the line search shortened is kept
+/// for this many iterations (the iterate moved little).
+const HESSIAN_REUSE_SHORT: usize = 4;
+
+/// The approach's gains grow up to this multiple (`k_r = 1`) ...
+const APPROACH_SCALE_MAX: f64 = 5.0;
+
+/// `gains` times `scale`.
+fn scaled(gains: (f64, f64), scale: f64) -> (f64, f64) {
+    (gains.0 * scale, gains.1 * scale)
+}
+
+/// Whether `p` would shorten a free interval below zero.
+fn clamps<const K: usize>(schedule: &Schedule<K>, lin: &Linearization<K>, p: &Column<K>) -> bool {
+    lin.free
+        .iter()
+        .enumerate()
+        .any(|(c, &i)| schedule.arcs()[i].duration + p[c] < 0.0)
+}
+
+/// The approach's next gain multiple: doubled while the linearisation
+/// predicts the residual well (the change it missed is at most a quarter of
+/// the change it predicted), halved when it misses more than half, back to
+/// 1 when the intervals changed. Scaling both gains keeps the direction of
+/// (8); only the length of its steps along the flow adapts, as an ODE
+/// integrator's step does.
+fn next_approach_scale<const K: usize>(
+    scale: f64,
+    same_intervals: bool,
+    before: &Column<K>,
+    expected: &Column<K>,
+    actual: &Column<K>,
+    rows: usize,
+) -> f64 {
+    if !same_intervals {
+        return 1.0;
+    }
+    let predicted_change = (0..rows)
+        .map(|r| (expected[r] - before[r]).abs())
+        .fold(0.0, f64::max);
+    let missed = (0..rows)
+        .map(|r| (actual[r] - expected[r]).abs())
+        .fold(0.0, f64::max);
+    if missed <= 0.25 * predicted_change {
+        (2.0 * scale).min(APPROACH_SCALE_MAX)
+    } else if missed > 0.5 * predicted_change {
+        (0.5 * scale).max(1.0)
+    } else {
+        scale
+    }
+}
+
 /// ... until `‖e‖∞` and `‖(I − A⁺A)∇w‖∞` are below these, then switches to
 /// Newton steps.
 const NEWTON_REGION: (f64, f64) = (1e-2, 1e-1);
@@ -202,6 +254,11 @@ const NEWTON_REGION: (f64, f64) = (1e-2, 1e-1);
 /// tighter than this: they only have to bring the iterate within
 /// [`NEWTON_REGION`], far above the integration error.
 const APPROACH_TOLERANCE: f64 = 1e-7;
+
+/// The Hessian's differences integrate with tolerances no tighter than
+/// this: an error of `tol / hessian_step` in the Hessian only slows the
+/// Newton phase's convergence from quadratic to a fast linear rate.
+const HESSIAN_TOLERANCE: f64 = 1e-9;
 
 /// Iterations without progress in feasibility after which the search is
 /// declared stalled: (paper gains, Newton strategy). The Newton strategy's
@@ -212,9 +269,11 @@ const STALL_WINDOW: (usize, usize) = (200, 50);
 struct Workspace<const N: usize, const K: usize> {
     eval: Evaluation<N, K>,
     probe: Evaluation<N, K>,
-    integrator: Dopri5,
+    integrator: Integrator,
     /// The approach phase's looser integrator.
-    coarse: Dopri5,
+    coarse: Integrator,
+    /// The Hessian's differences' integrator.
+    hessian_integrator: Integrator,
     use_coarse: bool,
     passes: usize,
 }
@@ -289,7 +348,10 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
         )
     }
 
-    /// Forward-difference Hessian of the Lagrangian over the free intervals.
+    /// Forward-difference Hessian of the Lagrangian over the free intervals,
+    /// from the Jacobians of passes at [`HESSIAN_TOLERANCE`]: the base
+    /// point's too, so that both sides of each difference carry the same
+    /// integration error.
     fn lagrangian_hessian<M, const R: usize>(
         &mut self,
         problem: &Problem<'_, M, N>,
@@ -300,7 +362,26 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
     where
         M: ControlAffine<f64, N, R>,
     {
-        let base = lin.lagrangian_gradient(&lin.jacobian);
+        self.passes += 1;
+        evaluate::<M, N, R, K>(
+            problem.model,
+            &problem.x0,
+            &problem.xf,
+            s,
+            &mut self.hessian_integrator,
+            None,
+            &mut self.probe,
+        )?;
+        let restricted = |eval: &Evaluation<N, K>| {
+            let mut a = Block::<K>::zeros();
+            for (cc, &ii) in lin.free.iter().enumerate() {
+                for r in 0..lin.rows {
+                    a[(r, cc)] = eval.jacobian[(r, ii)];
+                }
+            }
+            a
+        };
+        let base = lin.lagrangian_gradient(&restricted(&self.probe));
         let mut hess = Block::<K>::zeros();
         for (c, &i) in lin.free.iter().enumerate() {
             let mut perturbed = s.clone();
@@ -311,17 +392,11 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
                 &problem.x0,
                 &problem.xf,
                 &perturbed,
-                &mut self.integrator,
+                &mut self.hessian_integrator,
                 None,
                 &mut self.probe,
             )?;
-            let mut a = Block::<K>::zeros();
-            for (cc, &ii) in lin.free.iter().enumerate() {
-                for r in 0..lin.rows {
-                    a[(r, cc)] = self.probe.jacobian[(r, ii)];
-                }
-            }
-            let g = lin.lagrangian_gradient(&a);
+            let g = lin.lagrangian_gradient(&restricted(&self.probe));
             for r in 0..lin.len() {
                 hess[(r, c)] = (g[r] - base[r]) / h;
             }
@@ -505,11 +580,19 @@ where
     let mut ws = Workspace::<N, K> {
         eval: Evaluation::new(),
         probe: Evaluation::new(),
-        integrator: Dopri5::new(settings.tolerances, settings.sensitivity)?,
-        coarse: Dopri5::new(
+        integrator: Integrator::new(settings.tolerances, settings.sensitivity)?,
+        coarse: Integrator::new(
             Tolerances {
                 rtol: settings.tolerances.rtol.max(APPROACH_TOLERANCE),
                 atol: settings.tolerances.atol.max(APPROACH_TOLERANCE),
+                ..settings.tolerances
+            },
+            settings.sensitivity,
+        )?,
+        hessian_integrator: Integrator::new(
+            Tolerances {
+                rtol: settings.tolerances.rtol.max(HESSIAN_TOLERANCE),
+                atol: settings.tolerances.atol.max(HESSIAN_TOLERANCE),
                 ..settings.tolerances
             },
             settings.sensitivity,
@@ -525,8 +608,15 @@ where
     let mut newton_phase = false;
     let mut hessian: Option<(heapless::Vec<usize, K>, Block<K>)> = None;
     let mut full_steps = true;
+    let mut hessian_age = 0usize;
+    // The line search's first trial: twice the step it last accepted.
+    let mut first_alpha: f64 = 1.0;
     let mut previous_kkt = f64::INFINITY;
     let mut window = (0usize, f64::INFINITY);
+    // The approach's gain multiple, and the residual the last approach step
+    // predicted (with the interval count it was made for).
+    let mut approach_scale: f64 = 1.0;
+    let mut predicted: Option<(usize, Column<K>, Column<K>)> = None;
     let stall_window = match settings.strategy {
         Strategy::Paper { .. } => STALL_WINDOW.0,
         Strategy::Newton => STALL_WINDOW.1,
@@ -535,12 +625,31 @@ where
         ws.use_coarse = settings.strategy == Strategy::Newton && !newton_phase;
         ws.evaluate::<M, R>(problem, &schedule)?;
         let feas = max_abs(&ws.eval.residual, ws.eval.rows);
-        let gains = match settings.strategy {
+        if let Some((len, before, expected)) = predicted.take() {
+            approach_scale = next_approach_scale(
+                approach_scale,
+                len == schedule.len(),
+                &before,
+                &expected,
+                &ws.eval.residual,
+                ws.eval.rows,
+            );
+        }
+        let mut gains = match settings.strategy {
             Strategy::Paper { k_r, k_n } => Some((k_r, k_n)),
             Strategy::Newton if newton_phase => None,
-            Strategy::Newton => Some(APPROACH_GAINS),
+            Strategy::Newton => Some(scaled(APPROACH_GAINS, approach_scale)),
         };
-        let lin = linearize(&ws.eval, &schedule, gains, settings);
+        let mut lin = linearize(&ws.eval, &schedule, gains, settings);
+        if let (Strategy::Newton, Some((k_r, k_n))) = (settings.strategy, gains) {
+            // A longer approach step that would shorten an interval to zero
+            // is taken at the base gains: deletions follow the flow of (8).
+            if approach_scale > 1.0 && clamps(&schedule, &lin, &lin.paper_step(k_r, k_n)) {
+                approach_scale = 1.0;
+                gains = Some(APPROACH_GAINS);
+                lin = linearize(&ws.eval, &schedule, gains, settings);
+            }
+        }
         let opt = max_abs(&lin.projected_gradient, lin.len());
         last = (feas, opt, lin.multipliers);
         observer(&Progress {
@@ -582,7 +691,19 @@ where
         }
         iterations += 1;
         let next = match gains {
-            Some((k_r, k_n)) => fixed_gain_update(&schedule, &lin, k_r, k_n, settings)?,
+            Some((k_r, k_n)) => {
+                if settings.strategy == Strategy::Newton {
+                    let p = lin.paper_step(k_r, k_n);
+                    let mut expected = ws.eval.residual;
+                    for r in 0..lin.rows {
+                        for c in 0..lin.len() {
+                            expected[r] += lin.jacobian[(r, c)] * p[c];
+                        }
+                    }
+                    predicted = Some((schedule.len(), ws.eval.residual, expected));
+                }
+                fixed_gain_update(&schedule, &lin, k_r, k_n, settings)?
+            }
             None => {
                 // The Lagrangian's Hessian changes little near a minimum:
                 // it is differenced again unless the free intervals are the
@@ -590,11 +711,14 @@ where
                 // error (‖e‖∞ + ‖(I − A⁺A)∇w‖∞) fell at least fourfold.
                 let reuse = match &hessian {
                     Some((free, _)) => {
-                        *free == lin.free && full_steps && opt + feas < 0.25 * previous_kkt
+                        *free == lin.free
+                            && (opt + feas < 0.25 * previous_kkt
+                                || (!full_steps && hessian_age < HESSIAN_REUSE_SHORT))
                     }
                     None => false,
                 };
                 previous_kkt = opt + feas;
+                hessian_age += 1;
                 if !reuse {
                     let h = ws.lagrangian_hessian::<M, R>(
                         problem,
@@ -603,16 +727,24 @@ where
                         settings.hessian_step,
                     )?;
                     hessian = Some((lin.free.clone(), h));
+                    hessian_age = 0;
                 }
                 let p = match &hessian {
                     Some((_, h)) => lin.newton_step(h),
                     None => lin.correction,
                 };
                 match newton_line_search::<M, N, R, K>(
-                    &mut ws, problem, &schedule, &lin, &p, &mut mu,
+                    &mut ws,
+                    problem,
+                    &schedule,
+                    &lin,
+                    &p,
+                    &mut mu,
+                    first_alpha,
                 )? {
-                    Some((s, full)) => {
-                        full_steps = full;
+                    Some((s, alpha)) => {
+                        full_steps = alpha == 1.0;
+                        first_alpha = (2.0 * alpha).min(1.0);
                         s
                     }
                     None => {
@@ -656,8 +788,9 @@ where
     })
 }
 
-/// Backtracking on `φ = tf + μ‖e‖₁` along `p`, limited to the boundary
-/// `d ≥ 0`, with one second-order correction at the full step.
+/// Backtracking on `φ = tf + μ‖e‖₁` along `p` from `first` (at most 1),
+/// limited to the boundary `d ≥ 0`, with one second-order correction at the
+/// first trial. Returns the accepted schedule and step fraction.
 fn newton_line_search<M, const N: usize, const R: usize, const K: usize>(
     ws: &mut Workspace<N, K>,
     problem: &Problem<'_, M, N>,
@@ -665,7 +798,8 @@ fn newton_line_search<M, const N: usize, const R: usize, const K: usize>(
     lin: &Linearization<K>,
     p: &Column<K>,
     mu: &mut f64,
-) -> Result<Option<(Schedule<K>, bool)>, Error>
+    first: f64,
+) -> Result<Option<(Schedule<K>, f64)>, Error>
 where
     M: ControlAffine<f64, N, R>,
 {
@@ -688,14 +822,14 @@ where
             alpha_max = alpha_max.min(schedule.arcs()[i].duration / -p[c]);
         }
     }
-    let mut alpha = alpha_max;
+    let mut alpha = alpha_max.min(first);
     for attempt in 0..40 {
         let trial = apply(schedule, lin, p, alpha);
         let accepted = match ws.residual::<M, R>(problem, &trial) {
             Ok(e) => {
                 let phi = trial.tf() + *mu * sum_abs(&e, rows);
                 if phi <= phi0 + 1e-4 * alpha * slope {
-                    return Ok(Some((trial, alpha == 1.0)));
+                    return Ok(Some((trial, alpha)));
                 }
                 // Second-order correction: −A⁺ e at the trial point.
                 if attempt == 0 {
@@ -708,7 +842,7 @@ where
                     if let Ok(e2) = ws.residual::<M, R>(problem, &corrected) {
                         let phi2 = corrected.tf() + *mu * sum_abs(&e2, rows);
                         if phi2 <= phi0 + 1e-4 * alpha * slope {
-                            return Ok(Some((corrected, alpha == 1.0)));
+                            return Ok(Some((corrected, alpha)));
                         }
                     }
                 }

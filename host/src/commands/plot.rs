@@ -12,7 +12,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use mintime_core::integrate::Dopri5;
+use mintime_core::integrate::Integrator;
 use mintime_core::learn::TrialOutcome;
 use mintime_core::pmp::{check, PmpSettings};
 use mintime_core::solver::{solve, Problem, Settings, Status};
@@ -107,7 +107,7 @@ where
     fig2.write(dir, "fig2_switching_function")?;
     names.push("fig2_switching_function".into());
 
-    let mut integrator = Dopri5::new(settings.tolerances, settings.sensitivity)
+    let mut integrator = Integrator::new(settings.tolerances, settings.sensitivity)
         .map_err(CliError::usage("integrator settings"))?;
     let mut states: Vec<Vec<(f64, f64)>> = vec![Vec::new(); N];
     simulate_sampled::<M, N, R, CAPACITY>(

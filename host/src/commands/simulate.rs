@@ -3,7 +3,7 @@
 
 use std::io::Write;
 
-use mintime_core::integrate::Dopri5;
+use mintime_core::integrate::Integrator;
 use mintime_core::solver::Settings;
 use mintime_core::trajectory::simulate;
 use mintime_core::ControlAffine;
@@ -37,7 +37,7 @@ fn run_model<M, const N: usize, const R: usize>(
 where
     M: ControlAffine<f64, N, R>,
 {
-    let mut integrator = Dopri5::new(settings.tolerances, settings.sensitivity)
+    let mut integrator = Integrator::new(settings.tolerances, settings.sensitivity)
         .map_err(CliError::usage("integrator settings"))?;
     let x = simulate::<M, N, R, CAPACITY>(&inst.model, &inst.x0, schedule, &mut integrator)
         .map_err(CliError::core("simulation"))?;

@@ -4,7 +4,7 @@
 
 use std::io::Write;
 
-use mintime_core::integrate::Dopri5;
+use mintime_core::integrate::Integrator;
 use mintime_core::pmp::{check, PmpSettings};
 use mintime_core::solver::{Problem, Settings};
 use mintime_core::trajectory::simulate;
@@ -45,7 +45,7 @@ where
         x0: inst.x0,
         xf: inst.xf,
     };
-    let mut integrator = Dopri5::new(settings.tolerances, settings.sensitivity)
+    let mut integrator = Integrator::new(settings.tolerances, settings.sensitivity)
         .map_err(CliError::usage("integrator settings"))?;
     let x = simulate::<M, N, R, CAPACITY>(&inst.model, &inst.x0, &schedule, &mut integrator)
         .map_err(CliError::core("simulation"))?;
