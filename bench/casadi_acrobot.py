@@ -668,7 +668,9 @@ def error_record(name, variant: Variant | None, N, cold_start, exc) -> dict:
         "tf_minus_tf_star": None, "terminal_error_inf": None,
         "solve_time_s": None, "setup_time_s": None, "solve_cpu_s": None,
         "iters": None, "success": False, "status": "error",
-        "error": f"{type(exc).__name__}: {str(exc).strip()[-600:]}",
+        "error": f"{type(exc).__name__}: "
+                 + " | ".join(ln.strip() for ln in str(exc).splitlines()
+                              if ln.strip())[-600:],
     }
 
 
@@ -849,6 +851,22 @@ def reference(records, args) -> dict:
     return out
 
 
+def solver_agreement(records) -> list[dict]:
+    """fatrop's multiple-shooting tf against IPOPT's on the same grid (the
+    same NLP up to the variable order, both at tol --ms-tol)."""
+    by = {(r["N"], r["solver"], r["jit"]): r for r in records
+          if r["method"].startswith("ms-") and r["tf"] is not None}
+    out = []
+    for (N, solver, jit), r in sorted(by.items()):
+        ip = by.get((N, "ipopt", jit))
+        if solver == "fatrop" and ip is not None:
+            out.append({"N": N, "jit": jit, "tf_ipopt": ip["tf"],
+                        "tf_fatrop": r["tf"],
+                        "difference": r["tf"] - ip["tf"],
+                        "both_success": ip["success"] and r["success"]})
+    return out
+
+
 def apply_reference(records, tf_star: float) -> None:
     for r in records:
         if r["tf"] is not None:
@@ -885,6 +903,9 @@ def print_table(records, ref, args, file=sys.stdout):
         c = ref["tf_star_check"]
         print(f"tf* check: {c['integrator']}: tf {c['tf']:.12f}, difference "
               f"{c['difference']:.1e} s", file=file)
+    for a in solver_agreement(records):
+        print(f"fatrop vs IPOPT, ms-N{a['N']}{' jit' if a['jit'] else ''}: "
+              f"tf difference {a['difference']:.1e} s", file=file)
     print(f"repeats = {args.repeats}; guess = {args.guess}; RK4 "
           f"substeps/interval = {args.substeps}; expand = {args.expand} "
           f"(JIT rows: False); JIT: gcc {' '.join(args.jit_flags)}, "
@@ -1000,6 +1021,7 @@ def main(argv=None):
                         "loadavg_at_start": list(LOADAVG_AT_START),
                         "loadavg_at_end": list(os.getloadavg()),
                         "platform": platform.platform()},
+            "fatrop_vs_ipopt": solver_agreement(records),
             "records": records,
         }
         json.dump(doc, sys.stdout, indent=2)

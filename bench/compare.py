@@ -222,6 +222,7 @@ def main(argv=None) -> int:
                 "ratio_to_mintime": "solve_s / solve_s of the fastest "
                                     "mintime row that reaches the goal",
             },
+            "fatrop_vs_ipopt": ca_bench.solver_agreement(records),
             "mintime_error": mintime_error,
             "mintime_scaling": {k: v for k, v in mt.items()
                                 if k not in ("methods",)},
@@ -239,7 +240,8 @@ def main(argv=None) -> int:
         print()
         return 0
     print_table(rows, g, ref, mt, mintime_error, args, load_start, load_end,
-                time.perf_counter() - t_start)
+                time.perf_counter() - t_start,
+                ca_bench.solver_agreement(records))
     return 0
 
 
@@ -252,7 +254,7 @@ def fmt(x, spec, width):
 
 
 def print_table(rows, g, ref, mt, mintime_error, args, load_start, load_end,
-                wall):
+                wall, agreement):
     print("acrobot minimum time, actual plant (m1 = m2 = 1.4), cold start "
           "from the paper's 13-interval guess; medians of "
           f"{args.repeats} runs [min–max]; terminal error = DOP853 "
@@ -291,6 +293,9 @@ def print_table(rows, g, ref, mt, mintime_error, args, load_start, load_end,
               f"mintime: {gg['mintime_fastest']}, {gg['mintime_solve_s']:.4f} s)")
     else:
         print(f"goal_ratio = null: {g['goal_ratio_note']}")
+    for a in agreement:
+        print(f"fatrop vs IPOPT, ms-N{a['N']}{' jit' if a['jit'] else ''}: "
+              f"tf difference {a['difference']:.1e} s")
     if mintime_error:
         print(f"\nmintime did not run: {mintime_error}")
         return
