@@ -225,8 +225,8 @@ class Jit:
     a private temporary directory as the working directory (removed at
     exit); the object files go there too (``directory``).  JIT rows are built
     with ``expand: False``: the MX graph with ``map``/``mapaccum`` keeps the
-    generated code independent of N (expanded to SX, the N = 100 NLP is
-    ~10x more code and gcc needs about 2 minutes for it).
+    generated code independent of N (expanded to SX, the fatrop N = 100 NLP
+    took gcc -O1 about 2 minutes).
     """
 
     def __init__(self, compiler: str, flags: list[str]):
