@@ -11,6 +11,7 @@ use mintime_core::learn::{
     exact::ExactLearner, paper::PaperLearner, LearnSettings, Learner, Measurement, Plant,
     SimulatedPlant,
 };
+use mintime_core::integrate::Method;
 use mintime_core::models::{acrobot, Acrobot, AcrobotParams};
 use mintime_core::solver::{solve, Problem, Settings, Solution};
 use mintime_core::Schedule;
@@ -87,9 +88,16 @@ fn main() {
     let mut tight = Settings::default();
     tight.tolerances.rtol = 1e-12;
     tight.tolerances.atol = 1e-12;
+    let mut fifth_order = Settings::default();
+    fifth_order.tolerances.method = Method::Dopri5;
+    let mut fifth_order_tight = fifth_order;
+    fifth_order_tight.tolerances.rtol = 1e-12;
+    fifth_order_tight.tolerances.atol = 1e-12;
     for (name, settings) in [
-        ("mintime default (Newton, rtol 1e-11)", Settings::default()),
-        ("mintime Newton, rtol 1e-12", tight),
+        ("mintime default (Newton, DOP853, rtol 1e-11)", Settings::default()),
+        ("mintime Newton, DOP853, rtol 1e-12", tight),
+        ("mintime Newton, Dopri5, rtol 1e-11", fifth_order),
+        ("mintime Newton, Dopri5, rtol 1e-12", fifth_order_tight),
         ("mintime paper gains", Settings::paper()),
     ] {
         let (sol, times, setups) = timed_solve(&problem, &guess, &settings, repeats);
@@ -126,7 +134,10 @@ fn main() {
         for k in 0..(11 + extra) {
             signed.push(if k % 2 == 0 { 1.0 } else { -1.0 });
         }
-        signed.push(if signed.len() % 2 == 0 { 0.5 } else { -0.5 });
+        // The half swing at the end opposes the last full one, as in the
+        // paper's guess (equal signs would merge into one interval).
+        let last = signed[signed.len() - 1];
+        signed.push(-0.5 * last);
         let g =
             S::from_signed(&signed.iter().map(|v| 1.95 * v / u_max).collect::<Vec<_>>()).unwrap();
         let mut times = Vec::new();

@@ -51,7 +51,7 @@
 use std::f64::consts::PI;
 use std::time::Instant;
 
-use mintime_core::integrate::{Dopri5, Sensitivity, Tolerances};
+use mintime_core::integrate::{Integrator, Sensitivity, Tolerances};
 use mintime_core::models::{
     acrobot, double_integrator_min_time, oscillator_min_time_from_axis, Acrobot, AcrobotParams,
     HarmonicOscillator, PlanarDoubleIntegrator,
@@ -324,7 +324,7 @@ fn acrobot_family(repeats: usize, fewer: bool, out: &mut Vec<Value>) {
                 reference_switches: None,
             };
             let terminal = |s: &S| -> Result<f64, Error> {
-                let mut integ = Dopri5::new(tight, Sensitivity::DiscreteMap)?;
+                let mut integ = Integrator::new(tight, Sensitivity::DiscreteMap)?;
                 let x = simulate::<_, 4, 1, K>(&model, &acrobot::x0(), s, &mut integ)?;
                 Ok((x - acrobot::xf::<f64>()).amax())
             };
