@@ -11,11 +11,12 @@
 //!
 //! (`φ_θ` the model's flow, by RK4 with two steps per sample interval), and
 //! `θ` minimises `Σ_k ‖r_k(θ)‖²` by Gauss–Newton with Levenberg–Marquardt
-//! damping; `∂r/∂θ` by forward differences. Starting each window from a
+//! damping; `∂r/∂θ` analytically (RK4 carrying `∂x/∂θ`) where the model
+//! offers `∂f/∂θ`, by forward differences otherwise. Starting each window from a
 //! measured state keeps the problem well conditioned where a simulation
 //! over the whole trial (7.5 s of a swinging double pendulum) would not be.
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 
 use super::measurement::Measurement;
 use crate::integrate::rk4_step;
@@ -32,6 +33,18 @@ pub trait Identifiable<const N: usize, const R: usize, const P: usize>:
     fn parameters(&self) -> [f64; P];
     /// A model of the same family with other parameters (validated).
     fn with_parameters(&self, theta: &[f64; P]) -> Result<Self, Error>;
+
+    /// `(f, ∂f/∂x, ∂f/∂θ)` at `(x, u)`, where the model has `∂f/∂θ` in
+    /// closed form. `None` (the default): [`identify`] differences the
+    /// parameters instead, `P` extra predictions per window.
+    #[allow(clippy::type_complexity)]
+    fn parameter_sensitivity(
+        &self,
+        _x: &SVector<f64, N>,
+        _u: &SVector<f64, R>,
+    ) -> Option<Result<(SVector<f64, N>, SMatrix<f64, N, N>, SMatrix<f64, N, P>), Error>> {
+        None
+    }
 }
 
 /// Settings of the identification.
@@ -108,6 +121,61 @@ where
     Ok(states[k + horizon] - x)
 }
 
+/// `(f, J S + ∂f/∂θ)`: the right side of the state and of its parameter
+/// sensitivity `S = ∂x/∂θ`.
+fn sensitivity_stage<M, const N: usize, const R: usize, const P: usize>(
+    model: &M,
+    x: &SVector<f64, N>,
+    s: &SMatrix<f64, N, P>,
+    u: &SVector<f64, R>,
+) -> Result<(SVector<f64, N>, SMatrix<f64, N, P>), Error>
+where
+    M: Identifiable<N, R, P>,
+{
+    let (f, jx, jp) = model
+        .parameter_sensitivity(x, u)
+        .unwrap_or(Err(Error::InvalidSettings {
+            reason: "identification: the model's parameter sensitivity is not offered everywhere",
+        }))?;
+    Ok((f, jx * s + jp))
+}
+
+/// The prediction residual of one window and its parameter Jacobian
+/// `∂r/∂θ = −∂φ_θ/∂θ`, by the same RK4 steps as [`residual`] carrying
+/// `S = ∂x/∂θ` (`Ṡ = J S + ∂f/∂θ`, differentiated stage by stage, so it is
+/// the exact derivative of the discrete prediction), for a model with a
+/// closed-form `∂f/∂θ`.
+#[allow(clippy::type_complexity)]
+fn residual_and_jacobian<M, const N: usize, const R: usize, const P: usize, const S: usize>(
+    model: &M,
+    meas: &Measurement<N, S>,
+    (k, u): &(usize, SVector<f64, R>),
+    horizon: usize,
+) -> Result<(SVector<f64, N>, SMatrix<f64, N, P>), Error>
+where
+    M: Identifiable<N, R, P>,
+{
+    let times = meas.times();
+    let states = meas.states();
+    let mut x = states[*k];
+    let mut sens = SMatrix::<f64, N, P>::zeros();
+    for j in 0..horizon {
+        let h = (times[k + j + 1] - times[k + j]) * 0.5;
+        for _ in 0..2 {
+            let (k1, s1) = sensitivity_stage(model, &x, &sens, u)?;
+            let (k2, s2) =
+                sensitivity_stage(model, &(x + k1 * (0.5 * h)), &(sens + s1 * (0.5 * h)), u)?;
+            let (k3, s3) =
+                sensitivity_stage(model, &(x + k2 * (0.5 * h)), &(sens + s2 * (0.5 * h)), u)?;
+            let (k4, s4) = sensitivity_stage(model, &(x + k3 * h), &(sens + s3 * h), u)?;
+            x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+            sens += (s1 + (s2 + s3) * 2.0 + s4) * (h / 6.0);
+        }
+        crate::error::check_finite(x.as_slice(), "integrated state")?;
+    }
+    Ok((states[k + horizon] - x, -sens))
+}
+
 fn cost<M, const N: usize, const R: usize, const S: usize>(
     model: &M,
     meas: &Measurement<N, S>,
@@ -152,10 +220,16 @@ where
     let mut current = model.with_parameters(&theta)?;
     let mut best = cost(&current, meas, &wins, settings.horizon)?;
     let mut damping = 1e-9;
+    let analytic = wins.first().is_some_and(|(k, u)| {
+        current
+            .parameter_sensitivity(&meas.states()[*k], u)
+            .is_some()
+    });
     for _ in 0..settings.iterations {
-        // Normal equations JᵀJ δ = −Jᵀ r, J by forward differences.
+        // Normal equations JᵀJ δ = −Jᵀ r, J analytic where the model offers
+        // ∂f/∂θ, by forward differences otherwise.
         let mut perturbed: heapless::Vec<(M, f64), P> = heapless::Vec::new();
-        for p in 0..P {
+        for p in (0..P).filter(|_| !analytic) {
             let step = 1e-7 * theta[p].abs().max(1e-3);
             let mut tp = theta;
             tp[p] += step;
@@ -164,11 +238,20 @@ where
         let mut jtj = Block::<K>::zeros();
         let mut jtr = Column::<K>::zeros();
         for w in wins.iter() {
-            let r0 = residual(&current, meas, w, settings.horizon)?;
             let mut cols = [SVector::<f64, N>::zeros(); P];
-            for (p, (m, step)) in perturbed.iter().enumerate() {
-                cols[p] = (residual(m, meas, w, settings.horizon)? - r0) / *step;
-            }
+            let r0 = if analytic {
+                let (r0, jac) = residual_and_jacobian(&current, meas, w, settings.horizon)?;
+                for (p, col) in cols.iter_mut().enumerate() {
+                    *col = jac.column(p).into_owned();
+                }
+                r0
+            } else {
+                let r0 = residual(&current, meas, w, settings.horizon)?;
+                for (p, (m, step)) in perturbed.iter().enumerate() {
+                    cols[p] = (residual(m, meas, w, settings.horizon)? - r0) / *step;
+                }
+                r0
+            };
             for a in 0..P {
                 jtr[a] += cols[a].dot(&r0);
                 for b in 0..P {
@@ -212,11 +295,14 @@ where
                     let change = (0..P)
                         .map(|a| (delta[a] / theta[a].abs().max(1e-3)).abs())
                         .fold(0.0, f64::max);
+                    // Converged when the parameters stop moving, or when
+                    // the cost stops falling (the last digits of a poorly
+                    // determined parameter wander at rounding level).
+                    improved = change > settings.tolerance && c < (1.0 - 1e-6) * best;
                     theta = trial;
                     current = candidate;
                     best = c;
                     damping = (damping * 0.1).max(1e-12);
-                    improved = change > settings.tolerance;
                     break;
                 }
                 _ => damping *= 10.0,
@@ -265,4 +351,79 @@ where
         used += 1;
     }
     Ok(sum / used.max(1) as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::{Plant, SimulatedPlant};
+    use crate::models::{acrobot, Acrobot, AcrobotParams};
+    use nalgebra::SMatrix;
+
+    /// The acrobot without its closed-form `∂f/∂θ`: identified by
+    /// differences.
+    #[derive(Clone, Copy)]
+    struct Differenced(Acrobot<f64>);
+
+    impl ControlAffine<f64, 4, 1> for Differenced {
+        fn drift(&self, x: &SVector<f64, 4>) -> Result<SVector<f64, 4>, Error> {
+            self.0.drift(x)
+        }
+        fn input_matrix(&self, x: &SVector<f64, 4>) -> Result<SMatrix<f64, 4, 1>, Error> {
+            self.0.input_matrix(x)
+        }
+        fn jacobian(
+            &self,
+            x: &SVector<f64, 4>,
+            u: &SVector<f64, 1>,
+        ) -> Result<SMatrix<f64, 4, 4>, Error> {
+            self.0.jacobian(x, u)
+        }
+        fn input_bounds(&self) -> (SVector<f64, 1>, SVector<f64, 1>) {
+            self.0.input_bounds()
+        }
+    }
+
+    impl Identifiable<4, 1, 5> for Differenced {
+        fn parameters(&self) -> [f64; 5] {
+            self.0.parameters()
+        }
+        fn with_parameters(&self, theta: &[f64; 5]) -> Result<Self, Error> {
+            self.0.with_parameters(theta).map(Differenced)
+        }
+    }
+
+    /// The analytic parameter Jacobian and the differenced one identify the
+    /// same parameters from the same noisy trial of the paper's plant.
+    #[test]
+    fn analytic_and_differenced_sensitivities_identify_the_same_parameters() {
+        let plant_model = Acrobot::<f64>::new(AcrobotParams::paper_plant()).unwrap();
+        let nominal = Acrobot::<f64>::new(AcrobotParams::nominal()).unwrap();
+        let schedule = Schedule::<32>::from_signed(&acrobot::paper_initial_guess()).unwrap();
+        let mut plant =
+            SimulatedPlant::<_, 4, 1>::new(plant_model, acrobot::x0(), 0.01, 1e-4, 7).unwrap();
+        let mut meas = Measurement::<4, 4096>::new();
+        plant.run(0, &schedule, &mut meas).unwrap();
+        let settings = IdentifySettings::default();
+        let (analytic, cost_a) =
+            identify::<_, 4, 1, 5, 32, 4096>(&nominal, &schedule, &meas, &settings).unwrap();
+        let (differenced, cost_d) =
+            identify::<_, 4, 1, 5, 32, 4096>(&Differenced(nominal), &schedule, &meas, &settings)
+                .unwrap();
+        let truth = plant_model.parameters();
+        for p in 0..5 {
+            // k is 0 on this plant (lc2 = 0): its estimate is noise, known
+            // to the differences' accuracy (1e-7 relative) only.
+            let scale = truth[p].abs().max(1e-2);
+            assert!(
+                (analytic[p] - differenced[p]).abs() <= 1e-6 * scale,
+                "θ[{p}]: {} vs {}",
+                analytic[p],
+                differenced[p]
+            );
+            // And both near the plant's (the noise is small).
+            assert!((analytic[p] - truth[p]).abs() <= 1e-2 * scale.max(1.0));
+        }
+        assert!((cost_a - cost_d).abs() <= 1e-6 * cost_d.max(1e-300));
+    }
 }

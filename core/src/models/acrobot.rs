@@ -170,8 +170,10 @@ struct Solved<T> {
     /// `sin θ2`, `cos θ2`.
     s2: T,
     c2: T,
-    /// `cos θ1`, `cos(θ1 + θ2)`.
+    /// `sin θ1`, `cos θ1`, `sin(θ1 + θ2)`, `cos(θ1 + θ2)`.
+    s1: T,
     c1: T,
+    s12: T,
     c12: T,
     /// Entries of `D`.
     d11: T,
@@ -290,7 +292,9 @@ impl<T: Real> Acrobot<T> {
         Solved {
             s2,
             c2,
+            s1,
             c1,
+            s12,
             c12,
             d11,
             d12,
@@ -422,6 +426,44 @@ impl Identifiable<4, 1, 5> for Acrobot<f64> {
             ..*self
         })
     }
+
+    /// `∂q̈/∂θ = D⁻¹ (∂(τ − h − φ)/∂θ − ∂D/∂θ q̈)`; `D`, `h` and `φ` are
+    /// linear in `θ`: `∂D/∂a = [1 0; 0 0]`, `∂D/∂b = [1 1; 1 1]`,
+    /// `∂D/∂k = cos θ2 [2 1; 1 0]`, `∂h/∂k = sin θ2 [−(θ̇2² + 2θ̇1θ̇2), θ̇1²]`,
+    /// `∂φ/∂g1 = [sin θ1, 0]`, `∂φ/∂g2 = sin(θ1 + θ2) [1, 1]`.
+    fn parameter_sensitivity(
+        &self,
+        x: &SVector<f64, 4>,
+        u: &SVector<f64, 1>,
+    ) -> Option<Result<(SVector<f64, 4>, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 5>), Error>> {
+        let s = self.solve(x, u[0]);
+        let (w1, w2) = (x[2], x[3]);
+        let apply = |v1: f64, v2: f64| {
+            (
+                (s.d22 * v1 - s.d12 * v2) * s.inv_det,
+                (s.d11 * v2 - s.d12 * v1) * s.inv_det,
+            )
+        };
+        let (q1, q2) = (s.qdd1, s.qdd2);
+        // Each column: ∂(τ − h − φ)/∂θ_p − ∂D/∂θ_p q̈.
+        let columns = [
+            apply(-q1, 0.0),
+            apply(-(q1 + q2), -(q1 + q2)),
+            apply(
+                s.s2 * (w2 * w2 + 2.0 * w1 * w2) - s.c2 * (2.0 * q1 + q2),
+                -s.s2 * w1 * w1 - s.c2 * q1,
+            ),
+            apply(-s.s1, 0.0),
+            apply(-s.s12, -s.s12),
+        ];
+        let mut jp = SMatrix::<f64, 4, 5>::zeros();
+        for (p, (d1, d2)) in columns.into_iter().enumerate() {
+            jp[(2, p)] = d1;
+            jp[(3, p)] = d2;
+        }
+        let xdot = SVector::<f64, 4>::new(w1, w2, q1, q2);
+        Some(Ok((xdot, self.jacobian_from(x, &s), jp)))
+    }
 }
 
 /// The task's initial state: straight down at rest, `[0, 0, 0, 0]`.
@@ -550,6 +592,34 @@ mod tests {
     }
 
     proptest! {
+        /// `∂f/∂θ` against central differences of the dynamics through
+        /// `with_parameters`.
+        #[test]
+        fn parameter_sensitivity_matches_finite_differences(
+            p in params_strategy(), x in state_strategy(), u in -5.0f64..5.0,
+        ) {
+            let m = Acrobot::<f64>::new(p).unwrap();
+            let u = V1::new(u);
+            let (f, j, jp) = m.parameter_sensitivity(&x, &u).unwrap().unwrap();
+            prop_assert_eq!(f, m.dynamics(&x, &u).unwrap());
+            prop_assert_eq!(j, m.jacobian(&x, &u).unwrap());
+            let theta = m.parameters();
+            for c in 0..5 {
+                let h = 1e-6 * theta[c].abs().max(1e-3);
+                let at = |d: f64| {
+                    let mut t = theta;
+                    t[c] += d;
+                    m.with_parameters(&t).map(|m| m.dynamics(&x, &u).unwrap())
+                };
+                // Near the singular-mass bound a step can leave the family.
+                let (Ok(fp), Ok(fm)) = (at(h), at(-h)) else { continue };
+                let fd = (fp - fm) / (2.0 * h);
+                let scale = 1.0 + fd.amax();
+                prop_assert!((fd - jp.column(c)).amax() <= 1e-6 * scale,
+                    "θ[{}]: {} vs {}", c, fd, jp.column(c));
+            }
+        }
+
         #[test]
         fn jacobian_matches_finite_differences(
             p in params_strategy(), x in state_strategy(), u in -5.0f64..5.0,
