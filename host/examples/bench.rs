@@ -7,11 +7,11 @@
 
 use std::time::Instant;
 
+use mintime_core::integrate::Method;
 use mintime_core::learn::{
     exact::ExactLearner, paper::PaperLearner, LearnSettings, Learner, Measurement, Plant,
     SimulatedPlant,
 };
-use mintime_core::integrate::Method;
 use mintime_core::models::{acrobot, Acrobot, AcrobotParams};
 use mintime_core::solver::{solve, Problem, Settings, Solution};
 use mintime_core::Schedule;
@@ -94,7 +94,10 @@ fn main() {
     fifth_order_tight.tolerances.rtol = 1e-12;
     fifth_order_tight.tolerances.atol = 1e-12;
     for (name, settings) in [
-        ("mintime default (Newton, DOP853, rtol 1e-11)", Settings::default()),
+        (
+            "mintime default (Newton, DOP853, rtol 1e-11)",
+            Settings::default(),
+        ),
         ("mintime Newton, DOP853, rtol 1e-12", tight),
         ("mintime Newton, Dopri5, rtol 1e-11", fifth_order),
         ("mintime Newton, Dopri5, rtol 1e-12", fifth_order_tight),

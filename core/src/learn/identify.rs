@@ -411,10 +411,11 @@ mod tests {
             identify::<_, 4, 1, 5, 32, 4096>(&Differenced(nominal), &schedule, &meas, &settings)
                 .unwrap();
         let truth = plant_model.parameters();
+        let size = truth.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for p in 0..5 {
-            // k is 0 on this plant (lc2 = 0): its estimate is noise, known
-            // to the differences' accuracy (1e-7 relative) only.
-            let scale = truth[p].abs().max(1e-2);
+            // k and g2 are 0 on this plant (lc2 = 0): their estimates are
+            // noise on a flat cost, equal to a millionth of the vector's size.
+            let scale = if truth[p] == 0.0 { size } else { truth[p].abs() };
             assert!(
                 (analytic[p] - differenced[p]).abs() <= 1e-6 * scale,
                 "θ[{p}]: {} vs {}",
@@ -422,7 +423,7 @@ mod tests {
                 differenced[p]
             );
             // And both near the plant's (the noise is small).
-            assert!((analytic[p] - truth[p]).abs() <= 1e-2 * scale.max(1.0));
+            assert!((analytic[p] - truth[p]).abs() <= 1e-2 * scale);
         }
         assert!((cost_a - cost_d).abs() <= 1e-6 * cost_d.max(1e-300));
     }
