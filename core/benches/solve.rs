@@ -1,6 +1,9 @@
 //! The acrobot swing-up on the paper's actual plant (`m1 = m2 = 1.4`) from
 //! the paper's 13-interval guess, with the default (Newton) strategy and
-//! with the paper's gains (eq. 8, `k_r = 0.05`, `k_n = 0.0125`).
+//! with the paper's gains (eq. 8, `k_r = 0.05`, `k_n = 0.0125`); the same
+//! plant with a weaker motor (`u_max = 1.5`, 19 intervals in the guess);
+//! and one update of the exact learner (identification and re-solve) after
+//! the guess ran on the plant.
 //!
 //! `cargo bench -p mintime-core --bench solve`
 
@@ -11,9 +14,26 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion, SamplingMode};
+use mintime_core::learn::{
+    exact::ExactLearner, LearnSettings, Learner, Measurement, Plant, SimulatedPlant,
+};
 use mintime_core::models::acrobot::{self, Acrobot, AcrobotParams};
 use mintime_core::solver::{solve, Problem, Settings, Status};
 use mintime_core::Schedule;
+
+/// The paper's guess formula `1.95 [−0.5, 1, −1, …, 1, −0.5] / u_max` with
+/// two more full swings per 0.5 N m below 3 (as `host/examples/bench.rs`).
+fn guess_for(u_max: f64) -> Schedule<32> {
+    let extra = ((3.0 - u_max) / 0.5) as usize * 2;
+    let mut signed = vec![-0.5];
+    for k in 0..(11 + extra) {
+        signed.push(if k % 2 == 0 { 1.0 } else { -1.0 });
+    }
+    let last = signed[signed.len() - 1];
+    signed.push(-0.5 * last);
+    let scaled: Vec<f64> = signed.iter().map(|v| 1.95 * v / u_max).collect();
+    Schedule::from_signed(&scaled).expect("valid guess")
+}
 
 fn acrobot_paper_plant(c: &mut Criterion) {
     let model = Acrobot::<f64>::new(AcrobotParams::paper_plant()).expect("valid parameters");
@@ -23,25 +43,62 @@ fn acrobot_paper_plant(c: &mut Criterion) {
         xf: acrobot::xf(),
     };
     let guess = Schedule::<32>::from_signed(&acrobot::paper_initial_guess()).expect("valid guess");
-    let run = |settings: &Settings| {
-        let sol =
-            solve::<_, 4, 1, 32>(black_box(&problem), black_box(&guess), settings).expect("solves");
-        debug_assert_eq!(sol.status, Status::Converged);
-        sol
-    };
+    assert_eq!(guess, guess_for(3.0));
+    let run =
+        |problem: &Problem<'_, Acrobot<f64>, 4>, guess: &Schedule<32>, settings: &Settings| {
+            let sol = solve::<_, 4, 1, 32>(black_box(problem), black_box(guess), settings)
+                .expect("solves");
+            debug_assert_eq!(sol.status, Status::Converged);
+            sol
+        };
 
     let mut group = c.benchmark_group("acrobot_paper_plant");
     let newton = Settings::default();
-    group.bench_function("default_strategy", |b| b.iter(|| run(&newton)));
+    group.bench_function("default_strategy", |b| {
+        b.iter(|| run(&problem, &guess, &newton))
+    });
 
-    // About 0.6 s a solve: ten flat samples of one solve each.
+    let weak = Acrobot::<f64>::new(AcrobotParams {
+        u_max: 1.5,
+        ..AcrobotParams::paper_plant()
+    })
+    .expect("valid parameters");
+    let weak_problem = Problem {
+        model: &weak,
+        ..problem
+    };
+    let weak_guess = guess_for(1.5);
+    group.bench_function("u_max_1.5", |b| {
+        b.iter(|| run(&weak_problem, &weak_guess, &newton))
+    });
+
+    let nominal = Acrobot::<f64>::new(AcrobotParams::nominal()).expect("valid parameters");
+    let mut plant =
+        SimulatedPlant::<_, 4, 1>::new(model, acrobot::x0(), 0.01, 0.0, 1).expect("valid plant");
+    let mut measurement = Box::new(Measurement::<4, 4096>::new());
+    plant.run(0, &guess, &mut measurement).expect("runs");
+    group.bench_function("exact_learner_update", |b| {
+        b.iter(|| {
+            let mut learner = ExactLearner::<_, 4, 1, 5, 32>::new(
+                &nominal,
+                acrobot::x0(),
+                acrobot::xf(),
+                &guess,
+                LearnSettings::default(),
+            )
+            .expect("valid learner");
+            learner.record(black_box(&measurement)).expect("updates")
+        })
+    });
+
+    // About 0.1 s a solve: ten flat samples of one solve each.
     let paper = Settings::paper();
     group
         .sample_size(10)
         .sampling_mode(SamplingMode::Flat)
         .warm_up_time(Duration::from_secs(1))
-        .measurement_time(Duration::from_secs(8));
-    group.bench_function("paper_gains", |b| b.iter(|| run(&paper)));
+        .measurement_time(Duration::from_secs(3));
+    group.bench_function("paper_gains", |b| b.iter(|| run(&problem, &guess, &paper)));
     group.finish();
 }
 

@@ -114,8 +114,12 @@ pub struct PmpReport<const N: usize, const K: usize> {
     pub verdicts: Vec<IntervalVerdict, K>,
     /// All verdicts pass and `H ≈ 0`.
     pub verified: bool,
-    /// The schedule that (6) gives with this `λ` and `x`.
+    /// The schedule that (6) gives with this `λ` and `x` (`None` when it
+    /// does not fit the capacity).
     pub restart: Option<Schedule<K>>,
+    /// The switching function changed sign more than `K` times (then
+    /// `verified` is false and `crossing_offset`s are over the first `K`).
+    pub crossings_overflow: bool,
 }
 
 /// Checks a schedule (positive durations, as a [`Solution`] has) against
@@ -254,18 +258,15 @@ where
         }
         integrator.integrate(&mut rhs, &mut state, t, stop - t)?;
     }
-    if overflow {
-        return Err(Error::Capacity {
-            what: "switching-function crossings",
-            capacity: K,
-        });
-    }
     let mut verdicts: Vec<IntervalVerdict, K> = Vec::new();
     let terminal_error = (0..eval.rows)
         .map(|r| eval.residual[r].abs())
         .fold(0.0, f64::max);
-    let mut verified =
-        h_max <= settings.hamiltonian_tol && terminal_error <= settings.feasibility_tol;
+    // More sign changes than the capacity: more than there are intervals,
+    // so some crossing is not a switch and the schedule fails the check.
+    let mut verified = !overflow
+        && h_max <= settings.hamiltonian_tol
+        && terminal_error <= settings.feasibility_tol;
     for (a, &(input, start, end, level)) in arc_spans.iter().enumerate() {
         let index = a - schedule.range_of(input).start;
         let is_last = index + 1 == schedule.arcs_of(input).len();
@@ -300,8 +301,13 @@ where
             singular,
         });
     }
-    let restart = restart_schedule::<R, K>(&restart_runs, plan.tf).ok();
+    let restart = if overflow {
+        None
+    } else {
+        restart_schedule::<R, K>(&restart_runs, plan.tf).ok()
+    };
     Ok(PmpReport {
+        crossings_overflow: overflow,
         lambda0,
         hamiltonian_max: h_max,
         terminal_error,

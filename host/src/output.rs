@@ -106,6 +106,9 @@ pub struct PmpSummary {
     pub verified: bool,
     /// `max |H|` along the trajectory.
     pub hamiltonian_max: f64,
+    /// The switching function changed sign more often than the capacity
+    /// of intervals (so the check fails).
+    pub crossings_overflow: bool,
     /// `λ(0)` from eq. (11).
     pub lambda0: Vec<f64>,
     /// Restarts from (6) taken by `solve`.
@@ -153,6 +156,7 @@ impl PmpSummary {
         Self {
             verified: report.verified,
             hamiltonian_max: report.hamiltonian_max,
+            crossings_overflow: report.crossings_overflow,
             lambda0: report.lambda0.iter().copied().collect(),
             restarts: None,
             rejected_tf: None,
@@ -402,13 +406,18 @@ fn verdict_table(pmp: &PmpSummary, multi: bool) -> String {
 
 fn pmp_line(pmp: &PmpSummary) -> String {
     format!(
-        "{}, max |H| = {:.1e}",
+        "{}, max |H| = {:.1e}{}",
         if pmp.verified {
             "verified"
         } else {
             "NOT verified"
         },
-        pmp.hamiltonian_max
+        pmp.hamiltonian_max,
+        if pmp.crossings_overflow {
+            " (the switching function changes sign more often than the interval capacity)"
+        } else {
+            ""
+        }
     )
 }
 

@@ -415,7 +415,11 @@ mod tests {
         for p in 0..5 {
             // k and g2 are 0 on this plant (lc2 = 0): their estimates are
             // noise on a flat cost, equal to a millionth of the vector's size.
-            let scale = if truth[p] == 0.0 { size } else { truth[p].abs() };
+            let scale = if truth[p] == 0.0 {
+                size
+            } else {
+                truth[p].abs()
+            };
             assert!(
                 (analytic[p] - differenced[p]).abs() <= 1e-6 * scale,
                 "θ[{p}]: {} vs {}",

@@ -379,11 +379,13 @@ impl<T: Real> ControlAffine<T, 4, 1> for Acrobot<T> {
         )
     }
 
+    #[inline]
     fn dynamics(&self, x: &SVector<T, 4>, u: &SVector<T, 1>) -> Result<SVector<T, 4>, Error> {
         let s = self.solve(x, u[0]);
         Ok(SVector::<T, 4>::new(x[2], x[3], s.qdd1, s.qdd2))
     }
 
+    #[inline]
     fn dynamics_and_jacobian(
         &self,
         x: &SVector<T, 4>,

@@ -277,9 +277,16 @@ const NEWTON_REGION: (f64, f64) = (1e-2, 1e-1);
 
 /// The Newton strategy's approach steps integrate with tolerances no
 /// tighter than this: they only have to bring the iterate within
-/// [`NEWTON_REGION`], far above the integration error. So do the
-/// Hessian's differences.
-const APPROACH_TOLERANCE: f64 = 1e-7;
+/// [`NEWTON_REGION`], far above the integration error (on the acrobot,
+/// 1e-5 against 1e-7 takes the same passes to the same answer, 20 % sooner).
+const APPROACH_TOLERANCE: f64 = 1e-5;
+
+/// The Hessian's differences integrate with tolerances no tighter than
+/// this: an error of `tol / hessian_step` (1e-2 at the defaults) in the
+/// Hessian only turns the Newton phase's quadratic convergence into a fast
+/// linear one; on the acrobot it changes neither the iterations nor the
+/// result.
+const HESSIAN_TOLERANCE: f64 = 1e-6;
 
 /// Iterations without progress in feasibility after which the search is
 /// declared stalled: (paper gains, Newton strategy). The Newton strategy's
@@ -293,6 +300,8 @@ struct Workspace<const N: usize, const K: usize> {
     integrator: Integrator,
     /// The approach phase's looser integrator.
     coarse: Integrator,
+    /// The Hessian's differences' integrator.
+    hessian_integrator: Integrator,
     use_coarse: bool,
     passes: usize,
 }
@@ -368,12 +377,9 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
     }
 
     /// Forward-difference Hessian of the Lagrangian over the free intervals,
-    /// from the Jacobians of passes with the approach's integrator
-    /// ([`APPROACH_TOLERANCE`]), the base point's too, so that both sides of
-    /// each difference carry the same integration error. An error of
-    /// `tol / hessian_step` in the Hessian only turns the Newton phase's
-    /// quadratic convergence into a fast linear one; on the acrobot it
-    /// changes neither the iterations nor the result.
+    /// from the Jacobians of passes at [`HESSIAN_TOLERANCE`], the base
+    /// point's too, so that both sides of each difference carry the same
+    /// integration error.
     fn lagrangian_hessian<M, const R: usize>(
         &mut self,
         problem: &Problem<'_, M, N>,
@@ -414,7 +420,7 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
                 &problem.x0,
                 &problem.xf,
                 &perturbed,
-                &mut self.coarse,
+                &mut self.hessian_integrator,
                 None,
                 &mut self.probe,
             )?;
@@ -607,6 +613,14 @@ where
             Tolerances {
                 rtol: settings.tolerances.rtol.max(APPROACH_TOLERANCE),
                 atol: settings.tolerances.atol.max(APPROACH_TOLERANCE),
+                ..settings.tolerances
+            },
+            settings.sensitivity,
+        )?,
+        hessian_integrator: Integrator::new(
+            Tolerances {
+                rtol: settings.tolerances.rtol.max(HESSIAN_TOLERANCE),
+                atol: settings.tolerances.atol.max(HESSIAN_TOLERANCE),
                 ..settings.tolerances
             },
             settings.sensitivity,
