@@ -176,6 +176,64 @@ where
     Ok((states[k + horizon] - x, -sens))
 }
 
+/// `JᵀJ`, `Jᵀr` and the cost `Σ‖r‖²` over the windows.
+struct NormalEquations<const K: usize> {
+    jtj: Block<K>,
+    jtr: Column<K>,
+    cost: f64,
+}
+
+impl<const K: usize> NormalEquations<K> {
+    fn new() -> Self {
+        Self {
+            jtj: Block::zeros(),
+            jtr: Column::zeros(),
+            cost: 0.0,
+        }
+    }
+
+    /// Adds one window's residual `r` and its columns `∂r/∂θ_p`.
+    fn add<const N: usize, const P: usize>(
+        &mut self,
+        r: &SVector<f64, N>,
+        cols: &[SVector<f64, N>; P],
+    ) {
+        for a in 0..P {
+            self.jtr[a] += cols[a].dot(r);
+            for b in 0..P {
+                self.jtj[(a, b)] += cols[a].dot(&cols[b]);
+            }
+        }
+        self.cost += r.norm_squared();
+    }
+}
+
+/// The normal equations with the closed-form parameter Jacobian.
+fn analytic_normal_equations<
+    M,
+    const N: usize,
+    const R: usize,
+    const P: usize,
+    const K: usize,
+    const S: usize,
+>(
+    model: &M,
+    meas: &Measurement<N, S>,
+    windows: &[(usize, SVector<f64, R>)],
+    horizon: usize,
+) -> Result<NormalEquations<K>, Error>
+where
+    M: Identifiable<N, R, P>,
+{
+    let mut ne = NormalEquations::new();
+    for w in windows {
+        let (r, jac) = residual_and_jacobian(model, meas, w, horizon)?;
+        let cols: [SVector<f64, N>; P] = core::array::from_fn(|p| jac.column(p).into_owned());
+        ne.add(&r, &cols);
+    }
+    Ok(ne)
+}
+
 fn cost<M, const N: usize, const R: usize, const S: usize>(
     model: &M,
     meas: &Measurement<N, S>,
@@ -225,40 +283,36 @@ where
             .parameter_sensitivity(&meas.states()[*k], u)
             .is_some()
     });
+    // The normal equations at the current parameters, when the last
+    // accepted candidate's evaluation already gave them.
+    let mut known: Option<NormalEquations<K>> = None;
     for _ in 0..settings.iterations {
         // Normal equations JᵀJ δ = −Jᵀ r, J analytic where the model offers
         // ∂f/∂θ, by forward differences otherwise.
-        let mut perturbed: heapless::Vec<(M, f64), P> = heapless::Vec::new();
-        for p in (0..P).filter(|_| !analytic) {
-            let step = 1e-7 * theta[p].abs().max(1e-3);
-            let mut tp = theta;
-            tp[p] += step;
-            let _ = perturbed.push((current.with_parameters(&tp)?, step)); // exactly P
-        }
-        let mut jtj = Block::<K>::zeros();
-        let mut jtr = Column::<K>::zeros();
-        for w in wins.iter() {
-            let mut cols = [SVector::<f64, N>::zeros(); P];
-            let r0 = if analytic {
-                let (r0, jac) = residual_and_jacobian(&current, meas, w, settings.horizon)?;
-                for (p, col) in cols.iter_mut().enumerate() {
-                    *col = jac.column(p).into_owned();
+        let NormalEquations { jtj, jtr, .. } = match known.take() {
+            Some(ne) => ne,
+            None if analytic => analytic_normal_equations(&current, meas, &wins, settings.horizon)?,
+            None => {
+                let mut perturbed: heapless::Vec<(M, f64), P> = heapless::Vec::new();
+                for p in 0..P {
+                    let step = 1e-7 * theta[p].abs().max(1e-3);
+                    let mut tp = theta;
+                    tp[p] += step;
+                    let _ = perturbed.push((current.with_parameters(&tp)?, step));
+                    // exactly P
                 }
-                r0
-            } else {
-                let r0 = residual(&current, meas, w, settings.horizon)?;
-                for (p, (m, step)) in perturbed.iter().enumerate() {
-                    cols[p] = (residual(m, meas, w, settings.horizon)? - r0) / *step;
+                let mut ne = NormalEquations::new();
+                for w in wins.iter() {
+                    let r0 = residual(&current, meas, w, settings.horizon)?;
+                    let mut cols = [SVector::<f64, N>::zeros(); P];
+                    for (p, (m, step)) in perturbed.iter().enumerate() {
+                        cols[p] = (residual(m, meas, w, settings.horizon)? - r0) / *step;
+                    }
+                    ne.add(&r0, &cols);
                 }
-                r0
-            };
-            for a in 0..P {
-                jtr[a] += cols[a].dot(&r0);
-                for b in 0..P {
-                    jtj[(a, b)] += cols[a].dot(&cols[b]);
-                }
+                ne
             }
-        }
+        };
         // Levenberg–Marquardt: raise the damping until the step lowers the
         // cost.
         let mut improved = false;
@@ -290,8 +344,17 @@ where
                 damping *= 10.0;
                 continue;
             };
-            match cost(&candidate, meas, &wins, settings.horizon) {
-                Ok(c) if c <= best => {
+            // With an analytic J the candidate's normal equations come with
+            // its cost, ready for the next iteration if it is accepted.
+            let evaluated = if analytic {
+                analytic_normal_equations(&candidate, meas, &wins, settings.horizon)
+                    .map(|ne| (ne.cost, Some(ne)))
+            } else {
+                cost(&candidate, meas, &wins, settings.horizon).map(|c| (c, None))
+            };
+            match evaluated {
+                Ok((c, ne)) if c <= best => {
+                    known = ne;
                     let change = (0..P)
                         .map(|a| (delta[a] / theta[a].abs().max(1e-3)).abs())
                         .fold(0.0, f64::max);
