@@ -20,7 +20,7 @@
 # against. Progress and the run time go to stderr.
 set -euo pipefail
 
-BLOCKS=(table1 noise solver)
+BLOCKS=(table1 noise solver bench suite)
 
 usage() {
     cat <<EOF
@@ -352,6 +352,7 @@ EOF
 
 # The solver on the actual plant from the paper's guess: default (Newton)
 # against --gains paper, SOLVE_RUNS runs each (the wall time is their median).
+BENCH_REPEATS=${BENCH_REPEATS:-5}
 SOLVE_RUNS=5
 block_solver() {
     local date load0 gains run
@@ -446,6 +447,96 @@ if all(d is not None for d in deviation):
                f"4 decimals) within {up2(max(deviation))}."))
 else:
     print("The interval counts differ from the paper's true optimum (8).")
+EOF
+}
+
+# The peer benchmark (bench/compare.sh --json): every row, the goal ratio,
+# mintime's scaling figures. Minutes: CasADi builds and JIT compiles.
+block_bench() {
+    local date load0
+    date=$(now)
+    load0=$(load1)
+    bash bench/compare.sh --repeats "$BENCH_REPEATS" --json >"$tmp/compare.json"
+    stamp bench "\`bench/compare.sh --repeats $BENCH_REPEATS --json\`" "$date" "$load0"
+    python3 - "$tmp/compare.json" <<'EOF'
+import json, sys
+d = json.load(open(sys.argv[1], encoding="utf-8"))
+
+def e1(x):
+    if x is None:
+        return "–"
+    m, e = f"{x:.1e}".split("e")
+    return f"{m}e{int(e)}"
+
+def ms(x):
+    return "–" if x is None else f"{1e3 * x:.1f}"
+
+print()
+print(f"tf* = {d['tf_star']:.10f} s ({d['tf_star_source']}).")
+print()
+print("| method | tf − tf* (s) | re-simulated \\|e\\|∞ | solve (ms), median [min–max] | set-up (s) | ÷ fastest mintime |")
+print("| --- | --- | --- | --- | --- | --- |")
+for r in d["rows"]:
+    st = r.get("solve_s_stats") or {}
+    span = (f" [{ms(st.get('min'))}–{ms(st.get('max'))}]" if st.get("min") is not None else "")
+    if r.get("error"):
+        print(f"| {r['method']} | failed: {r['error'][:60]} | | | | |")
+        continue
+    ratio = r.get("ratio_to_mintime")
+    setup = r.get("setup_s")
+    print(f"| {r['method']} | {e1(r.get('tf_error'))} | {e1(r.get('terminal_error'))} | "
+          f"{ms(r.get('solve_s'))}{span} | {'–' if setup is None else f'{setup:.2f}'} | "
+          f"{'–' if ratio is None else f'{ratio:.1f}'} |")
+g = d["goal"]
+print()
+if d["goal_ratio"] is None:
+    print(f"goal_ratio: none ({d['goal_ratio_note']}).")
+else:
+    print(f"**goal_ratio = {d['goal_ratio']:.1f}**: the fastest CasADi pipeline reaching tf* within "
+          f"1e-6 s with re-simulated \\|e\\|∞ ≤ 1e-9 ({g.get('casadi_fastest')}, "
+          f"{ms(g.get('casadi_solve_s'))} ms) over the fastest such mintime row "
+          f"({g.get('mintime_fastest')}, {ms(g.get('mintime_solve_s'))} ms).")
+sc = d.get("mintime_scaling") or {}
+tol = sc.get("tolerance") or []
+if tol:
+    print()
+    print("mintime, the same run: tolerance " + ", ".join(
+        f"{t['tol']:.0e}: {ms(t['solve_s']['median'])} ms ({t['passes']} passes)" for t in tol) + ";")
+    print("weaker motors (the paper's guess formula): " + ", ".join(
+        f"u_max {r['u_max']}: {r.get('intervals')} intervals, tf {r.get('tf', float('nan')):.4f} s, "
+        f"{r.get('status')}, {r.get('passes')} passes, {ms((r.get('solve_s') or {}).get('median'))} ms"
+        for r in sc.get("intervals") or []) + ";")
+    print("one learning trial: " + ", ".join(
+        f"{t['learner']} learner's update {ms(t['update_s']['median'])} ms" for t in sc.get("learning_trial") or []) + ".")
+EOF
+}
+
+# The cold-start suite (bench/suite.sh --json): the share verified per
+# family and the cases that were not.
+block_suite() {
+    local date load0
+    date=$(now)
+    load0=$(load1)
+    bash bench/suite.sh --repeats 3 --json >"$tmp/suite.json"
+    stamp suite "\`bench/suite.sh --repeats 3 --json\`" "$date" "$load0"
+    python3 - "$tmp/suite.json" <<'EOF'
+import json, sys
+d = json.load(open(sys.argv[1], encoding="utf-8"))
+print()
+print("| family | cases | converged | verified | median solve (ms) | max (ms) | median passes | max passes |")
+print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+rows = list(d["families"].items()) + [("overall", d["overall"])]
+for name, s in rows:
+    print(f"| {name} | {s['cases']} | {100 * s['share_converged']:.1f} % | {100 * s['share_verified']:.1f} % | "
+          f"{1e3 * s['median_solve_s']:.1f} | {1e3 * s['max_solve_s']:.1f} | {s['median_passes']:g} | {s['max_passes']:g} |")
+bad = [c for c in d["cases"] if c.get("verified") is not True]
+if bad:
+    print()
+    print(f"Not verified ({len(bad)}): " + "; ".join(
+        f"{c['family']} {c['case']} ({c.get('status')}" + (f": {c['error']}" if c.get("error") else "") + ")"
+        for c in bad) + ".")
+print()
+print(f"Wall time {d['wall_s']:.1f} s.")
 EOF
 }
 

@@ -334,6 +334,27 @@ fn combine<T: Real, const N: usize, const M: usize>(
     out
 }
 
+/// An error estimate `h Σ w_i k_i`: of the companion too only when it
+/// takes part in error control (zero otherwise, never read).
+fn estimate<T: Real, const N: usize, const M: usize>(
+    h: T,
+    ks: &[Pair<T, N, M>],
+    weights: &[f64],
+    with_companion: bool,
+) -> Pair<T, N, M> {
+    let zero = (SVector::zeros(), SMatrix::zeros());
+    if with_companion {
+        return combine(&zero, h, ks, weights);
+    }
+    let mut out = zero;
+    for (k, w) in ks.iter().zip(weights) {
+        if *w != 0.0 {
+            out.0.axpy(h * T::c(*w), &k.0, T::one());
+        }
+    }
+    out
+}
+
 /// `Σ (e_i / sc_i)²` over the state and, `with_companion`, the companion,
 /// with `sc = atol + rtol max(|y|, |y_next|)`; and the number of terms.
 fn weighted_square<T: Real, const N: usize, const M: usize>(
@@ -385,7 +406,7 @@ where
     }
     let next = combine(y, h, &ks[..6], &B);
     ks[6] = rhs(t + h_f64, &next.0, &next.1)?;
-    let err = combine(&(SVector::zeros(), SMatrix::zeros()), h, &ks, &E);
+    let err = estimate(h, &ks, &E, with_companion);
     let (sum, count) = weighted_square(&err, y, &next, with_companion, tol);
     Ok((next, ks[6], libm::sqrt(sum / count as f64)))
 }
@@ -417,9 +438,8 @@ where
     let next = combine(y, h, &ks, &B);
     let k_end = rhs(t + h_f64, &next.0, &next.1)?;
     // The estimates without the factor h, which enters once below.
-    let zero = (SVector::zeros(), SMatrix::zeros());
-    let e5 = combine(&zero, T::one(), &ks, &E5);
-    let e3 = combine(&zero, T::one(), &ks, &E3);
+    let e5 = estimate(T::one(), &ks, &E5, with_companion);
+    let e3 = estimate(T::one(), &ks, &E3, with_companion);
     let (sum5, count) = weighted_square(&e5, y, &next, with_companion, tol);
     let (sum3, _) = weighted_square(&e3, y, &next, with_companion, tol);
     let denominator = sum5 + 0.01 * sum3;
