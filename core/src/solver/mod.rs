@@ -7,8 +7,12 @@
 //! Two strategies:
 //! - [`Strategy::Paper`]: eq. (8) with the fixed gains `k_r`, `k_n`
 //!   (the paper's `0.05`, `0.0125`: [`Strategy::PAPER`]).
-//! - [`Strategy::Newton`] (default): the full minimum-norm feasibility step
-//!   plus a Newton step in the null space of `A` (see [`step`]), with a
+//! - [`Strategy::Newton`] (default): an approach by eq. (8) from four times
+//!   the paper's gains, its steps lengthened (both gains scaled, up to
+//!   `k_r = 1`) while the linearisation predicts the residual and retaken
+//!   when a lengthened one strays, with a looser integrator; then the full
+//!   minimum-norm feasibility step plus a Newton step in the null space of
+//!   `A` (see [`step`]) with a finite-difference Lagrangian Hessian, a
 //!   backtracking line search on the merit `tf + μ‖e‖₁`, a second-order
 //!   correction against the Maratos effect, and a fraction-to-boundary rule
 //!   that lets an interval reach exactly zero (and be deleted).
@@ -236,10 +240,10 @@ struct Prediction<const K: usize> {
 /// predicted), halved when it misses more than half, back to 1 when the
 /// intervals changed or while `‖e‖∞` is above [`APPROACH_SCALE_BELOW`] times
 /// its value at the start (far from feasibility, where intervals are
-/// deleted and the basin is chosen, the steps stay the base ones). `None`: a lengthened step (multiple above 1) missed by
-/// more than half; it is to be retaken at the base gains, so that the
-/// search follows the flow of (8) as closely as the fixed-gain approach
-/// does. Scaling both gains keeps the direction of (8); only the length of
+/// deleted and the basin is chosen, the steps stay the base ones). `None`:
+/// a lengthened step (multiple above 1) missed by more than half; it is to
+/// be retaken at the base gains, so that the search follows the flow of (8)
+/// as closely as the fixed-gain approach does. Scaling both gains keeps the direction of (8); only the length of
 /// its steps along the flow adapts, as an ODE integrator's step does.
 fn next_approach_scale<const K: usize>(
     made: &Prediction<K>,
@@ -396,7 +400,7 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
             &problem.x0,
             &problem.xf,
             s,
-            &mut self.coarse,
+            &mut self.hessian_integrator,
             None,
             &mut self.probe,
         )?;
@@ -762,8 +766,10 @@ where
             None => {
                 // The Lagrangian's Hessian changes little near a minimum:
                 // it is differenced again unless the free intervals are the
-                // same, the last step was a full one and the optimality
-                // error (‖e‖∞ + ‖(I − A⁺A)∇w‖∞) fell at least fourfold.
+                // same and either the optimality error (‖e‖∞ +
+                // ‖(I − A⁺A)∇w‖∞) fell at least fourfold or the last step
+                // was shortened by the line search (the iterate moved
+                // little; for at most HESSIAN_REUSE_SHORT iterations).
                 let reuse = match &hessian {
                     Some((free, _)) => {
                         *free == lin.free
