@@ -5,8 +5,8 @@
 //!   [`Method::Dopri5`] (Dormand–Prince 5(4)). At the tight tolerances the
 //!   search needs, the eighth-order pair takes a sixth of the fifth-order
 //!   pair's steps for twice the evaluations per step, and its global error
-//!   stays near the tolerance (Dopri5's is about 400 times it on the
-//!   acrobot).
+//!   stays near the tolerance: on the acrobot's optimum at `rtol 1e-11`,
+//!   2.4e-11 against a DOP853 reference at 1e-15, where Dopri5's is 4.2e-9.
 //!   It carries a companion matrix `M` beside the state, so one routine
 //!   integrates the state with its state-transition matrix (`Ṁ = J M`, the
 //!   first variation of eq. 10) and the state with its costate (`λ̇ = −Jᵀλ`,

@@ -205,8 +205,10 @@ const HESSIAN_REUSE_SHORT: usize = 4;
 /// The approach's gains grow up to this multiple (`k_r = 1`) ...
 const APPROACH_SCALE_MAX: f64 = 5.0;
 /// No interval changes by more than this fraction of `tf` in one approach
-/// step.
-const APPROACH_STEP_MAX: f64 = 0.25;
+/// step. On the cold-start suite's far oscillator starts (equal half-period
+/// guesses, whose switch columns are parallel) a quarter lets three of 19
+/// converge to stationary points 2.4 times too long; a tenth verifies all.
+const APPROACH_STEP_MAX: f64 = 0.1;
 /// ... once `‖e‖∞` is below this fraction of its initial value. On the
 /// cold-start suite (`bench/suite.sh`) a fraction of 1 (always) verifies
 /// 88.1 % of the acrobot cases, 1/5 verifies 95.2 %, as the base gains do.
@@ -519,6 +521,78 @@ pub fn linearize<const N: usize, const K: usize>(
     }
 }
 
+/// The approach's linearisation `lin` (at `gains`) with one held
+/// zero-length interval released, when the free intervals cannot reach
+/// feasibility (the least-squares residual `r = e − A A⁺ e` is not small)
+/// and lengthening that interval lowers `‖r‖` (`−A_iᵀ r > 0`) and the step
+/// at `gains` does lengthen it. This is one active-set step of a
+/// bound-constrained least-squares correction: the fixed-gain rule of
+/// [`linearize`] holds an interval whose unconstrained step is negative, even
+/// when only its growth can remove the residual (the faster axis of the
+/// planar double integrator needs a third arc to be slowed to the common
+/// `tf`). `None`: no interval qualifies.
+fn release_for_feasibility<const N: usize, const K: usize>(
+    eval: &Evaluation<N, K>,
+    schedule: &Schedule<K>,
+    lin: &Linearization<K>,
+    gains: (f64, f64),
+    settings: &Settings,
+) -> Option<Linearization<K>> {
+    let mut r = eval.residual;
+    for row in 0..lin.rows {
+        for c in 0..lin.len() {
+            r[row] += lin.jacobian[(row, c)] * lin.correction[c];
+        }
+    }
+    let e_max = max_abs(&eval.residual, eval.rows);
+    if max_abs(&r, eval.rows) <= RELEASE_RESIDUAL * e_max {
+        return None;
+    }
+    let mut best: Option<(f64, Linearization<K>)> = None;
+    for (i, arc) in schedule.arcs().iter().enumerate() {
+        if arc.duration != 0.0 || lin.free.contains(&i) {
+            continue;
+        }
+        let (mut w, mut norm) = (0.0, 0.0);
+        for row in 0..eval.rows {
+            w -= eval.jacobian[(row, i)] * r[row];
+            norm += eval.jacobian[(row, i)] * eval.jacobian[(row, i)];
+        }
+        if !(w > 0.0 && norm > 0.0) {
+            continue;
+        }
+        let score = w / libm::sqrt(norm);
+        if best.as_ref().is_some_and(|(b, _)| *b >= score) {
+            continue;
+        }
+        let mut mask = [false; K];
+        for &f in lin.free.iter() {
+            mask[f] = true;
+        }
+        mask[i] = true;
+        let candidate = Linearization::new(eval, schedule, &mask, settings.rank_tol);
+        let p = candidate.paper_step(gains.0, gains.1);
+        let consistent = candidate
+            .free
+            .iter()
+            .enumerate()
+            .all(|(c, &f)| schedule.arcs()[f].duration > 0.0 || p[c] >= 0.0);
+        let grows = candidate
+            .free
+            .iter()
+            .position(|&f| f == i)
+            .is_some_and(|c| p[c] > 0.0);
+        if consistent && grows {
+            best = Some((score, candidate));
+        }
+    }
+    best.map(|(_, lin)| lin)
+}
+
+/// The approach releases a held interval only while the free intervals'
+/// least-squares residual is above this fraction of `‖e‖∞`.
+const RELEASE_RESIDUAL: f64 = 1e-3;
+
 /// A held zero-length interval is released when its bound multiplier is
 /// below minus this.
 const RELEASE_THRESHOLD: f64 = 1e-6;
@@ -693,6 +767,11 @@ where
                 gains = Some(APPROACH_GAINS);
                 lin = linearize(&ws.eval, &schedule, gains, settings);
             }
+            let at = gains.unwrap_or(APPROACH_GAINS);
+            if let Some(released) = release_for_feasibility(&ws.eval, &schedule, &lin, at, settings)
+            {
+                lin = released;
+            }
         }
         let opt = max_abs(&lin.projected_gradient, lin.len());
         last = (feas, opt, lin.multipliers);
@@ -740,7 +819,7 @@ where
                 if settings.strategy == Strategy::Newton {
                     // Near a degenerate schedule (parallel switch columns,
                     // as in equal half-periods of an oscillator) A⁺e is huge:
-                    // the approach step is shortened to a quarter of tf.
+                    // the approach step is shortened to APPROACH_STEP_MAX tf.
                     let longest = max_abs(&lin.paper_step(k_r, k_n), lin.len());
                     let cap = APPROACH_STEP_MAX * schedule.tf();
                     if longest > cap {
