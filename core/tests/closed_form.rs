@@ -239,3 +239,90 @@ fn a_start_outside_the_basin_is_reported_stalled() {
         assert!(sol.iterations < 1000);
     }
 }
+
+/// The faster axis must be slowed to the common `tf` by a third arc that
+/// only the trailing zero-length interval can become: from two arcs per
+/// input, the approach releases it (its growth alone lowers the residual)
+/// and the search reaches the slower axis's closed-form time, verified.
+#[test]
+fn the_faster_axis_grows_a_third_arc_from_a_two_arc_guess() {
+    let model = PlanarDoubleIntegrator::<f64>::new(1.0, 0.5).unwrap();
+    for x0 in [
+        [3.0, 0.0, -1.0, 0.0],
+        [-2.0, -1.0, -1.0, 0.0],
+        [3.0, 0.5, 2.0, 0.0],
+    ] {
+        let problem = Problem {
+            model: &model,
+            x0: Vector4::from(x0),
+            xf: Vector4::zeros(),
+        };
+        let t1 = double_integrator_min_time([x0[0], x0[1]], 1.0).0;
+        let t2 = double_integrator_min_time([x0[2], x0[3]], 0.5).0;
+        let reference = t1.max(t2);
+        // Two arcs per input, each half of 1.2 times the slower axis's
+        // rest-to-rest bound, the first against the position.
+        let t = 1.2
+            * (x0[1].abs() + 2.0 * x0[0].abs().sqrt())
+                .max(x0[3].abs() / 0.5 + 2.0 * (x0[2].abs() / 0.5).sqrt());
+        let (s1, s2) = (-x0[0].signum(), -x0[2].signum());
+        let guess = S::from_signed_inputs(&[
+            &[s1 * t / 2.0, -s1 * t / 2.0],
+            &[s2 * t / 2.0, -s2 * t / 2.0],
+        ])
+        .unwrap();
+        let v = solve_verified::<_, 4, 2, 32>(
+            &problem,
+            &guess,
+            &Settings::default(),
+            &PmpSettings::default(),
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(v.solution.status, Status::Converged, "{x0:?}");
+        assert!(v.report.verified, "{x0:?}");
+        assert!(
+            rel(v.solution.tf, reference) < 1e-9,
+            "{x0:?}: {} vs {reference}",
+            v.solution.tf
+        );
+    }
+}
+
+/// From a far start on the axis with equal half-period arcs (a degenerate
+/// guess: every switch column of the terminal Jacobian is parallel), the
+/// approach's capped steps still reach the optimum, which is verified.
+#[test]
+fn a_far_oscillator_start_from_half_period_arcs_reaches_the_optimum() {
+    let model = HarmonicOscillator::<f64>::new(1.0).unwrap();
+    for a in [19.0, 27.0] {
+        let problem = Problem {
+            model: &model,
+            x0: Vector2::new(a, 0.0),
+            xf: Vector2::zeros(),
+        };
+        let n = (a / 2.0_f64).ceil() as usize + 1;
+        let signed: Vec<f64> = (0..n).map(|k| if k % 2 == 0 { PI } else { -PI }).collect();
+        let v = solve_verified::<_, 2, 1, 32>(
+            &problem,
+            &S::from_signed(&signed).unwrap(),
+            &Settings::default(),
+            &PmpSettings::default(),
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(v.solution.status, Status::Converged, "a = {a}");
+        assert!(v.report.verified, "a = {a}");
+        // Each half period moves the state at most 2 closer: at least
+        // ⌈a/2⌉ arcs, π each in the interior.
+        assert!(
+            v.solution.schedule.len() >= (a / 2.0_f64).ceil() as usize,
+            "a = {a}"
+        );
+        assert!(
+            v.solution.tf < PI * (a / 2.0 + 2.0),
+            "a = {a}: tf {}",
+            v.solution.tf
+        );
+    }
+}
