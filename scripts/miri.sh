@@ -45,6 +45,9 @@ SKIP_CORE=(
     models::acrobot::tests::energy_rate_is_input_power
     # 4 cases of 4000 RK4 steps each.
     models::harmonic_oscillator::tests::closed_form_reaches_origin
+    # A whole 7.8 s trial of the acrobot, then two identifications over its
+    # 190 windows.
+    learn::identify::tests::analytic_and_differenced_sensitivities_identify_the_same_parameters
 )
 SKIP_BOARD=(
     # Property tests with fixed case counts (300 to 2000 cases each).
