@@ -38,6 +38,10 @@ export MIRIFLAGS=${MIRIFLAGS:--Zmiri-disable-isolation -Zmiri-deterministic-floa
 SKIP_CORE=(
     # Integrates a blow-up until the step size underflows (100k steps).
     integrate::tests::bad_intervals_and_blowups_are_errors
+    # 18 and 5 fixed-step runs of both pairs (about 1,000 steps each test;
+    # 7 minutes together under Miri).
+    integrate::tests::discrete_map_companion_is_the_exact_derivative_of_the_step_map
+    integrate::tests::observed_orders_are_five_and_eight
     # 2 x 2^20 evaluations of sincosf against libm.
     trig::tests::sincosf_is_within_its_stated_error
     # 12 000 and 3 000 RK4 steps of the acrobot.
