@@ -21,18 +21,9 @@ use mintime_core::models::acrobot::{self, Acrobot, AcrobotParams};
 use mintime_core::solver::{solve, Problem, Settings, Status};
 use mintime_core::Schedule;
 
-/// The paper's guess formula `1.95 [−0.5, 1, −1, …, 1, −0.5] / u_max` with
-/// two more full swings per 0.5 N m below 3 (as `host/examples/bench.rs`).
+/// The paper's guess formula at `u_max` (`acrobot::swing_up_guess`).
 fn guess_for(u_max: f64) -> Schedule<32> {
-    let extra = ((3.0 - u_max) / 0.5) as usize * 2;
-    let mut signed = vec![-0.5];
-    for k in 0..(11 + extra) {
-        signed.push(if k % 2 == 0 { 1.0 } else { -1.0 });
-    }
-    let last = signed[signed.len() - 1];
-    signed.push(-0.5 * last);
-    let scaled: Vec<f64> = signed.iter().map(|v| 1.95 * v / u_max).collect();
-    Schedule::from_signed(&scaled).expect("valid guess")
+    acrobot::swing_up_guess(u_max, acrobot::swing_up_swings(u_max)).expect("valid guess")
 }
 
 fn acrobot_paper_plant(c: &mut Criterion) {

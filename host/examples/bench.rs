@@ -130,19 +130,9 @@ fn main() {
             x0: acrobot::x0(),
             xf: acrobot::xf(),
         };
-        // The paper's guess formula, 1.95 [...] / u_max, with two more
-        // swings per step down in torque.
-        let extra = ((3.0 - u_max) / 0.5) as usize * 2;
-        let mut signed = vec![-0.5];
-        for k in 0..(11 + extra) {
-            signed.push(if k % 2 == 0 { 1.0 } else { -1.0 });
-        }
-        // The half swing at the end opposes the last full one, as in the
-        // paper's guess (equal signs would merge into one interval).
-        let last = signed[signed.len() - 1];
-        signed.push(-0.5 * last);
-        let g =
-            S::from_signed(&signed.iter().map(|v| 1.95 * v / u_max).collect::<Vec<_>>()).unwrap();
+        // The paper's guess formula, with two more swings per step down
+        // in torque.
+        let g = acrobot::swing_up_guess::<32>(u_max, acrobot::swing_up_swings(u_max)).unwrap();
         let mut times = Vec::new();
         let mut last = None;
         for _ in 0..repeats.min(3) {

@@ -271,22 +271,16 @@ where
 /// more per 0.5 N·m below; above, the same 11 (`fewer`: two fewer per
 /// 0.5 N·m, at least 3).
 fn acrobot_swings(u_max: f64, fewer: bool) -> usize {
+    if !fewer {
+        return acrobot::swing_up_swings(u_max);
+    }
     let steps = ((3.0 - u_max) / 0.5).round() as i64;
-    let steps = if fewer { steps } else { steps.max(0) };
     (11 + 2 * steps).max(3) as usize
 }
 
-/// The paper's guess formula generalised:
-/// `1.95 [−0.5, +1, −1, …, +1, −0.5] / u_max`.
+/// The paper's guess formula generalised (`acrobot::swing_up_guess`).
 fn acrobot_guess(u_max: f64, fewer: bool) -> S {
-    let mut signed: Vec<f64> = vec![-0.5];
-    for k in 0..acrobot_swings(u_max, fewer) {
-        signed.push(if k % 2 == 0 { 1.0 } else { -1.0 });
-    }
-    let last = -signed[signed.len() - 1].signum() * 0.5;
-    signed.push(last);
-    S::from_signed(&signed.iter().map(|v| 1.95 * v / u_max).collect::<Vec<_>>())
-        .expect("a valid guess")
+    acrobot::swing_up_guess(u_max, acrobot_swings(u_max, fewer)).expect("a valid guess")
 }
 
 fn acrobot_family(repeats: usize, fewer: bool, out: &mut Vec<Value>) {

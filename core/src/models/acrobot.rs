@@ -40,6 +40,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::learn::Identifiable;
 use crate::model::{ControlAffine, Parameters};
+use crate::schedule::{Arc, Level, Schedule};
 use crate::{Error, Real};
 
 /// Physical parameters of the acrobot (SI units).
@@ -478,6 +479,40 @@ pub fn xf<T: Real>() -> SVector<T, 4> {
     SVector::<T, 4>::new(T::pi(), T::zero(), T::zero(), T::zero())
 }
 
+/// The paper's guess generalised to other torques:
+/// `1.95 [−0.5, +1, −1, …, ±1, ∓0.5] / u_max` with `swings` full swings
+/// (the paper's is `swings = 11` at `u_max = 3`); the closing half swing
+/// opposes the last full one, so no two neighbours merge.
+pub fn swing_up_guess<const K: usize>(u_max: f64, swings: usize) -> Result<Schedule<K>, Error> {
+    if !(u_max.is_finite() && u_max > 0.0) {
+        return Err(invalid("u_max", "must be positive and finite"));
+    }
+    let mut schedule = Schedule::new(1);
+    let mut level = Level::Lower;
+    let mut push = |level: Level, swing: f64| {
+        schedule.push(Arc {
+            input: 0,
+            level,
+            duration: 1.95 * swing / u_max,
+        })
+    };
+    push(level, 0.5)?;
+    for _ in 0..swings {
+        level = level.opposite();
+        push(level, 1.0)?;
+    }
+    push(level.opposite(), 0.5)?;
+    Ok(schedule)
+}
+
+/// The full swings of the cold-start rule for [`swing_up_guess`]: 11 at
+/// 3 N m and two more per 0.5 N m below, none fewer above (the durations
+/// already scale as `1/u_max`, as the minimum time does).
+pub fn swing_up_swings(u_max: f64) -> usize {
+    let steps = libm::round((3.0 - u_max) / 0.5).max(0.0);
+    11 + 2 * steps as usize
+}
+
 /// The paper's initial guess of signed intervals,
 /// `1.95 [−0.5 1 −1 1 −1 1 −1 1 −1 1 −1 1 −0.5] / u_max` with `u_max = 3`
 /// (13 intervals, 7.8 s).
@@ -843,6 +878,22 @@ mod tests {
             ..nominal
         };
         assert!(Acrobot::<f64>::new(huge).is_err());
+    }
+
+    #[test]
+    fn swing_up_guess_is_the_papers_at_its_torque_and_alternates() {
+        let paper = Schedule::<32>::from_signed(&paper_initial_guess()).unwrap();
+        assert_eq!(
+            swing_up_guess::<32>(3.0, swing_up_swings(3.0)).unwrap(),
+            paper
+        );
+        assert_eq!(swing_up_swings(4.0), 11);
+        assert_eq!(swing_up_swings(1.5), 17);
+        let weak = swing_up_guess::<32>(1.5, swing_up_swings(1.5)).unwrap();
+        assert_eq!(weak.len(), 19);
+        assert!(weak.arcs().windows(2).all(|w| w[0].level != w[1].level));
+        assert!(swing_up_guess::<8>(3.0, 11).is_err());
+        assert!(swing_up_guess::<32>(0.0, 11).is_err());
     }
 
     #[test]
