@@ -383,6 +383,31 @@ fn weighted_square<T: Real, const N: usize, const M: usize>(
     (sum, count.max(1))
 }
 
+/// The stages of an explicit tableau after the first: `ks[s + 1] =
+/// rhs(t + c_{s+1} h, y + h Σ_j a_{s+1,j} ks[j])` for each row of `a`.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn stages<T, const N: usize, const M: usize, F>(
+    rhs: &mut F,
+    t: f64,
+    y: &Pair<T, N, M>,
+    h_f64: f64,
+    a: &[&[f64]],
+    c: &[f64],
+    ks: &mut [Pair<T, N, M>],
+) -> Result<(), Error>
+where
+    T: Real,
+    F: FnMut(f64, &SVector<T, N>, &SMatrix<T, N, M>) -> Result<Pair<T, N, M>, Error>,
+{
+    let h = T::c(h_f64);
+    for (s, row) in a.iter().enumerate() {
+        let ys = combine(y, h, &ks[..=s], row);
+        ks[s + 1] = rhs(t + c[s + 1] * h_f64, &ys.0, &ys.1)?;
+    }
+    Ok(())
+}
+
 #[allow(clippy::too_many_arguments)]
 fn dopri5_step<T, const N: usize, const M: usize, F>(
     rhs: &mut F,
@@ -399,11 +424,7 @@ where
 {
     let h = T::c(h_f64);
     let mut ks: [Pair<T, N, M>; 7] = [*k1; 7];
-    let rows: [&[f64]; 5] = [&A2, &A3, &A4, &A5, &A6];
-    for (s, row) in rows.iter().enumerate() {
-        let ys = combine(y, h, &ks[..=s], row);
-        ks[s + 1] = rhs(t + C[s + 1] * h_f64, &ys.0, &ys.1)?;
-    }
+    stages(rhs, t, y, h_f64, &[&A2, &A3, &A4, &A5, &A6], &C, &mut ks)?;
     let next = combine(y, h, &ks[..6], &B);
     ks[6] = rhs(t + h_f64, &next.0, &next.1)?;
     let err = estimate(h, &ks, &E, with_companion);
@@ -431,10 +452,7 @@ where
     use dop853::{A, B, C, E3, E5, STAGES};
     let h = T::c(h_f64);
     let mut ks: [Pair<T, N, M>; STAGES] = [*k1; STAGES];
-    for (s, row) in A.iter().enumerate() {
-        let ys = combine(y, h, &ks[..=s], row);
-        ks[s + 1] = rhs(t + C[s + 1] * h_f64, &ys.0, &ys.1)?;
-    }
+    stages(rhs, t, y, h_f64, &A, &C, &mut ks)?;
     let next = combine(y, h, &ks, &B);
     let k_end = rhs(t + h_f64, &next.0, &next.1)?;
     // The estimates without the factor h, which enters once below.
