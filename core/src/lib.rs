@@ -18,6 +18,8 @@
 //!   Newton (SQP) strategy.
 //! - [`pmp`]: the Pontryagin check of eq. (11), (5), (6) and the restart
 //!   schedule built from (6).
+//! - [`registry`]: every built-in model's parameter table, task, guess and
+//!   default learning experiment, and the limits every front end shares.
 //! - [`learn`]: learning with the plant in the loop, eq. (12), and the
 //!   identify-and-re-solve learner that reaches the plant's own optimum.
 //!
@@ -34,6 +36,7 @@ pub mod linalg;
 pub mod model;
 pub mod models;
 pub mod pmp;
+pub mod registry;
 pub mod schedule;
 pub mod solver;
 pub mod trajectory;
