@@ -70,15 +70,17 @@ fn acrobot_paper_plant(c: &mut Criterion) {
     plant.run(0, &guess, &mut measurement).expect("runs");
     group.bench_function("exact_learner_update", |b| {
         b.iter(|| {
-            let mut learner = ExactLearner::<_, 4, 1, 5, 32>::new(
+            let learner = ExactLearner::<_, 4, 1, 5>::new(
                 &nominal,
                 acrobot::x0(),
                 acrobot::xf(),
-                &guess,
                 LearnSettings::default(),
             )
             .expect("valid learner");
-            learner.record(black_box(&measurement)).expect("updates")
+            let mut state = learner.start(&guess).expect("valid guess");
+            learner
+                .record(&mut state, black_box(&measurement))
+                .expect("updates")
         })
     });
 

@@ -22,7 +22,7 @@ pub const SAMPLES: usize = 4096;
 /// The most states of any registered model (and of a user plant).
 pub const MAX_STATES: usize = 8;
 /// The most inputs of any registered model (and of a user plant).
-pub const MAX_INPUTS: usize = 4;
+pub const MAX_INPUTS: usize = 2;
 /// The most parameters of a model's table.
 pub const MAX_PARAMETERS: usize = 16;
 
@@ -124,8 +124,9 @@ pub trait Family<const N: usize, const R: usize, const P: usize>:
     const NAME: &'static str;
     /// One line: what the model is.
     const SUMMARY: &'static str;
-    /// The state components, with units (`x (m)`, `θ (rad)`, …).
-    const STATES: [&'static str; N];
+    /// The state components, with units (`x (m)`, `θ (rad)`, …): `N` of
+    /// them.
+    const STATES: &'static [&'static str];
     /// The parameter table; `values` slices are in this order.
     const PARAMETERS: &'static [Parameter];
     /// The default learning experiment's plant: the parameters in which it
@@ -145,4 +146,483 @@ pub trait Family<const N: usize, const R: usize, const P: usize>:
     /// The default cold-start guess for the task with these values: one
     /// the solver takes to the verified optimum.
     fn guess<const K: usize>(values: &[f64]) -> Result<Schedule<K>, Error>;
+}
+
+/// Which learner (the same names on every front end).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LearnerKind {
+    /// The paper's update (12).
+    Paper,
+    /// Identify-and-re-solve: reaches the plant's own optimum.
+    Exact,
+}
+
+impl LearnerKind {
+    /// The name on every front end.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            LearnerKind::Paper => "paper",
+            LearnerKind::Exact => "exact",
+        }
+    }
+}
+
+/// A verified solve at erased dimensions.
+#[derive(Clone, Debug)]
+pub struct Solved {
+    /// How the last search ended.
+    pub status: crate::solver::Status,
+    /// Whether the Pontryagin check passed.
+    pub verified: bool,
+    /// The schedule (zero-length intervals removed).
+    pub schedule: Schedule<CAPACITY>,
+    /// `‖e‖∞`.
+    pub terminal_error: f64,
+    /// Iterations of the last search.
+    pub iterations: usize,
+    /// Restarts from (6) taken.
+    pub restarts: usize,
+}
+
+/// A boundary state at erased dimensions: the first `len` entries.
+pub type State = heapless::Vec<f64, MAX_STATES>;
+/// Parameter values in table order.
+pub type Values = heapless::Vec<f64, MAX_PARAMETERS>;
+
+/// One model family at erased dimensions: what every front end does with
+/// a model, by name and parameter values, without a model type. Object
+/// safe; [`Entry`] implements it for every [`Family`].
+pub trait AnyModel: Sync {
+    /// The name (`acrobot`, `cart-pole`, …).
+    fn name(&self) -> &'static str;
+    /// One line.
+    fn summary(&self) -> &'static str;
+    /// The state components, with units.
+    fn states(&self) -> &'static [&'static str];
+    /// Number of inputs.
+    fn inputs(&self) -> usize;
+    /// The parameter table.
+    fn parameters(&self) -> &'static [Parameter];
+    /// The default learning experiment's plant changes.
+    fn plant_mismatch(&self) -> &'static [(&'static str, f64)];
+    /// How many parameters the exact learner identifies.
+    fn identified(&self) -> usize;
+    /// Checks a full value list (count, table bounds, the model's own
+    /// checks).
+    fn check(&self, values: &[f64]) -> Result<(), Error>;
+    /// `(u_min, u_max)` per input.
+    fn input_bounds(&self, values: &[f64]) -> Result<(State, State), Error>;
+    /// `(x0, xf)` of the task.
+    fn task(&self, values: &[f64]) -> Result<(State, State), Error>;
+    /// The default cold-start guess.
+    fn guess(&self, values: &[f64]) -> Result<Schedule<CAPACITY>, Error>;
+    /// The verified minimum-time solve ([`crate::pmp::solve_verified`]).
+    fn solve_verified(
+        &self,
+        values: &[f64],
+        x0: &[f64],
+        xf: &[f64],
+        initial: &Schedule<CAPACITY>,
+        settings: &crate::solver::Settings,
+    ) -> Result<Solved, Error>;
+    /// Runs `schedule` on a simulated plant with these values
+    /// ([`crate::learn::SimulatedPlant`], trial `trial`; `sampling` is
+    /// `(period, noise, seed)`), writing the
+    /// sample times to `times` and the states row-major to `states`
+    /// (`states[k * N + i]`); returns the number of samples.
+    #[allow(clippy::too_many_arguments)]
+    fn simulate(
+        &self,
+        values: &[f64],
+        x0: &[f64],
+        schedule: &Schedule<CAPACITY>,
+        sampling: (f64, f64, u64),
+        trial: usize,
+        times: &mut [f64],
+        states: &mut [f64],
+    ) -> Result<usize, Error>;
+    /// A learner's first state.
+    fn learn_start(
+        &self,
+        learner: LearnerKind,
+        values: &[f64],
+        boundary: (&[f64], &[f64]),
+        initial: &Schedule<CAPACITY>,
+        settings: &crate::learn::LearnSettings,
+    ) -> Result<crate::learn::LearnerState<CAPACITY>, Error>;
+    /// The schedule the next trial must run.
+    fn learn_next(
+        &self,
+        learner: LearnerKind,
+        values: &[f64],
+        boundary: (&[f64], &[f64]),
+        settings: &crate::learn::LearnSettings,
+        state: &crate::learn::LearnerState<CAPACITY>,
+    ) -> Result<Schedule<CAPACITY>, Error>;
+    /// Records a trial's measurement (times, states row-major); a refused
+    /// measurement leaves `state` unchanged.
+    #[allow(clippy::too_many_arguments)]
+    fn learn_record(
+        &self,
+        learner: LearnerKind,
+        values: &[f64],
+        boundary: (&[f64], &[f64]),
+        settings: &crate::learn::LearnSettings,
+        state: &mut crate::learn::LearnerState<CAPACITY>,
+        times: &[f64],
+        states: &[f64],
+    ) -> Result<crate::learn::TrialOutcome, Error>;
+
+    /// The nominal values with `changes` applied (each name known and
+    /// given once), checked.
+    fn values_with(&self, changes: &[(&str, f64)]) -> Result<Values, Error> {
+        let table = self.parameters();
+        let mut values = Values::new();
+        for p in table {
+            values.push(p.nominal).map_err(|_| Error::Capacity {
+                what: "model parameters",
+                capacity: MAX_PARAMETERS,
+            })?;
+        }
+        for (i, (name, value)) in changes.iter().enumerate() {
+            if changes[..i].iter().any(|(n, _)| n == name) {
+                return Err(Error::InvalidSettings {
+                    reason: "a parameter is given twice",
+                });
+            }
+            let k = table
+                .iter()
+                .position(|p| p.name == *name)
+                .ok_or(Error::UnknownParameter)?;
+            values[k] = *value;
+        }
+        self.check(&values)?;
+        Ok(values)
+    }
+
+    /// The default experiment's plant values: the nominal ones with
+    /// [`Self::plant_mismatch`] applied.
+    fn plant_values(&self) -> Result<Values, Error> {
+        self.values_with(self.plant_mismatch())
+    }
+
+    /// The value of a named parameter in `values`.
+    fn value(&self, values: &[f64], name: &str) -> Option<f64> {
+        let k = self.parameters().iter().position(|p| p.name == name)?;
+        values.get(k).copied()
+    }
+}
+
+/// The [`AnyModel`] of a [`Family`] at its dimensions.
+pub struct Entry<M, const N: usize, const R: usize, const P: usize>(
+    core::marker::PhantomData<fn() -> M>,
+);
+
+impl<M, const N: usize, const R: usize, const P: usize> Entry<M, N, R, P> {
+    /// The entry (a constant, for [`MODELS`]).
+    pub const fn new() -> Self {
+        Self(core::marker::PhantomData)
+    }
+}
+
+impl<M, const N: usize, const R: usize, const P: usize> Default for Entry<M, N, R, P> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+fn to_state<const N: usize>(v: &SVector<f64, N>) -> State {
+    let mut out = State::new();
+    for x in v.iter() {
+        let _ = out.push(*x); // N ≤ MAX_STATES: checked by `Entry::dims`
+    }
+    out
+}
+
+fn from_slice<const N: usize>(v: &[f64], what: &'static str) -> Result<SVector<f64, N>, Error> {
+    if v.len() != N {
+        return Err(Error::InvalidSettings {
+            reason: match what {
+                "initial state" => "the initial state has the wrong number of entries",
+                _ => "the target state has the wrong number of entries",
+            },
+        });
+    }
+    crate::error::check_state(v, what)?;
+    Ok(SVector::from_column_slice(v))
+}
+
+impl<M, const N: usize, const R: usize, const P: usize> Entry<M, N, R, P>
+where
+    M: Family<N, R, P>,
+{
+    fn dims() -> Result<(), Error> {
+        if N > MAX_STATES
+            || R > MAX_INPUTS
+            || M::PARAMETERS.len() > MAX_PARAMETERS
+            || M::STATES.len() != N
+        {
+            return Err(Error::Capacity {
+                what: "registered model dimensions",
+                capacity: MAX_STATES,
+            });
+        }
+        Ok(())
+    }
+
+    fn model(values: &[f64]) -> Result<M, Error> {
+        Self::dims()?;
+        let table = M::PARAMETERS;
+        if values.len() != table.len() {
+            return Err(Error::InvalidSettings {
+                reason: "wrong number of parameter values for the model",
+            });
+        }
+        for (p, &v) in table.iter().zip(values) {
+            if !v.is_finite() {
+                return Err(Error::InvalidParameter {
+                    name: p.name,
+                    reason: "must be finite",
+                });
+            }
+            if v < p.lower || v > p.upper {
+                return Err(Error::InvalidParameter {
+                    name: p.name,
+                    reason: "outside the bounds of the model's parameter table",
+                });
+            }
+        }
+        M::build(values)
+    }
+
+    fn boundary(x0: &[f64], xf: &[f64]) -> Result<(SVector<f64, N>, SVector<f64, N>), Error> {
+        Ok((
+            from_slice(x0, "initial state")?,
+            from_slice(xf, "target state")?,
+        ))
+    }
+
+    fn measurement<const S: usize>(
+        times: &[f64],
+        states: &[f64],
+    ) -> Result<crate::learn::Measurement<N, S>, Error> {
+        if times.len() > S {
+            return Err(Error::Capacity {
+                what: "measurement samples",
+                capacity: S,
+            });
+        }
+        if states.len() != times.len() * N {
+            return Err(Error::BadMeasurement {
+                reason: "states must hold N values per sample time",
+            });
+        }
+        let mut m = crate::learn::Measurement::new();
+        for (k, &t) in times.iter().enumerate() {
+            m.push(t, &SVector::from_column_slice(&states[k * N..(k + 1) * N]))?;
+        }
+        Ok(m)
+    }
+}
+
+impl<M, const N: usize, const R: usize, const P: usize> AnyModel for Entry<M, N, R, P>
+where
+    M: Family<N, R, P>,
+{
+    fn name(&self) -> &'static str {
+        M::NAME
+    }
+    fn summary(&self) -> &'static str {
+        M::SUMMARY
+    }
+    fn states(&self) -> &'static [&'static str] {
+        M::STATES
+    }
+    fn inputs(&self) -> usize {
+        R
+    }
+    fn parameters(&self) -> &'static [Parameter] {
+        M::PARAMETERS
+    }
+    fn plant_mismatch(&self) -> &'static [(&'static str, f64)] {
+        M::PLANT_MISMATCH
+    }
+    fn identified(&self) -> usize {
+        P
+    }
+
+    fn check(&self, values: &[f64]) -> Result<(), Error> {
+        Self::model(values).map(|_| ())
+    }
+
+    fn input_bounds(&self, values: &[f64]) -> Result<(State, State), Error> {
+        let (lo, hi) = crate::ControlAffine::<f64, N, R>::input_bounds(&Self::model(values)?);
+        let pack = |v: &SVector<f64, R>| {
+            let mut out = State::new();
+            for x in v.iter() {
+                let _ = out.push(*x); // R ≤ MAX_INPUTS ≤ MAX_STATES
+            }
+            out
+        };
+        Ok((pack(&lo), pack(&hi)))
+    }
+
+    fn task(&self, values: &[f64]) -> Result<(State, State), Error> {
+        Self::model(values)?;
+        let (x0, xf) = M::task(values);
+        Ok((to_state(&x0), to_state(&xf)))
+    }
+
+    fn guess(&self, values: &[f64]) -> Result<Schedule<CAPACITY>, Error> {
+        Self::model(values)?;
+        M::guess::<CAPACITY>(values)
+    }
+
+    fn solve_verified(
+        &self,
+        values: &[f64],
+        x0: &[f64],
+        xf: &[f64],
+        initial: &Schedule<CAPACITY>,
+        settings: &crate::solver::Settings,
+    ) -> Result<Solved, Error> {
+        let model = Self::model(values)?;
+        let (x0, xf) = Self::boundary(x0, xf)?;
+        let problem = crate::solver::Problem {
+            model: &model,
+            x0,
+            xf,
+        };
+        let v = crate::pmp::solve_verified::<M, N, R, CAPACITY>(
+            &problem,
+            initial,
+            settings,
+            &crate::pmp::PmpSettings::default(),
+            &mut |_| {},
+        )?;
+        Ok(Solved {
+            status: v.solution.status,
+            verified: v.report.verified,
+            schedule: v.solution.schedule,
+            terminal_error: v.solution.terminal_error,
+            iterations: v.solution.iterations,
+            restarts: v.restarts,
+        })
+    }
+
+    fn simulate(
+        &self,
+        values: &[f64],
+        x0: &[f64],
+        schedule: &Schedule<CAPACITY>,
+        (period, noise, seed): (f64, f64, u64),
+        trial: usize,
+        times: &mut [f64],
+        states: &mut [f64],
+    ) -> Result<usize, Error> {
+        use crate::learn::Plant;
+        let model = Self::model(values)?;
+        let x0 = from_slice::<N>(x0, "initial state")?;
+        let mut plant =
+            crate::learn::SimulatedPlant::<M, N, R>::new(model, x0, period, noise, seed)?;
+        let mut m = crate::learn::Measurement::<N, SAMPLES>::new();
+        plant.run(trial, schedule, &mut m)?;
+        if times.len() < m.len() || states.len() < m.len() * N {
+            return Err(Error::Capacity {
+                what: "measurement samples",
+                capacity: times.len().min(states.len() / N.max(1)),
+            });
+        }
+        for (k, (t, x)) in m.times().iter().zip(m.states()).enumerate() {
+            times[k] = *t;
+            states[k * N..(k + 1) * N].copy_from_slice(x.as_slice());
+        }
+        Ok(m.len())
+    }
+
+    fn learn_start(
+        &self,
+        learner: LearnerKind,
+        values: &[f64],
+        (x0, xf): (&[f64], &[f64]),
+        initial: &Schedule<CAPACITY>,
+        settings: &crate::learn::LearnSettings,
+    ) -> Result<crate::learn::LearnerState<CAPACITY>, Error> {
+        use crate::learn::Learner;
+        let model = Self::model(values)?;
+        let (x0, xf) = Self::boundary(x0, xf)?;
+        match learner {
+            LearnerKind::Paper => {
+                crate::learn::paper::PaperLearner::<M, N, R>::new(&model, x0, xf, *settings)?
+                    .start(initial)
+            }
+            LearnerKind::Exact => {
+                crate::learn::exact::ExactLearner::<M, N, R, P>::new(&model, x0, xf, *settings)?
+                    .start(initial)
+            }
+        }
+    }
+
+    fn learn_next(
+        &self,
+        learner: LearnerKind,
+        values: &[f64],
+        (x0, xf): (&[f64], &[f64]),
+        settings: &crate::learn::LearnSettings,
+        state: &crate::learn::LearnerState<CAPACITY>,
+    ) -> Result<Schedule<CAPACITY>, Error> {
+        use crate::learn::Learner;
+        let model = Self::model(values)?;
+        let (x0, xf) = Self::boundary(x0, xf)?;
+        Ok(match learner {
+            LearnerKind::Paper => {
+                crate::learn::paper::PaperLearner::<M, N, R>::new(&model, x0, xf, *settings)?
+                    .next_schedule(state)
+            }
+            LearnerKind::Exact => {
+                crate::learn::exact::ExactLearner::<M, N, R, P>::new(&model, x0, xf, *settings)?
+                    .next_schedule(state)
+            }
+        })
+    }
+
+    fn learn_record(
+        &self,
+        learner: LearnerKind,
+        values: &[f64],
+        (x0, xf): (&[f64], &[f64]),
+        settings: &crate::learn::LearnSettings,
+        state: &mut crate::learn::LearnerState<CAPACITY>,
+        times: &[f64],
+        states: &[f64],
+    ) -> Result<crate::learn::TrialOutcome, Error> {
+        use crate::learn::Learner;
+        let model = Self::model(values)?;
+        let (x0, xf) = Self::boundary(x0, xf)?;
+        let m = Self::measurement::<SAMPLES>(times, states)?;
+        match learner {
+            LearnerKind::Paper => {
+                crate::learn::paper::PaperLearner::<M, N, R>::new(&model, x0, xf, *settings)?
+                    .record(state, &m)
+            }
+            LearnerKind::Exact => {
+                crate::learn::exact::ExactLearner::<M, N, R, P>::new(&model, x0, xf, *settings)?
+                    .record(state, &m)
+            }
+        }
+    }
+}
+
+/// Every built-in model, in the order front ends list them.
+pub static MODELS: &[&dyn AnyModel] = &[
+    &Entry::<crate::models::Acrobot<f64>, 4, 1, 5>::new(),
+    &Entry::<crate::models::DoubleIntegrator<f64>, 2, 1, 1>::new(),
+    &Entry::<crate::models::HarmonicOscillator<f64>, 2, 1, 1>::new(),
+    &Entry::<crate::models::PlanarDoubleIntegrator<f64>, 4, 2, 2>::new(),
+];
+
+/// The model of this name.
+pub fn find(name: &str) -> Option<&'static dyn AnyModel> {
+    MODELS.iter().copied().find(|m| m.name() == name)
 }

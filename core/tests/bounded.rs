@@ -163,23 +163,23 @@ fn absurd_states_are_refused_before_integrating() {
     );
     // A measured state beyond the bound is an unusable measurement, and
     // the learner is left as it was.
-    let mut learner = ExactLearner::<_, 4, 1, 5, 32>::new(
+    let learner = ExactLearner::<_, 4, 1, 5>::new(
         &model,
         acrobot::x0(),
         acrobot::xf(),
-        &guess,
         LearnSettings::default(),
     )
     .unwrap();
-    let before = learner.state().clone();
+    let mut state = learner.start(&guess).unwrap();
+    let before = state.clone();
     let mut m = Box::new(Measurement::<4, 4096>::new());
-    let tf = learner.next_schedule().tf();
+    let tf = learner.next_schedule(&state).tf();
     m.push(0.0, &acrobot::x0()).unwrap();
     m.push(tf, &Vector4::new(1e300, 0.0, 0.0, 0.0)).unwrap();
     assert!(matches!(
-        learner.record(&m),
+        learner.record(&mut state, &m),
         Err(Error::BadMeasurement { .. })
     ));
-    assert_eq!(learner.state(), &before);
+    assert_eq!(state, before);
     assert!(started.elapsed() < Duration::from_millis(100));
 }

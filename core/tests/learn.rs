@@ -2,8 +2,8 @@
 //! nominal model, plant with both masses 40 % heavier.
 
 use mintime_core::learn::{
-    exact::ExactLearner, paper::PaperLearner, JacobianSource, LearnSettings, Learner, Measurement,
-    Plant, SimulatedPlant,
+    exact::ExactLearner, paper::PaperLearner, JacobianSource, LearnSettings, Learner, LearnerState,
+    Measurement, Plant, SimulatedPlant,
 };
 use mintime_core::models::acrobot::{self, Acrobot, AcrobotParams};
 use mintime_core::solver::{solve, Problem, Settings, Status};
@@ -47,14 +47,17 @@ fn true_tf() -> f64 {
 
 /// Runs trials until converged or `limit`; returns the trial count.
 fn learn<L: Learner<4, 32>>(
-    learner: &mut L,
+    learner: &L,
+    state: &mut LearnerState<32>,
     plant: &mut SimulatedPlant<Acrobot<f64>, 4, 1>,
     limit: usize,
 ) -> usize {
     let mut m = M::new();
     for trial in 0..limit {
-        plant.run(trial, &learner.next_schedule(), &mut m).unwrap();
-        if learner.record(&m).unwrap().converged {
+        plant
+            .run(trial, &learner.next_schedule(state), &mut m)
+            .unwrap();
+        if learner.record(state, &m).unwrap().converged {
             return trial + 1;
         }
     }
@@ -74,20 +77,17 @@ fn plant_error(schedule: &S) -> f64 {
 #[test]
 fn paper_learner_reproduces_table_1() {
     let model = nominal();
-    let mut learner = PaperLearner::<_, 4, 1, 32>::new(
+    let learner = PaperLearner::<_, 4, 1>::new(
         &model,
         acrobot::x0(),
         acrobot::xf(),
-        &guess(),
         LearnSettings::default(),
     )
     .unwrap();
-    let trials = learn(&mut learner, &mut plant(0.0), 3000);
-    assert!(
-        learner.state().converged,
-        "not converged in {trials} trials"
-    );
-    let learned = learner.next_schedule();
+    let mut state = learner.start(&guess()).unwrap();
+    let trials = learn(&learner, &mut state, &mut plant(0.0), 3000);
+    assert!(state.converged, "not converged in {trials} trials");
+    let learned = learner.next_schedule(&state);
     assert_eq!(learned.len(), 8);
     assert!(plant_error(&learned) <= 1e-6);
     assert!(
@@ -118,17 +118,17 @@ fn paper_learner_reproduces_table_1() {
 #[test]
 fn exact_learner_reaches_the_plants_true_optimum_in_a_few_trials() {
     let model = nominal();
-    let mut learner = ExactLearner::<_, 4, 1, 5, 32>::new(
+    let learner = ExactLearner::<_, 4, 1, 5>::new(
         &model,
         acrobot::x0(),
         acrobot::xf(),
-        &guess(),
         LearnSettings::default(),
     )
     .unwrap();
-    let trials = learn(&mut learner, &mut plant(0.0), 30);
-    assert!(learner.state().converged && trials <= 30, "{trials}");
-    let learned = learner.next_schedule();
+    let mut state = learner.start(&guess()).unwrap();
+    let trials = learn(&learner, &mut state, &mut plant(0.0), 30);
+    assert!(state.converged && trials <= 30, "{trials}");
+    let learned = learner.next_schedule(&state);
     let truth = true_tf();
     assert!(
         (learned.tf() - truth).abs() / truth <= 5e-4,
@@ -139,12 +139,7 @@ fn exact_learner_reaches_the_plants_true_optimum_in_a_few_trials() {
     // The identified base parameters are the plant's.
     let plant_model = Acrobot::<f64>::new(AcrobotParams::paper_plant()).unwrap();
     use mintime_core::learn::Identifiable;
-    for (a, b) in learner
-        .state()
-        .parameters
-        .iter()
-        .zip(plant_model.parameters())
-    {
+    for (a, b) in state.parameters.iter().zip(plant_model.parameters()) {
         assert!((a - b).abs() <= 1e-6 * b.abs().max(1.0), "{a} vs {b}");
     }
 }
@@ -154,16 +149,16 @@ fn learners_still_converge_with_measurement_noise() {
     let model = nominal();
     let truth = true_tf();
     for sigma in [1e-4, 1e-3] {
-        let mut exact = ExactLearner::<_, 4, 1, 5, 32>::new(
+        let exact = ExactLearner::<_, 4, 1, 5>::new(
             &model,
             acrobot::x0(),
             acrobot::xf(),
-            &guess(),
             LearnSettings::default(),
         )
         .unwrap();
-        learn(&mut exact, &mut plant(sigma), 30);
-        let s = exact.next_schedule();
+        let mut exact_state = exact.start(&guess()).unwrap();
+        learn(&exact, &mut exact_state, &mut plant(sigma), 30);
+        let s = exact.next_schedule(&exact_state);
         assert!(
             (s.tf() - truth).abs() / truth <= 5e-4,
             "σ {sigma}: tf {}",
@@ -175,16 +170,16 @@ fn learners_still_converge_with_measurement_noise() {
             plant_error(&s)
         );
 
-        let mut paper = PaperLearner::<_, 4, 1, 32>::new(
+        let paper = PaperLearner::<_, 4, 1>::new(
             &model,
             acrobot::x0(),
             acrobot::xf(),
-            &guess(),
             LearnSettings::default(),
         )
         .unwrap();
-        learn(&mut paper, &mut plant(sigma), 1000);
-        let s = paper.next_schedule();
+        let mut paper_state = paper.start(&guess()).unwrap();
+        learn(&paper, &mut paper_state, &mut plant(sigma), 1000);
+        let s = paper.next_schedule(&paper_state);
         assert!((s.tf() - 7.5930).abs() / 7.5930 <= 2e-3);
         assert!(
             plant_error(&s) <= 20.0 * sigma,
@@ -206,11 +201,11 @@ fn perturbation_trials_move_the_paper_learner_to_the_true_optimum() {
         jacobian: JacobianSource::Perturbation { step: 1e-6 },
         ..LearnSettings::default()
     };
-    let mut learner =
-        PaperLearner::<_, 4, 1, 32>::new(&model, acrobot::x0(), acrobot::xf(), &start, settings)
-            .unwrap();
-    let trials = learn(&mut learner, &mut plant(0.0), 4000);
-    let learned = learner.next_schedule();
+    let learner =
+        PaperLearner::<_, 4, 1>::new(&model, acrobot::x0(), acrobot::xf(), settings).unwrap();
+    let mut state = learner.start(&start).unwrap();
+    let trials = learn(&learner, &mut state, &mut plant(0.0), 4000);
+    let learned = learner.next_schedule(&state);
     let truth = true_tf();
     assert!(
         (learned.tf() - truth).abs() / truth <= 5e-4,
@@ -223,17 +218,19 @@ fn perturbation_trials_move_the_paper_learner_to_the_true_optimum() {
 #[test]
 fn a_bad_measurement_is_refused_and_changes_nothing() {
     let model = nominal();
-    let mut learner = PaperLearner::<_, 4, 1, 32>::new(
+    let learner = PaperLearner::<_, 4, 1>::new(
         &model,
         acrobot::x0(),
         acrobot::xf(),
-        &guess(),
         LearnSettings::default(),
     )
     .unwrap();
+    let mut state = learner.start(&guess()).unwrap();
     let mut m = M::new();
-    plant(0.0).run(0, &learner.next_schedule(), &mut m).unwrap();
-    let before = learner.state().clone();
+    plant(0.0)
+        .run(0, &learner.next_schedule(&state), &mut m)
+        .unwrap();
+    let before = state.clone();
     // A non-finite sample.
     let mut bad = M::new();
     for (i, (t, x)) in m.times().iter().zip(m.states()).enumerate() {
@@ -245,7 +242,7 @@ fn a_bad_measurement_is_refused_and_changes_nothing() {
         bad.push(*t, &x).unwrap();
     }
     assert!(matches!(
-        learner.record(&bad),
+        learner.record(&mut state, &bad),
         Err(Error::BadMeasurement { .. })
     ));
     // A trial that stopped early.
@@ -253,10 +250,10 @@ fn a_bad_measurement_is_refused_and_changes_nothing() {
     for (t, x) in m.times().iter().zip(m.states()).take(50) {
         short.push(*t, x).unwrap();
     }
-    let err = learner.record(&short).unwrap_err();
+    let err = learner.record(&mut state, &short).unwrap_err();
     assert!(err.to_string().contains("final time"), "{err}");
-    assert_eq!(learner.state(), &before);
+    assert_eq!(state, before);
     // The good one is taken.
-    assert!(learner.record(&m).unwrap().updated);
-    assert_eq!(learner.state().trial, 1);
+    assert!(learner.record(&mut state, &m).unwrap().updated);
+    assert_eq!(state.trial, 1);
 }

@@ -33,106 +33,148 @@ use heapless::Vec;
 use nalgebra::SVector;
 
 use super::identify::{identify, terminal_estimate, Identifiable};
-use super::{norms, LearnSettings, Learner, LearnerState, Measurement, TrialOutcome};
+use super::noise::{noise_level, terminal_test};
+use super::{norms, LearnSettings, Learner, LearnerState, Measurement, Optimality, TrialOutcome};
 use crate::integrate::Integrator;
+use crate::pmp::{check, solve_verified, PmpSettings};
 use crate::schedule::Schedule;
-use crate::solver::{prepare, solve, Problem};
-use crate::trajectory::{simulate, MeasuredStates};
+use crate::solver::{prepare, solve, Problem, Status};
+use crate::trajectory::{simulate, MeasuredStates, Plan};
 use crate::Error;
 
-/// The identify-and-re-solve learner.
+/// The identify-and-re-solve learner: its configuration only (see
+/// [`Learner`]); the identified parameters, the bias and the working
+/// schedule are in the [`LearnerState`].
 #[derive(Clone, Debug)]
-pub struct ExactLearner<'a, M, const N: usize, const R: usize, const P: usize, const K: usize> {
+pub struct ExactLearner<'a, M, const N: usize, const R: usize, const P: usize> {
     nominal: &'a M,
     x0: SVector<f64, N>,
     xf: SVector<f64, N>,
     settings: LearnSettings,
-    state: LearnerState<K>,
 }
 
-impl<'a, M, const N: usize, const R: usize, const P: usize, const K: usize>
-    ExactLearner<'a, M, N, R, P, K>
+impl<'a, M, const N: usize, const R: usize, const P: usize> ExactLearner<'a, M, N, R, P>
 where
     M: Identifiable<N, R, P>,
 {
-    /// A learner starting from `initial` with the nominal model.
+    /// The learner of `nominal` (the model family, and the first estimate
+    /// of its parameters) from `x0` to `xf` (settings checked).
     pub fn new(
         nominal: &'a M,
         x0: SVector<f64, N>,
         xf: SVector<f64, N>,
-        initial: &Schedule<K>,
         settings: LearnSettings,
     ) -> Result<Self, Error> {
-        let mut parameters = Vec::new();
-        for p in nominal.parameters() {
-            parameters.push(p).map_err(|_| Error::Capacity {
+        settings.validate()?;
+        crate::error::check_state(x0.as_slice(), "initial state")?;
+        crate::error::check_state(xf.as_slice(), "target state")?;
+        if P > 16 {
+            return Err(Error::Capacity {
                 what: "identified parameters",
                 capacity: 16,
-            })?;
+            });
         }
-        let state = LearnerState::start(initial, &settings, parameters)?;
-        Self::resume(nominal, x0, xf, state, settings)
+        Ok(Self {
+            nominal,
+            x0,
+            xf,
+            settings,
+        })
     }
 
-    /// A learner continuing from a saved state.
-    pub fn resume(
-        nominal: &'a M,
-        x0: SVector<f64, N>,
-        xf: SVector<f64, N>,
-        state: LearnerState<K>,
-        settings: LearnSettings,
-    ) -> Result<Self, Error> {
-        state.check_resume::<N, R>(&settings, &x0, &xf)?;
+    /// The model identified in `state`.
+    pub fn identified<const K: usize>(&self, state: &LearnerState<K>) -> Result<M, Error> {
+        if state.parameters.len() != P {
+            return Err(Error::InvalidSchedule {
+                reason: "saved state holds the wrong number of parameters",
+            });
+        }
+        let mut theta = [0.0; P];
+        theta.copy_from_slice(&state.parameters);
+        self.nominal.with_parameters(&theta)
+    }
+
+    fn check<const K: usize>(&self, state: &LearnerState<K>) -> Result<(), Error> {
+        state.check::<N, R>(&self.settings, &self.x0, &self.xf)?;
         if state.parameters.len() != P || !(state.bias.is_empty() || state.bias.len() == N) {
             return Err(Error::InvalidSchedule {
                 reason: "saved state holds the wrong number of parameters",
             });
         }
         crate::error::check_finite(&state.parameters, "identified parameters")?;
-        crate::error::check_finite(&state.bias, "model bias")?;
-        Ok(Self {
-            nominal,
-            x0,
-            xf,
-            settings,
-            state,
-        })
+        crate::error::check_finite(&state.bias, "model bias")
     }
 
-    /// The current identified model.
-    pub fn identified(&self) -> Result<M, Error> {
-        let mut theta = [0.0; P];
-        theta.copy_from_slice(&self.state.parameters);
-        self.nominal.with_parameters(&theta)
+    /// What the converged schedule is: stationary when the Pontryagin
+    /// check of the identified model with the shifted target passes (a
+    /// verified extremal, whatever its number of intervals: the check
+    /// itself tells optimality, where the paper learner has only its null
+    /// space); otherwise collapsed when it has no more intervals than
+    /// terminal constraints, unknown when it has more.
+    fn optimality<const K: usize>(
+        &self,
+        problem: &Problem<'_, M, N>,
+        schedule: &Schedule<K>,
+    ) -> Optimality {
+        let verified = check::<M, N, R, K>(
+            problem,
+            schedule,
+            &self.settings.solver,
+            &PmpSettings::default(),
+            &mut |_| {},
+        )
+        .is_ok_and(|report| report.verified);
+        if verified {
+            Optimality::Stationary
+        } else if schedule.normalized().len() < N + R {
+            Optimality::Collapsed
+        } else {
+            Optimality::Unknown
+        }
     }
 }
 
 impl<M, const N: usize, const R: usize, const P: usize, const K: usize> Learner<N, K>
-    for ExactLearner<'_, M, N, R, P, K>
+    for ExactLearner<'_, M, N, R, P>
 where
     M: Identifiable<N, R, P>,
 {
-    fn next_schedule(&self) -> Schedule<K> {
-        self.state.schedule.normalized()
+    fn start(&self, initial: &Schedule<K>) -> Result<LearnerState<K>, Error> {
+        let mut parameters = Vec::new();
+        for p in self.nominal.parameters() {
+            parameters.push(p).map_err(|_| Error::Capacity {
+                what: "identified parameters",
+                capacity: 16,
+            })?;
+        }
+        LearnerState::start(initial, &self.settings, parameters)
+    }
+
+    fn next_schedule(&self, state: &LearnerState<K>) -> Schedule<K> {
+        state.schedule.normalized()
     }
 
     fn record<const S: usize>(
-        &mut self,
+        &self,
+        state: &mut LearnerState<K>,
         measurement: &Measurement<N, S>,
     ) -> Result<TrialOutcome, Error> {
-        let ran = self.state.schedule.normalized();
+        self.check(state)?;
+        let ran = state.schedule.normalized();
         measurement.validate(ran.tf())?;
         let terminal = measurement.terminal();
         let (e_max, e_l1) = norms(&(terminal - self.xf));
+        let noise = noise_level::<N, R, K, S>(&Plan::new(&ran)?, measurement)
+            .map(|sigma| terminal_test(&(terminal - self.xf), &sigma));
         // 1. Identify, warm-started at the current estimate; running mean.
-        let current = self.identified()?;
+        let current = self.identified(state)?;
         let (estimate, _) =
             identify::<M, N, R, P, K, S>(&current, &ran, measurement, &self.settings.identify)?;
         crate::error::check_finite(&estimate, "identified parameters")?;
-        let weight = 1.0 / (self.state.estimates + 1) as f64;
+        let weight = 1.0 / (state.estimates + 1) as f64;
         let mut mean = [0.0; P];
         for (p, m) in mean.iter_mut().enumerate() {
-            *m = self.state.parameters[p] + weight * (estimate[p] - self.state.parameters[p]);
+            *m = state.parameters[p] + weight * (estimate[p] - state.parameters[p]);
         }
         let model = self.nominal.with_parameters(&mean)?;
         // 2. The bias of the identified model at the schedule that ran.
@@ -157,12 +199,35 @@ where
             x0: self.x0,
             xf: self.xf - bias,
         };
-        let solution = solve::<M, N, R, K>(&problem, &self.state.schedule, &self.settings.solver)?;
+        let mut solution = solve::<M, N, R, K>(&problem, &state.schedule, &self.settings.solver)?;
+        if solution.status != Status::Converged {
+            // A warm start can stall (a faster axis that needs a third arc
+            // to be slowed, say): the verified search restarts from (6).
+            solution = solve_verified::<M, N, R, K>(
+                &problem,
+                &state.schedule,
+                &self.settings.solver,
+                &PmpSettings::default(),
+                &mut |_| {},
+            )?
+            .solution;
+        }
         let next = prepare(&solution.schedule, &self.settings.solver)?;
         let step = largest_change(&ran, &solution.schedule);
-        let converged = e_max <= self.settings.terminal_tol && step <= self.settings.step_tol;
+        let (record, noise_stop) = state.noise.after(noise.as_ref());
+        // Once on target within the noise, the re-solve's change is the
+        // noise's: the step tolerance no longer applies.
+        let converged =
+            (e_max <= self.settings.terminal_tol && step <= self.settings.step_tol) || noise_stop;
+        let optimality = if converged {
+            self.optimality(&problem, &ran)
+        } else if solution.schedule.len() < N + R {
+            Optimality::Collapsed
+        } else {
+            Optimality::Unknown
+        };
         let outcome = TrialOutcome {
-            trial: self.state.trial,
+            trial: state.trial,
             tf: ran.tf(),
             intervals: ran.len(),
             terminal_error: e_max,
@@ -170,30 +235,30 @@ where
             step,
             updated: !converged,
             converged,
+            optimality,
+            noise_test: noise,
         };
         // Commit only now: every fallible step above leaves the state as it was.
-        self.state.parameters.clear();
+        state.parameters.clear();
         for p in mean {
-            let _ = self.state.parameters.push(p); // P ≤ 16, checked at construction
+            let _ = state.parameters.push(p); // P ≤ 16, checked at construction
         }
-        self.state.bias.clear();
+        state.bias.clear();
         for r in 0..N {
-            self.state.bias.push(bias[r]).map_err(|_| Error::Capacity {
+            state.bias.push(bias[r]).map_err(|_| Error::Capacity {
                 what: "model bias",
                 capacity: 16,
             })?;
         }
-        self.state.estimates += 1;
+        state.estimates += 1;
         if !converged {
-            self.state.schedule = next;
+            state.schedule = next;
         }
-        self.state.converged = converged;
-        self.state.trial += 1;
+        state.converged = converged;
+        state.optimality = optimality;
+        state.noise = record;
+        state.trial += 1;
         Ok(outcome)
-    }
-
-    fn state(&self) -> &LearnerState<K> {
-        &self.state
     }
 }
 

@@ -27,16 +27,19 @@
 pub mod exact;
 pub mod identify;
 pub mod measurement;
+pub mod noise;
 pub mod paper;
 pub mod plant;
 
 use heapless::Vec;
 
+use crate::registry::{CAPACITY, MAX_STATES};
 use crate::schedule::Schedule;
 use crate::solver::Settings;
 use crate::Error;
 pub use identify::{Identifiable, IdentifySettings};
 pub use measurement::Measurement;
+pub use noise::{NoiseRecord, NoiseTest};
 pub use plant::{Plant, SimulatedPlant};
 
 /// Where the paper learner's Jacobian comes from.
@@ -116,7 +119,19 @@ impl LearnSettings {
     }
 }
 
-/// Everything a learner needs to continue: saved after every trial.
+/// The perturbation variant's round in progress: the base trial's
+/// terminal state, then one difference column per interval measured so far.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PerturbationRound {
+    /// `x_m(tf)` of the round's base trial.
+    pub base: Vec<f64, MAX_STATES>,
+    /// `(x_m(tf) − base)/step` of each perturbed interval so far.
+    pub columns: Vec<Vec<f64, MAX_STATES>, CAPACITY>,
+}
+
+/// Everything a learner needs to continue, and all of it: the learners
+/// hold their configuration only, so a state saved after any trial (a
+/// perturbation round's included) resumes exactly.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LearnerState<const K: usize> {
     /// Trials recorded so far.
@@ -125,12 +140,21 @@ pub struct LearnerState<const K: usize> {
     pub schedule: Schedule<K>,
     /// Whether the last trial met the convergence test.
     pub converged: bool,
+    /// What the last update says of optimality.
+    #[serde(default)]
+    pub optimality: Optimality,
     /// The exact learner's identified parameters (running mean).
     pub parameters: Vec<f64, 16>,
     /// The exact learner's last model bias `x̂_m(tf) − x_θ(tf)`.
     pub bias: Vec<f64, 16>,
     /// How many estimates the parameters' mean holds.
     pub estimates: usize,
+    /// The paper learner's perturbation round in progress.
+    #[serde(default)]
+    pub round: Option<PerturbationRound>,
+    /// The noise-aware stop's record of the recent trials.
+    #[serde(default)]
+    pub noise: NoiseRecord,
 }
 
 impl<const K: usize> LearnerState<K> {
@@ -146,15 +170,18 @@ impl<const K: usize> LearnerState<K> {
             trial: 0,
             schedule: crate::solver::prepare(initial, &settings.solver)?,
             converged: false,
+            optimality: Optimality::Unknown,
             parameters,
             bias: Vec::new(),
             estimates: 0,
+            round: None,
+            noise: NoiseRecord::default(),
         })
     }
 
-    /// Checks a state a learner is to resume from, with its settings and
-    /// boundary states, for a model of `R` inputs.
-    pub fn check_resume<const N: usize, const R: usize>(
+    /// Checks a state a learner is to continue from, with its settings and
+    /// boundary states, for a model of `N` states and `R` inputs.
+    pub fn check<const N: usize, const R: usize>(
         &self,
         settings: &LearnSettings,
         x0: &nalgebra::SVector<f64, N>,
@@ -169,7 +196,51 @@ impl<const K: usize> LearnerState<K> {
                 reason: "schedule and model have different numbers of inputs",
             });
         }
+        if let Some(round) = &self.round {
+            if round.base.len() != N
+                || round.columns.iter().any(|c| c.len() != N)
+                || round.columns.len() >= self.schedule.len().max(1)
+            {
+                return Err(Error::InvalidSchedule {
+                    reason: "saved perturbation round does not fit the schedule",
+                });
+            }
+            crate::error::check_finite(&round.base, "perturbation round")?;
+            for c in &round.columns {
+                crate::error::check_finite(c, "perturbation round")?;
+            }
+        }
+        self.noise.check()?;
         Ok(())
+    }
+}
+
+/// What an update says of the schedule's optimality (besides
+/// feasibility, which the terminal error tells).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Optimality {
+    /// The update is below tolerance with a non-empty null space (more
+    /// free intervals than terminal constraints); for the exact learner the
+    /// Pontryagin check on the identified model passes too.
+    Stationary,
+    /// The schedule has no more free intervals than terminal constraints:
+    /// the null space is empty, the step can only restore feasibility, and
+    /// whether the time is optimal cannot be told.
+    Collapsed,
+    /// Neither can be said (yet).
+    #[default]
+    Unknown,
+}
+
+impl Optimality {
+    /// The name in reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Optimality::Stationary => "stationary",
+            Optimality::Collapsed => "collapsed",
+            Optimality::Unknown => "unknown",
+        }
     }
 }
 
@@ -195,21 +266,31 @@ pub struct TrialOutcome {
     pub updated: bool,
     /// Whether the convergence test is met.
     pub converged: bool,
+    /// What this update says of optimality.
+    #[serde(default)]
+    pub optimality: Optimality,
+    /// The noise-aware stop's test on this trial (`None` without one:
+    /// no noise estimate above the floor).
+    #[serde(default)]
+    pub noise_test: Option<NoiseTest>,
 }
 
-/// A learner: which schedule to run next, and what to make of its
-/// measurement.
+/// A learner: its configuration (model, boundary states, settings) only.
+/// Everything that changes from trial to trial is in the
+/// [`LearnerState`] the caller keeps and passes in, so a front end holds
+/// no learner between trials and a saved state resumes exactly.
 pub trait Learner<const N: usize, const K: usize> {
+    /// The state before the first trial, from `initial`.
+    fn start(&self, initial: &Schedule<K>) -> Result<LearnerState<K>, Error>;
     /// The schedule the next trial must run (zero-length intervals removed).
-    fn next_schedule(&self) -> Schedule<K>;
+    fn next_schedule(&self, state: &LearnerState<K>) -> Schedule<K>;
     /// Takes the measurement of the trial that ran [`Self::next_schedule`].
-    /// A bad measurement is an error and leaves the learner unchanged.
+    /// A bad measurement or state is an error and leaves `state` unchanged.
     fn record<const S: usize>(
-        &mut self,
+        &self,
+        state: &mut LearnerState<K>,
         measurement: &Measurement<N, S>,
     ) -> Result<TrialOutcome, Error>;
-    /// The state to save.
-    fn state(&self) -> &LearnerState<K>;
 }
 
 /// `(‖v‖∞, ‖v‖₁)`.

@@ -3,128 +3,239 @@
 use heapless::Vec;
 use nalgebra::SVector;
 
+use super::noise::{noise_level, terminal_test, NoiseTest};
 use super::{
-    norms, JacobianSource, LearnSettings, Learner, LearnerState, Measurement, TrialOutcome,
+    norms, JacobianSource, LearnSettings, Learner, LearnerState, Measurement, Optimality,
+    PerturbationRound, TrialOutcome,
 };
 use crate::integrate::Integrator;
+use crate::registry::MAX_STATES;
 use crate::schedule::Schedule;
+use crate::solver::step::Linearization;
 use crate::solver::{fixed_gain_update, linearize};
-use crate::trajectory::{evaluate, Evaluation, MeasuredStates};
+use crate::trajectory::{evaluate, Evaluation, MeasuredStates, Plan};
 use crate::{ControlAffine, Error};
 
-/// The paper's learner.
+/// The paper's learner: its configuration only (see [`Learner`]).
 #[derive(Clone, Debug)]
-pub struct PaperLearner<'a, M, const N: usize, const R: usize, const K: usize> {
+pub struct PaperLearner<'a, M, const N: usize, const R: usize> {
     model: &'a M,
     x0: SVector<f64, N>,
     xf: SVector<f64, N>,
     settings: LearnSettings,
-    state: LearnerState<K>,
-    integrator: Integrator,
-    eval: Evaluation<N, K>,
-    /// Perturbation round: the base terminal state, then one column per
-    /// interval measured so far.
-    round: Option<(SVector<f64, N>, Vec<SVector<f64, N>, K>)>,
 }
 
-impl<'a, M, const N: usize, const R: usize, const K: usize> PaperLearner<'a, M, N, R, K>
+impl<'a, M, const N: usize, const R: usize> PaperLearner<'a, M, N, R>
 where
     M: ControlAffine<f64, N, R>,
 {
-    /// A learner starting from `initial`.
+    /// The learner of `model` from `x0` to `xf` (settings checked).
     pub fn new(
         model: &'a M,
         x0: SVector<f64, N>,
         xf: SVector<f64, N>,
-        initial: &Schedule<K>,
         settings: LearnSettings,
     ) -> Result<Self, Error> {
-        let state = LearnerState::start(initial, &settings, Vec::new())?;
-        Self::resume(model, x0, xf, state, settings)
-    }
-
-    /// A learner continuing from a saved state.
-    pub fn resume(
-        model: &'a M,
-        x0: SVector<f64, N>,
-        xf: SVector<f64, N>,
-        state: LearnerState<K>,
-        settings: LearnSettings,
-    ) -> Result<Self, Error> {
-        state.check_resume::<N, R>(&settings, &x0, &xf)?;
+        settings.validate()?;
+        crate::error::check_state(x0.as_slice(), "initial state")?;
+        crate::error::check_state(xf.as_slice(), "target state")?;
         Ok(Self {
             model,
             x0,
             xf,
             settings,
-            state,
-            integrator: Integrator::new(settings.solver.tolerances, settings.solver.sensitivity)?,
-            eval: Evaluation::new(),
-            round: None,
         })
     }
 
-    /// The working schedule with interval `index` lengthened by `step`.
-    fn perturbed(&self, index: usize, step: f64) -> Schedule<K> {
-        let mut s = self.state.schedule.clone();
-        s.arcs_mut()[index].duration += step;
-        s
-    }
-
-    fn update(
-        &mut self,
-        terminal: SVector<f64, N>,
+    /// The update from the evaluation `eval` of the working schedule (the
+    /// measured terminal state in it), into `state` and `outcome`.
+    fn update<const K: usize>(
+        &self,
+        eval: &Evaluation<N, K>,
+        state: &mut LearnerState<K>,
+        noise: Option<&NoiseTest>,
         outcome: &mut TrialOutcome,
     ) -> Result<(), Error> {
         let (k_r, k_n) = self.settings.gains;
-        let lin = linearize(
-            &self.eval,
-            &self.state.schedule,
+        let mut lin = linearize(
+            eval,
+            &state.schedule,
             Some((k_r, k_n)),
             &self.settings.solver,
         );
+        // An empty null space: the step can only restore feasibility. The
+        // paper's add rule keeps a zero-length interval at the end (and
+        // the working schedule its held ones): release one whose bound
+        // multiplier says lengthening it shortens tf, before giving up.
+        if lin.len() <= lin.rows {
+            if let Some(released) =
+                release_held(eval, &state.schedule, &lin, (k_r, k_n), &self.settings)
+            {
+                lin = released;
+            }
+        }
+        let collapsed = lin.len() <= lin.rows;
         let pg = (0..lin.len())
             .map(|c| lin.projected_gradient[c].abs())
             .fold(0.0, f64::max);
         outcome.step = pg;
+        let terminal = eval.terminal;
         let e = (terminal - self.xf).amax();
-        if e <= self.settings.terminal_tol && pg <= self.settings.step_tol {
-            self.state.converged = true;
-            outcome.converged = true;
-            return Ok(());
+        let (record, noise_stop) = state.noise.after(noise);
+        let step_small = pg <= self.settings.step_tol;
+        let on_target = e <= self.settings.terminal_tol || noise_stop;
+        outcome.optimality = if collapsed {
+            Optimality::Collapsed
+        } else if step_small {
+            Optimality::Stationary
+        } else {
+            Optimality::Unknown
+        };
+        let next = if on_target && (step_small || collapsed) {
+            None
+        } else {
+            Some(fixed_gain_update(
+                &state.schedule,
+                &lin,
+                k_r,
+                k_n,
+                &self.settings.solver,
+            )?)
+        };
+        // Commit: nothing above changed the state.
+        state.noise = record;
+        state.optimality = outcome.optimality;
+        match next {
+            None => {
+                state.converged = true;
+                outcome.converged = true;
+            }
+            Some(schedule) => {
+                state.schedule = schedule;
+                state.converged = false;
+                outcome.updated = true;
+            }
         }
-        self.state.schedule =
-            fixed_gain_update(&self.state.schedule, &lin, k_r, k_n, &self.settings.solver)?;
-        self.state.converged = false;
-        outcome.updated = true;
         Ok(())
+    }
+
+    /// The working schedule with interval `index` lengthened by `step`.
+    fn perturbed<const K: usize>(state: &LearnerState<K>, index: usize, step: f64) -> Schedule<K> {
+        let mut s = state.schedule.clone();
+        s.arcs_mut()[index].duration += step;
+        s
+    }
+
+    /// The evaluation of a finished perturbation round: the measured base
+    /// terminal state and the differenced columns in place of (9)–(10).
+    fn round_evaluation<const K: usize>(
+        &self,
+        state: &LearnerState<K>,
+        base: &SVector<f64, N>,
+        columns: &[SVector<f64, N>],
+    ) -> Evaluation<N, K> {
+        let mut eval = Evaluation::new();
+        eval.rows = N + R - 1;
+        eval.cols = state.schedule.len();
+        eval.terminal = *base;
+        eval.tf = state.schedule.tf();
+        for r in 0..N {
+            eval.residual[r] = base[r] - self.xf[r];
+        }
+        for j in 1..R {
+            eval.residual[N + j - 1] = state.schedule.tf_of(j) - state.schedule.tf_of(0);
+        }
+        for (i, (arc, column)) in state.schedule.arcs().iter().zip(columns).enumerate() {
+            for r in 0..N {
+                eval.jacobian[(r, i)] = column[r];
+            }
+            for j in 1..R {
+                eval.jacobian[(N + j - 1, i)] = if arc.input == j {
+                    1.0
+                } else if arc.input == 0 {
+                    -1.0
+                } else {
+                    0.0
+                };
+            }
+        }
+        eval
     }
 }
 
-impl<M, const N: usize, const R: usize, const K: usize> Learner<N, K>
-    for PaperLearner<'_, M, N, R, K>
+/// The linearisation `lin` with one held zero-length interval released,
+/// when its bound multiplier `∂L/∂d_i = ∇w_i + A_iᵀν` is negative (its
+/// growth shortens `tf` at first order) and the step at `gains` lengthens
+/// it; `None` when none qualifies.
+fn release_held<const N: usize, const K: usize>(
+    eval: &Evaluation<N, K>,
+    schedule: &Schedule<K>,
+    lin: &Linearization<K>,
+    gains: (f64, f64),
+    settings: &LearnSettings,
+) -> Option<Linearization<K>> {
+    let mut best: Option<(f64, usize)> = None;
+    for (i, arc) in schedule.arcs().iter().enumerate() {
+        if arc.duration != 0.0 || lin.free.contains(&i) {
+            continue;
+        }
+        let mut g = if arc.input == 0 { 1.0 } else { 0.0 };
+        for r in 0..eval.rows {
+            g += eval.jacobian[(r, i)] * lin.multipliers[r];
+        }
+        if g < best.map_or(0.0, |(b, _)| b) {
+            best = Some((g, i));
+        }
+    }
+    let (_, i) = best?;
+    let mut mask = [false; K];
+    for &f in lin.free.iter() {
+        mask[f] = true;
+    }
+    mask[i] = true;
+    let candidate = Linearization::new(eval, schedule, &mask, settings.solver.rank_tol);
+    let p = candidate.paper_step(gains.0, gains.1);
+    let grows = candidate
+        .free
+        .iter()
+        .position(|&f| f == i)
+        .is_some_and(|c| p[c] > 0.0);
+    grows.then_some(candidate)
+}
+
+impl<M, const N: usize, const R: usize, const K: usize> Learner<N, K> for PaperLearner<'_, M, N, R>
 where
     M: ControlAffine<f64, N, R>,
 {
-    fn next_schedule(&self) -> Schedule<K> {
-        match (&self.round, self.settings.jacobian) {
-            (Some((_, cols)), JacobianSource::Perturbation { step }) => {
-                self.perturbed(cols.len(), step).normalized()
+    fn start(&self, initial: &Schedule<K>) -> Result<LearnerState<K>, Error> {
+        LearnerState::start(initial, &self.settings, Vec::new())
+    }
+
+    fn next_schedule(&self, state: &LearnerState<K>) -> Schedule<K> {
+        match (&state.round, self.settings.jacobian) {
+            (Some(round), JacobianSource::Perturbation { step })
+                if round.columns.len() < state.schedule.len() =>
+            {
+                Self::perturbed(state, round.columns.len(), step).normalized()
             }
-            _ => self.state.schedule.normalized(),
+            _ => state.schedule.normalized(),
         }
     }
 
     fn record<const S: usize>(
-        &mut self,
+        &self,
+        state: &mut LearnerState<K>,
         measurement: &Measurement<N, S>,
     ) -> Result<TrialOutcome, Error> {
-        let ran = self.next_schedule();
+        state.check::<N, R>(&self.settings, &self.x0, &self.xf)?;
+        let ran = self.next_schedule(state);
         measurement.validate(ran.tf())?;
         let terminal = measurement.terminal();
         let (e_max, e_l1) = norms(&(terminal - self.xf));
+        let noise = noise_level::<N, R, K, S>(&Plan::new(&ran)?, measurement)
+            .map(|sigma| terminal_test(&(terminal - self.xf), &sigma));
         let mut outcome = TrialOutcome {
-            trial: self.state.trial,
+            trial: state.trial,
             tf: ran.tf(),
             intervals: ran.len(),
             terminal_error: e_max,
@@ -132,68 +243,73 @@ where
             step: 0.0,
             updated: false,
             converged: false,
+            optimality: Optimality::Unknown,
+            noise_test: noise,
         };
+        let mut next = state.clone();
         match self.settings.jacobian {
             JacobianSource::Model => {
+                let mut integrator = Integrator::new(
+                    self.settings.solver.tolerances,
+                    self.settings.solver.sensitivity,
+                )?;
+                let mut eval = Evaluation::new();
                 evaluate::<M, N, R, K>(
                     self.model,
                     &self.x0,
                     &self.xf,
-                    &self.state.schedule,
-                    &mut self.integrator,
+                    &next.schedule,
+                    &mut integrator,
                     Some(measurement),
-                    &mut self.eval,
+                    &mut eval,
                 )?;
-                self.update(terminal, &mut outcome)?;
+                self.update(&eval, &mut next, noise.as_ref(), &mut outcome)?;
             }
-            JacobianSource::Perturbation { step } => match self.round.take() {
-                None => {
-                    // The base trial of a round.
-                    self.round = Some((terminal, Vec::new()));
-                }
-                Some((base, mut cols)) => {
-                    // `cols` has fewer than `len ≤ K` entries here.
-                    let _ = cols.push((terminal - base) / step);
-                    if cols.len() < self.state.schedule.len() {
-                        self.round = Some((base, cols));
-                    } else {
-                        self.eval = Evaluation::new();
-                        let n = self.state.schedule.len();
-                        self.eval.rows = N + R - 1;
-                        self.eval.cols = n;
-                        self.eval.terminal = base;
-                        self.eval.tf = self.state.schedule.tf();
-                        for r in 0..N {
-                            self.eval.residual[r] = base[r] - self.xf[r];
-                        }
-                        for j in 1..R {
-                            self.eval.residual[N + j - 1] =
-                                self.state.schedule.tf_of(j) - self.state.schedule.tf_of(0);
-                        }
-                        for (i, arc) in self.state.schedule.arcs().iter().enumerate() {
-                            for r in 0..N {
-                                self.eval.jacobian[(r, i)] = cols[i][r];
+            JacobianSource::Perturbation { step } => {
+                let to_vec = |v: &SVector<f64, N>| {
+                    let mut out: Vec<f64, MAX_STATES> = Vec::new();
+                    for x in v.iter() {
+                        out.push(*x).map_err(|_| Error::Capacity {
+                            what: "perturbation round states",
+                            capacity: MAX_STATES,
+                        })?;
+                    }
+                    Ok::<_, Error>(out)
+                };
+                match next.round.take() {
+                    None => {
+                        // The base trial of a round.
+                        next.round = Some(PerturbationRound {
+                            base: to_vec(&terminal)?,
+                            columns: Vec::new(),
+                        });
+                    }
+                    Some(mut round) => {
+                        let base = SVector::<f64, N>::from_column_slice(&round.base);
+                        round
+                            .columns
+                            .push(to_vec(&((terminal - base) / step))?)
+                            .map_err(|_| Error::Capacity {
+                                what: "perturbation round columns",
+                                capacity: crate::registry::CAPACITY,
+                            })?;
+                        if round.columns.len() < next.schedule.len() {
+                            next.round = Some(round);
+                        } else {
+                            let mut columns: Vec<SVector<f64, N>, K> = Vec::new();
+                            for c in &round.columns {
+                                let _ = columns.push(SVector::from_column_slice(c));
+                                // one per interval ≤ K
                             }
-                            for j in 1..R {
-                                self.eval.jacobian[(N + j - 1, i)] = if arc.input == j {
-                                    1.0
-                                } else if arc.input == 0 {
-                                    -1.0
-                                } else {
-                                    0.0
-                                };
-                            }
+                            let eval = self.round_evaluation(&next, &base, &columns);
+                            self.update(&eval, &mut next, noise.as_ref(), &mut outcome)?;
                         }
-                        self.update(base, &mut outcome)?;
                     }
                 }
-            },
+            }
         }
-        self.state.trial += 1;
+        next.trial += 1;
+        *state = next;
         Ok(outcome)
-    }
-
-    fn state(&self) -> &LearnerState<K> {
-        &self.state
     }
 }

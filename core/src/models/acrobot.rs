@@ -40,6 +40,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::learn::Identifiable;
 use crate::model::{ControlAffine, Parameters};
+use crate::registry::{Family, Parameter};
 use crate::schedule::{Arc, Level, Schedule};
 use crate::{Error, Real};
 
@@ -477,6 +478,70 @@ pub fn x0<T: Real>() -> SVector<T, 4> {
 /// The task's target state: straight up at rest, `[π, 0, 0, 0]`.
 pub fn xf<T: Real>() -> SVector<T, 4> {
     SVector::<T, 4>::new(T::pi(), T::zero(), T::zero(), T::zero())
+}
+
+impl Family<4, 1, 5> for Acrobot<f64> {
+    const NAME: &'static str = "acrobot";
+    const SUMMARY: &'static str =
+        "the paper's case study: double pendulum, torque at joint 2, swing-up from down to up";
+    const STATES: &'static [&'static str] = &["θ1 (rad)", "θ2 (rad)", "θ̇1 (rad/s)", "θ̇2 (rad/s)"];
+    const PARAMETERS: &'static [Parameter] = &[
+        Parameter::positive("m1", "kg", "mass of link 1", 1.0).within(0.0, MAX_PARAMETER),
+        Parameter::positive("m2", "kg", "mass of link 2", 1.0).within(0.0, MAX_PARAMETER),
+        Parameter::positive("l1", "m", "length of link 1", 1.0).within(0.0, MAX_PARAMETER),
+        Parameter::positive("l2", "m", "length of link 2 (not in the dynamics)", 1.0)
+            .within(0.0, MAX_PARAMETER),
+        Parameter::positive("lc1", "m", "joint 1 to link 1's centre of mass", 0.5)
+            .within(0.0, MAX_PARAMETER),
+        Parameter::positive("lc2", "m", "joint 2 to link 2's centre of mass", 0.0)
+            .within(0.0, MAX_PARAMETER),
+        Parameter::positive(
+            "i1",
+            "kg m²",
+            "inertia of link 1 about its centre of mass",
+            1.0 / 6.0,
+        )
+        .within(0.0, MAX_PARAMETER),
+        Parameter::positive(
+            "i2",
+            "kg m²",
+            "inertia of link 2 about its centre of mass",
+            0.5,
+        )
+        .within(0.0, MAX_PARAMETER),
+        Parameter::positive("g", "m/s²", "gravitational acceleration", 9.81)
+            .within(0.0, MAX_PARAMETER),
+        Parameter::bound("u_max", "N m", "torque bound |u| ≤ u_max", 3.0)
+            .within(f64::MIN_POSITIVE, MAX_PARAMETER),
+    ];
+    /// The paper's actual plant: both masses 40 % heavier.
+    const PLANT_MISMATCH: &'static [(&'static str, f64)] = &[("m1", 1.4), ("m2", 1.4)];
+
+    fn build(values: &[f64]) -> Result<Self, Error> {
+        let p = AcrobotParams::nominal().with_all(
+            &AcrobotParams::NAMES
+                .iter()
+                .zip(values)
+                .map(|(n, v)| (*n, *v))
+                .collect::<heapless::Vec<_, 10>>(),
+        )?;
+        Self::new(p)
+    }
+
+    fn task(_values: &[f64]) -> (SVector<f64, 4>, SVector<f64, 4>) {
+        (x0(), xf())
+    }
+
+    /// The paper's guess at `u_max = 3` ([`paper_initial_guess`]), and
+    /// [`swing_up_guess`] with [`swing_up_swings`] at other torques.
+    fn guess<const K: usize>(values: &[f64]) -> Result<Schedule<K>, Error> {
+        let u_max = values[9];
+        if u_max == 3.0 {
+            Schedule::from_signed(&paper_initial_guess())
+        } else {
+            swing_up_guess(u_max, swing_up_swings(u_max))
+        }
+    }
 }
 
 /// The paper's guess generalised to other torques:

@@ -1,6 +1,9 @@
-//! The double integrator `ẋ1 = x2`, `ẋ2 = u`, `|u| ≤ u_max`: eq. (1) with
-//! `f(x) = [x2, 0]`, `g = [0, 1]`, and a closed-form minimum-time solution
-//! to check the solver against.
+//! The double integrator `ẋ1 = x2`, `ẋ2 = b u`, `|u| ≤ u_max`: eq. (1) with
+//! `f(x) = [x2, 0]`, `g = [0, b]`, and a closed-form minimum-time solution
+//! to check the solver against. The input gain `b` (nominal 1) is the
+//! physical parameter in which a plant differs from its model (a weaker
+//! actuator); the closed form below is for `b = 1` (with `b ≠ 1` it holds
+//! with `U = b u_max`).
 //!
 //! # Minimum time to the origin
 //!
@@ -22,13 +25,17 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::learn::Identifiable;
 use crate::model::ControlAffine;
+use crate::registry::{Family, Parameter};
+use crate::schedule::Schedule;
 use crate::{Error, Real};
 
-/// The double integrator `ẋ1 = x2`, `ẋ2 = u`, `|u| ≤ u_max`.
+/// The double integrator `ẋ1 = x2`, `ẋ2 = b u`, `|u| ≤ u_max`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DoubleIntegrator<T: Real> {
     u_max: T,
+    b: T,
 }
 
 impl<T: Real> DoubleIntegrator<T> {
@@ -47,12 +54,28 @@ impl<T: Real> DoubleIntegrator<T> {
                 reason: "must be positive",
             });
         }
-        Ok(Self { u_max })
+        Ok(Self { u_max, b: T::one() })
+    }
+
+    /// The same model with input gain `b` (finite, positive).
+    pub fn with_gain(self, b: T) -> Result<Self, Error> {
+        if !(b.is_finite() && b > T::zero()) {
+            return Err(Error::InvalidParameter {
+                name: "b",
+                reason: "must be positive and finite",
+            });
+        }
+        Ok(Self { b, ..self })
     }
 
     /// The input bound `u_max`.
     pub fn u_max(&self) -> T {
         self.u_max
+    }
+
+    /// The input gain `b`.
+    pub fn gain(&self) -> T {
+        self.b
     }
 }
 
@@ -62,7 +85,7 @@ impl<T: Real> ControlAffine<T, 2, 1> for DoubleIntegrator<T> {
     }
 
     fn input_matrix(&self, _x: &SVector<T, 2>) -> Result<SMatrix<T, 2, 1>, Error> {
-        Ok(SMatrix::<T, 2, 1>::new(T::zero(), T::one()))
+        Ok(SMatrix::<T, 2, 1>::new(T::zero(), self.b))
     }
 
     fn jacobian(&self, _x: &SVector<T, 2>, _u: &SVector<T, 1>) -> Result<SMatrix<T, 2, 2>, Error> {
@@ -82,7 +105,70 @@ impl<T: Real> ControlAffine<T, 2, 1> for DoubleIntegrator<T> {
     }
 
     fn dynamics(&self, x: &SVector<T, 2>, u: &SVector<T, 1>) -> Result<SVector<T, 2>, Error> {
-        Ok(SVector::<T, 2>::new(x[1], u[0]))
+        Ok(SVector::<T, 2>::new(x[1], self.b * u[0]))
+    }
+}
+
+impl Identifiable<2, 1, 1> for DoubleIntegrator<f64> {
+    fn parameters(&self) -> [f64; 1] {
+        [self.b]
+    }
+
+    fn with_parameters(&self, theta: &[f64; 1]) -> Result<Self, Error> {
+        self.with_gain(theta[0])
+    }
+
+    /// `∂f/∂b = [0, u]`.
+    fn parameter_sensitivity(
+        &self,
+        x: &SVector<f64, 2>,
+        u: &SVector<f64, 1>,
+    ) -> Option<Result<(SVector<f64, 2>, SMatrix<f64, 2, 2>, SMatrix<f64, 2, 1>), Error>> {
+        Some(Ok((
+            SVector::<f64, 2>::new(x[1], self.b * u[0]),
+            SMatrix::<f64, 2, 2>::new(0.0, 1.0, 0.0, 0.0),
+            SMatrix::<f64, 2, 1>::new(0.0, u[0]),
+        )))
+    }
+}
+
+impl Family<2, 1, 1> for DoubleIntegrator<f64> {
+    const NAME: &'static str = "double-integrator";
+    const SUMMARY: &'static str =
+        "ẍ = b u, |u| ≤ u_max, from x0 to rest at the origin (closed-form minimum time)";
+    const STATES: &'static [&'static str] = &["x1 (m)", "x2 (m/s)"];
+    const PARAMETERS: &'static [Parameter] = &[
+        Parameter::positive("b", "m/s² per unit u", "input gain", 1.0),
+        Parameter::bound("u_max", "1", "input bound |u| ≤ u_max", 1.0),
+        Parameter::task("x0_1", "m", "initial position", 1.0),
+        Parameter::task("x0_2", "m/s", "initial velocity", 0.0),
+    ];
+    /// An actuator 20 % weaker than the model's.
+    const PLANT_MISMATCH: &'static [(&'static str, f64)] = &[("b", 0.8)];
+
+    fn build(values: &[f64]) -> Result<Self, Error> {
+        Self::new(values[1])?.with_gain(values[0])
+    }
+
+    fn task(values: &[f64]) -> (SVector<f64, 2>, SVector<f64, 2>) {
+        (
+            SVector::<f64, 2>::new(values[2], values[3]),
+            SVector::zeros(),
+        )
+    }
+
+    /// The closed-form optimum of the model itself (`U = b u_max`).
+    fn guess<const K: usize>(values: &[f64]) -> Result<Schedule<K>, Error> {
+        let (tf, t1, sign) =
+            double_integrator_min_time([values[2], values[3]], values[0] * values[1]);
+        if tf.is_nan() || tf <= 0.0 {
+            return Schedule::from_signed(&[1e-3]);
+        }
+        if tf - t1 > 0.0 {
+            Schedule::from_signed(&[sign * t1, -sign * (tf - t1)])
+        } else {
+            Schedule::from_signed(&[sign * t1])
+        }
     }
 }
 

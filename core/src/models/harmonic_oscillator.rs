@@ -1,6 +1,8 @@
-//! The harmonic oscillator `ẋ1 = x2`, `ẋ2 = −x1 + u`, `|u| ≤ u_max`: eq. (1)
-//! with `f(x) = [x2, −x1]`, `g = [0, 1]`, and a closed-form minimum-time
-//! solution to check the solver against.
+//! The harmonic oscillator `ẋ1 = x2`, `ẋ2 = −k x1 + u`, `|u| ≤ u_max`:
+//! eq. (1) with `f(x) = [x2, −k x1]`, `g = [0, 1]`, and a closed-form
+//! minimum-time solution to check the solver against (for `k = 1`). The
+//! stiffness `k` (nominal 1) is the physical parameter in which a plant
+//! differs from its model.
 //!
 //! # Minimum time from `(a, 0)` to the origin (`u_max = 1`)
 //!
@@ -23,13 +25,17 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::learn::Identifiable;
 use crate::model::ControlAffine;
+use crate::registry::{Family, Parameter};
+use crate::schedule::Schedule;
 use crate::{Error, Real};
 
-/// The harmonic oscillator `ẋ1 = x2`, `ẋ2 = −x1 + u`, `|u| ≤ u_max`.
+/// The harmonic oscillator `ẋ1 = x2`, `ẋ2 = −k x1 + u`, `|u| ≤ u_max`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HarmonicOscillator<T: Real> {
     u_max: T,
+    k: T,
 }
 
 impl<T: Real> HarmonicOscillator<T> {
@@ -49,18 +55,34 @@ impl<T: Real> HarmonicOscillator<T> {
                 reason: "must be positive",
             });
         }
-        Ok(Self { u_max })
+        Ok(Self { u_max, k: T::one() })
+    }
+
+    /// The same model with stiffness `k` (finite, positive).
+    pub fn with_stiffness(self, k: T) -> Result<Self, Error> {
+        if !(k.is_finite() && k > T::zero()) {
+            return Err(Error::InvalidParameter {
+                name: "k",
+                reason: "must be positive and finite",
+            });
+        }
+        Ok(Self { k, ..self })
     }
 
     /// The input bound `u_max`.
     pub fn u_max(&self) -> T {
         self.u_max
     }
+
+    /// The stiffness `k`.
+    pub fn stiffness(&self) -> T {
+        self.k
+    }
 }
 
 impl<T: Real> ControlAffine<T, 2, 1> for HarmonicOscillator<T> {
     fn drift(&self, x: &SVector<T, 2>) -> Result<SVector<T, 2>, Error> {
-        Ok(SVector::<T, 2>::new(x[1], -x[0]))
+        Ok(SVector::<T, 2>::new(x[1], -(self.k * x[0])))
     }
 
     fn input_matrix(&self, _x: &SVector<T, 2>) -> Result<SMatrix<T, 2, 1>, Error> {
@@ -71,7 +93,7 @@ impl<T: Real> ControlAffine<T, 2, 1> for HarmonicOscillator<T> {
         Ok(SMatrix::<T, 2, 2>::new(
             T::zero(),
             T::one(),
-            -T::one(),
+            -self.k,
             T::zero(),
         ))
     }
@@ -84,7 +106,80 @@ impl<T: Real> ControlAffine<T, 2, 1> for HarmonicOscillator<T> {
     }
 
     fn dynamics(&self, x: &SVector<T, 2>, u: &SVector<T, 1>) -> Result<SVector<T, 2>, Error> {
-        Ok(SVector::<T, 2>::new(x[1], -x[0] + u[0]))
+        Ok(SVector::<T, 2>::new(x[1], -(self.k * x[0]) + u[0]))
+    }
+}
+
+impl Identifiable<2, 1, 1> for HarmonicOscillator<f64> {
+    fn parameters(&self) -> [f64; 1] {
+        [self.k]
+    }
+
+    fn with_parameters(&self, theta: &[f64; 1]) -> Result<Self, Error> {
+        self.with_stiffness(theta[0])
+    }
+
+    /// `∂f/∂k = [0, −x1]`.
+    fn parameter_sensitivity(
+        &self,
+        x: &SVector<f64, 2>,
+        u: &SVector<f64, 1>,
+    ) -> Option<Result<(SVector<f64, 2>, SMatrix<f64, 2, 2>, SMatrix<f64, 2, 1>), Error>> {
+        Some(Ok((
+            SVector::<f64, 2>::new(x[1], -(self.k * x[0]) + u[0]),
+            SMatrix::<f64, 2, 2>::new(0.0, 1.0, -self.k, 0.0),
+            SMatrix::<f64, 2, 1>::new(0.0, -x[0]),
+        )))
+    }
+}
+
+impl Family<2, 1, 1> for HarmonicOscillator<f64> {
+    const NAME: &'static str = "harmonic-oscillator";
+    const SUMMARY: &'static str =
+        "ẍ = −k x + u, |u| ≤ u_max, from x0 to rest at the origin (closed form for k = 1)";
+    const STATES: &'static [&'static str] = &["x1 (m)", "x2 (m/s)"];
+    const PARAMETERS: &'static [Parameter] = &[
+        Parameter::positive("k", "1/s²", "stiffness (per unit mass)", 1.0),
+        Parameter::bound("u_max", "m/s²", "input bound |u| ≤ u_max", 1.0),
+        Parameter::task("x0_1", "m", "initial position", 1.0),
+        Parameter::task("x0_2", "m/s", "initial velocity", 0.0),
+    ];
+    /// A spring 20 % stiffer than the model's.
+    const PLANT_MISMATCH: &'static [(&'static str, f64)] = &[("k", 1.2)];
+
+    fn build(values: &[f64]) -> Result<Self, Error> {
+        Self::new(values[1])?.with_stiffness(values[0])
+    }
+
+    fn task(values: &[f64]) -> (SVector<f64, 2>, SVector<f64, 2>) {
+        (
+            SVector::<f64, 2>::new(values[2], values[3]),
+            SVector::zeros(),
+        )
+    }
+
+    /// Half-period arcs of alternating sign, `u = −sgn(x1)` first, as many
+    /// as the start's distance in units of `2 u_max` asks (at least two).
+    fn guess<const K: usize>(values: &[f64]) -> Result<Schedule<K>, Error> {
+        let (k, u_max) = (values[0], values[1]);
+        let half = core::f64::consts::PI / libm::sqrt(k);
+        let amplitude = libm::sqrt(values[2] * values[2] + values[3] * values[3] / k);
+        let arcs = (2 + libm::ceil(amplitude * k / (2.0 * u_max)) as usize).min(K);
+        let mut schedule = Schedule::new(1);
+        let mut level = if values[2] > 0.0 {
+            crate::Level::Lower
+        } else {
+            crate::Level::Upper
+        };
+        for _ in 0..arcs {
+            schedule.push(crate::schedule::Arc {
+                input: 0,
+                level,
+                duration: 0.5 * half,
+            })?;
+            level = level.opposite();
+        }
+        Ok(schedule)
     }
 }
 

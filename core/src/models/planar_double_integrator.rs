@@ -3,18 +3,22 @@
 //! `tf`): two double integrators side by side,
 //!
 //! ```text
-//! ṗ1 = v1,  v̇1 = u1,  ṗ2 = v2,  v̇2 = u2,   |u1| ≤ b1,  |u2| ≤ b2,
+//! ṗ1 = v1,  v̇1 = k1 u1,  ṗ2 = v2,  v̇2 = k2 u2,   |u1| ≤ b1,  |u2| ≤ b2,
 //! ```
 //!
 //! with `x = [p1, v1, p2, v2]`, eq. (1) with `f(x) = [v1, 0, v2, 0]`,
-//! `g1 = e2`, `g2 = e4`. Each axis alone is a
+//! `g1 = k1 e2`, `g2 = k2 e4`. The input gains `k1`, `k2` (nominal 1) are
+//! the physical parameters in which a plant differs from its model. Each axis alone is a
 //! [`DoubleIntegrator`](super::DoubleIntegrator), so the minimum time from
 //! `x0` is the larger of the two axes' minimum times; the faster axis then
 //! has a family of optimal schedules (it must be slowed to the common `tf`).
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::learn::Identifiable;
 use crate::model::ControlAffine;
+use crate::registry::{Family, Parameter};
+use crate::schedule::Schedule;
 use crate::{Error, Real};
 
 /// Two decoupled double integrators with bounds `|u1| ≤ b1`, `|u2| ≤ b2`.
@@ -22,6 +26,8 @@ use crate::{Error, Real};
 pub struct PlanarDoubleIntegrator<T: Real> {
     b1: T,
     b2: T,
+    k1: T,
+    k2: T,
 }
 
 fn check_bound<T: Real>(name: &'static str, b: T) -> Result<(), Error> {
@@ -46,7 +52,19 @@ impl<T: Real> PlanarDoubleIntegrator<T> {
     pub fn new(b1: T, b2: T) -> Result<Self, Error> {
         check_bound("b1", b1)?;
         check_bound("b2", b2)?;
-        Ok(Self { b1, b2 })
+        Ok(Self {
+            b1,
+            b2,
+            k1: T::one(),
+            k2: T::one(),
+        })
+    }
+
+    /// The same model with input gains `k1`, `k2` (finite, positive).
+    pub fn with_gains(self, k1: T, k2: T) -> Result<Self, Error> {
+        check_bound("k1", k1)?;
+        check_bound("k2", k2)?;
+        Ok(Self { k1, k2, ..self })
     }
 
     /// The input bounds `(b1, b2)`.
@@ -61,12 +79,12 @@ impl<T: Real> ControlAffine<T, 4, 2> for PlanarDoubleIntegrator<T> {
     }
 
     fn input_matrix(&self, _x: &SVector<T, 4>) -> Result<SMatrix<T, 4, 2>, Error> {
-        let (o, l) = (T::zero(), T::one());
+        let (o, k1, k2) = (T::zero(), self.k1, self.k2);
         Ok(SMatrix::<T, 4, 2>::new(
             o, o, //
-            l, o, //
+            k1, o, //
             o, o, //
-            o, l,
+            o, k2,
         ))
     }
 
@@ -88,7 +106,88 @@ impl<T: Real> ControlAffine<T, 4, 2> for PlanarDoubleIntegrator<T> {
     }
 
     fn dynamics(&self, x: &SVector<T, 4>, u: &SVector<T, 2>) -> Result<SVector<T, 4>, Error> {
-        Ok(SVector::<T, 4>::new(x[1], u[0], x[3], u[1]))
+        Ok(SVector::<T, 4>::new(
+            x[1],
+            self.k1 * u[0],
+            x[3],
+            self.k2 * u[1],
+        ))
+    }
+}
+
+impl Identifiable<4, 2, 2> for PlanarDoubleIntegrator<f64> {
+    fn parameters(&self) -> [f64; 2] {
+        [self.k1, self.k2]
+    }
+
+    fn with_parameters(&self, theta: &[f64; 2]) -> Result<Self, Error> {
+        self.with_gains(theta[0], theta[1])
+    }
+
+    /// `∂f/∂k1 = u1 e2`, `∂f/∂k2 = u2 e4`.
+    fn parameter_sensitivity(
+        &self,
+        x: &SVector<f64, 4>,
+        u: &SVector<f64, 2>,
+    ) -> Option<Result<(SVector<f64, 4>, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 2>), Error>> {
+        let mut jp = SMatrix::<f64, 4, 2>::zeros();
+        jp[(1, 0)] = u[0];
+        jp[(3, 1)] = u[1];
+        Some(self.dynamics_and_jacobian(x, u).map(|(f, jx)| (f, jx, jp)))
+    }
+}
+
+impl Family<4, 2, 2> for PlanarDoubleIntegrator<f64> {
+    const NAME: &'static str = "planar-double-integrator";
+    const SUMMARY: &'static str =
+        "two double integrators v̇j = kj uj, |uj| ≤ bj, to rest at the origin at one tf (two inputs)";
+    const STATES: &'static [&'static str] = &["p1 (m)", "v1 (m/s)", "p2 (m)", "v2 (m/s)"];
+    const PARAMETERS: &'static [Parameter] = &[
+        Parameter::positive("k1", "m/s² per unit u", "input gain of axis 1", 1.0),
+        Parameter::positive("k2", "m/s² per unit u", "input gain of axis 2", 1.0),
+        Parameter::bound("b1", "1", "input bound |u1| ≤ b1", 1.0),
+        Parameter::bound("b2", "1", "input bound |u2| ≤ b2", 1.0),
+        Parameter::task("p1", "m", "initial position of axis 1", 1.0),
+        Parameter::task("p2", "m", "initial position of axis 2", 1.0),
+        Parameter::task("v1", "m/s", "initial velocity of axis 1", 0.0),
+        Parameter::task("v2", "m/s", "initial velocity of axis 2", 0.0),
+    ];
+    /// Both actuators 20 % weaker than the model's. (With one axis
+    /// changed, the faster one has a family of optima, slowed by a third
+    /// arc; from the model's guess the search then stalls, in learning as
+    /// in a cold solve on the plant: see the README's cold-start suite.)
+    const PLANT_MISMATCH: &'static [(&'static str, f64)] = &[("k1", 0.8), ("k2", 0.8)];
+
+    fn build(values: &[f64]) -> Result<Self, Error> {
+        Self::new(values[2], values[3])?.with_gains(values[0], values[1])
+    }
+
+    fn task(values: &[f64]) -> (SVector<f64, 4>, SVector<f64, 4>) {
+        (
+            SVector::<f64, 4>::new(values[4], values[6], values[5], values[7]),
+            SVector::zeros(),
+        )
+    }
+
+    /// Each axis's own closed-form optimum (`U = kj bj`); the solver
+    /// slows the faster one to the common `tf`.
+    fn guess<const K: usize>(values: &[f64]) -> Result<Schedule<K>, Error> {
+        let axis = |p: f64, v: f64, u: f64| {
+            let (tf, t1, sign) = super::double_integrator_min_time([p, v], u);
+            let mut arcs: heapless::Vec<f64, 2> = heapless::Vec::new();
+            if tf > 0.0 {
+                let _ = arcs.push(sign * t1);
+                if tf - t1 > 0.0 {
+                    let _ = arcs.push(-sign * (tf - t1));
+                }
+            } else {
+                let _ = arcs.push(1e-3);
+            }
+            arcs
+        };
+        let a = axis(values[4], values[6], values[0] * values[2]);
+        let b = axis(values[5], values[7], values[1] * values[3]);
+        Schedule::from_signed_inputs(&[&a, &b])
     }
 }
 

@@ -1,0 +1,220 @@
+//! The noise-aware stop: with measurement noise the terminal error never
+//! falls below a fixed tolerance, so a learner stops instead when its
+//! update is statistically indistinguishable from the noise.
+//!
+//! Both learners' updates are driven by the measured terminal error
+//! `e = x_m(tf) − xf` (the paper's `−k_r A⁺ e`, the exact learner's bias
+//! shift). When `e` is consistent with zero under the measurement noise,
+//! what remains of the update is the noise itself (and, for the paper
+//! learner, its deterministic null-space term, which must still be below
+//! tolerance).
+//!
+//! - **Noise level**, model-free, from the trial's own samples: inside a
+//!   constant-input stretch with uniform spacing, the fourth difference
+//!   `d⁴_k = x_{k−2} − 4x_{k−1} + 6x_k − 4x_{k+1} + x_{k+2}` of white noise
+//!   of variance `σ²` has variance `70 σ²`, and that of a smooth trajectory
+//!   is `O(h⁴)`. The sixth difference of white noise has variance
+//!   `924 σ²` (ratio 13.2); of a smooth trajectory it is `O(h²)` times the
+//!   fourth. The samples are noise-dominated when the ratio of the mean
+//!   squares is above [`NOISE_RATIO`]; then `σ̂_i² = mean((d⁴_i)²)/70` per
+//!   state component. Otherwise there is no noise to speak of, and the
+//!   learners keep their fixed tolerances.
+//! - **Test**: `χ² = Σ_i (e_i/σ̂_i)²` against the 99 % quantile of the
+//!   χ² distribution with `N` degrees of freedom (Wilson–Hilferty),
+//!   passed on [`NOISE_TRIALS`] consecutive trials.
+
+use nalgebra::SVector;
+
+use super::measurement::Measurement;
+use crate::trajectory::Plan;
+use crate::Error;
+
+/// The samples are noise-dominated when `mean(d⁶²)/mean(d⁴²)` is above
+/// this (white noise: 924/70 = 13.2; a smooth trajectory: ≪ 1).
+pub const NOISE_RATIO: f64 = 6.0;
+/// Consecutive trials the χ² test must pass before the learner stops.
+pub const NOISE_TRIALS: usize = 3;
+/// The test's level: the quantile's standard normal deviate (99 %).
+const Z_99: f64 = 2.326_347_874_040_841;
+/// A noise level below this is rounding, not measurement noise.
+pub const NOISE_FLOOR: f64 = 1e-11;
+/// Fewer difference windows than this give no estimate.
+const MIN_WINDOWS: usize = 20;
+
+/// The test made on one trial.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct NoiseTest {
+    /// Largest estimated noise standard deviation over the state components.
+    pub sigma: f64,
+    /// `Σ_i (e_i/σ̂_i)²`.
+    pub chi2: f64,
+    /// The 99 % quantile of χ² with `dof` degrees of freedom.
+    pub threshold: f64,
+    /// Degrees of freedom (the number of states).
+    pub dof: usize,
+    /// `chi2 ≤ threshold`.
+    pub passed: bool,
+}
+
+/// What the stop remembers between trials.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct NoiseRecord {
+    /// Consecutive trials that passed the test, up to the last one.
+    pub passed_in_a_row: usize,
+}
+
+impl NoiseRecord {
+    /// Checks a saved record.
+    pub fn check(&self) -> Result<(), Error> {
+        if self.passed_in_a_row > 1 << 30 {
+            return Err(Error::InvalidSchedule {
+                reason: "saved noise record is implausible",
+            });
+        }
+        Ok(())
+    }
+
+    /// The record after a trial with this test, and whether the learner
+    /// may stop on the noise (the test passed on [`NOISE_TRIALS`] trials in
+    /// a row).
+    pub fn after(&self, test: Option<&NoiseTest>) -> (Self, bool) {
+        let passed_in_a_row = match test {
+            Some(t) if t.passed => self.passed_in_a_row + 1,
+            _ => 0,
+        };
+        (Self { passed_in_a_row }, passed_in_a_row >= NOISE_TRIALS)
+    }
+}
+
+/// The 99 % quantile of χ² with `dof` degrees of freedom, by the
+/// Wilson–Hilferty cube approximation (relative error below 1 % from 2
+/// degrees of freedom on).
+pub fn chi2_quantile_99(dof: usize) -> f64 {
+    let k = dof.max(1) as f64;
+    let a = 2.0 / (9.0 * k);
+    let c = 1.0 - a + Z_99 * libm::sqrt(a);
+    k * c * c * c
+}
+
+/// The per-component noise standard deviation of a measurement, `None`
+/// when the samples are not noise-dominated (see the module doc).
+pub fn noise_level<const N: usize, const R: usize, const K: usize, const S: usize>(
+    plan: &Plan<R, K>,
+    measurement: &Measurement<N, S>,
+) -> Option<SVector<f64, N>> {
+    let times = measurement.times();
+    let states = measurement.states();
+    let mut sum4 = SVector::<f64, N>::zeros();
+    let mut sum6 = SVector::<f64, N>::zeros();
+    let mut windows = 0usize;
+    for k in 3..times.len().saturating_sub(3) {
+        let (t0, t1) = (times[k - 3], times[k + 3]);
+        let h = times[k] - times[k - 1];
+        let uniform = (1..7).all(|j| {
+            let hj = times[k + j - 3] - times[k + j - 4];
+            (hj - h).abs() <= 1e-9 * h
+        });
+        // Inside one segment: no switch inside the window.
+        let inside = plan
+            .segments
+            .iter()
+            .any(|s| t0 >= s.start - 1e-12 && t1 <= s.start + s.duration + 1e-12);
+        if !(uniform && inside) {
+            continue;
+        }
+        let x = |j: usize| states[k + j - 3];
+        let d4 = x(1) - x(2) * 4.0 + x(3) * 6.0 - x(4) * 4.0 + x(5);
+        let d6 = x(0) - x(1) * 6.0 + x(2) * 15.0 - x(3) * 20.0 + x(4) * 15.0 - x(5) * 6.0 + x(6);
+        sum4 += d4.component_mul(&d4);
+        sum6 += d6.component_mul(&d6);
+        windows += 1;
+    }
+    if windows < MIN_WINDOWS || sum4.iter().all(|v| *v == 0.0) {
+        return None;
+    }
+    let (s4, s6) = (sum4.sum(), sum6.sum());
+    if s6.partial_cmp(&(NOISE_RATIO * s4)) != Some(core::cmp::Ordering::Greater) {
+        return None;
+    }
+    let sigma = sum4.map(|v| libm::sqrt(v / (70.0 * windows as f64)));
+    // Rounding is white too: below this floor the samples are exact for
+    // every tolerance a learner uses.
+    (sigma.max() > NOISE_FLOOR).then_some(sigma)
+}
+
+/// The χ² test of the terminal error `e` against the noise level `sigma`
+/// (components with zero noise are left out).
+pub fn terminal_test<const N: usize>(e: &SVector<f64, N>, sigma: &SVector<f64, N>) -> NoiseTest {
+    let mut chi2 = 0.0;
+    let mut dof = 0;
+    for i in 0..N {
+        if sigma[i] > 0.0 {
+            let z = e[i] / sigma[i];
+            chi2 += z * z;
+            dof += 1;
+        }
+    }
+    let threshold = chi2_quantile_99(dof);
+    NoiseTest {
+        sigma: sigma.max(),
+        chi2,
+        threshold,
+        dof,
+        passed: dof > 0 && chi2 <= threshold,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::plant::SplitMix64;
+    use crate::schedule::Schedule;
+    use crate::trajectory::Plan;
+
+    fn sampled(noise: f64, seed: u64) -> (Plan<1, 4>, Measurement<2, 1024>) {
+        let schedule = Schedule::<4>::from_signed(&[2.0, -3.0]).unwrap();
+        let plan = Plan::new(&schedule).unwrap();
+        let mut rng = SplitMix64::new(seed);
+        let mut m = Measurement::new();
+        for k in 0..=500 {
+            let t = k as f64 * 0.01;
+            let x = nalgebra::Vector2::new(libm::sin(t), libm::cos(2.0 * t));
+            let n = nalgebra::Vector2::new(rng.next_gaussian(), rng.next_gaussian()) * noise;
+            m.push(t, &(x + n)).unwrap();
+        }
+        (plan, m)
+    }
+
+    #[test]
+    fn the_noise_level_is_recovered_and_a_smooth_trajectory_has_none() {
+        assert_eq!(noise_level(&sampled(0.0, 1).0, &sampled(0.0, 1).1), None);
+        for sigma in [1e-6, 1e-4, 1e-2] {
+            let (plan, m) = sampled(sigma, 7);
+            let s = noise_level(&plan, &m).expect("noise-dominated");
+            for i in 0..2 {
+                assert!((s[i] / sigma - 1.0).abs() < 0.15, "{} vs {sigma}", s[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn the_chi2_quantile_matches_tables_and_the_stop_needs_consecutive_passes() {
+        // Tabulated 99 % points: 2 → 9.210, 4 → 13.277, 8 → 20.090.
+        for (dof, q) in [(2, 9.210), (4, 13.277), (8, 20.090)] {
+            assert!((chi2_quantile_99(dof) / q - 1.0).abs() < 0.01, "{dof}");
+        }
+        let sigma = nalgebra::Vector2::new(1e-3, 1e-3);
+        let pass = terminal_test(&nalgebra::Vector2::new(1e-3, -1e-3), &sigma);
+        let fail = terminal_test(&nalgebra::Vector2::new(1e-2, 0.0), &sigma);
+        assert!(pass.passed && !fail.passed);
+        let mut record = NoiseRecord::default();
+        let mut stops = [false; 5];
+        for (i, t) in [&pass, &pass, &fail, &pass, &pass].iter().enumerate() {
+            let (next, stop) = record.after(Some(t));
+            record = next;
+            stops[i] = stop;
+        }
+        assert_eq!(stops, [false; 5]);
+        assert!(record.after(Some(&pass)).1);
+    }
+}

@@ -1,0 +1,202 @@
+//! Every registered model, through the dimension-erased interface only:
+//! its table is consistent, its default guess reaches a verified optimum,
+//! and on its default experiment (the model nominal, the plant with the
+//! documented mismatch) the exact learner reaches the plant's own optimum
+//! (the verified solve on the plant's values, an independent reference)
+//! within 0.05 % in at most 10 trials, while the paper learner reaches the
+//! target or reports that its schedule collapsed.
+
+use mintime_core::learn::{LearnSettings, Optimality};
+use mintime_core::registry::{AnyModel, LearnerKind, Role, CAPACITY, MODELS, SAMPLES};
+use mintime_core::schedule::Schedule;
+use mintime_core::solver::{Settings, Status};
+
+struct Run {
+    trials: usize,
+    converged: bool,
+    tf: f64,
+    terminal_error: f64,
+    optimality: Optimality,
+}
+
+/// Learns on the simulated plant (period 0.01 s, no noise).
+fn learn(model: &dyn AnyModel, learner: LearnerKind, limit: usize) -> Run {
+    let values = model.values_with(&[]).unwrap();
+    let plant = model.plant_values().unwrap();
+    let (x0, xf) = model.task(&values).unwrap();
+    let settings = LearnSettings::default();
+    let guess = model.guess(&values).unwrap();
+    let boundary = (x0.as_slice(), xf.as_slice());
+    let mut state = model
+        .learn_start(learner, &values, boundary, &guess, &settings)
+        .unwrap();
+    let mut times = vec![0.0; SAMPLES];
+    let mut states = vec![0.0; SAMPLES * x0.len()];
+    let mut last = None;
+    for trial in 0..limit {
+        let schedule = model
+            .learn_next(learner, &values, boundary, &settings, &state)
+            .unwrap();
+        let n = model
+            .simulate(
+                &plant,
+                &x0,
+                &schedule,
+                (0.01, 0.0, 1),
+                trial,
+                &mut times,
+                &mut states,
+            )
+            .unwrap();
+        let outcome = model
+            .learn_record(
+                learner,
+                &values,
+                boundary,
+                &settings,
+                &mut state,
+                &times[..n],
+                &states[..n * x0.len()],
+            )
+            .unwrap();
+        last = Some(outcome);
+        if outcome.converged {
+            break;
+        }
+    }
+    let last = last.unwrap();
+    Run {
+        trials: state.trial,
+        converged: state.converged,
+        tf: state.schedule.normalized().tf(),
+        terminal_error: last.terminal_error,
+        optimality: last.optimality,
+    }
+}
+
+/// The plant's own optimum from the model's default guess.
+fn true_tf(model: &dyn AnyModel) -> f64 {
+    let plant = model.plant_values().unwrap();
+    let (x0, xf) = model.task(&plant).unwrap();
+    let solved = model
+        .solve_verified(
+            &plant,
+            &x0,
+            &xf,
+            &model.guess(&plant).unwrap(),
+            &Settings::default(),
+        )
+        .unwrap();
+    assert!(
+        solved.verified,
+        "{}: the plant's optimum is not verified",
+        model.name()
+    );
+    solved.schedule.tf()
+}
+
+#[test]
+fn every_table_is_consistent_and_every_guess_reaches_a_verified_optimum() {
+    for model in MODELS {
+        let table = model.parameters();
+        assert_eq!(
+            model.states().len(),
+            model
+                .task(&model.values_with(&[]).unwrap())
+                .unwrap()
+                .0
+                .len()
+        );
+        for (i, p) in table.iter().enumerate() {
+            assert!(
+                !p.unit.is_empty() && !p.description.is_empty(),
+                "{}",
+                p.name
+            );
+            assert!(p.lower <= p.nominal && p.nominal <= p.upper, "{}", p.name);
+            assert!(
+                table[..i].iter().all(|q| q.name != p.name),
+                "{} twice",
+                p.name
+            );
+        }
+        for (name, _) in model.plant_mismatch() {
+            let p = table.iter().find(|p| p.name == *name).unwrap();
+            assert_eq!(
+                p.role,
+                Role::Physical,
+                "{}: mismatch in {name}",
+                model.name()
+            );
+        }
+        assert!(!model.plant_mismatch().is_empty(), "{}", model.name());
+        let values = model.values_with(&[]).unwrap();
+        let (x0, xf) = model.task(&values).unwrap();
+        let guess: Schedule<CAPACITY> = model.guess(&values).unwrap();
+        let solved = model
+            .solve_verified(&values, &x0, &xf, &guess, &Settings::default())
+            .unwrap();
+        assert_eq!(solved.status, Status::Converged, "{}", model.name());
+        assert!(solved.verified, "{}", model.name());
+        assert!(solved.terminal_error <= 1e-9, "{}", model.name());
+        // Bad values are refused by name.
+        let first = table[0].name;
+        assert!(model.values_with(&[(first, f64::NAN)]).is_err());
+        assert!(model.values_with(&[("no-such-parameter", 1.0)]).is_err());
+    }
+}
+
+#[test]
+fn the_exact_learner_reaches_every_plants_own_optimum_in_ten_trials() {
+    for model in MODELS {
+        let truth = true_tf(*model);
+        let run = learn(*model, LearnerKind::Exact, 10);
+        let error = 100.0 * (run.tf - truth) / truth;
+        eprintln!(
+            "{}: {} trials, tf {} (true {truth}), {error:+.2e} %, terminal {:.1e}, {:?}",
+            model.name(),
+            run.trials,
+            run.tf,
+            run.terminal_error,
+            run.optimality
+        );
+        assert!(
+            run.converged,
+            "{}: not converged in 10 trials",
+            model.name()
+        );
+        assert!(error.abs() <= 0.05, "{}: {error} %", model.name());
+        assert!(
+            run.terminal_error <= 1e-9,
+            "{}: {}",
+            model.name(),
+            run.terminal_error
+        );
+        assert_eq!(run.optimality, Optimality::Stationary, "{}", model.name());
+    }
+}
+
+#[test]
+fn the_paper_learner_reaches_every_target_or_says_it_collapsed() {
+    for model in MODELS {
+        let run = learn(*model, LearnerKind::Paper, 3000);
+        eprintln!(
+            "{}: {} trials, converged {}, tf {}, terminal {:.1e}, {:?}",
+            model.name(),
+            run.trials,
+            run.converged,
+            run.tf,
+            run.terminal_error,
+            run.optimality
+        );
+        assert!(
+            (run.converged && run.terminal_error <= 1e-9)
+                || run.optimality == Optimality::Collapsed,
+            "{}",
+            model.name()
+        );
+        if run.converged {
+            assert_ne!(run.optimality, Optimality::Unknown, "{}", model.name());
+        }
+    }
+}
