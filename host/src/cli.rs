@@ -79,10 +79,16 @@ pub enum JacobianArg {
 /// `mintime learn`.
 #[derive(Clone, Debug, Args)]
 pub struct LearnArgs {
-    /// Set a model parameter (repeatable); default: the nominal acrobot.
+    /// Which model (`mintime models` lists them); each has a default
+    /// experiment: the model nominal, the plant with a documented mismatch.
+    #[arg(long, default_value = "acrobot", value_parser = parse_registered_model)]
+    pub model: String,
+    /// Set a model parameter (repeatable); default: the model's nominal
+    /// values.
     #[arg(long = "model-param", value_name = "NAME=VALUE", value_parser = parse_param)]
     pub model_params: Vec<Param>,
-    /// Set a simulated plant parameter (repeatable); default: m1 = m2 = 1.4.
+    /// Set a simulated plant parameter (repeatable); default: the model's
+    /// documented mismatch (the acrobot's m1 = m2 = 1.4).
     #[arg(long = "plant-param", value_name = "NAME=VALUE", value_parser = parse_param)]
     pub plant_params: Vec<Param>,
     /// Which learner.
@@ -344,6 +350,22 @@ pub fn parse_non_negative(text: &str) -> Result<f64, String> {
 }
 
 /// `NAME=VALUE` with a finite value.
+/// A model name the core's registry knows.
+pub fn parse_registered_model(text: &str) -> Result<String, String> {
+    match mintime_core::registry::find(text) {
+        Some(m) => Ok(m.name().to_string()),
+        None => Err(format!(
+            "unknown model '{text}' (expected one of: {})",
+            mintime_core::registry::MODELS
+                .iter()
+                .map(|m| m.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )),
+    }
+}
+
+/// Parses `NAME=VALUE`.
 pub fn parse_param(text: &str) -> Result<Param, String> {
     let (name, value) = text
         .split_once('=')

@@ -1,10 +1,12 @@
-//! The acrobot learning experiment (paper eq. 12 and Table 1) with the plant
-//! in the loop, resumable from a JSON state file.
+//! The learning experiment (paper eq. 12 and Table 1) with the plant in the
+//! loop, for any registered model, resumable from a JSON state file.
 //!
-//! One session: build the nominal model and the learner, run trials on a
-//! [`Plant`] (a simulated one here; the serial link's board elsewhere),
-//! record each measurement, save the state after every trial, and finish
-//! with the paper's Table 1 side by side with ours.
+//! One session: look the model up in the core's registry, run trials on a
+//! [`Plant`] (a simulated one of the registry's model; for the acrobot also
+//! the serial link's board), record each measurement through the
+//! dimension-erased learner ([`AnyModel::learn_record`]), save the state
+//! after every trial, and finish with Table 1's quantities (for the acrobot
+//! side by side with the paper's).
 //!
 //! The state file holds the experiment's settings (a resumed run must be
 //! the same experiment), the learner's state and the per-trial history. It
@@ -23,24 +25,22 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use mintime_core::learn::{
-    exact::ExactLearner, paper::PaperLearner, JacobianSource, LearnSettings, Learner, LearnerState,
-    Measurement, Plant, TrialOutcome,
+    JacobianSource, LearnSettings, LearnerState, Measurement, NoiseTest, Optimality, Plant,
+    TrialOutcome,
 };
-use mintime_core::models::{acrobot, Acrobot, AcrobotParams};
-use mintime_core::solver::{solve, Problem, Settings, Status};
+use mintime_core::model::Parameters;
+use mintime_core::models::AcrobotParams;
+use mintime_core::registry::AnyModel;
+pub use mintime_core::registry::{LearnerKind, CAPACITY, SAMPLES};
+use mintime_core::solver::{Settings, Status};
 use mintime_core::Schedule;
 use serde::{Deserialize, Serialize};
 
 use crate::error::CliError;
 
-/// Interval capacity of learned schedules.
-pub const CAPACITY: usize = 32;
-/// Sample capacity of one trial's measurement (40 s at 100 Hz).
-pub const SAMPLES: usize = 4096;
-
 /// A learned schedule.
 pub type Sched = Schedule<CAPACITY>;
-/// One trial's measurement.
+/// One trial's measurement of the acrobot (the boards' plant).
 pub type Meas = Measurement<4, SAMPLES>;
 
 /// The paper's Table 1.
@@ -56,34 +56,16 @@ pub mod paper_table {
     pub const MODEL_BASED_TERMINAL_ERROR: f64 = 6.0;
 }
 
-/// Which learner.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum LearnerKind {
-    /// The paper's update (12).
-    Paper,
-    /// Identify-and-re-solve: reaches the plant's true optimum.
-    Exact,
-}
-
-impl LearnerKind {
-    /// The command-line name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            LearnerKind::Paper => "paper",
-            LearnerKind::Exact => "exact",
-        }
-    }
-}
-
 /// What defines an experiment; a state file can only resume the same one.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Experiment {
-    /// The model's parameters.
-    pub model: AcrobotParams,
-    /// The plant's parameters (used by a simulated plant, and for Table 1's
-    /// true optimum).
-    pub plant: AcrobotParams,
+    /// The registered model's name.
+    pub model: String,
+    /// The model's parameter values, in its table's order.
+    pub model_params: Vec<f64>,
+    /// The plant's parameter values (used by a simulated plant, and for
+    /// the true optimum).
+    pub plant_params: Vec<f64>,
     /// Learner.
     pub learner: LearnerKind,
     /// The paper learner's gains.
@@ -96,8 +78,8 @@ pub struct Experiment {
     pub seed: u64,
     /// Sample period (s).
     pub period: f64,
-    /// The initial schedule (signed intervals).
-    pub initial: Vec<f64>,
+    /// The initial schedule: signed intervals, one list per input.
+    pub initial: Vec<Vec<f64>>,
     /// Description of the plant (`sim`, `mock`, `serial:…`).
     pub plant_kind: String,
     /// Converged once the terminal error (∞-norm) is at most this and the
@@ -116,21 +98,34 @@ fn default_terminal_tol() -> f64 {
 pub const BOARD_TERMINAL_TOL: f64 = 1e-5;
 
 impl Experiment {
-    /// The paper's experiment with the given learner.
+    /// The paper's experiment with the given learner: the acrobot's
+    /// default experiment.
     pub fn paper(learner: LearnerKind) -> Self {
-        Self {
-            model: AcrobotParams::nominal(),
-            plant: AcrobotParams::paper_plant(),
+        Self::default_for(acrobot(), learner)
+            .expect("the acrobot's default experiment is valid")
+    }
+
+    /// `model`'s default experiment: the model nominal, the plant with the
+    /// model's documented mismatch, its default guess.
+    pub fn default_for(model: &dyn AnyModel, learner: LearnerKind) -> Result<Self, CliError> {
+        let core = || CliError::core("the model's default experiment");
+        let nominal = model.values_with(&[]).map_err(core())?;
+        let plant = model.plant_values().map_err(core())?;
+        let guess: Sched = model.guess(&nominal).map_err(core())?;
+        Ok(Self {
+            model: model.name().into(),
+            model_params: nominal.to_vec(),
+            plant_params: plant.to_vec(),
             learner,
             gains: (0.05, 0.0125),
             jacobian: JacobianSource::Model,
             noise: 0.0,
             seed: 1,
             period: 0.01,
-            initial: acrobot::paper_initial_guess().to_vec(),
+            initial: (0..guess.inputs()).map(|j| guess.signed(j).collect()).collect(),
             plant_kind: "sim".into(),
             terminal_tol: default_terminal_tol(),
-        }
+        })
     }
 
     /// The learning settings of this experiment.
@@ -142,6 +137,53 @@ impl Experiment {
             ..LearnSettings::default()
         }
     }
+
+    /// The registered model.
+    pub fn registered(&self) -> Result<&'static dyn AnyModel, CliError> {
+        mintime_core::registry::find(&self.model)
+            .ok_or_else(|| CliError::Usage(format!("unknown model '{}'", self.model)))
+    }
+
+    /// The initial schedule.
+    pub fn initial_schedule(&self) -> Result<Sched, CliError> {
+        let refs: Vec<&[f64]> = self.initial.iter().map(Vec::as_slice).collect();
+        Sched::from_signed_inputs(&refs).map_err(CliError::usage("the initial schedule"))
+    }
+
+    /// The plant's parameters as an acrobot's (the boards run the acrobot
+    /// only).
+    pub fn acrobot_plant(&self) -> Result<AcrobotParams, CliError> {
+        if self.model != "acrobot" {
+            return Err(CliError::Usage(format!(
+                "the boards (--plant mock, serial, tcp, qemu) run the acrobot only; \
+                 model {} learns on --plant sim",
+                self.model
+            )));
+        }
+        acrobot_params(&self.plant_params)
+    }
+}
+
+/// The registry's acrobot.
+fn acrobot() -> &'static dyn AnyModel {
+    mintime_core::registry::find("acrobot").expect("the acrobot is registered")
+}
+
+/// Acrobot parameters from values in the table's order.
+pub fn acrobot_params(values: &[f64]) -> Result<AcrobotParams, CliError> {
+    let changes: Vec<(&str, f64)> = AcrobotParams::NAMES
+        .iter()
+        .copied()
+        .zip(values.iter().copied())
+        .collect();
+    if changes.len() != AcrobotParams::NAMES.len() || values.len() != changes.len() {
+        return Err(CliError::Usage(
+            "the acrobot needs 10 parameter values".into(),
+        ));
+    }
+    AcrobotParams::nominal()
+        .with_all(&changes)
+        .map_err(CliError::usage("acrobot parameters"))
 }
 
 /// A trial that could not be used.
@@ -170,7 +212,7 @@ pub struct SavedState {
     pub failures: Vec<FailedTrial>,
 }
 
-const STATE_VERSION: u32 = 1;
+const STATE_VERSION: u32 = 2;
 
 /// The largest state file read (bytes): 3000 trials of the acrobot take
 /// about 2 MB, so this is far above any real session and far below what
@@ -285,35 +327,6 @@ pub fn check_samples(schedule: &Sched, period: f64) -> Result<(), String> {
         })
 }
 
-/// The learner in use (boxed: they hold fixed-capacity work space).
-enum AnyLearner<'a> {
-    Paper(Box<PaperLearner<'a, Acrobot<f64>, 4, 1, CAPACITY>>),
-    Exact(Box<ExactLearner<'a, Acrobot<f64>, 4, 1, 5, CAPACITY>>),
-}
-
-impl AnyLearner<'_> {
-    fn next_schedule(&self) -> Sched {
-        match self {
-            AnyLearner::Paper(l) => l.next_schedule(),
-            AnyLearner::Exact(l) => l.next_schedule(),
-        }
-    }
-
-    fn record(&mut self, m: &Meas) -> Result<TrialOutcome, mintime_core::Error> {
-        match self {
-            AnyLearner::Paper(l) => l.record(m),
-            AnyLearner::Exact(l) => l.record(m),
-        }
-    }
-
-    fn state(&self) -> &LearnerState<CAPACITY> {
-        match self {
-            AnyLearner::Paper(l) => l.state(),
-            AnyLearner::Exact(l) => l.state(),
-        }
-    }
-}
-
 /// What a session tells its observer.
 #[derive(Clone, Debug)]
 pub enum Event<'a> {
@@ -339,18 +352,31 @@ pub struct SessionOptions {
 /// The end of a session, with Table 1.
 #[derive(Clone, Debug, Serialize)]
 pub struct LearnReport {
+    /// The model.
+    pub model: String,
     /// Learner.
     pub learner: &'static str,
-    /// Whether the convergence test was met.
+    /// Whether the convergence test was met: the target reached and the
+    /// update below tolerance (or, with measurement noise, both
+    /// indistinguishable from the noise: see `noise_test`).
     pub converged: bool,
+    /// What the last update says of optimality: `stationary`, `collapsed`
+    /// (no more free intervals than terminal constraints: the time may not
+    /// be optimal) or `unknown`.
+    pub optimality: Optimality,
+    /// The noise-aware stop's test on the last trial (`null` when the
+    /// samples showed no noise above rounding).
+    pub noise_test: Option<NoiseTest>,
     /// Trials recorded (resumed ones included).
     pub trials: usize,
     /// Trials this run (after a resume).
     pub trials_this_run: usize,
     /// Failed attempts (all, resumed ones included).
     pub failed_trials: usize,
-    /// The learned schedule, signed.
+    /// The learned schedule, signed (the first input's).
     pub intervals: Vec<f64>,
+    /// The learned schedule, signed, one list per input.
+    pub schedule: Vec<Vec<f64>>,
     /// Its final time.
     pub learned_tf: f64,
     /// The plant's true minimum time (model-based solve on its own model).
@@ -368,40 +394,39 @@ pub struct LearnReport {
     pub model_tf: f64,
     /// Wall time of this run (s).
     pub wall_time_s: f64,
-    /// The identified base parameters (exact learner).
+    /// The identified parameters (exact learner; the model's identifiable
+    /// combinations, see its `Identifiable`).
     pub identified: Vec<f64>,
     /// Per-trial history.
     pub history: Vec<TrialOutcome>,
 }
 
-fn one_norm(v: &nalgebra::SVector<f64, 4>) -> f64 {
-    v.iter().map(|x| x.abs()).sum()
-}
-
-/// The model-based optimum of an acrobot from the experiment's guess.
-fn model_optimum(params: &AcrobotParams, initial: &Sched) -> Result<Sched, CliError> {
-    let model = Acrobot::<f64>::new(*params).map_err(CliError::core("building the acrobot"))?;
-    let problem = Problem {
-        model: &model,
-        x0: acrobot::x0(),
-        xf: acrobot::xf(),
-    };
-    let sol = solve::<_, 4, 1, CAPACITY>(&problem, initial, &Settings::default())
-        .map_err(CliError::core("solving on the model"))?;
-    if sol.status != Status::Converged {
+/// The verified optimum of the registered model with `values` from the
+/// experiment's guess.
+fn optimum(
+    model: &dyn AnyModel,
+    values: &[f64],
+    initial: &Sched,
+    what: &str,
+) -> Result<Sched, CliError> {
+    let (x0, xf) = model.task(values).map_err(CliError::core("the task"))?;
+    let solved = model
+        .solve_verified(values, &x0, &xf, initial, &Settings::default())
+        .map_err(CliError::core("solving"))?;
+    if solved.status != Status::Converged {
         return Err(CliError::State(format!(
-            "the model-based solve did not converge ({})",
-            sol.status.as_str()
+            "the solve on the {what} did not converge ({})",
+            solved.status.as_str()
         )));
     }
-    Ok(sol.schedule)
+    Ok(solved.schedule)
 }
 
 /// The acrobot with `params` as a command-line model instance.
 pub fn acrobot_instance(
     params: AcrobotParams,
-) -> Result<crate::models::Instance<Acrobot<f64>, 4>, CliError> {
-    use mintime_core::model::Parameters;
+) -> Result<crate::models::Instance<mintime_core::models::Acrobot<f64>, 4>, CliError> {
+    use mintime_core::models::{acrobot, Acrobot};
     let model = Acrobot::<f64>::new(params).map_err(CliError::core("acrobot parameters"))?;
     Ok(crate::models::Instance {
         model,
@@ -415,24 +440,100 @@ pub fn acrobot_instance(
     })
 }
 
-/// Runs (or resumes) the experiment on `plant`.
-pub fn run_session(
+/// A simulated plant of a registered model ([`AnyModel::simulate`]).
+pub struct RegistryPlant<const N: usize> {
+    model: &'static dyn AnyModel,
+    values: Vec<f64>,
+    x0: Vec<f64>,
+    sampling: (f64, f64, u64),
+    times: Vec<f64>,
+    states: Vec<f64>,
+}
+
+impl<const N: usize> RegistryPlant<N> {
+    /// The experiment's simulated plant (its plant values, period, noise
+    /// and seed).
+    pub fn new(experiment: &Experiment) -> Result<Self, CliError> {
+        let model = experiment.registered()?;
+        if model.states().len() != N {
+            return Err(CliError::State(format!(
+                "model {} has {} states, not {N}",
+                model.name(),
+                model.states().len()
+            )));
+        }
+        let (x0, _) = model
+            .task(&experiment.plant_params)
+            .map_err(CliError::core("plant parameters"))?;
+        Ok(Self {
+            model,
+            values: experiment.plant_params.clone(),
+            x0: x0.to_vec(),
+            sampling: (experiment.period, experiment.noise, experiment.seed),
+            times: vec![0.0; SAMPLES],
+            states: vec![0.0; SAMPLES * N],
+        })
+    }
+}
+
+impl<const N: usize> Plant<N, CAPACITY, SAMPLES> for RegistryPlant<N> {
+    fn run(
+        &mut self,
+        trial: usize,
+        schedule: &Sched,
+        out: &mut Measurement<N, SAMPLES>,
+    ) -> Result<(), mintime_core::Error> {
+        out.clear();
+        let n = self.model.simulate(
+            &self.values,
+            &self.x0,
+            schedule,
+            self.sampling,
+            trial,
+            &mut self.times,
+            &mut self.states,
+        )?;
+        for k in 0..n {
+            out.push(
+                self.times[k],
+                &nalgebra::SVector::from_column_slice(&self.states[k * N..(k + 1) * N]),
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// Runs (or resumes) the experiment on `plant`, a plant of the model's `N`
+/// states.
+pub fn run_session<const N: usize>(
     experiment: &Experiment,
-    plant: &mut dyn Plant<4, CAPACITY, SAMPLES>,
+    plant: &mut dyn Plant<N, CAPACITY, SAMPLES>,
     options: &SessionOptions,
     observer: &mut dyn FnMut(&Event),
 ) -> Result<LearnReport, CliError> {
     let started = Instant::now();
-    let model =
-        Acrobot::<f64>::new(experiment.model).map_err(CliError::core("building the model"))?;
-    let initial = Sched::from_signed(&experiment.initial)
-        .map_err(CliError::core("reading the initial schedule"))?;
+    let model = experiment.registered()?;
+    if model.states().len() != N {
+        return Err(CliError::State(format!(
+            "model {} has {} states; the plant has {N}",
+            model.name(),
+            model.states().len()
+        )));
+    }
+    let core = || CliError::core("starting the learner");
+    model.check(&experiment.model_params).map_err(CliError::usage("the model's parameters"))?;
+    model.check(&experiment.plant_params).map_err(CliError::usage("the plant's parameters"))?;
+    let initial = experiment.initial_schedule()?;
     let settings = experiment.settings();
+    let kind = experiment.learner;
+    let values = experiment.model_params.as_slice();
+    let (x0, xf) = model.task(values).map_err(core())?;
+    let boundary = (x0.as_slice(), xf.as_slice());
     let saved = match &options.state {
         Some(path) => load_state(path)?,
         None => None,
     };
-    let (mut history, mut failures, learner_state) = match saved {
+    let (mut history, mut failures, mut state) = match saved {
         Some(s) if s.experiment != *experiment => {
             return Err(CliError::Usage(format!(
                 "{} belongs to another experiment; remove it or choose another --state",
@@ -444,27 +545,22 @@ pub fn run_session(
         }
         Some(s) => {
             observer(&Event::Resumed(s.learner.trial));
-            (s.history, s.failures, Some(s.learner))
+            // A saved state is checked by the first record; its schedule
+            // must be one the learner can run now.
+            model
+                .learn_next(kind, values, boundary, &settings, &s.learner)
+                .map_err(core())?;
+            (s.history, s.failures, s.learner)
         }
-        None => (Vec::new(), Vec::new(), None),
+        None => (
+            Vec::new(),
+            Vec::new(),
+            model
+                .learn_start(kind, values, boundary, &initial, &settings)
+                .map_err(core())?,
+        ),
     };
-    let (x0, xf) = (acrobot::x0(), acrobot::xf());
-    let core = CliError::core("starting the learner");
-    let mut learner = match (experiment.learner, learner_state) {
-        (LearnerKind::Paper, None) => AnyLearner::Paper(Box::new(
-            PaperLearner::new(&model, x0, xf, &initial, settings).map_err(core)?,
-        )),
-        (LearnerKind::Paper, Some(s)) => AnyLearner::Paper(Box::new(
-            PaperLearner::resume(&model, x0, xf, s, settings).map_err(core)?,
-        )),
-        (LearnerKind::Exact, None) => AnyLearner::Exact(Box::new(
-            ExactLearner::new(&model, x0, xf, &initial, settings).map_err(core)?,
-        )),
-        (LearnerKind::Exact, Some(s)) => AnyLearner::Exact(Box::new(
-            ExactLearner::resume(&model, x0, xf, s, settings).map_err(core)?,
-        )),
-    };
-    let save = |learner: &AnyLearner,
+    let save = |state: &LearnerState<CAPACITY>,
                 history: &Vec<TrialOutcome>,
                 failures: &Vec<FailedTrial>|
      -> Result<(), CliError> {
@@ -474,7 +570,7 @@ pub fn run_session(
                 &SavedState {
                     version: STATE_VERSION,
                     experiment: experiment.clone(),
-                    learner: learner.state().clone(),
+                    learner: state.clone(),
                     history: history.clone(),
                     failures: failures.clone(),
                 },
@@ -482,12 +578,15 @@ pub fn run_session(
         }
         Ok(())
     };
-    save(&learner, &history, &failures)?;
-    let mut measurement = Box::new(Meas::new());
-    let start_trials = learner.state().trial;
-    'trials: while learner.state().trial < options.trials && !learner.state().converged {
-        let trial = learner.state().trial;
-        let schedule = learner.next_schedule();
+    save(&state, &history, &failures)?;
+    let mut measurement = Box::new(Measurement::<N, SAMPLES>::new());
+    let (mut times, mut states) = (Vec::new(), Vec::new());
+    let start_trials = state.trial;
+    'trials: while state.trial < options.trials && !state.converged {
+        let trial = state.trial;
+        let schedule = model
+            .learn_next(kind, values, boundary, &settings, &state)
+            .map_err(CliError::core("the next schedule"))?;
         // Bounded before it runs: a schedule (from a state file, say) whose
         // measurement cannot fit is refused, not retried.
         check_samples(&schedule, experiment.period)
@@ -510,15 +609,23 @@ pub fn run_session(
                         saved_where(options.state.as_deref(), trial)
                     )))
                 }
-                r => r
-                    .map_err(|e| format!("plant: {e}"))
-                    .and_then(|()| learner.record(&measurement).map_err(|e| e.to_string())),
+                r => r.map_err(|e| format!("plant: {e}")).and_then(|()| {
+                    times.clear();
+                    states.clear();
+                    times.extend_from_slice(measurement.times());
+                    for x in measurement.states() {
+                        states.extend_from_slice(x.as_slice());
+                    }
+                    model
+                        .learn_record(kind, values, boundary, &settings, &mut state, &times, &states)
+                        .map_err(|e| e.to_string())
+                }),
             };
             match result {
                 Ok(outcome) => {
                     observer(&Event::Trial(&outcome));
                     history.push(outcome);
-                    save(&learner, &history, &failures)?;
+                    save(&state, &history, &failures)?;
                     continue 'trials;
                 }
                 Err(reason) => {
@@ -529,7 +636,7 @@ pub fn run_session(
                     };
                     observer(&Event::Failed(&failed));
                     failures.push(failed);
-                    save(&learner, &history, &failures)?;
+                    save(&state, &history, &failures)?;
                 }
             }
         }
@@ -546,33 +653,45 @@ pub fn run_session(
         )));
     }
     // Table 1.
-    let learned = learner.next_schedule();
-    let true_schedule = model_optimum(&experiment.plant, &initial)?;
-    let model_schedule = model_optimum(&experiment.model, &initial)?;
-    let plant_model = Acrobot::<f64>::new(experiment.plant)
-        .map_err(CliError::core("building the plant model"))?;
-    let mut clean = mintime_core::learn::SimulatedPlant::<_, 4, 1>::new(
-        plant_model,
-        x0,
-        experiment.period,
-        0.0,
-        0,
-    )
-    .map_err(CliError::core("building the reference plant"))?;
-    clean
-        .run(0, &model_schedule, &mut measurement)
+    let learned = model
+        .learn_next(kind, values, boundary, &settings, &state)
+        .map_err(CliError::core("the learned schedule"))?;
+    let true_schedule = optimum(model, &experiment.plant_params, &initial, "plant")?;
+    let model_schedule = optimum(model, values, &initial, "model")?;
+    let (plant_x0, plant_xf) = model
+        .task(&experiment.plant_params)
+        .map_err(CliError::core("the plant's task"))?;
+    let mut sample_times = vec![0.0; SAMPLES];
+    let mut sample_states = vec![0.0; SAMPLES * N];
+    let n = model
+        .simulate(
+            &experiment.plant_params,
+            &plant_x0,
+            &model_schedule,
+            (experiment.period, 0.0, 0),
+            0,
+            &mut sample_times,
+            &mut sample_states,
+        )
         .map_err(CliError::core("running the model-based schedule"))?;
-    let model_based_terminal_error_l1 =
-        one_norm(&(measurement.states()[measurement.len() - 1] - xf));
+    let model_based_terminal_error_l1 = sample_states[(n - 1) * N..n * N]
+        .iter()
+        .zip(&plant_xf)
+        .map(|(x, f)| (x - f).abs())
+        .sum();
     let last = history.last();
     let true_tf = true_schedule.tf();
     Ok(LearnReport {
+        model: model.name().into(),
         learner: experiment.learner.as_str(),
-        converged: learner.state().converged,
-        trials: learner.state().trial,
-        trials_this_run: learner.state().trial - start_trials,
+        converged: state.converged,
+        optimality: last.map_or(Optimality::Unknown, |o| o.optimality),
+        noise_test: last.and_then(|o| o.noise_test),
+        trials: state.trial,
+        trials_this_run: state.trial - start_trials,
         failed_trials: failures.len(),
         intervals: learned.signed(0).collect(),
+        schedule: (0..learned.inputs()).map(|j| learned.signed(j).collect()).collect(),
         learned_tf: learned.tf(),
         true_tf,
         percent_error: 100.0 * (learned.tf() - true_tf) / true_tf,
@@ -581,7 +700,7 @@ pub fn run_session(
         model_based_terminal_error_l1,
         model_tf: model_schedule.tf(),
         wall_time_s: started.elapsed().as_secs_f64(),
-        identified: learner.state().parameters.to_vec(),
+        identified: state.parameters.to_vec(),
         history,
     })
 }

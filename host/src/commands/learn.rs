@@ -9,8 +9,7 @@ use std::sync::Arc;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use mintime_core::learn::JacobianSource;
-use mintime_core::model::Parameters;
-use mintime_core::models::AcrobotParams;
+use mintime_core::registry::AnyModel;
 
 use crate::cli::{JacobianArg, LearnArgs, LearnerArg, Param};
 use crate::error::CliError;
@@ -19,27 +18,31 @@ use crate::learning::{
 };
 use crate::output::{compact, emit};
 
-/// `base` with the command line's `--model-param` or `--plant-param`
-/// changes (`flag`); each name at most once, the result a valid acrobot.
+/// `base` (values in the model's table order) with the command line's
+/// `--model-param` or `--plant-param` changes (`flag`); each name at most
+/// once, the result checked by the model.
 fn params(
-    base: AcrobotParams,
+    model: &dyn AnyModel,
+    base: &[f64],
     changes: &[Param],
     flag: &'static str,
-) -> Result<AcrobotParams, CliError> {
+) -> Result<Vec<f64>, CliError> {
     crate::models::refuse_repeats(flag, changes)?;
-    let list: Vec<(&str, f64)> = changes.iter().map(|p| (p.name.as_str(), p.value)).collect();
+    let table = model.parameters();
+    let mut values = base.to_vec();
     for p in changes {
-        if !AcrobotParams::NAMES.contains(&p.name.as_str()) {
-            return Err(CliError::Usage(format!(
-                "{flag}: unknown parameter '{}' (expected one of: {})",
+        let k = table.iter().position(|q| q.name == p.name).ok_or_else(|| {
+            CliError::Usage(format!(
+                "{flag}: unknown parameter '{}' for model {} (expected one of: {})",
                 p.name,
-                AcrobotParams::NAMES.join(", ")
-            )));
-        }
+                model.name(),
+                table.iter().map(|q| q.name).collect::<Vec<_>>().join(", ")
+            ))
+        })?;
+        values[k] = p.value;
     }
-    let params = base.with_all(&list).map_err(CliError::usage(flag))?;
-    mintime_core::models::Acrobot::<f64>::new(params).map_err(CliError::usage(flag))?;
-    Ok(params)
+    model.check(&values).map_err(CliError::usage(flag))?;
+    Ok(values)
 }
 
 /// Refuses the paper learner's flags with `--learner exact`, and
@@ -77,9 +80,16 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
         LearnerArg::Exact => LearnerKind::Exact,
     };
     refuse_inapplicable(args)?;
-    let mut e = Experiment::paper(learner);
-    e.model = params(e.model, &args.model_params, "--model-param")?;
-    e.plant = params(e.plant, &args.plant_params, "--plant-param")?;
+    let model = mintime_core::registry::find(&args.model)
+        .ok_or_else(|| CliError::Usage(format!("unknown model '{}'", args.model)))?;
+    let mut e = Experiment::default_for(model, learner)?;
+    e.model_params = params(model, &e.model_params, &args.model_params, "--model-param")?;
+    e.plant_params = params(model, &e.plant_params, &args.plant_params, "--plant-param")?;
+    // The default guess is the model's, for the values given.
+    let guess: crate::learning::Sched = model
+        .guess(&e.model_params)
+        .map_err(CliError::usage("the model's default guess"))?;
+    e.initial = (0..guess.inputs()).map(|j| guess.signed(j).collect()).collect();
     e.gains = (args.kr.unwrap_or(e.gains.0), args.kn.unwrap_or(e.gains.1));
     e.jacobian = match args.jacobian.unwrap_or(JacobianArg::Model) {
         JacobianArg::Model => JacobianSource::Model,
@@ -99,8 +109,7 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
     e.settings()
         .validate()
         .map_err(CliError::usage("learning settings"))?;
-    let initial = crate::learning::Sched::from_signed(&e.initial)
-        .map_err(CliError::usage("the initial schedule"))?;
+    let initial = e.initial_schedule()?;
     crate::learning::check_samples(&initial, e.period)
         .map_err(|m| CliError::Usage(format!("--period {:e}: {m}", args.period)))?;
     Ok(e)
@@ -301,16 +310,20 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
                 terminal_tol: Some(experiment.terminal_tol),
             },
         )?);
-        let learned = crate::learning::Sched::from_signed(&report.intervals)
-            .map_err(CliError::core("learned schedule"))?;
-        let inst = crate::learning::acrobot_instance(experiment.plant)?;
-        figures.extend(super::plot::schedule_figures::<_, 4, 1>(
-            &inst,
-            &learned,
-            &mintime_core::solver::Settings::default(),
-            dir,
-            true,
-        )?);
+        // The schedule's figures are drawn for the acrobot (the paper's
+        // figures); other models get the learning curves.
+        if experiment.model == "acrobot" {
+            let learned = crate::learning::Sched::from_signed(&report.intervals)
+                .map_err(CliError::core("learned schedule"))?;
+            let inst = crate::learning::acrobot_instance(experiment.acrobot_plant()?)?;
+            figures.extend(super::plot::schedule_figures::<_, 4, 1>(
+                &inst,
+                &learned,
+                &mintime_core::solver::Settings::default(),
+                dir,
+                true,
+            )?);
+        }
     }
     let figure_files = |dir: &std::path::Path| -> Vec<String> {
         figures

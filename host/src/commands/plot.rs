@@ -15,7 +15,7 @@ use std::path::Path;
 use mintime_core::integrate::Integrator;
 use mintime_core::learn::TrialOutcome;
 use mintime_core::pmp::{check, PmpSettings};
-use mintime_core::solver::{solve, Problem, Settings, Status};
+use mintime_core::solver::{Problem, Settings, Status};
 use mintime_core::trajectory::{input_vector, simulate_sampled, Plan};
 use mintime_core::ControlAffine;
 
@@ -293,15 +293,14 @@ impl LearningReferences {
 /// The plant's minimum time, solved on its parameters from the experiment's
 /// initial schedule.
 fn true_optimum_tf(experiment: &Experiment) -> Option<f64> {
-    let inst = crate::learning::acrobot_instance(experiment.plant).ok()?;
-    let initial = crate::models::Sched::from_signed(&experiment.initial).ok()?;
-    let problem = Problem {
-        model: &inst.model,
-        x0: inst.x0,
-        xf: inst.xf,
-    };
-    let sol = solve::<_, 4, 1, CAPACITY>(&problem, &initial, &Settings::default()).ok()?;
-    (sol.status == Status::Converged).then(|| sol.schedule.tf())
+    let model = experiment.registered().ok()?;
+    let initial = experiment.initial_schedule().ok()?;
+    let values = &experiment.plant_params;
+    let (x0, xf) = model.task(values).ok()?;
+    let solved = model
+        .solve_verified(values, &x0, &xf, &initial, &Settings::default())
+        .ok()?;
+    (solved.status == Status::Converged).then(|| solved.schedule.tf())
 }
 
 /// Writes the learning curves (tf and terminal error per trial), without
@@ -409,11 +408,13 @@ pub fn run(args: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
             &args.out,
             &LearningReferences::of(&state.experiment),
         )?);
-        let inst = crate::learning::acrobot_instance(state.experiment.plant)?;
-        let learned = state.learner.schedule.normalized();
-        written.extend(schedule_figures::<_, 4, 1>(
-            &inst, &learned, &settings, &args.out, true,
-        )?);
+        if state.experiment.model == "acrobot" {
+            let inst = crate::learning::acrobot_instance(state.experiment.acrobot_plant()?)?;
+            let learned = state.learner.schedule.normalized();
+            written.extend(schedule_figures::<_, 4, 1>(
+                &inst, &learned, &settings, &args.out, true,
+            )?);
+        }
     } else {
         let lists = args
             .schedule

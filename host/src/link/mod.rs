@@ -40,7 +40,7 @@ use std::time::Duration;
 
 use mintime_board::plants::acrobot_param_list;
 use mintime_board::{Board, BoardIo, BoardPlant, PlantSetup};
-use mintime_core::learn::{Plant, SimulatedPlant};
+use mintime_core::learn::Plant;
 use mintime_core::models::{acrobot, Acrobot};
 
 use crate::error::CliError;
@@ -540,23 +540,24 @@ impl fmt::Display for Faults {
     }
 }
 
-/// The [`PlantSetup`] a board needs for the experiment's plant.
-pub fn plant_setup(experiment: &Experiment) -> PlantSetup {
+/// The [`PlantSetup`] a board needs for the experiment's plant (an
+/// acrobot: the boards' plant).
+pub fn plant_setup(experiment: &Experiment) -> Result<PlantSetup, CliError> {
     let mut params = heapless::Vec::new();
-    for v in acrobot_param_list(&experiment.plant) {
+    for v in acrobot_param_list(&experiment.acrobot_plant()?) {
         let _ = params.push(v); // 10 ≤ MAX_PARAMS
     }
     let mut x0 = heapless::Vec::new();
     for v in acrobot::x0::<f64>().iter() {
         let _ = x0.push(*v);
     }
-    PlantSetup {
+    Ok(PlantSetup {
         params,
         x0,
         period: experiment.period,
         noise: experiment.noise,
         seed: experiment.seed,
-    }
+    })
 }
 
 /// A plant of `--plant`, and the link statistics when it has a link.
@@ -584,7 +585,15 @@ pub fn build_plant(
             "--faults applies to --plant mock only".into(),
         ));
     }
-    let setup = plant_setup(experiment);
+    if *spec == PlantSpec::Sim {
+        return Ok(BuiltPlant {
+            plant: Box::new(crate::learning::RegistryPlant::<4>::new(experiment)?),
+            stats: None,
+            qemu: None,
+            timing: None,
+        });
+    }
+    let setup = plant_setup(experiment)?;
     let link_error = |what: &str, e: io::Error| CliError::State(format!("{what}: {e}"));
     let mut progress = progress;
     let mut boxed = |mut plant: LinkPlant<Box<dyn Link>>| {
@@ -601,25 +610,7 @@ pub fn build_plant(
         }
     };
     Ok(match spec {
-        PlantSpec::Sim => {
-            let model = Acrobot::<f64>::new(experiment.plant)
-                .map_err(CliError::core("plant parameters"))?;
-            BuiltPlant {
-                plant: Box::new(
-                    SimulatedPlant::<_, 4, 1>::new(
-                        model,
-                        acrobot::x0(),
-                        experiment.period,
-                        experiment.noise,
-                        experiment.seed,
-                    )
-                    .map_err(CliError::core("simulated plant"))?,
-                ),
-                stats: None,
-                qemu: None,
-                timing: None,
-            }
-        }
+        PlantSpec::Sim => unreachable!("built above"),
         PlantSpec::Mock => {
             let options = LinkOptions::mock();
             let link = MockLink::spawn(acrobot_board(), *faults, experiment.seed, &options)
