@@ -39,19 +39,21 @@
 //! no common scale of the four is free: all four are identifiable).
 //!
 //! Defaults ([`CartPoleParams::nominal`], the registry's table): a 1 kg cart
-//! and a 0.5 kg uniform rod of length 1 m pivoted at its end (`l = 0.5 m`,
-//! `j = mp (2l)²/12 = 1/24 kg m²`), `g = 9.81 m/s²`, and a weak actuator,
-//! `u_max = 2 N`, well below the pole's weight (4.9 N): the swing-up from
-//! hanging at rest to upright at rest, the cart back where it started,
-//! takes several pumps. The default guess ([`swing_up_guess`]) reaches the
-//! verified optimum `tf ≈ 4.63 s` with 7 intervals (6 switches).
+//! and a 0.5 kg uniform rod 4 m long pivoted at its end (`l = 2 m`,
+//! `j = mp (2l)²/12 = 2/3 kg m²`), `g = 9.81 m/s²`, `u_max = 8 N`. The long
+//! pole keeps the motion slow against the learner's 0.01 s sample period
+//! (its identification and terminal estimate integrate the samples by
+//! RK4); the swing-up from hanging at rest to upright at rest, the cart back
+//! where it started, pumps twice: the verified optimum from the default
+//! guess ([`GUESS`]) is `tf = 4.706254 s` with 5 intervals (4 switches),
+//! `[−0.4537, 1.2232, −1.5054, 1.1300, −0.3941]`.
 
 use nalgebra::{SMatrix, SVector};
 
 use crate::learn::Identifiable;
 use crate::model::ControlAffine;
 use crate::registry::{Family, Parameter};
-use crate::schedule::{Arc, Level, Schedule};
+use crate::schedule::Schedule;
 use crate::{Error, Real};
 
 /// Physical parameters of the cart-pole (SI units).
@@ -72,16 +74,16 @@ pub struct CartPoleParams {
 }
 
 impl CartPoleParams {
-    /// The defaults (see the module docs): `mc = 1, mp = 0.5, l = 0.5,
-    /// j = 1/24, g = 9.81, u_max = 2`.
+    /// The defaults (see the module docs): `mc = 1, mp = 0.5, l = 2,
+    /// j = 2/3, g = 9.81, u_max = 8`.
     pub const fn nominal() -> Self {
         Self {
             mc: 1.0,
             mp: 0.5,
-            l: 0.5,
-            j: 0.5 / 12.0,
+            l: 2.0,
+            j: 0.5 * 16.0 / 12.0,
             g: 9.81,
-            u_max: 2.0,
+            u_max: 8.0,
         }
     }
 
@@ -383,39 +385,24 @@ pub fn xf<T: Real>() -> SVector<T, 4> {
     SVector::<T, 4>::new(T::zero(), T::pi(), T::zero(), T::zero())
 }
 
-/// The cold-start swing-up guess: alternating full force,
-/// `[+h/2, −h, +h, …, ±h/2]` with `swings` full intervals, `h` half the
-/// small-swing period of the pole on its free cart,
-/// `π √((c − b²/a) / d)`.
-pub fn swing_up_guess<const K: usize>(
-    params: &CartPoleParams,
-    swings: usize,
-) -> Result<Schedule<K>, Error> {
+/// The default guess's signed intervals (s) for the defaults: the
+/// optimum's pattern (`− + − + −`, four switches), rounded to about 0.05 s.
+pub const GUESS: [f64; 5] = [-0.45, 1.2, -1.5, 1.15, -0.4];
+
+/// The small-swing half period of the pole on its free cart,
+/// `π √((c − b²/a) / d)` (s); `None` without gravity.
+pub fn half_period(params: &CartPoleParams) -> Result<Option<f64>, Error> {
     let m = CartPole::<f64>::new(*params)?;
-    if m.d <= 0.0 {
-        return Err(invalid("g", "a swing-up needs gravity"));
-    }
-    let h = core::f64::consts::PI * libm::sqrt((m.c - m.b * m.b / m.a) / m.d);
-    let mut schedule = Schedule::new(1);
-    let mut level = Level::Upper;
-    let mut push = |level: Level, duration: f64| {
-        schedule.push(Arc {
-            input: 0,
-            level,
-            duration,
-        })
-    };
-    push(level, 0.5 * h)?;
-    for _ in 0..swings {
-        level = level.opposite();
-        push(level, h)?;
-    }
-    push(level.opposite(), 0.5 * h)?;
-    Ok(schedule)
+    Ok((m.d > 0.0).then(|| core::f64::consts::PI * libm::sqrt((m.c - m.b * m.b / m.a) / m.d)))
 }
 
-/// Full swings of the default guess.
-pub const DEFAULT_SWINGS: usize = 5;
+/// The cold-start swing-up guess: [`GUESS`] with its durations scaled by
+/// the ratio of the pole's [`half_period`] to the defaults'.
+pub fn swing_up_guess<const K: usize>(params: &CartPoleParams) -> Result<Schedule<K>, Error> {
+    let nominal = half_period(&CartPoleParams::nominal())?.unwrap_or(1.0);
+    let h = half_period(params)?.ok_or(invalid("g", "a swing-up needs gravity"))?;
+    Schedule::from_signed(&GUESS.map(|v| v * h / nominal))
+}
 
 /// The cart-pole swing-up in the registry.
 impl Family<4, 1, 4> for CartPole<f64> {
@@ -465,7 +452,7 @@ impl Family<4, 1, 4> for CartPole<f64> {
     }
 
     fn guess<const K: usize>(values: &[f64]) -> Result<Schedule<K>, Error> {
-        swing_up_guess(&CartPoleParams::from_values(values)?, DEFAULT_SWINGS)
+        swing_up_guess(&CartPoleParams::from_values(values)?)
     }
 }
 
@@ -743,7 +730,7 @@ mod tests {
         .is_ok());
         let m = CartPole::<f64>::new(nominal).unwrap();
         assert_eq!(m.params(), nominal);
-        assert_eq!(m.input_bounds(), (V1::new(-2.0), V1::new(2.0)));
+        assert_eq!(m.input_bounds(), (V1::new(-8.0), V1::new(8.0)));
         let [a, b, c, d] = m.parameters();
         assert_eq!(m.with_parameters(&[a, b, c, d]), Ok(m));
         assert_eq!(m.with_parameters(&[a, 1.5 * b, c, d]).map(|_| ()), Ok(()));

@@ -15,12 +15,12 @@
 //! hanging still under it. The exact learner identifies the cart-pole's
 //! combinations `[mc + mp, mp l, mp l² + j, mp g l]`.
 //!
-//! Defaults ([`nominal`], the registry's table): a 1 kg trolley, a 2 kg
-//! compact load on a 0.5 m rope (`l = 0.5 m`, `j = 0.01 kg m²`),
-//! `g = 9.81 m/s²`, `u_max = 5 N`, `d = 2 m`. The load outweighs the
-//! trolley, so a rigid-body bang-bang (`+`, `−`) leaves it swinging; the
-//! optimum is bang-bang with several switches (see [`GUESS`] and the
-//! tests for the figures).
+//! Defaults ([`nominal`], the registry's table): a 1 kg trolley and a 2 kg
+//! compact load 2 m below it (`l = 2 m`, `j = 0.01 kg m²`), `g = 9.81
+//! m/s²`, `u_max = 5 N`, `d = 4 m`. The load outweighs the trolley, so a
+//! rigid-body bang-bang (`+`, `−`) would leave it swinging; the verified
+//! optimum from the default guess ([`GUESS`]) is `tf = 3.111163 s`, bang-bang
+//! with 4 intervals (3 switches), `[1.4560, −0.0996, 0.0996, −1.4560]`.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -141,7 +141,7 @@ pub const fn nominal() -> CartPoleParams {
     CartPoleParams {
         mc: 1.0,
         mp: 2.0,
-        l: 0.5,
+        l: 2.0,
         j: 0.01,
         g: 9.81,
         u_max: 5.0,
@@ -149,11 +149,11 @@ pub const fn nominal() -> CartPoleParams {
 }
 
 /// The default transfer distance (m).
-pub const DISTANCE: f64 = 2.0;
+pub const DISTANCE: f64 = 4.0;
 
 /// The default guess's signed intervals for the defaults, scaled by
 /// `√(d u_nominal / (DISTANCE u_max))` for other distances and forces.
-pub const GUESS: [f64; 4] = [0.8, -0.8, 0.8, -0.8];
+pub const GUESS: [f64; 4] = [1.45, -0.1, 0.1, -1.45];
 
 /// The cold-start guess for a transfer of `distance` at `u_max`: [`GUESS`]
 /// scaled as a rigid body's minimum time `2 √(m d / u_max)` scales, signs
