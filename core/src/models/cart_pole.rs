@@ -457,7 +457,7 @@ impl Family<4, 1, 4> for CartPole<f64> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use proptest::prelude::*;
 
@@ -485,7 +485,11 @@ mod tests {
             .prop_map(|(a, b, c, d)| V4::new(a, b, c, d))
     }
 
-    fn fd_jacobian(m: &CartPole<f64>, x: &V4, u: &V1) -> SMatrix<f64, 4, 4> {
+    pub(crate) fn fd_jacobian<M: ControlAffine<f64, 4, 1>>(
+        m: &M,
+        x: &V4,
+        u: &V1,
+    ) -> SMatrix<f64, 4, 4> {
         let mut j = SMatrix::<f64, 4, 4>::zeros();
         for c in 0..4 {
             let h = 1e-5 * (1.0 + x[c].abs());
@@ -764,5 +768,41 @@ mod tests {
             assert!(names.contains(name));
         }
         assert_eq!(CartPole::<f64>::task(&values), (x0(), xf()));
+    }
+
+    #[test]
+    fn default_guess_reaches_the_verified_optimum() {
+        use crate::pmp::{solve_verified, PmpSettings};
+        use crate::solver::{Problem, Settings, Status};
+        let values: [f64; 6] = core::array::from_fn(|i| CartPole::<f64>::PARAMETERS[i].nominal);
+        let model = CartPole::<f64>::build(&values).unwrap();
+        let (x0, xf) = CartPole::<f64>::task(&values);
+        let guess = CartPole::<f64>::guess::<32>(&values).unwrap();
+        let v = solve_verified::<_, 4, 1, 32>(
+            &Problem {
+                model: &model,
+                x0,
+                xf,
+            },
+            &guess,
+            &Settings::default(),
+            &PmpSettings::default(),
+            &mut |_| {},
+        )
+        .unwrap();
+        let intervals: std::vec::Vec<f64> = v.solution.schedule.signed(0).collect();
+        println!(
+            "cart-pole optimum: tf {:.6} s, {intervals:?}",
+            v.solution.tf
+        );
+        assert!(v.report.verified, "{:?}", v.report);
+        assert_eq!(v.solution.status, Status::Converged);
+        assert!(
+            v.solution.terminal_error <= 1e-9,
+            "{}",
+            v.solution.terminal_error
+        );
+        assert!(intervals.len() >= 5, "{intervals:?}");
+        assert!((v.solution.tf - 4.706254).abs() < 1e-5, "{}", v.solution.tf);
     }
 }

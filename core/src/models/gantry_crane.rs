@@ -73,7 +73,7 @@ impl<T: Real> GantryCrane<T> {
     }
 
     /// The task: `([0, 0, 0, 0], [d, 0, 0, 0])`.
-    pub fn task(&self) -> (SVector<T, 4>, SVector<T, 4>) {
+    pub fn boundary_states(&self) -> (SVector<T, 4>, SVector<T, 4>) {
         (
             SVector::<T, 4>::zeros(),
             SVector::<T, 4>::new(T::c(self.distance), T::zero(), T::zero(), T::zero()),
@@ -219,5 +219,177 @@ impl Family<4, 1, 4> for GantryCrane<f64> {
     fn guess<const K: usize>(values: &[f64]) -> Result<Schedule<K>, Error> {
         let params = CartPoleParams::from_values(values)?;
         transfer_guess(values.get(6).copied().unwrap_or(DISTANCE), params.u_max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::cart_pole::tests::{
+        energy, fd_jacobian, params_strategy, rk4, state_strategy,
+    };
+    use proptest::prelude::*;
+
+    type V4 = SVector<f64, 4>;
+    type V1 = SVector<f64, 1>;
+
+    fn defaults() -> [f64; 7] {
+        core::array::from_fn(|i| GantryCrane::<f64>::PARAMETERS[i].nominal)
+    }
+
+    proptest! {
+        #[test]
+        fn jacobian_matches_finite_differences(
+            p in params_strategy(), x in state_strategy(), u in -20.0f64..20.0,
+        ) {
+            let m = GantryCrane::<f64>::new(p, 1.0).unwrap();
+            let u = V1::new(u);
+            let j = m.jacobian(&x, &u).unwrap();
+            let jfd = fd_jacobian(&m, &x, &u);
+            let scale = 1.0 + j.amax();
+            for (a, b) in j.iter().zip(jfd.iter()) {
+                prop_assert!((a - b).abs() <= 1e-6 * scale, "{j} vs {jfd}");
+            }
+            let (f, j2) = m.dynamics_and_jacobian(&x, &u).unwrap();
+            prop_assert_eq!(j2, j);
+            prop_assert_eq!(f, m.cart_pole().dynamics(&x, &u).unwrap());
+            let split = m.drift(&x).unwrap() + m.input_matrix(&x).unwrap() * u;
+            prop_assert!((f - split).amax() <= 1e-12 * (1.0 + f.amax()));
+        }
+
+        #[test]
+        fn parameter_sensitivity_matches_finite_differences(
+            p in params_strategy(), x in state_strategy(), u in -20.0f64..20.0,
+            d in -10.0f64..10.0,
+        ) {
+            let m = GantryCrane::<f64>::new(p, d).unwrap();
+            let u = V1::new(u);
+            let (f, j, jp) = m.parameter_sensitivity(&x, &u).unwrap().unwrap();
+            prop_assert_eq!(f, m.dynamics(&x, &u).unwrap());
+            prop_assert_eq!(j, m.jacobian(&x, &u).unwrap());
+            let theta = m.parameters();
+            for c in 0..4 {
+                let h = 1e-6 * theta[c].abs().max(1e-3);
+                let at = |dt: f64| {
+                    let mut t = theta;
+                    t[c] += dt;
+                    m.with_parameters(&t).map(|m| {
+                        assert_eq!(m.distance(), d);
+                        m.dynamics(&x, &u).unwrap()
+                    })
+                };
+                let (Ok(fp), Ok(fm)) = (at(h), at(-h)) else { continue };
+                let fd = (fp - fm) / (2.0 * h);
+                let scale = 1.0 + fd.amax();
+                prop_assert!((fd - jp.column(c)).amax() <= 1e-6 * scale,
+                    "θ[{}]: {} vs {}", c, fd, jp.column(c));
+            }
+        }
+    }
+
+    #[test]
+    fn energy_rate_is_input_power_along_the_default_transfer() {
+        // The default guess run open loop: E(t) − E(0) = Σ u Δx.
+        let values = defaults();
+        let m = GantryCrane::<f64>::build(&values).unwrap();
+        let p = m.params();
+        let guess = GantryCrane::<f64>::guess::<8>(&values).unwrap();
+        let mut x = V4::zeros();
+        let e0 = energy(&p, &x);
+        let (mut work, mut most): (f64, f64) = (0.0, 0.0);
+        let dt = 1e-3;
+        for arc in guess.arcs() {
+            let u = arc.level.sign() * p.u_max;
+            let x_in = x[0];
+            let steps = libm::round(arc.duration / dt) as usize;
+            for _ in 0..steps {
+                x = rk4(&m, &x, u, dt);
+            }
+            work += u * (x[0] - x_in);
+            most = most.max(work.abs());
+            let de = energy(&p, &x) - e0;
+            assert!(
+                (de - work).abs() < 1e-9 * (1.0 + e0.abs()),
+                "{de} vs {work}"
+            );
+        }
+        // Energy in, then (nearly) all of it out again: rest to rest.
+        assert!(x[0] > 1.0 && most > 1.0, "{x}: {most}");
+    }
+
+    #[test]
+    fn default_guess_reaches_the_verified_optimum() {
+        use crate::pmp::{solve_verified, PmpSettings};
+        use crate::solver::{Problem, Settings, Status};
+        let values = defaults();
+        let model = GantryCrane::<f64>::build(&values).unwrap();
+        let (x0, xf) = GantryCrane::<f64>::task(&values);
+        assert_eq!((x0, xf), model.boundary_states());
+        assert_eq!(xf, V4::new(DISTANCE, 0.0, 0.0, 0.0));
+        let guess = GantryCrane::<f64>::guess::<32>(&values).unwrap();
+        let v = solve_verified::<_, 4, 1, 32>(
+            &Problem {
+                model: &model,
+                x0,
+                xf,
+            },
+            &guess,
+            &Settings::default(),
+            &PmpSettings::default(),
+            &mut |_| {},
+        )
+        .unwrap();
+        let intervals: std::vec::Vec<f64> = v.solution.schedule.signed(0).collect();
+        println!(
+            "gantry-crane optimum: tf {:.6} s, {intervals:?}",
+            v.solution.tf
+        );
+        assert!(v.report.verified, "{:?}", v.report);
+        assert_eq!(v.solution.status, Status::Converged);
+        assert!(
+            v.solution.terminal_error <= 1e-9,
+            "{}",
+            v.solution.terminal_error
+        );
+        assert!(intervals.len() >= 4, "{intervals:?}");
+        assert!((v.solution.tf - 3.111163).abs() < 1e-5, "{}", v.solution.tf);
+    }
+
+    #[test]
+    fn family_table_and_validation() {
+        let values = defaults();
+        let names: [&str; 7] = core::array::from_fn(|i| GantryCrane::<f64>::PARAMETERS[i].name);
+        assert_eq!(names, ["mc", "mp", "l", "j", "g", "u_max", "d"]);
+        for p in GantryCrane::<f64>::PARAMETERS {
+            assert!(p.lower <= p.nominal && p.nominal <= p.upper, "{}", p.name);
+        }
+        let m = GantryCrane::<f64>::build(&values).unwrap();
+        assert_eq!((m.params(), m.distance()), (nominal(), DISTANCE));
+        assert!(GantryCrane::<f64>::build(&values[..6]).is_err());
+        for (name, _) in GantryCrane::<f64>::PLANT_MISMATCH {
+            assert!(names.contains(name));
+        }
+        assert!(matches!(
+            GantryCrane::<f64>::new(nominal(), f64::NAN),
+            Err(Error::InvalidParameter { name: "d", .. })
+        ));
+        assert!(matches!(
+            GantryCrane::<f64>::new(
+                CartPoleParams {
+                    mp: 0.0,
+                    ..nominal()
+                },
+                1.0
+            ),
+            Err(Error::InvalidParameter { name: "mp", .. })
+        ));
+        // The guess mirrors for a transfer the other way and scales.
+        let back = transfer_guess::<8>(-DISTANCE, nominal().u_max).unwrap();
+        let fwd = transfer_guess::<8>(DISTANCE, nominal().u_max).unwrap();
+        assert!(back.signed(0).zip(fwd.signed(0)).all(|(a, b)| a == -b));
+        assert!(transfer_guess::<8>(0.0, 5.0).is_err());
+        assert!(transfer_guess::<8>(1.0, 0.0).is_err());
+        let m32 = GantryCrane::<f32>::new(nominal(), DISTANCE).unwrap();
+        assert_eq!(m32.boundary_states().1[0], DISTANCE as f32);
     }
 }
