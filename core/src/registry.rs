@@ -620,6 +620,8 @@ pub static MODELS: &[&dyn AnyModel] = &[
     &Entry::<crate::models::DoubleIntegrator<f64>, 2, 1, 1>::new(),
     &Entry::<crate::models::HarmonicOscillator<f64>, 2, 1, 1>::new(),
     &Entry::<crate::models::PlanarDoubleIntegrator<f64>, 4, 2, 2>::new(),
+    &Entry::<crate::models::CartPole<f64>, 4, 1, 4>::new(),
+    &Entry::<crate::models::GantryCrane<f64>, 4, 1, 4>::new(),
 ];
 
 /// The model of this name.

@@ -101,8 +101,7 @@ impl Experiment {
     /// The paper's experiment with the given learner: the acrobot's
     /// default experiment.
     pub fn paper(learner: LearnerKind) -> Self {
-        Self::default_for(acrobot(), learner)
-            .expect("the acrobot's default experiment is valid")
+        Self::default_for(acrobot(), learner).expect("the acrobot's default experiment is valid")
     }
 
     /// `model`'s default experiment: the model nominal, the plant with the
@@ -122,7 +121,9 @@ impl Experiment {
             noise: 0.0,
             seed: 1,
             period: 0.01,
-            initial: (0..guess.inputs()).map(|j| guess.signed(j).collect()).collect(),
+            initial: (0..guess.inputs())
+                .map(|j| guess.signed(j).collect())
+                .collect(),
             plant_kind: "sim".into(),
             terminal_tol: default_terminal_tol(),
         })
@@ -521,8 +522,12 @@ pub fn run_session<const N: usize>(
         )));
     }
     let core = || CliError::core("starting the learner");
-    model.check(&experiment.model_params).map_err(CliError::usage("the model's parameters"))?;
-    model.check(&experiment.plant_params).map_err(CliError::usage("the plant's parameters"))?;
+    model
+        .check(&experiment.model_params)
+        .map_err(CliError::usage("the model's parameters"))?;
+    model
+        .check(&experiment.plant_params)
+        .map_err(CliError::usage("the plant's parameters"))?;
     let initial = experiment.initial_schedule()?;
     let settings = experiment.settings();
     let kind = experiment.learner;
@@ -617,7 +622,9 @@ pub fn run_session<const N: usize>(
                         states.extend_from_slice(x.as_slice());
                     }
                     model
-                        .learn_record(kind, values, boundary, &settings, &mut state, &times, &states)
+                        .learn_record(
+                            kind, values, boundary, &settings, &mut state, &times, &states,
+                        )
                         .map_err(|e| e.to_string())
                 }),
             };
@@ -691,7 +698,9 @@ pub fn run_session<const N: usize>(
         trials_this_run: state.trial - start_trials,
         failed_trials: failures.len(),
         intervals: learned.signed(0).collect(),
-        schedule: (0..learned.inputs()).map(|j| learned.signed(j).collect()).collect(),
+        schedule: (0..learned.inputs())
+            .map(|j| learned.signed(j).collect())
+            .collect(),
         learned_tf: learned.tf(),
         true_tf,
         percent_error: 100.0 * (learned.tf() - true_tf) / true_tf,

@@ -409,7 +409,7 @@ impl Family<4, 1, 4> for CartPole<f64> {
     const NAME: &'static str = "cart-pole";
     const SUMMARY: &'static str =
         "pole on a cart driven by a bounded force (frictionless); swing-up from hanging to upright";
-    const STATES: [&'static str; 4] = ["x (m)", "θ (rad)", "ẋ (m/s)", "θ̇ (rad/s)"];
+    const STATES: &'static [&'static str] = &["x (m)", "θ (rad)", "ẋ (m/s)", "θ̇ (rad/s)"];
     const PARAMETERS: &'static [Parameter] = &[
         Parameter::positive("mc", "kg", "cart mass", CartPoleParams::nominal().mc),
         Parameter::positive("mp", "kg", "pole mass", CartPoleParams::nominal().mp),

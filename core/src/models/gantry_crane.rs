@@ -181,7 +181,7 @@ impl Family<4, 1, 4> for GantryCrane<f64> {
     const NAME: &'static str = "gantry-crane";
     const SUMMARY: &'static str =
         "trolley with a suspended load (cart-pole dynamics); rest-to-rest transfer without sway";
-    const STATES: [&'static str; 4] = ["x (m)", "θ (rad)", "ẋ (m/s)", "θ̇ (rad/s)"];
+    const STATES: &'static [&'static str] = &["x (m)", "θ (rad)", "ẋ (m/s)", "θ̇ (rad/s)"];
     const PARAMETERS: &'static [Parameter] = &[
         Parameter::positive("mc", "kg", "trolley mass", nominal().mc),
         Parameter::positive("mp", "kg", "load mass", nominal().mp),

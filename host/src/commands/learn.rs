@@ -89,7 +89,9 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
     let guess: crate::learning::Sched = model
         .guess(&e.model_params)
         .map_err(CliError::usage("the model's default guess"))?;
-    e.initial = (0..guess.inputs()).map(|j| guess.signed(j).collect()).collect();
+    e.initial = (0..guess.inputs())
+        .map(|j| guess.signed(j).collect())
+        .collect();
     e.gains = (args.kr.unwrap_or(e.gains.0), args.kn.unwrap_or(e.gains.1));
     e.jacobian = match args.jacobian.unwrap_or(JacobianArg::Model) {
         JacobianArg::Model => JacobianSource::Model,
