@@ -21,30 +21,32 @@ fn host_session_equals_core_learner_driven_by_hand() {
         retries: 1,
         state: None,
     };
-    let report = run_session(&experiment, &mut plant, &options, &mut |_| {}).unwrap();
+    let report = run_session::<4>(&experiment, &mut plant, &options, &mut |_| {}).unwrap();
 
     let model = Acrobot::<f64>::new(AcrobotParams::nominal()).unwrap();
     let guess = Schedule::<32>::from_signed(&acrobot::paper_initial_guess()).unwrap();
-    let mut learner = ExactLearner::<_, 4, 1, 5, 32>::new(
+    let learner = ExactLearner::<_, 4, 1, 5>::new(
         &model,
         acrobot::x0(),
         acrobot::xf(),
-        &guess,
         LearnSettings::default(),
     )
     .unwrap();
+    let mut state = learner.start(&guess).unwrap();
     let mut plant =
         SimulatedPlant::<_, 4, 1>::new(plant_model, acrobot::x0(), 0.01, 0.0, experiment.seed)
             .unwrap();
     let mut m = Box::new(Measurement::<4, 4096>::new());
     for trial in 0..30 {
-        plant.run(trial, &learner.next_schedule(), &mut m).unwrap();
-        if learner.record(&m).unwrap().converged {
+        plant
+            .run(trial, &learner.next_schedule(&state), &mut m)
+            .unwrap();
+        if learner.record(&mut state, &m).unwrap().converged {
             break;
         }
     }
-    let by_hand: Vec<f64> = learner.next_schedule().signed(0).collect();
+    let by_hand: Vec<f64> = learner.next_schedule(&state).signed(0).collect();
     assert_eq!(report.intervals, by_hand);
-    assert_eq!(report.trials, learner.state().trial);
+    assert_eq!(report.trials, state.trial);
     assert!(report.converged);
 }

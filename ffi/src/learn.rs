@@ -149,16 +149,8 @@ where
     ) -> std::result::Result<TrialOutcome, Error> {
         let c = &mut self.common;
         fill(&mut c.measurement, times, states)?;
-        let mut learner = PaperLearner::<M, N, R, K>::resume(
-            &self.model,
-            c.x0,
-            c.xf,
-            c.state.clone(),
-            c.settings,
-        )?;
-        let outcome = learner.record(&*c.measurement)?;
-        c.state = learner.state().clone();
-        Ok(outcome)
+        PaperLearner::<M, N, R>::new(&self.model, c.x0, c.xf, c.settings)?
+            .record(&mut c.state, &*c.measurement)
     }
 
     fn state(&self) -> &LearnerState<K> {
@@ -183,16 +175,8 @@ impl DynLearner for ExactDyn {
     ) -> std::result::Result<TrialOutcome, Error> {
         let c = &mut self.common;
         fill(&mut c.measurement, times, states)?;
-        let mut learner = ExactLearner::<Acrobot<f64>, 4, 1, 5, K>::resume(
-            &self.model,
-            c.x0,
-            c.xf,
-            c.state.clone(),
-            c.settings,
-        )?;
-        let outcome = learner.record(&*c.measurement)?;
-        c.state = learner.state().clone();
-        Ok(outcome)
+        ExactLearner::<Acrobot<f64>, 4, 1, 5>::new(&self.model, c.x0, c.xf, c.settings)?
+            .record(&mut c.state, &*c.measurement)
     }
 
     fn state(&self) -> &LearnerState<K> {
@@ -216,9 +200,8 @@ impl Visit for PaperVisit {
     {
         let x0 = SVector::<f64, N>::from_column_slice(&self.x0[..N]);
         let xf = SVector::<f64, N>::from_column_slice(&self.xf[..N]);
-        let learner =
-            PaperLearner::<M, N, R, K>::new(&model, x0, xf, &self.initial, self.settings)?;
-        let state = learner.state().clone();
+        let state =
+            PaperLearner::<M, N, R>::new(&model, x0, xf, self.settings)?.start(&self.initial)?;
         Ok(Box::new(PaperDyn::<M, N, R> {
             model,
             common: Common {
@@ -290,14 +273,8 @@ pub unsafe extern "C" fn mintime_learner_new(
                 };
                 let x0 = SVector::<f64, 4>::from_column_slice(x0s);
                 let xf = SVector::<f64, 4>::from_column_slice(xfs);
-                let learner = ExactLearner::<Acrobot<f64>, 4, 1, 5, K>::new(
-                    &acrobot,
-                    x0,
-                    xf,
-                    &initial.schedule,
-                    settings,
-                )?;
-                let state = learner.state().clone();
+                let state = ExactLearner::<Acrobot<f64>, 4, 1, 5>::new(&acrobot, x0, xf, settings)?
+                    .start(&initial.schedule)?;
                 Box::new(ExactDyn {
                     model: acrobot,
                     common: Common {

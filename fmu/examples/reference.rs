@@ -15,7 +15,7 @@ use std::time::Instant;
 use mintime_core::learn::exact::ExactLearner;
 use mintime_core::learn::paper::PaperLearner;
 use mintime_core::learn::{
-    JacobianSource, LearnSettings, Learner, Measurement, Plant, SimulatedPlant,
+    JacobianSource, LearnSettings, Learner, LearnerState, Measurement, Plant, SimulatedPlant,
 };
 use mintime_core::models::acrobot::{self, Acrobot, AcrobotParams};
 use mintime_core::Schedule;
@@ -24,17 +24,18 @@ type Sched = Schedule<32>;
 type Meas = Measurement<4, 4096>;
 
 fn learn<L: Learner<4, 32>>(
-    learner: &mut L,
+    learner: &L,
+    state: &mut LearnerState<32>,
     plant: &mut SimulatedPlant<Acrobot<f64>, 4, 1>,
     limit: usize,
 ) -> Result<usize, String> {
     let mut m = Box::new(Meas::new());
     for trial in 0..limit {
         plant
-            .run(trial, &learner.next_schedule(), &mut m)
+            .run(trial, &learner.next_schedule(state), &mut m)
             .map_err(|e| format!("trial {trial}: plant: {e}"))?;
         let outcome = learner
-            .record(&m)
+            .record(state, &m)
             .map_err(|e| format!("trial {trial}: {e}"))?;
         if outcome.converged {
             return Ok(trial + 1);
@@ -77,16 +78,18 @@ fn main() -> Result<(), String> {
     let (x0, xf) = (acrobot::x0(), acrobot::xf());
     let (trials, converged, learned) = match kind.as_str() {
         "exact" => {
-            let mut l = ExactLearner::<_, 4, 1, 5, 32>::new(&model, x0, xf, &initial, settings)
+            let l = ExactLearner::<_, 4, 1, 5>::new(&model, x0, xf, settings)
                 .map_err(|e| e.to_string())?;
-            let n = learn(&mut l, &mut plant, limit.unwrap_or(100))?;
-            (n, l.state().converged, l.next_schedule())
+            let mut state = l.start(&initial).map_err(|e| e.to_string())?;
+            let n = learn(&l, &mut state, &mut plant, limit.unwrap_or(100))?;
+            (n, state.converged, l.next_schedule(&state))
         }
         "paper" => {
-            let mut l = PaperLearner::<_, 4, 1, 32>::new(&model, x0, xf, &initial, settings)
+            let l = PaperLearner::<_, 4, 1>::new(&model, x0, xf, settings)
                 .map_err(|e| e.to_string())?;
-            let n = learn(&mut l, &mut plant, limit.unwrap_or(5000))?;
-            (n, l.state().converged, l.next_schedule())
+            let mut state = l.start(&initial).map_err(|e| e.to_string())?;
+            let n = learn(&l, &mut state, &mut plant, limit.unwrap_or(5000))?;
+            (n, state.converged, l.next_schedule(&state))
         }
         other => return Err(format!("unknown learner {other} (exact or paper)")),
     };

@@ -504,31 +504,14 @@ impl LearnerFmu {
 
     fn record(&self, m: &Meas) -> Result<(TrialOutcome, LearnerState<CAPACITY>), Error> {
         let (x0, xf) = (acrobot::x0(), acrobot::xf());
-        let start = self.start.clone();
-        match self.kind {
-            Kind::Paper => {
-                let mut l = PaperLearner::<_, 4, 1, CAPACITY>::resume(
-                    &self.model,
-                    x0,
-                    xf,
-                    start,
-                    self.settings,
-                )?;
-                let outcome = l.record(m)?;
-                Ok((outcome, l.state().clone()))
-            }
-            Kind::Exact => {
-                let mut l = ExactLearner::<_, 4, 1, THETA, CAPACITY>::resume(
-                    &self.model,
-                    x0,
-                    xf,
-                    start,
-                    self.settings,
-                )?;
-                let outcome = l.record(m)?;
-                Ok((outcome, l.state().clone()))
-            }
-        }
+        let mut state = self.start.clone();
+        let outcome = match self.kind {
+            Kind::Paper => PaperLearner::<_, 4, 1>::new(&self.model, x0, xf, self.settings)?
+                .record(&mut state, m)?,
+            Kind::Exact => ExactLearner::<_, 4, 1, THETA>::new(&self.model, x0, xf, self.settings)?
+                .record(&mut state, m)?,
+        };
+        Ok((outcome, state))
     }
 
     /// The learning update with the inputs as the terminal state (once per
@@ -898,19 +881,15 @@ impl Model for LearnerFmu {
         let theta = values.reals::<THETA>(vr::THETA);
         let (x0, xf) = (acrobot::x0(), acrobot::xf());
         let mut start = match kind {
-            Kind::Paper => {
-                PaperLearner::<_, 4, 1, CAPACITY>::new(&model, x0, xf, &initial, settings)
-                    .map_err(core_err("starting the paper learner"))?
-                    .state()
-                    .clone()
-            }
+            Kind::Paper => PaperLearner::<_, 4, 1>::new(&model, x0, xf, settings)
+                .and_then(|l| l.start(&initial))
+                .map_err(core_err("starting the paper learner"))?,
             Kind::Exact => {
-                let mut s = ExactLearner::<_, 4, 1, THETA, CAPACITY>::new(
-                    &model, x0, xf, &initial, settings,
-                )
-                .map_err(core_err("starting the exact learner"))?
-                .state()
-                .clone();
+                let learner = ExactLearner::<_, 4, 1, THETA>::new(&model, x0, xf, settings)
+                    .map_err(core_err("starting the exact learner"))?;
+                let mut s = learner
+                    .start(&initial)
+                    .map_err(core_err("starting the exact learner"))?;
                 if estimates > 0 {
                     model.with_parameters(&theta).map_err(core_err("theta[]"))?;
                     s.parameters.clear();
@@ -919,14 +898,9 @@ impl Model for LearnerFmu {
                     }
                 }
                 s.estimates = estimates as usize;
-                ExactLearner::<_, 4, 1, THETA, CAPACITY>::resume(
-                    &model,
-                    x0,
-                    xf,
-                    s.clone(),
-                    settings,
-                )
-                .map_err(core_err("resuming the exact learner"))?;
+                learner
+                    .identified(&s)
+                    .map_err(core_err("resuming the exact learner"))?;
                 s
             }
         };

@@ -383,19 +383,19 @@ fn one_learning_trial_matches_the_core() {
     )
     .unwrap();
     let initial = Sched::from_signed(&acrobot::paper_initial_guess()).unwrap();
-    let mut l = ExactLearner::<_, 4, 1, 5, 32>::new(
+    let l = ExactLearner::<_, 4, 1, 5>::new(
         &model,
         acrobot::x0(),
         acrobot::xf(),
-        &initial,
         LearnSettings::default(),
     )
     .unwrap();
+    let mut state = l.start(&initial).unwrap();
     let mut m = Box::new(Meas::new());
-    Plant::<4, 32, 4096>::run(&mut core_plant, 0, &l.next_schedule(), &mut m).unwrap();
+    Plant::<4, 32, 4096>::run(&mut core_plant, 0, &l.next_schedule(&state), &mut m).unwrap();
     assert_eq!(m.len(), 781);
-    l.record(&m).unwrap();
-    let core_tf = l.next_schedule().tf();
+    l.record(&mut state, &m).unwrap();
+    let core_tf = l.next_schedule(&state).tf();
     assert!((next_tf - core_tf).abs() < 1e-9, "{next_tf} vs {core_tf}");
     // The terminal state the learner measured is the plant's, to the
     // integrators' tolerance.

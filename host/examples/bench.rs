@@ -161,25 +161,21 @@ fn main() {
             run.push(t.elapsed().as_secs_f64());
             let t = Instant::now();
             if kind == "paper" {
-                let mut l = PaperLearner::<_, 4, 1, 32>::new(
-                    &nominal,
-                    acrobot::x0(),
-                    acrobot::xf(),
-                    &guess,
-                    settings,
-                )
-                .unwrap();
-                l.record(&m).unwrap();
+                let l =
+                    PaperLearner::<_, 4, 1>::new(&nominal, acrobot::x0(), acrobot::xf(), settings)
+                        .unwrap();
+                let mut state = l.start(&guess).unwrap();
+                l.record(&mut state, &m).unwrap();
             } else {
-                let mut l = ExactLearner::<_, 4, 1, 5, 32>::new(
+                let l = ExactLearner::<_, 4, 1, 5>::new(
                     &nominal,
                     acrobot::x0(),
                     acrobot::xf(),
-                    &guess,
                     settings,
                 )
                 .unwrap();
-                l.record(&m).unwrap();
+                let mut state = l.start(&guess).unwrap();
+                l.record(&mut state, &m).unwrap();
             }
             update.push(t.elapsed().as_secs_f64());
         }

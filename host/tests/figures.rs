@@ -185,6 +185,8 @@ fn history(n: usize) -> Vec<TrialOutcome> {
                 step: e,
                 updated: true,
                 converged: false,
+                optimality: mintime_core::learn::Optimality::Unknown,
+                noise_test: None,
             }
         })
         .collect()

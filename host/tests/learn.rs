@@ -195,7 +195,7 @@ fn failed_trials_are_reported_never_used_and_a_dead_plant_stops_cleanly() {
         retries: 3,
         state: None,
     };
-    let clean = run_session(
+    let clean = run_session::<4>(
         &experiment,
         &mut flaky(vec![], vec![], None),
         &options,
@@ -204,7 +204,7 @@ fn failed_trials_are_reported_never_used_and_a_dead_plant_stops_cleanly() {
     .unwrap();
 
     let mut failures = Vec::new();
-    let report = run_session(
+    let report = run_session::<4>(
         &experiment,
         &mut flaky(vec![1], vec![2], None),
         &options,
@@ -232,7 +232,7 @@ fn failed_trials_are_reported_never_used_and_a_dead_plant_stops_cleanly() {
         retries: 3,
         state: Some(state.clone()),
     };
-    let err = run_session(
+    let err = run_session::<4>(
         &experiment,
         &mut flaky(vec![], vec![], Some(2)),
         &options,
@@ -246,7 +246,7 @@ fn failed_trials_are_reported_never_used_and_a_dead_plant_stops_cleanly() {
             && message.contains("run the same command again to resume"),
         "{message}"
     );
-    let resumed = run_session(
+    let resumed = run_session::<4>(
         &experiment,
         &mut flaky(vec![], vec![], None),
         &options,

@@ -39,7 +39,7 @@ fn direct(experiment: &Experiment) -> LearnReport {
 
 fn direct_with(experiment: &Experiment, options: &SessionOptions) -> LearnReport {
     let mut plant = SimulatedPlant::<_, 4, 1>::new(
-        Acrobot::new(experiment.plant).unwrap(),
+        Acrobot::new(experiment.acrobot_plant().unwrap()).unwrap(),
         acrobot::x0(),
         experiment.period,
         experiment.noise,
@@ -65,7 +65,7 @@ fn assert_same(a: &LearnReport, b: &LearnReport, what: &str) -> f64 {
 fn mock_plant(faults: Faults, seed: u64, experiment: &Experiment) -> LinkPlant<MockLink> {
     let opts = LinkOptions::mock();
     let link = MockLink::spawn(acrobot_board(), faults, seed, &opts).unwrap();
-    LinkPlant::new(link, plant_setup(experiment), opts)
+    LinkPlant::new(link, plant_setup(experiment).unwrap(), opts)
 }
 
 #[test]
@@ -76,7 +76,7 @@ fn a_clean_mock_link_learns_what_the_direct_plant_does() {
     let t_direct = started.elapsed();
     let mut plant = mock_plant(Faults::NONE, 1, &experiment);
     let started = Instant::now();
-    let report = run_session(&experiment, &mut plant, &options(), &mut |_| {}).unwrap();
+    let report = run_session::<4>(&experiment, &mut plant, &options(), &mut |_| {}).unwrap();
     let t_mock = started.elapsed();
     assert_same(&reference, &report, "clean mock link");
     assert_eq!(report.intervals, reference.intervals, "bit for bit");
@@ -113,7 +113,7 @@ fn faulty_run(name: &'static str, spec: &str, seed: u64, reference: &LearnReport
     let mut plant = mock_plant(faults, seed, &experiment);
     let mut failed = 0;
     let started = Instant::now();
-    let report = run_session(&experiment, &mut plant, &options(), &mut |e| {
+    let report = run_session::<4>(&experiment, &mut plant, &options(), &mut |e| {
         if let Event::Failed(f) = e {
             eprintln!(
                 "{name}: trial {} attempt {} failed: {}",
@@ -226,7 +226,7 @@ fn the_paper_learner_over_a_clean_mock_link() {
     };
     let reference = direct_with(&experiment, &options);
     let mut plant = mock_plant(Faults::NONE, 2, &experiment);
-    let report = run_session(&experiment, &mut plant, &options, &mut |_| {}).unwrap();
+    let report = run_session::<4>(&experiment, &mut plant, &options, &mut |_| {}).unwrap();
     assert_same(&reference, &report, "paper learner");
     assert_eq!(report.intervals, reference.intervals);
     assert_eq!(report.trials, reference.trials);
@@ -248,7 +248,7 @@ fn an_unreachable_board_fails_the_trial_and_the_session_resumes() {
     };
     // Trial 0 goes through, then every host frame is dropped.
     let mut plant = mock_plant(Faults::NONE, 3, &experiment);
-    run_session(
+    run_session::<4>(
         &experiment,
         &mut plant,
         &SessionOptions {
@@ -264,7 +264,7 @@ fn an_unreachable_board_fails_the_trial_and_the_session_resumes() {
         ..LinkOptions::mock()
     };
     let dead = MockLink::spawn(acrobot_board(), "drop=1".parse().unwrap(), 4, &quick).unwrap();
-    let mut plant = LinkPlant::new(dead, plant_setup(&experiment), quick);
+    let mut plant = LinkPlant::new(dead, plant_setup(&experiment).unwrap(), quick);
     let mut m = Box::new(Measurement::<4, SAMPLES>::new());
     let schedule = Sched::from_signed(&acrobot::PAPER_LEARNED).unwrap();
     let err = Plant::<4, CAPACITY, SAMPLES>::run(&mut plant, 1, &schedule, &mut m).unwrap_err();
@@ -277,7 +277,7 @@ fn an_unreachable_board_fails_the_trial_and_the_session_resumes() {
     );
     assert_eq!(plant.stats().sessions, 1);
     assert!(m.is_empty(), "a failed trial leaves no measurement");
-    let err = run_session(&experiment, &mut plant, &opts, &mut |_| {}).unwrap_err();
+    let err = run_session::<4>(&experiment, &mut plant, &opts, &mut |_| {}).unwrap_err();
     let message = err.to_string();
     assert!(
         message.contains("trial 1: plant unreachable") && message.contains("(trials recorded: 1)"),
@@ -285,7 +285,7 @@ fn an_unreachable_board_fails_the_trial_and_the_session_resumes() {
     );
     assert_eq!(plant.stats().sessions, 2, "run_session does not retry it");
     let mut plant = mock_plant(Faults::NONE, 5, &experiment);
-    let resumed = run_session(&experiment, &mut plant, &opts, &mut |_| {}).unwrap();
+    let resumed = run_session::<4>(&experiment, &mut plant, &opts, &mut |_| {}).unwrap();
     assert_same(&reference, &resumed, "resumed");
     assert_eq!(resumed.trials_this_run, reference.trials - 1);
     let _ = std::fs::remove_file(&state);
@@ -301,7 +301,7 @@ fn a_schedule_beyond_the_board_s_capacity_is_refused() {
     ));
     let opts = LinkOptions::mock();
     let link = MockLink::spawn(small, Faults::NONE, 6, &opts).unwrap();
-    let mut plant = LinkPlant::new(link, plant_setup(&experiment), opts);
+    let mut plant = LinkPlant::new(link, plant_setup(&experiment).unwrap(), opts);
     let mut m = Box::new(Measurement::<4, SAMPLES>::new());
     let schedule = Sched::from_signed(&acrobot::PAPER_LEARNED).unwrap();
     let err = Plant::<4, CAPACITY, SAMPLES>::run(&mut plant, 0, &schedule, &mut m).unwrap_err();
@@ -370,8 +370,12 @@ fn the_serial_link_works_through_a_pseudo_terminal_pair() {
     let board = PtyBoard::start();
     let link = SerialLink::open(&board.path, 115_200).unwrap();
     assert!(link.describe().contains(&board.path));
-    let mut plant = LinkPlant::new(link, plant_setup(&experiment), LinkOptions::serial());
-    let report = run_session(&experiment, &mut plant, &options(), &mut |_| {}).unwrap();
+    let mut plant = LinkPlant::new(
+        link,
+        plant_setup(&experiment).unwrap(),
+        LinkOptions::serial(),
+    );
+    let report = run_session::<4>(&experiment, &mut plant, &options(), &mut |_| {}).unwrap();
     assert_same(&reference, &report, "serial through a pty");
     assert_eq!(report.intervals, reference.intervals);
     let stats = plant.stats();
@@ -409,8 +413,12 @@ fn the_tcp_link_reaches_a_board_on_a_local_port_and_reconnects() {
         }
     });
     let link = TcpLink::connect(&addr).unwrap();
-    let mut plant = LinkPlant::new(link, plant_setup(&experiment), LinkOptions::serial());
-    let report = run_session(&experiment, &mut plant, &options(), &mut |_| {}).unwrap();
+    let mut plant = LinkPlant::new(
+        link,
+        plant_setup(&experiment).unwrap(),
+        LinkOptions::serial(),
+    );
+    let report = run_session::<4>(&experiment, &mut plant, &options(), &mut |_| {}).unwrap();
     assert_same(&reference, &report, "tcp");
     let stats = plant.stats();
     assert!(stats.reconnects >= 1, "{stats:?}");

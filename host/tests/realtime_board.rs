@@ -21,7 +21,7 @@ fn virtual_plant(experiment: &Experiment) -> LinkPlant<MockLink> {
     ));
     let opts = LinkOptions::mock();
     let link = MockLink::spawn(board, Faults::NONE, 3, &opts).unwrap();
-    LinkPlant::new(link, plant_setup(experiment), opts)
+    LinkPlant::new(link, plant_setup(experiment).unwrap(), opts)
 }
 
 fn options(trials: usize) -> SessionOptions {
@@ -37,7 +37,7 @@ fn the_exact_learner_converges_on_the_real_time_board() {
     let mut experiment = Experiment::paper(LearnerKind::Exact);
     experiment.terminal_tol = BOARD_TERMINAL_TOL;
     let mut plant = virtual_plant(&experiment);
-    let report = run_session(&experiment, &mut plant, &options(10), &mut |_| {}).unwrap();
+    let report = run_session::<4>(&experiment, &mut plant, &options(10), &mut |_| {}).unwrap();
     println!(
         "virtual board: {} trials, terminal error {:.3e}, tf {:.9} vs {:.9}",
         report.trials, report.terminal_error, report.learned_tf, report.true_tf
@@ -61,9 +61,9 @@ fn what_the_board_cannot_execute_is_refused_before_the_trial() {
         experiment.noise = noise;
         // A short first trial, so that a 0.5 ms period fits the host's
         // sample capacity and reaches the board's own limit.
-        experiment.initial = vec![-0.5, 0.5];
+        experiment.initial = vec![vec![-0.5, 0.5]];
         let mut plant = virtual_plant(&experiment);
-        let err = run_session(&experiment, &mut plant, &options(5), &mut |_| {}).unwrap_err();
+        let err = run_session::<4>(&experiment, &mut plant, &options(5), &mut |_| {}).unwrap_err();
         assert!(err.to_string().contains(why), "{err}");
         assert!(err.to_string().contains("before it started"), "{err}");
         let stats = plant.stats();

@@ -18,7 +18,8 @@ pub enum Kind {
     Exact,
 }
 
-fn run<L: Learner<4, 32>>(learner: &mut L, limit: usize) -> (f64, usize) {
+fn run<L: Learner<4, 32>>(learner: &L, guess: &Schedule<32>, limit: usize) -> (f64, usize) {
+    let mut state = learner.start(guess).unwrap();
     let mut plant = SimulatedPlant::new(
         Acrobot::new(AcrobotParams::paper_plant()).unwrap(),
         acrobot::x0(),
@@ -29,9 +30,11 @@ fn run<L: Learner<4, 32>>(learner: &mut L, limit: usize) -> (f64, usize) {
     .unwrap();
     let mut m = Box::new(Measurement::<4, 8192>::new());
     for trial in 0..limit {
-        plant.run(trial, &learner.next_schedule(), &mut m).unwrap();
-        if learner.record(&*m).unwrap().converged {
-            return (learner.next_schedule().tf(), trial + 1);
+        plant
+            .run(trial, &learner.next_schedule(&state), &mut m)
+            .unwrap();
+        if learner.record(&mut state, &*m).unwrap().converged {
+            return (learner.next_schedule(&state).tf(), trial + 1);
         }
     }
     panic!("the Rust learner did not converge in {limit} trials");
@@ -44,26 +47,14 @@ pub fn rust_learned_tf(kind: Kind) -> (f64, usize) {
     let settings = LearnSettings::default();
     match kind {
         Kind::Paper => {
-            let mut l = PaperLearner::<_, 4, 1, 32>::new(
-                &model,
-                acrobot::x0(),
-                acrobot::xf(),
-                &guess,
-                settings,
-            )
-            .unwrap();
-            run(&mut l, 5000)
+            let l = PaperLearner::<_, 4, 1>::new(&model, acrobot::x0(), acrobot::xf(), settings)
+                .unwrap();
+            run(&l, &guess, 5000)
         }
         Kind::Exact => {
-            let mut l = ExactLearner::<_, 4, 1, 5, 32>::new(
-                &model,
-                acrobot::x0(),
-                acrobot::xf(),
-                &guess,
-                settings,
-            )
-            .unwrap();
-            run(&mut l, 30)
+            let l = ExactLearner::<_, 4, 1, 5>::new(&model, acrobot::x0(), acrobot::xf(), settings)
+                .unwrap();
+            run(&l, &guess, 30)
         }
     }
 }

@@ -39,6 +39,25 @@ fn params(
                 table.iter().map(|q| q.name).collect::<Vec<_>>().join(", ")
             ))
         })?;
+        let q = &table[k];
+        if !(q.lower..=q.upper).contains(&p.value) {
+            let number = |v: f64| {
+                if v != 0.0 && !(1e-3..1e4).contains(&v.abs()) {
+                    format!("{v:e}")
+                } else {
+                    format!("{v}")
+                }
+            };
+            return Err(CliError::Usage(format!(
+                "{flag} {}={}: {} must be at least {} and at most {} ({})",
+                p.name,
+                p.value,
+                q.description,
+                number(q.lower),
+                number(q.upper),
+                q.unit
+            )));
+        }
         values[k] = p.value;
     }
     model.check(&values).map_err(CliError::usage(flag))?;

@@ -894,7 +894,7 @@ mod tests {
             progress_every: Duration::from_millis(100),
             ..LinkOptions::mock()
         };
-        let mut plant = LinkPlant::new(link, plant_setup(&experiment), options);
+        let mut plant = LinkPlant::new(link, plant_setup(&experiment).unwrap(), options);
         let reports = Arc::new(Mutex::new(Vec::new()));
         let sink = reports.clone();
         plant.on_progress(Box::new(move |m| sink.lock().unwrap().push(m.to_string())));
@@ -942,12 +942,16 @@ mod tests {
             inbox: Vec::new(),
             forged: Default::default(),
         };
-        let mut plant = LinkPlant::new(forger, plant_setup(&experiment), LinkOptions::mock());
+        let mut plant = LinkPlant::new(
+            forger,
+            plant_setup(&experiment).unwrap(),
+            LinkOptions::mock(),
+        );
         let schedule = Schedule::<CAPACITY>::from_signed(&acrobot::PAPER_LEARNED).unwrap();
         let mut got = Box::new(Measurement::<4, SAMPLES>::new());
         Plant::<4, CAPACITY, SAMPLES>::run(&mut plant, 0, &schedule, &mut got).unwrap();
         let mut direct = SimulatedPlant::<_, 4, 1>::new(
-            Acrobot::new(experiment.plant).unwrap(),
+            Acrobot::new(experiment.acrobot_plant().unwrap()).unwrap(),
             acrobot::x0(),
             experiment.period,
             0.0,
