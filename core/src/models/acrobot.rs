@@ -153,6 +153,16 @@ impl Parameters for AcrobotParams {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Acrobot<T: Real> {
     params: AcrobotParams,
+    link: TwoLink<T>,
+    u_max: T,
+}
+
+/// The two-link core shared by the acrobot, the pendubot and the two-link
+/// arm: the five base parameters of `D`, `h`, `φ` (module docs) and, from
+/// them, the solve for `q̈` at a joint torque vector `τ`, the state
+/// Jacobian and the parameter sensitivity, written once.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct TwoLink<T: Real> {
     /// `m1 lc1² + I1 + m2 l1²`.
     a: T,
     /// `m2 lc2² + I2` (= `d22`).
@@ -163,11 +173,15 @@ pub struct Acrobot<T: Real> {
     g1: T,
     /// `m2 lc2 g`.
     g2: T,
-    u_max: T,
 }
 
+/// The joint torques `τ = (τ1, τ2)`: `None` for an unactuated joint, whose
+/// residual is formed as `−h − φ` (adding an exact `0` would change the
+/// sign of a zero result, and the acrobot's last digits must not move).
+pub(crate) type Torques<T> = [Option<T>; 2];
+
 /// The quantities shared by the right side and its Jacobian.
-struct Solved<T> {
+pub(crate) struct Solved<T> {
     /// `sin θ2`, `cos θ2`.
     s2: T,
     c2: T,
@@ -183,41 +197,44 @@ struct Solved<T> {
     /// `1 / det D`.
     inv_det: T,
     /// `q̈`.
-    qdd1: T,
-    qdd2: T,
+    pub(crate) qdd1: T,
+    pub(crate) qdd2: T,
 }
 
 /// The largest magnitude of any acrobot parameter (SI units).
 pub const MAX_PARAMETER: f64 = 1e6;
 
-fn invalid(name: &'static str, reason: &'static str) -> Error {
+pub(crate) fn invalid(name: &'static str, reason: &'static str) -> Error {
     Error::InvalidParameter { name, reason }
 }
 
-impl<T: Real> Acrobot<T> {
-    /// Validates the parameters and builds the model.
-    ///
-    /// Refuses non-finite values, magnitudes above [`MAX_PARAMETER`],
-    /// `m1, m2, l1, l2, u_max ≤ 0` or
-    /// `lc1, lc2, i1, i2 < 0` with [`Error::InvalidParameter`], and a mass
-    /// matrix that is not positive definite for every `θ2`
-    /// (`b ≤ 0` or `a b − k² ≤ 10⁻¹² (a + b)²`, see the module docs) with
-    /// [`Error::SingularMassMatrix`].
-    pub fn new(params: AcrobotParams) -> Result<Self, Error> {
-        let p = params;
-        let all = [
-            ("m1", p.m1),
-            ("m2", p.m2),
-            ("l1", p.l1),
-            ("l2", p.l2),
-            ("lc1", p.lc1),
-            ("lc2", p.lc2),
-            ("i1", p.i1),
-            ("i2", p.i2),
-            ("g", p.g),
-            ("u_max", p.u_max),
+/// `τ − h − φ` for one joint.
+#[inline(always)]
+fn residual<T: Real>(tau: Option<T>, h: T, phi: T) -> T {
+    match tau {
+        Some(tau) => tau - h - phi,
+        None => -h - phi,
+    }
+}
+
+impl<T: Real> TwoLink<T> {
+    /// Validates the physical parameters (in [`AcrobotParams`] order:
+    /// `m1 m2 l1 l2 lc1 lc2 i1 i2 g`) and the input bounds, and builds the
+    /// core; the checks and their order are those of [`Acrobot::new`].
+    pub(crate) fn new(physical: [f64; 9], bounds: &[(&'static str, f64)]) -> Result<Self, Error> {
+        let [m1, m2, l1, l2, lc1, lc2, i1, i2, g] = physical;
+        let named = [
+            ("m1", m1),
+            ("m2", m2),
+            ("l1", l1),
+            ("l2", l2),
+            ("lc1", lc1),
+            ("lc2", lc2),
+            ("i1", i1),
+            ("i2", i2),
+            ("g", g),
         ];
-        for (name, v) in all {
+        for &(name, v) in named.iter().chain(bounds) {
             if !v.is_finite() {
                 return Err(invalid(name, "must be finite"));
             }
@@ -227,22 +244,24 @@ impl<T: Real> Acrobot<T> {
                 return Err(invalid(name, "must be at most 1e6 in magnitude"));
             }
         }
-        for (name, v) in [("m1", p.m1), ("m2", p.m2), ("l1", p.l1), ("l2", p.l2)] {
+        for (name, v) in [("m1", m1), ("m2", m2), ("l1", l1), ("l2", l2)] {
             if v <= 0.0 {
                 return Err(invalid(name, "must be positive"));
             }
         }
-        for (name, v) in [("lc1", p.lc1), ("lc2", p.lc2), ("i1", p.i1), ("i2", p.i2)] {
+        for (name, v) in [("lc1", lc1), ("lc2", lc2), ("i1", i1), ("i2", i2)] {
             if v < 0.0 {
                 return Err(invalid(name, "must be non-negative"));
             }
         }
-        if p.u_max <= 0.0 {
-            return Err(invalid("u_max", "must be positive"));
+        for &(name, v) in bounds {
+            if v <= 0.0 {
+                return Err(invalid(name, "must be positive"));
+            }
         }
-        let a = p.m1 * p.lc1 * p.lc1 + p.i1 + p.m2 * p.l1 * p.l1;
-        let b = p.m2 * p.lc2 * p.lc2 + p.i2;
-        let k = p.m2 * p.l1 * p.lc2;
+        let a = m1 * lc1 * lc1 + i1 + m2 * l1 * l1;
+        let b = m2 * lc2 * lc2 + i2;
+        let k = m2 * l1 * lc2;
         let det_min = a * b - k * k;
         // Written so that NaN from overflowing products is refused too.
         let positive_definite =
@@ -251,24 +270,28 @@ impl<T: Real> Acrobot<T> {
             return Err(Error::SingularMassMatrix);
         }
         Ok(Self {
-            params,
             a: T::c(a),
             b: T::c(b),
             k: T::c(k),
-            g1: T::c((p.m1 * p.lc1 + p.m2 * p.l1) * p.g),
-            g2: T::c(p.m2 * p.lc2 * p.g),
-            u_max: T::c(p.u_max),
+            g1: T::c((m1 * lc1 + m2 * l1) * g),
+            g2: T::c(m2 * lc2 * g),
         })
     }
 
-    /// The parameters the model was built from.
-    pub fn params(&self) -> AcrobotParams {
-        self.params
+    /// `D(θ2)` and `1 / det D`: `(d11, d12, d22, inv_det)`.
+    #[inline(always)]
+    pub(crate) fn mass(&self, c2: T) -> (T, T, T, T) {
+        let kc = self.k * c2;
+        let d22 = self.b;
+        let d12 = self.b + kc;
+        let d11 = self.a + self.b + T::c(2.0) * kc;
+        let inv_det = T::one() / (d11 * d22 - d12 * d12);
+        (d11, d12, d22, inv_det)
     }
 
-    /// Mass matrix, its inverse determinant and `q̈` at torque `u`.
+    /// Mass matrix, its inverse determinant and `q̈` at the joint torques.
     #[inline(always)]
-    fn solve(&self, x: &SVector<T, 4>, u: T) -> Solved<T> {
+    pub(crate) fn solve(&self, x: &SVector<T, 4>, tau: Torques<T>) -> Solved<T> {
         let (th1, th2, w1, w2) = (x[0], x[1], x[2], x[3]);
         let two = T::c(2.0);
         let (s2, c2) = th2.sincos();
@@ -276,18 +299,14 @@ impl<T: Real> Acrobot<T> {
         // The angle sum from the two: a third sincos costs more than it
         // gains (its rounding differs in the last bit only).
         let (s12, c12) = (s1 * c2 + c1 * s2, c1 * c2 - s1 * s2);
-        let kc = self.k * c2;
-        let d22 = self.b;
-        let d12 = self.b + kc;
-        let d11 = self.a + self.b + two * kc;
-        let inv_det = T::one() / (d11 * d22 - d12 * d12);
+        let (d11, d12, d22, inv_det) = self.mass(c2);
         let ks = self.k * s2;
         let h1 = -ks * (w2 * w2 + two * w1 * w2);
         let h2 = ks * w1 * w1;
         let phi2 = self.g2 * s12;
         let phi1 = self.g1 * s1 + phi2;
-        let r1 = -h1 - phi1;
-        let r2 = u - h2 - phi2;
+        let r1 = residual(tau[0], h1, phi1);
+        let r2 = residual(tau[1], h2, phi2);
         let qdd1 = (d22 * r1 - d12 * r2) * inv_det;
         let qdd2 = (d11 * r2 - d12 * r1) * inv_det;
         Solved {
@@ -306,8 +325,15 @@ impl<T: Real> Acrobot<T> {
         }
     }
 
+    /// `ẋ = [θ̇1, θ̇2, q̈]` of a solve.
     #[inline(always)]
-    fn jacobian_from(&self, x: &SVector<T, 4>, s: &Solved<T>) -> SMatrix<T, 4, 4> {
+    pub(crate) fn xdot(x: &SVector<T, 4>, s: &Solved<T>) -> SVector<T, 4> {
+        SVector::<T, 4>::new(x[2], x[3], s.qdd1, s.qdd2)
+    }
+
+    /// The state Jacobian at a solve (it depends on `τ` through `q̈` only).
+    #[inline(always)]
+    pub(crate) fn jacobian_from(&self, x: &SVector<T, 4>, s: &Solved<T>) -> SMatrix<T, 4, 4> {
         let (w1, w2) = (x[2], x[3]);
         let two = T::c(2.0);
         // D⁻¹ = inv_det [d22 −d12; −d12 d11].
@@ -348,69 +374,15 @@ impl<T: Real> Acrobot<T> {
     }
 }
 
-impl<T: Real> ControlAffine<T, 4, 1> for Acrobot<T> {
-    fn drift(&self, x: &SVector<T, 4>) -> Result<SVector<T, 4>, Error> {
-        let s = self.solve(x, T::zero());
-        Ok(SVector::<T, 4>::new(x[2], x[3], s.qdd1, s.qdd2))
-    }
-
-    fn input_matrix(&self, x: &SVector<T, 4>) -> Result<SMatrix<T, 4, 1>, Error> {
-        let kc = self.k * x[1].sincos().1;
-        let d22 = self.b;
-        let d12 = self.b + kc;
-        let d11 = self.a + self.b + T::c(2.0) * kc;
-        let inv_det = T::one() / (d11 * d22 - d12 * d12);
-        Ok(SMatrix::<T, 4, 1>::new(
-            T::zero(),
-            T::zero(),
-            -d12 * inv_det,
-            d11 * inv_det,
-        ))
-    }
-
-    fn jacobian(&self, x: &SVector<T, 4>, u: &SVector<T, 1>) -> Result<SMatrix<T, 4, 4>, Error> {
-        let s = self.solve(x, u[0]);
-        Ok(self.jacobian_from(x, &s))
-    }
-
-    fn input_bounds(&self) -> (SVector<T, 1>, SVector<T, 1>) {
-        (
-            SVector::<T, 1>::new(-self.u_max),
-            SVector::<T, 1>::new(self.u_max),
-        )
-    }
-
-    #[inline]
-    fn dynamics(&self, x: &SVector<T, 4>, u: &SVector<T, 1>) -> Result<SVector<T, 4>, Error> {
-        let s = self.solve(x, u[0]);
-        Ok(SVector::<T, 4>::new(x[2], x[3], s.qdd1, s.qdd2))
-    }
-
-    #[inline]
-    fn dynamics_and_jacobian(
-        &self,
-        x: &SVector<T, 4>,
-        u: &SVector<T, 1>,
-    ) -> Result<(SVector<T, 4>, SMatrix<T, 4, 4>), Error> {
-        let s = self.solve(x, u[0]);
-        let xdot = SVector::<T, 4>::new(x[2], x[3], s.qdd1, s.qdd2);
-        Ok((xdot, self.jacobian_from(x, &s)))
-    }
-}
-
-/// The acrobot's dynamics are linear in five base parameters,
-/// `θ = [a, b, k, g1, g2]` with `a = m1 lc1² + I1 + m2 l1²`,
-/// `b = m2 lc2² + I2`, `k = m2 l1 lc2`, `g1 = (m1 lc1 + m2 l1) g`,
-/// `g2 = m2 lc2 g`: exactly what trajectories can identify (the physical
-/// parameters are not separately identifiable). A model built from base
-/// parameters reports, through [`Acrobot::params`], the physical parameters
-/// of the model it was derived from.
-impl Identifiable<4, 1, 5> for Acrobot<f64> {
-    fn parameters(&self) -> [f64; 5] {
+impl TwoLink<f64> {
+    /// The base parameters `[a, b, k, g1, g2]`.
+    pub(crate) fn base(&self) -> [f64; 5] {
         [self.a, self.b, self.k, self.g1, self.g2]
     }
 
-    fn with_parameters(&self, theta: &[f64; 5]) -> Result<Self, Error> {
+    /// The core from base parameters (validated: finite, `a, b > 0`,
+    /// `a b − k² > 10⁻¹² (a + b)²`).
+    pub(crate) fn from_base(theta: &[f64; 5]) -> Result<Self, Error> {
         let [a, b, k, g1, g2] = *theta;
         for (name, v) in [("a", a), ("b", b), ("k", k), ("g1", g1), ("g2", g2)] {
             if !v.is_finite() {
@@ -420,26 +392,18 @@ impl Identifiable<4, 1, 5> for Acrobot<f64> {
         if !(a > 0.0 && b > 0.0 && a * b - k * k > 1e-12 * (a + b) * (a + b)) {
             return Err(Error::SingularMassMatrix);
         }
-        Ok(Self {
-            a,
-            b,
-            k,
-            g1,
-            g2,
-            ..*self
-        })
+        Ok(Self { a, b, k, g1, g2 })
     }
 
-    /// `∂q̈/∂θ = D⁻¹ (∂(τ − h − φ)/∂θ − ∂D/∂θ q̈)`; `D`, `h` and `φ` are
-    /// linear in `θ`: `∂D/∂a = [1 0; 0 0]`, `∂D/∂b = [1 1; 1 1]`,
-    /// `∂D/∂k = cos θ2 [2 1; 1 0]`, `∂h/∂k = sin θ2 [−(θ̇2² + 2θ̇1θ̇2), θ̇1²]`,
-    /// `∂φ/∂g1 = [sin θ1, 0]`, `∂φ/∂g2 = sin(θ1 + θ2) [1, 1]`.
-    fn parameter_sensitivity(
+    /// `(f, ∂f/∂x, ∂f/∂θ)` at the joint torques: see
+    /// [`Acrobot::parameter_sensitivity`](Identifiable::parameter_sensitivity).
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn parameter_sensitivity(
         &self,
         x: &SVector<f64, 4>,
-        u: &SVector<f64, 1>,
-    ) -> Option<Result<(SVector<f64, 4>, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 5>), Error>> {
-        let s = self.solve(x, u[0]);
+        tau: Torques<f64>,
+    ) -> (SVector<f64, 4>, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 5>) {
+        let s = self.solve(x, tau);
         let (w1, w2) = (x[2], x[3]);
         let apply = |v1: f64, v2: f64| {
             (
@@ -465,7 +429,118 @@ impl Identifiable<4, 1, 5> for Acrobot<f64> {
             jp[(3, p)] = d2;
         }
         let xdot = SVector::<f64, 4>::new(w1, w2, q1, q2);
-        Some(Ok((xdot, self.jacobian_from(x, &s), jp)))
+        (xdot, self.jacobian_from(x, &s), jp)
+    }
+}
+
+impl<T: Real> Acrobot<T> {
+    /// Validates the parameters and builds the model.
+    ///
+    /// Refuses non-finite values, magnitudes above [`MAX_PARAMETER`],
+    /// `m1, m2, l1, l2, u_max ≤ 0` or
+    /// `lc1, lc2, i1, i2 < 0` with [`Error::InvalidParameter`], and a mass
+    /// matrix that is not positive definite for every `θ2`
+    /// (`b ≤ 0` or `a b − k² ≤ 10⁻¹² (a + b)²`, see the module docs) with
+    /// [`Error::SingularMassMatrix`].
+    pub fn new(params: AcrobotParams) -> Result<Self, Error> {
+        let p = params;
+        let link = TwoLink::new(
+            [p.m1, p.m2, p.l1, p.l2, p.lc1, p.lc2, p.i1, p.i2, p.g],
+            &[("u_max", p.u_max)],
+        )?;
+        Ok(Self {
+            params,
+            link,
+            u_max: T::c(p.u_max),
+        })
+    }
+
+    /// The parameters the model was built from.
+    pub fn params(&self) -> AcrobotParams {
+        self.params
+    }
+
+    /// The torques `τ = (0, u)`.
+    #[inline(always)]
+    fn tau(u: T) -> Torques<T> {
+        [None, Some(u)]
+    }
+}
+
+impl<T: Real> ControlAffine<T, 4, 1> for Acrobot<T> {
+    fn drift(&self, x: &SVector<T, 4>) -> Result<SVector<T, 4>, Error> {
+        let s = self.link.solve(x, Self::tau(T::zero()));
+        Ok(TwoLink::xdot(x, &s))
+    }
+
+    fn input_matrix(&self, x: &SVector<T, 4>) -> Result<SMatrix<T, 4, 1>, Error> {
+        let (d11, d12, _, inv_det) = self.link.mass(x[1].sincos().1);
+        Ok(SMatrix::<T, 4, 1>::new(
+            T::zero(),
+            T::zero(),
+            -d12 * inv_det,
+            d11 * inv_det,
+        ))
+    }
+
+    fn jacobian(&self, x: &SVector<T, 4>, u: &SVector<T, 1>) -> Result<SMatrix<T, 4, 4>, Error> {
+        let s = self.link.solve(x, Self::tau(u[0]));
+        Ok(self.link.jacobian_from(x, &s))
+    }
+
+    fn input_bounds(&self) -> (SVector<T, 1>, SVector<T, 1>) {
+        (
+            SVector::<T, 1>::new(-self.u_max),
+            SVector::<T, 1>::new(self.u_max),
+        )
+    }
+
+    #[inline]
+    fn dynamics(&self, x: &SVector<T, 4>, u: &SVector<T, 1>) -> Result<SVector<T, 4>, Error> {
+        let s = self.link.solve(x, Self::tau(u[0]));
+        Ok(TwoLink::xdot(x, &s))
+    }
+
+    #[inline]
+    fn dynamics_and_jacobian(
+        &self,
+        x: &SVector<T, 4>,
+        u: &SVector<T, 1>,
+    ) -> Result<(SVector<T, 4>, SMatrix<T, 4, 4>), Error> {
+        let s = self.link.solve(x, Self::tau(u[0]));
+        Ok((TwoLink::xdot(x, &s), self.link.jacobian_from(x, &s)))
+    }
+}
+
+/// The acrobot's dynamics are linear in five base parameters,
+/// `θ = [a, b, k, g1, g2]` with `a = m1 lc1² + I1 + m2 l1²`,
+/// `b = m2 lc2² + I2`, `k = m2 l1 lc2`, `g1 = (m1 lc1 + m2 l1) g`,
+/// `g2 = m2 lc2 g`: exactly what trajectories can identify (the physical
+/// parameters are not separately identifiable). A model built from base
+/// parameters reports, through [`Acrobot::params`], the physical parameters
+/// of the model it was derived from.
+impl Identifiable<4, 1, 5> for Acrobot<f64> {
+    fn parameters(&self) -> [f64; 5] {
+        self.link.base()
+    }
+
+    fn with_parameters(&self, theta: &[f64; 5]) -> Result<Self, Error> {
+        Ok(Self {
+            link: TwoLink::from_base(theta)?,
+            ..*self
+        })
+    }
+
+    /// `∂q̈/∂θ = D⁻¹ (∂(τ − h − φ)/∂θ − ∂D/∂θ q̈)`; `D`, `h` and `φ` are
+    /// linear in `θ`: `∂D/∂a = [1 0; 0 0]`, `∂D/∂b = [1 1; 1 1]`,
+    /// `∂D/∂k = cos θ2 [2 1; 1 0]`, `∂h/∂k = sin θ2 [−(θ̇2² + 2θ̇1θ̇2), θ̇1²]`,
+    /// `∂φ/∂g1 = [sin θ1, 0]`, `∂φ/∂g2 = sin(θ1 + θ2) [1, 1]`.
+    fn parameter_sensitivity(
+        &self,
+        x: &SVector<f64, 4>,
+        u: &SVector<f64, 1>,
+    ) -> Option<Result<(SVector<f64, 4>, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 5>), Error>> {
+        Some(Ok(self.link.parameter_sensitivity(x, Self::tau(u[0]))))
     }
 }
 
