@@ -12,7 +12,9 @@
 pub mod acrobot;
 pub mod double_integrator;
 pub mod harmonic_oscillator;
+pub mod pendubot;
 pub mod planar_double_integrator;
+pub mod two_link_arm;
 
 pub use acrobot::{Acrobot, AcrobotParams};
 pub use double_integrator::{double_integrator_min_time, DoubleIntegrator};
