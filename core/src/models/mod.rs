@@ -1,6 +1,10 @@
 //! Built-in plants implementing [`ControlAffine`](crate::ControlAffine):
 //!
 //! - [`acrobot`]: the paper's case study (DeJong & Spong), 4 states, 1 input;
+//! - [`pendubot`]: the same double pendulum driven at the shoulder, 4 states,
+//!   1 input;
+//! - [`two_link_arm`]: the same double pendulum driven at both joints,
+//!   4 states, 2 inputs;
 //! - [`double_integrator`] and [`harmonic_oscillator`]: 2 states, 1 input,
 //!   with closed-form minimum-time solutions to test the solver against;
 //! - [`planar_double_integrator`]: 4 states, 2 inputs, for the paper's
@@ -19,4 +23,6 @@ pub mod two_link_arm;
 pub use acrobot::{Acrobot, AcrobotParams};
 pub use double_integrator::{double_integrator_min_time, DoubleIntegrator};
 pub use harmonic_oscillator::{oscillator_min_time_from_axis, HarmonicOscillator};
+pub use pendubot::Pendubot;
 pub use planar_double_integrator::PlanarDoubleIntegrator;
+pub use two_link_arm::{TwoLinkArm, TwoLinkArmParams};

@@ -33,6 +33,8 @@ use nalgebra::{SMatrix, SVector};
 use super::acrobot::{AcrobotParams, Torques, TwoLink};
 use crate::learn::Identifiable;
 use crate::model::ControlAffine;
+use crate::registry::{Family, Parameter};
+use crate::schedule::Schedule;
 use crate::{Error, Real};
 
 /// The pendubot plant: 4 states, 1 input (torque at joint 1).
@@ -45,7 +47,7 @@ pub struct Pendubot<T: Real> {
 
 /// The pendubot's nominal parameters: two uniform rods,
 /// `m1 = m2 = 1 kg`, `l1 = l2 = 1 m`, `lc1 = lc2 = 0.5 m`,
-/// `I1 = I2 = 1/12 kg m²`, `g = 9.81 m/s²`, and `u_max = 4 N m`.
+/// `I1 = I2 = 1/12 kg m²`, `g = 9.81 m/s²`, and `u_max = 8 N m`.
 pub const fn nominal() -> AcrobotParams {
     AcrobotParams {
         m1: 1.0,
@@ -57,7 +59,7 @@ pub const fn nominal() -> AcrobotParams {
         i1: 1.0 / 12.0,
         i2: 1.0 / 12.0,
         g: 9.81,
-        u_max: 4.0,
+        u_max: 8.0,
     }
 }
 
@@ -165,4 +167,343 @@ pub fn x0<T: Real>() -> SVector<T, 4> {
 /// The task's target state: straight up at rest, `[π, 0, 0, 0]`.
 pub fn xf<T: Real>() -> SVector<T, 4> {
     SVector::<T, 4>::new(T::pi(), T::zero(), T::zero(), T::zero())
+}
+
+/// The default guess's signed intervals, near the nominal optimum
+/// (`tf ≈ 3.029 s`, five intervals).
+pub const DEFAULT_GUESS: [f64; 5] = [0.48, -0.4, 1.45, -0.6, 0.1];
+
+fn params_from(values: &[f64]) -> Result<AcrobotParams, Error> {
+    let [m1, m2, l1, l2, lc1, lc2, i1, i2, g, u_max] =
+        <[f64; 10]>::try_from(values).map_err(|_| Error::InvalidSettings {
+            reason: "pendubot: ten parameter values",
+        })?;
+    Ok(AcrobotParams {
+        m1,
+        m2,
+        l1,
+        l2,
+        lc1,
+        lc2,
+        i1,
+        i2,
+        g,
+        u_max,
+    })
+}
+
+/// The pendubot in the registry: the acrobot's parameter table, with the
+/// nominal of [`nominal`] (uniform rods, `u_max = 8 N m`: the swing-up
+/// takes `tf ≈ 3.029 s` with five intervals), and the swing-up task. The
+/// default plant's second link has a 20 % larger inertia (`i2 = 0.1`):
+/// the paper's 40 % heavier masses change the optimum's structure, and
+/// the search does not reach it from the nominal's guess.
+impl Family<4, 1, 5> for Pendubot<f64> {
+    const NAME: &'static str = "pendubot";
+    const SUMMARY: &'static str =
+        "double pendulum with the torque at the shoulder (joint 1), swing-up to the upright";
+    const STATES: [&'static str; 4] = ["θ1 (rad)", "θ2 (rad)", "θ̇1 (rad/s)", "θ̇2 (rad/s)"];
+    const PARAMETERS: &'static [Parameter] = &[
+        Parameter::positive("m1", "kg", "mass of link 1", NOMINAL.m1),
+        Parameter::positive("m2", "kg", "mass of link 2", NOMINAL.m2),
+        Parameter::positive("l1", "m", "length of link 1", NOMINAL.l1),
+        Parameter::positive(
+            "l2",
+            "m",
+            "length of link 2 (not in the dynamics)",
+            NOMINAL.l2,
+        ),
+        Parameter::positive(
+            "lc1",
+            "m",
+            "joint 1 to the centre of mass of link 1",
+            NOMINAL.lc1,
+        )
+        .within(0.0, 1e6),
+        Parameter::positive(
+            "lc2",
+            "m",
+            "joint 2 to the centre of mass of link 2",
+            NOMINAL.lc2,
+        )
+        .within(0.0, 1e6),
+        Parameter::positive(
+            "i1",
+            "kg m²",
+            "inertia of link 1 about its centre of mass",
+            NOMINAL.i1,
+        )
+        .within(0.0, 1e6),
+        Parameter::positive(
+            "i2",
+            "kg m²",
+            "inertia of link 2 about its centre of mass",
+            NOMINAL.i2,
+        )
+        .within(0.0, 1e6),
+        Parameter::positive("g", "m/s²", "gravitational acceleration", NOMINAL.g),
+        Parameter::bound(
+            "u_max",
+            "N m",
+            "shoulder torque bound |u| ≤ u_max",
+            NOMINAL.u_max,
+        ),
+    ];
+    const PLANT_MISMATCH: &'static [(&'static str, f64)] = &[("i2", 0.1)];
+
+    fn build(values: &[f64]) -> Result<Self, Error> {
+        Self::new(params_from(values)?)
+    }
+
+    fn task(_values: &[f64]) -> (SVector<f64, 4>, SVector<f64, 4>) {
+        (x0(), xf())
+    }
+
+    /// [`DEFAULT_GUESS`] (it does not depend on the values).
+    fn guess<const K: usize>(_values: &[f64]) -> Result<Schedule<K>, Error> {
+        Schedule::from_signed(&DEFAULT_GUESS)
+    }
+}
+
+const NOMINAL: AcrobotParams = nominal();
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pmp::{solve_verified, PmpSettings};
+    use crate::solver::{Problem, Settings, Status};
+    use proptest::prelude::*;
+
+    type Subject<T> = Pendubot<T>;
+    type V4 = SVector<f64, 4>;
+    type VU = SVector<f64, 1>;
+    const INPUTS: usize = 1;
+    const OPTIMAL_TF: f64 = 3.029037850;
+    const OPTIMAL_INTERVALS: usize = 5;
+
+    fn params_strategy() -> impl Strategy<Value = AcrobotParams> {
+        (
+            (0.2f64..3.0, 0.2f64..3.0, 0.2f64..2.0, 0.2f64..2.0),
+            (0.0f64..1.0, 0.0f64..1.5, 0.01f64..1.0, 0.01f64..1.0),
+            (0.0f64..20.0, 0.5f64..10.0),
+        )
+            .prop_map(|((m1, m2, l1, l2), (lc1f, lc2, i1, i2), (g, u_max))| {
+                AcrobotParams {
+                    m1,
+                    m2,
+                    l1,
+                    l2,
+                    lc1: lc1f * l1,
+                    lc2,
+                    i1,
+                    i2,
+                    g,
+                    u_max,
+                }
+            })
+    }
+
+    fn input_strategy() -> impl Strategy<Value = VU> {
+        (-10.0f64..10.0).prop_map(VU::new)
+    }
+
+    fn fd_jacobian(m: &Subject<f64>, x: &V4, u: &VU) -> SMatrix<f64, 4, 4> {
+        let mut j = SMatrix::<f64, 4, 4>::zeros();
+        for c in 0..4 {
+            let h = 1e-5 * (1.0 + x[c].abs());
+            let (mut xp, mut xm) = (*x, *x);
+            xp[c] += h;
+            xm[c] -= h;
+            let d = (m.dynamics(&xp, u).unwrap() - m.dynamics(&xm, u).unwrap()) / (2.0 * h);
+            j.set_column(c, &d);
+        }
+        j
+    }
+
+    /// Total energy from the Cartesian kinematics of the two centres of
+    /// mass (independent of the model's `D`).
+    #[allow(clippy::too_many_arguments)]
+    fn energy(
+        m1: f64,
+        m2: f64,
+        l1: f64,
+        lc1: f64,
+        lc2: f64,
+        i1: f64,
+        i2: f64,
+        g: f64,
+        x: &V4,
+    ) -> f64 {
+        let (t1, t2, w1, w2) = (x[0], x[1], x[2], x[3]);
+        let v1 = (lc1 * t1.cos() * w1, lc1 * t1.sin() * w1);
+        let v2 = (
+            l1 * t1.cos() * w1 + lc2 * (t1 + t2).cos() * (w1 + w2),
+            l1 * t1.sin() * w1 + lc2 * (t1 + t2).sin() * (w1 + w2),
+        );
+        let kin = 0.5 * m1 * (v1.0 * v1.0 + v1.1 * v1.1)
+            + 0.5 * i1 * w1 * w1
+            + 0.5 * m2 * (v2.0 * v2.0 + v2.1 * v2.1)
+            + 0.5 * i2 * (w1 + w2) * (w1 + w2);
+        kin - (m1 * lc1 + m2 * l1) * g * t1.cos() - m2 * lc2 * g * (t1 + t2).cos()
+    }
+
+    fn rk4(m: &Subject<f64>, x: &V4, u: &VU, dt: f64) -> V4 {
+        let k1 = m.dynamics(x, u).unwrap();
+        let k2 = m.dynamics(&(x + k1 * (dt / 2.0)), u).unwrap();
+        let k3 = m.dynamics(&(x + k2 * (dt / 2.0)), u).unwrap();
+        let k4 = m.dynamics(&(x + k3 * dt), u).unwrap();
+        x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)
+    }
+
+    fn state_strategy() -> impl Strategy<Value = V4> {
+        (-7.0f64..7.0, -7.0f64..7.0, -5.0f64..5.0, -5.0f64..5.0)
+            .prop_map(|(a, b, c, d)| V4::new(a, b, c, d))
+    }
+
+    proptest! {
+        #[test]
+        fn jacobian_matches_finite_differences(
+            p in params_strategy(), x in state_strategy(), u in input_strategy(),
+        ) {
+            let m = Subject::<f64>::new(p).unwrap();
+            let j = m.jacobian(&x, &u).unwrap();
+            let jfd = fd_jacobian(&m, &x, &u);
+            let scale = 1.0 + j.amax();
+            prop_assert!((j - jfd).amax() <= 1e-6 * scale, "{} vs {}", j, jfd);
+            let (f, jj) = m.dynamics_and_jacobian(&x, &u).unwrap();
+            prop_assert_eq!((f, jj), (m.dynamics(&x, &u).unwrap(), j));
+            let split = m.drift(&x).unwrap() + m.input_matrix(&x).unwrap() * u;
+            prop_assert!((f - split).amax() <= 1e-12 * (1.0 + f.amax()));
+        }
+
+        /// `∂f/∂θ` against central differences through `with_parameters`.
+        #[test]
+        fn parameter_sensitivity_matches_finite_differences(
+            p in params_strategy(), x in state_strategy(), u in input_strategy(),
+        ) {
+            let m = Subject::<f64>::new(p).unwrap();
+            let (f, j, jp) = m.parameter_sensitivity(&x, &u).unwrap().unwrap();
+            prop_assert_eq!(f, m.dynamics(&x, &u).unwrap());
+            prop_assert_eq!(j, m.jacobian(&x, &u).unwrap());
+            let theta = m.parameters();
+            for c in 0..5 {
+                let h = 1e-6 * theta[c].abs().max(0.1);
+                let at = |d: f64| {
+                    let mut t = theta;
+                    t[c] += d;
+                    m.with_parameters(&t).map(|m| m.dynamics(&x, &u).unwrap())
+                };
+                let (Ok(fp), Ok(fm)) = (at(h), at(-h)) else { continue };
+                let fd = (fp - fm) / (2.0 * h);
+                prop_assert!((fd - jp.column(c)).amax() <= 1e-6 * (1.0 + fd.amax()),
+                    "θ[{}]: {} vs {}", c, fd, jp.column(c));
+            }
+        }
+    }
+
+    /// The default guess reaches a Pontryagin-verified optimum.
+    #[test]
+    fn default_guess_reaches_verified_optimum() {
+        let values: Vec<f64> = Subject::<f64>::PARAMETERS
+            .iter()
+            .map(|p| p.nominal)
+            .collect();
+        let m = Subject::<f64>::build(&values).unwrap();
+        let (x0, xf) = Subject::<f64>::task(&values);
+        let guess = Subject::<f64>::guess::<32>(&values).unwrap();
+        let problem = Problem { model: &m, x0, xf };
+        let v = solve_verified::<_, 4, INPUTS, 32>(
+            &problem,
+            &guess,
+            &Settings::default(),
+            &PmpSettings::default(),
+            &mut |_| {},
+        )
+        .unwrap();
+        assert!(
+            v.report.verified && v.solution.status == Status::Converged,
+            "{v:?}"
+        );
+        assert!(
+            v.report.terminal_error <= 1e-9,
+            "{}",
+            v.report.terminal_error
+        );
+        assert!(
+            (v.solution.tf - OPTIMAL_TF).abs() < 1e-6,
+            "{}",
+            v.solution.tf
+        );
+        assert_eq!(v.solution.schedule.len(), OPTIMAL_INTERVALS);
+    }
+
+    #[test]
+    fn family_table_is_consistent() {
+        let table = Subject::<f64>::PARAMETERS;
+        let values: Vec<f64> = table.iter().map(|p| p.nominal).collect();
+        for p in table {
+            assert!(p.lower <= p.nominal && p.nominal <= p.upper, "{}", p.name);
+        }
+        for (name, v) in Subject::<f64>::PLANT_MISMATCH {
+            let i = table.iter().position(|p| p.name == *name).unwrap();
+            let mut plant = values.clone();
+            plant[i] = *v;
+            assert!(Subject::<f64>::build(&plant).is_ok());
+        }
+        assert!(Subject::<f64>::build(&values[1..]).is_err());
+        let mut singular = values.clone();
+        for name in ["lc2", "i2"] {
+            singular[table.iter().position(|p| p.name == name).unwrap()] = 0.0;
+        }
+        assert_eq!(
+            Subject::<f64>::build(&singular),
+            Err(Error::SingularMassMatrix)
+        );
+    }
+
+    /// `dE/dt = τ · q̇ = u θ̇1`: with `u` piecewise constant,
+    /// `E(t) − E(0) = Σ u Δθ1`.
+    #[test]
+    fn energy_rate_is_input_power() {
+        let p = AcrobotParams {
+            lc2: 0.6,
+            m2: 1.3,
+            i2: 0.2,
+            ..nominal()
+        };
+        let m = Pendubot::<f64>::new(p).unwrap();
+        let e = |x: &V4| energy(p.m1, p.m2, p.l1, p.lc1, p.lc2, p.i1, p.i2, p.g, x);
+        let mut x = x0::<f64>();
+        let e0 = e(&x);
+        let mut work = 0.0;
+        for (u, steps) in [(8.0, 600), (-8.0, 900), (5.0, 1000)] {
+            let th1_in = x[0];
+            for _ in 0..steps {
+                x = rk4(&m, &x, &VU::new(u), 1e-3);
+            }
+            work += u * (x[0] - th1_in);
+            assert!(
+                (e(&x) - e0 - work).abs() < 1e-8 * (1.0 + e0.abs()),
+                "{} vs {work}",
+                e(&x) - e0
+            );
+        }
+        assert!(work.abs() > 0.1, "the test must actually inject energy");
+    }
+
+    #[test]
+    fn torque_acts_at_the_shoulder() {
+        let m = Pendubot::<f64>::new(nominal()).unwrap();
+        let g = m.input_matrix(&V4::new(0.3, 0.7, 0.0, 0.0)).unwrap();
+        // D g = e1.
+        let (d11, d12, d22) = (
+            1.0 / 3.0 + 1.0 + 1.0 / 3.0 + 0.7f64.cos(),
+            1.0 / 3.0 + 0.5 * 0.7f64.cos(),
+            1.0 / 3.0,
+        );
+        assert!((d11 * g[2] + d12 * g[3] - 1.0).abs() < 1e-12);
+        assert!((d12 * g[2] + d22 * g[3]).abs() < 1e-12);
+        assert_eq!(m.params(), nominal());
+        assert_eq!(m.input_bounds(), (VU::new(-8.0), VU::new(8.0)));
+    }
 }

@@ -31,6 +31,8 @@ use nalgebra::{SMatrix, SVector};
 use super::acrobot::{Torques, TwoLink};
 use crate::learn::Identifiable;
 use crate::model::ControlAffine;
+use crate::registry::{Family, Parameter};
+use crate::schedule::Schedule;
 use crate::{Error, Real};
 
 /// Physical parameters of the two-link arm (SI units): the acrobot's, with
@@ -204,4 +206,371 @@ pub fn x0<T: Real>() -> SVector<T, 4> {
 pub fn xf<T: Real>() -> SVector<T, 4> {
     let half = T::pi() / T::c(2.0);
     SVector::<T, 4>::new(half, -half, T::zero(), T::zero())
+}
+
+/// The default guess's signed intervals per input, near the nominal
+/// optimum (`tf ≈ 1.802 s`; shoulder accelerate–brake, elbow three
+/// intervals). The plain search (no Pontryagin restart) reaches the
+/// optimum from it for the nominal arm and for the arm with 40 % heavier
+/// links, and from the guess scaled by anything in `[0.9, 1.2]`.
+pub const DEFAULT_GUESS: ([f64; 2], [f64; 3]) = ([0.9, -0.9], [-0.27, 0.83, -0.68]);
+
+const NOMINAL: TwoLinkArmParams = TwoLinkArmParams::nominal();
+
+fn params_from(values: &[f64]) -> Result<TwoLinkArmParams, Error> {
+    let [m1, m2, l1, l2, lc1, lc2, i1, i2, g, u1_max, u2_max] = <[f64; 11]>::try_from(values)
+        .map_err(|_| Error::InvalidSettings {
+            reason: "two-link-arm: eleven parameter values",
+        })?;
+    Ok(TwoLinkArmParams {
+        m1,
+        m2,
+        l1,
+        l2,
+        lc1,
+        lc2,
+        i1,
+        i2,
+        g,
+        u1_max,
+        u2_max,
+    })
+}
+
+/// The two-link arm in the registry: the acrobot's table with a bound per
+/// joint, the nominal of [`TwoLinkArmParams::nominal`] (horizontal,
+/// `tf ≈ 1.802 s` with five intervals), the rest-to-rest task.
+impl Family<4, 2, 5> for TwoLinkArm<f64> {
+    const NAME: &'static str = "two-link-arm";
+    const SUMMARY: &'static str =
+        "double pendulum with a torque at each joint, rest-to-rest quarter turns";
+    const STATES: [&'static str; 4] = ["θ1 (rad)", "θ2 (rad)", "θ̇1 (rad/s)", "θ̇2 (rad/s)"];
+    const PARAMETERS: &'static [Parameter] = &[
+        Parameter::positive("m1", "kg", "mass of link 1", NOMINAL.m1),
+        Parameter::positive("m2", "kg", "mass of link 2", NOMINAL.m2),
+        Parameter::positive("l1", "m", "length of link 1", NOMINAL.l1),
+        Parameter::positive(
+            "l2",
+            "m",
+            "length of link 2 (not in the dynamics)",
+            NOMINAL.l2,
+        ),
+        Parameter::positive(
+            "lc1",
+            "m",
+            "joint 1 to the centre of mass of link 1",
+            NOMINAL.lc1,
+        )
+        .within(0.0, 1e6),
+        Parameter::positive(
+            "lc2",
+            "m",
+            "joint 2 to the centre of mass of link 2",
+            NOMINAL.lc2,
+        )
+        .within(0.0, 1e6),
+        Parameter::positive(
+            "i1",
+            "kg m²",
+            "inertia of link 1 about its centre of mass",
+            NOMINAL.i1,
+        )
+        .within(0.0, 1e6),
+        Parameter::positive(
+            "i2",
+            "kg m²",
+            "inertia of link 2 about its centre of mass",
+            NOMINAL.i2,
+        )
+        .within(0.0, 1e6),
+        Parameter::positive(
+            "g",
+            "m/s²",
+            "gravitational acceleration (0: horizontal)",
+            NOMINAL.g,
+        )
+        .within(0.0, 1e3),
+        Parameter::bound(
+            "u1_max",
+            "N m",
+            "shoulder torque bound |u1| ≤ u1_max",
+            NOMINAL.u1_max,
+        ),
+        Parameter::bound(
+            "u2_max",
+            "N m",
+            "elbow torque bound |u2| ≤ u2_max",
+            NOMINAL.u2_max,
+        ),
+    ];
+    const PLANT_MISMATCH: &'static [(&'static str, f64)] = &[("m1", 1.4), ("m2", 1.4)];
+
+    fn build(values: &[f64]) -> Result<Self, Error> {
+        Self::new(params_from(values)?)
+    }
+
+    fn task(_values: &[f64]) -> (SVector<f64, 4>, SVector<f64, 4>) {
+        (x0(), xf())
+    }
+
+    /// [`DEFAULT_GUESS`] (it does not depend on the values).
+    fn guess<const K: usize>(_values: &[f64]) -> Result<Schedule<K>, Error> {
+        Schedule::from_signed_inputs(&[&DEFAULT_GUESS.0, &DEFAULT_GUESS.1])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pmp::{solve_verified, PmpSettings};
+    use crate::solver::{Problem, Settings, Status};
+    use proptest::prelude::*;
+
+    type Subject<T> = TwoLinkArm<T>;
+    type V4 = SVector<f64, 4>;
+    type VU = SVector<f64, 2>;
+    const INPUTS: usize = 2;
+    const OPTIMAL_TF: f64 = 1.801876747;
+    const OPTIMAL_INTERVALS: usize = 5;
+
+    fn params_strategy() -> impl Strategy<Value = TwoLinkArmParams> {
+        (
+            (0.2f64..3.0, 0.2f64..3.0, 0.2f64..2.0, 0.2f64..2.0),
+            (0.0f64..1.0, 0.0f64..1.5, 0.01f64..1.0, 0.01f64..1.0),
+            (0.0f64..20.0, 0.5f64..5.0, 0.5f64..5.0),
+        )
+            .prop_map(
+                |((m1, m2, l1, l2), (lc1f, lc2, i1, i2), (g, u1_max, u2_max))| TwoLinkArmParams {
+                    m1,
+                    m2,
+                    l1,
+                    l2,
+                    lc1: lc1f * l1,
+                    lc2,
+                    i1,
+                    i2,
+                    g,
+                    u1_max,
+                    u2_max,
+                },
+            )
+    }
+
+    fn input_strategy() -> impl Strategy<Value = VU> {
+        (-5.0f64..5.0, -5.0f64..5.0).prop_map(|(a, b)| VU::new(a, b))
+    }
+
+    fn fd_jacobian(m: &Subject<f64>, x: &V4, u: &VU) -> SMatrix<f64, 4, 4> {
+        let mut j = SMatrix::<f64, 4, 4>::zeros();
+        for c in 0..4 {
+            let h = 1e-5 * (1.0 + x[c].abs());
+            let (mut xp, mut xm) = (*x, *x);
+            xp[c] += h;
+            xm[c] -= h;
+            let d = (m.dynamics(&xp, u).unwrap() - m.dynamics(&xm, u).unwrap()) / (2.0 * h);
+            j.set_column(c, &d);
+        }
+        j
+    }
+
+    /// Total energy from the Cartesian kinematics of the two centres of
+    /// mass (independent of the model's `D`).
+    #[allow(clippy::too_many_arguments)]
+    fn energy(
+        m1: f64,
+        m2: f64,
+        l1: f64,
+        lc1: f64,
+        lc2: f64,
+        i1: f64,
+        i2: f64,
+        g: f64,
+        x: &V4,
+    ) -> f64 {
+        let (t1, t2, w1, w2) = (x[0], x[1], x[2], x[3]);
+        let v1 = (lc1 * t1.cos() * w1, lc1 * t1.sin() * w1);
+        let v2 = (
+            l1 * t1.cos() * w1 + lc2 * (t1 + t2).cos() * (w1 + w2),
+            l1 * t1.sin() * w1 + lc2 * (t1 + t2).sin() * (w1 + w2),
+        );
+        let kin = 0.5 * m1 * (v1.0 * v1.0 + v1.1 * v1.1)
+            + 0.5 * i1 * w1 * w1
+            + 0.5 * m2 * (v2.0 * v2.0 + v2.1 * v2.1)
+            + 0.5 * i2 * (w1 + w2) * (w1 + w2);
+        kin - (m1 * lc1 + m2 * l1) * g * t1.cos() - m2 * lc2 * g * (t1 + t2).cos()
+    }
+
+    fn rk4(m: &Subject<f64>, x: &V4, u: &VU, dt: f64) -> V4 {
+        let k1 = m.dynamics(x, u).unwrap();
+        let k2 = m.dynamics(&(x + k1 * (dt / 2.0)), u).unwrap();
+        let k3 = m.dynamics(&(x + k2 * (dt / 2.0)), u).unwrap();
+        let k4 = m.dynamics(&(x + k3 * dt), u).unwrap();
+        x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)
+    }
+
+    fn state_strategy() -> impl Strategy<Value = V4> {
+        (-7.0f64..7.0, -7.0f64..7.0, -5.0f64..5.0, -5.0f64..5.0)
+            .prop_map(|(a, b, c, d)| V4::new(a, b, c, d))
+    }
+
+    proptest! {
+        #[test]
+        fn jacobian_matches_finite_differences(
+            p in params_strategy(), x in state_strategy(), u in input_strategy(),
+        ) {
+            let m = Subject::<f64>::new(p).unwrap();
+            let j = m.jacobian(&x, &u).unwrap();
+            let jfd = fd_jacobian(&m, &x, &u);
+            let scale = 1.0 + j.amax();
+            prop_assert!((j - jfd).amax() <= 1e-6 * scale, "{} vs {}", j, jfd);
+            let (f, jj) = m.dynamics_and_jacobian(&x, &u).unwrap();
+            prop_assert_eq!((f, jj), (m.dynamics(&x, &u).unwrap(), j));
+            let split = m.drift(&x).unwrap() + m.input_matrix(&x).unwrap() * u;
+            prop_assert!((f - split).amax() <= 1e-12 * (1.0 + f.amax()));
+        }
+
+        /// `∂f/∂θ` against central differences through `with_parameters`.
+        #[test]
+        fn parameter_sensitivity_matches_finite_differences(
+            p in params_strategy(), x in state_strategy(), u in input_strategy(),
+        ) {
+            let m = Subject::<f64>::new(p).unwrap();
+            let (f, j, jp) = m.parameter_sensitivity(&x, &u).unwrap().unwrap();
+            prop_assert_eq!(f, m.dynamics(&x, &u).unwrap());
+            prop_assert_eq!(j, m.jacobian(&x, &u).unwrap());
+            let theta = m.parameters();
+            for c in 0..5 {
+                let h = 1e-6 * theta[c].abs().max(0.1);
+                let at = |d: f64| {
+                    let mut t = theta;
+                    t[c] += d;
+                    m.with_parameters(&t).map(|m| m.dynamics(&x, &u).unwrap())
+                };
+                let (Ok(fp), Ok(fm)) = (at(h), at(-h)) else { continue };
+                let fd = (fp - fm) / (2.0 * h);
+                prop_assert!((fd - jp.column(c)).amax() <= 1e-6 * (1.0 + fd.amax()),
+                    "θ[{}]: {} vs {}", c, fd, jp.column(c));
+            }
+        }
+    }
+
+    /// The default guess reaches a Pontryagin-verified optimum.
+    #[test]
+    fn default_guess_reaches_verified_optimum() {
+        let values: Vec<f64> = Subject::<f64>::PARAMETERS
+            .iter()
+            .map(|p| p.nominal)
+            .collect();
+        let m = Subject::<f64>::build(&values).unwrap();
+        let (x0, xf) = Subject::<f64>::task(&values);
+        let guess = Subject::<f64>::guess::<32>(&values).unwrap();
+        let problem = Problem { model: &m, x0, xf };
+        let v = solve_verified::<_, 4, INPUTS, 32>(
+            &problem,
+            &guess,
+            &Settings::default(),
+            &PmpSettings::default(),
+            &mut |_| {},
+        )
+        .unwrap();
+        assert!(
+            v.report.verified && v.solution.status == Status::Converged,
+            "{v:?}"
+        );
+        assert!(
+            v.report.terminal_error <= 1e-9,
+            "{}",
+            v.report.terminal_error
+        );
+        assert!(
+            (v.solution.tf - OPTIMAL_TF).abs() < 1e-6,
+            "{}",
+            v.solution.tf
+        );
+        assert_eq!(v.solution.schedule.len(), OPTIMAL_INTERVALS);
+    }
+
+    #[test]
+    fn family_table_is_consistent() {
+        let table = Subject::<f64>::PARAMETERS;
+        let values: Vec<f64> = table.iter().map(|p| p.nominal).collect();
+        for p in table {
+            assert!(p.lower <= p.nominal && p.nominal <= p.upper, "{}", p.name);
+        }
+        for (name, v) in Subject::<f64>::PLANT_MISMATCH {
+            let i = table.iter().position(|p| p.name == *name).unwrap();
+            let mut plant = values.clone();
+            plant[i] = *v;
+            assert!(Subject::<f64>::build(&plant).is_ok());
+        }
+        assert!(Subject::<f64>::build(&values[1..]).is_err());
+        let mut singular = values.clone();
+        for name in ["lc2", "i2"] {
+            singular[table.iter().position(|p| p.name == name).unwrap()] = 0.0;
+        }
+        assert_eq!(
+            Subject::<f64>::build(&singular),
+            Err(Error::SingularMassMatrix)
+        );
+    }
+
+    /// `dE/dt = τ · q̇ = u1 θ̇1 + u2 θ̇2`, under gravity: with the inputs
+    /// piecewise constant, `E(t) − E(0) = Σ (u1 Δθ1 + u2 Δθ2)`.
+    #[test]
+    fn energy_rate_is_input_power() {
+        let p = TwoLinkArmParams {
+            lc2: 0.6,
+            m2: 1.3,
+            i2: 0.2,
+            g: 9.81,
+            ..TwoLinkArmParams::nominal()
+        };
+        let m = TwoLinkArm::<f64>::new(p).unwrap();
+        let e = |x: &V4| energy(p.m1, p.m2, p.l1, p.lc1, p.lc2, p.i1, p.i2, p.g, x);
+        let mut x = V4::new(0.3, -0.2, 0.0, 0.5);
+        let e0 = e(&x);
+        let mut work = 0.0;
+        for (u, steps) in [([3.0, -1.0], 600), ([-2.0, 2.0], 900), ([1.0, 1.5], 1000)] {
+            let (in1, in2) = (x[0], x[1]);
+            for _ in 0..steps {
+                x = rk4(&m, &x, &VU::new(u[0], u[1]), 1e-3);
+            }
+            work += u[0] * (x[0] - in1) + u[1] * (x[1] - in2);
+            assert!(
+                (e(&x) - e0 - work).abs() < 1e-8 * (1.0 + e0.abs()),
+                "{} vs {work}",
+                e(&x) - e0
+            );
+        }
+        assert!(work.abs() > 0.1, "the test must actually inject energy");
+    }
+
+    #[test]
+    fn input_matrix_inverts_the_mass_matrix() {
+        let m = TwoLinkArm::<f64>::new(TwoLinkArmParams::default()).unwrap();
+        let g = m.input_matrix(&V4::new(0.3, 0.7, 0.0, 0.0)).unwrap();
+        let (d11, d12, d22) = (
+            1.0 / 3.0 + 1.0 + 1.0 / 3.0 + 0.7f64.cos(),
+            1.0 / 3.0 + 0.5 * 0.7f64.cos(),
+            1.0 / 3.0,
+        );
+        let d = SMatrix::<f64, 2, 2>::new(d11, d12, d12, d22);
+        let prod = d * g.fixed_rows::<2>(2);
+        assert!(
+            (prod - SMatrix::<f64, 2, 2>::identity()).amax() < 1e-12,
+            "{prod}"
+        );
+        assert_eq!(m.params(), TwoLinkArmParams::nominal());
+        assert_eq!(m.input_bounds(), (VU::new(-2.0, -1.0), VU::new(2.0, 1.0)));
+        assert_eq!(
+            TwoLinkArm::<f64>::new(TwoLinkArmParams {
+                u2_max: 0.0,
+                ..TwoLinkArmParams::nominal()
+            }),
+            Err(Error::InvalidParameter {
+                name: "u2_max",
+                reason: "must be positive"
+            })
+        );
+    }
 }
