@@ -622,6 +622,8 @@ pub static MODELS: &[&dyn AnyModel] = &[
     &Entry::<crate::models::PlanarDoubleIntegrator<f64>, 4, 2, 2>::new(),
     &Entry::<crate::models::CartPole<f64>, 4, 1, 4>::new(),
     &Entry::<crate::models::GantryCrane<f64>, 4, 1, 4>::new(),
+    &Entry::<crate::models::Pendubot<f64>, 4, 1, 5>::new(),
+    &Entry::<crate::models::TwoLinkArm<f64>, 4, 2, 5>::new(),
 ];
 
 /// The model of this name.

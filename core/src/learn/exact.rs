@@ -183,15 +183,21 @@ where
             self.settings.solver.sensitivity,
         )?;
         let predicted = simulate::<M, N, R, K>(&model, &self.x0, &ran, &mut integrator)?;
-        // The terminal state is estimated from the last samples, each carried
-        // to tf by the identified model: the noise of one sample is averaged
-        // down without lagging behind the schedule.
-        let estimate_tf = terminal_estimate::<M, N, R, K, S>(
-            &model,
-            &ran,
-            measurement,
-            self.settings.identify.terminal_samples,
-        )?;
+        // With measurement noise the terminal state is estimated from the
+        // last samples, each carried to tf by the identified model: the
+        // noise of one sample is averaged down without lagging behind the
+        // schedule. Without noise the last sample is exact, and carrying
+        // the others by a model still slightly off would bias the fixed
+        // point (by 2e-7 on the pendubot's unstable upright).
+        let estimate_tf = match noise {
+            None => terminal,
+            Some(_) => terminal_estimate::<M, N, R, K, S>(
+                &model,
+                &ran,
+                measurement,
+                self.settings.identify.terminal_samples,
+            )?,
+        };
         let bias = estimate_tf - predicted;
         // 3. Re-solve with the shifted target.
         let problem = Problem {

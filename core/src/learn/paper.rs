@@ -11,7 +11,6 @@ use super::{
 use crate::integrate::Integrator;
 use crate::registry::MAX_STATES;
 use crate::schedule::Schedule;
-use crate::solver::step::Linearization;
 use crate::solver::{fixed_gain_update, linearize};
 use crate::trajectory::{evaluate, Evaluation, MeasuredStates, Plan};
 use crate::{ControlAffine, Error};
@@ -57,23 +56,20 @@ where
         outcome: &mut TrialOutcome,
     ) -> Result<(), Error> {
         let (k_r, k_n) = self.settings.gains;
-        let mut lin = linearize(
+        // The paper's add rule is part of every step: the trailing
+        // zero-length interval is free whenever the step lengthens it, and
+        // held only while the step would push it below zero. So an empty
+        // null space here is what the add rule leaves: collapsed. (Freeing
+        // a held interval on its bound multiplier instead, as the Newton
+        // strategy does, uses the model's multipliers, which the mismatch
+        // makes wrong: on the two-link arm that release drove the learner
+        // from 3e-7 off the target to 0.3 off, for good.)
+        let lin = linearize(
             eval,
             &state.schedule,
             Some((k_r, k_n)),
             &self.settings.solver,
         );
-        // An empty null space: the step can only restore feasibility. The
-        // paper's add rule keeps a zero-length interval at the end (and
-        // the working schedule its held ones): release one whose bound
-        // multiplier says lengthening it shortens tf, before giving up.
-        if lin.len() <= lin.rows {
-            if let Some(released) =
-                release_held(eval, &state.schedule, &lin, (k_r, k_n), &self.settings)
-            {
-                lin = released;
-            }
-        }
         let collapsed = lin.len() <= lin.rows;
         let pg = (0..lin.len())
             .map(|c| lin.projected_gradient[c].abs())
@@ -86,7 +82,7 @@ where
         let on_target = e <= self.settings.terminal_tol || noise_stop;
         outcome.optimality = if collapsed {
             Optimality::Collapsed
-        } else if step_small {
+        } else if step_small && on_target {
             Optimality::Stationary
         } else {
             Optimality::Unknown
@@ -161,46 +157,6 @@ where
         }
         eval
     }
-}
-
-/// The linearisation `lin` with one held zero-length interval released,
-/// when its bound multiplier `∂L/∂d_i = ∇w_i + A_iᵀν` is negative (its
-/// growth shortens `tf` at first order) and the step at `gains` lengthens
-/// it; `None` when none qualifies.
-fn release_held<const N: usize, const K: usize>(
-    eval: &Evaluation<N, K>,
-    schedule: &Schedule<K>,
-    lin: &Linearization<K>,
-    gains: (f64, f64),
-    settings: &LearnSettings,
-) -> Option<Linearization<K>> {
-    let mut best: Option<(f64, usize)> = None;
-    for (i, arc) in schedule.arcs().iter().enumerate() {
-        if arc.duration != 0.0 || lin.free.contains(&i) {
-            continue;
-        }
-        let mut g = if arc.input == 0 { 1.0 } else { 0.0 };
-        for r in 0..eval.rows {
-            g += eval.jacobian[(r, i)] * lin.multipliers[r];
-        }
-        if g < best.map_or(0.0, |(b, _)| b) {
-            best = Some((g, i));
-        }
-    }
-    let (_, i) = best?;
-    let mut mask = [false; K];
-    for &f in lin.free.iter() {
-        mask[f] = true;
-    }
-    mask[i] = true;
-    let candidate = Linearization::new(eval, schedule, &mask, settings.solver.rank_tol);
-    let p = candidate.paper_step(gains.0, gains.1);
-    let grows = candidate
-        .free
-        .iter()
-        .position(|&f| f == i)
-        .is_some_and(|c| p[c] > 0.0);
-    grows.then_some(candidate)
 }
 
 impl<M, const N: usize, const R: usize, const K: usize> Learner<N, K> for PaperLearner<'_, M, N, R>

@@ -4,6 +4,10 @@
 //! - [`cart_pole`]: the cart-pole swing-up, 4 states, 1 input (the force);
 //! - [`gantry_crane`]: the same dynamics, a rest-to-rest transfer without
 //!   residual sway;
+//! - [`pendubot`]: the same double pendulum driven at the shoulder, 4 states,
+//!   1 input;
+//! - [`two_link_arm`]: the same double pendulum driven at both joints,
+//!   4 states, 2 inputs;
 //! - [`double_integrator`] and [`harmonic_oscillator`]: 2 states, 1 input,
 //!   with closed-form minimum-time solutions to test the solver against;
 //! - [`planar_double_integrator`]: 4 states, 2 inputs, for the paper's
@@ -17,11 +21,15 @@ pub mod cart_pole;
 pub mod double_integrator;
 pub mod gantry_crane;
 pub mod harmonic_oscillator;
+pub mod pendubot;
 pub mod planar_double_integrator;
+pub mod two_link_arm;
 
 pub use acrobot::{Acrobot, AcrobotParams};
 pub use cart_pole::{CartPole, CartPoleParams};
 pub use double_integrator::{double_integrator_min_time, DoubleIntegrator};
 pub use gantry_crane::GantryCrane;
 pub use harmonic_oscillator::{oscillator_min_time_from_axis, HarmonicOscillator};
+pub use pendubot::Pendubot;
 pub use planar_double_integrator::PlanarDoubleIntegrator;
+pub use two_link_arm::{TwoLinkArm, TwoLinkArmParams};
