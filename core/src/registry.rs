@@ -4,10 +4,12 @@
 //!
 //! A model is one file: it implements [`Family`] (its table and its
 //! constructor from the table's values) and [`Identifiable`] (the
-//! parameters the exact learner estimates), and gets one line in
-//! [`MODELS`]. Front ends never name a model type: they look a model up by
-//! name ([`find`]) and work through the dimension-erased [`AnyModel`],
-//! which [`Entry`] implements for every `Family` at its own dimensions.
+//! parameters the exact learner estimates), and gets one line in the
+//! `registry!` list below, which makes both [`MODELS`] and [`visit`].
+//! Front ends never name a model type: they look a model up by name
+//! ([`find`]) and work through the dimension-erased [`AnyModel`], which
+//! [`Entry`] implements for every `Family` at its own dimensions, or,
+//! where they need the fixed-size core types, through a [`Visitor`].
 
 use nalgebra::SVector;
 
@@ -51,8 +53,10 @@ pub struct Parameter {
     pub description: &'static str,
     /// The model's nominal value.
     pub nominal: f64,
-    /// Smallest accepted value (inclusive).
+    /// Smallest accepted value (inclusive, unless `lower_open`).
     pub lower: f64,
+    /// Whether `lower` itself is refused (a mass, a bound: positive).
+    pub lower_open: bool,
     /// Largest accepted value (inclusive).
     pub upper: f64,
     /// What it is.
@@ -72,7 +76,8 @@ impl Parameter {
             unit,
             description,
             nominal,
-            lower: f64::MIN_POSITIVE,
+            lower: 0.0,
+            lower_open: true,
             upper: 1e6,
             role: Role::Physical,
         }
@@ -100,18 +105,30 @@ impl Parameter {
     ) -> Self {
         Self {
             lower: -1e6,
+            lower_open: false,
             role: Role::Task,
             ..Self::positive(name, unit, description, nominal)
         }
     }
 
-    /// The same entry with other bounds.
+    /// The same entry with other bounds, both inclusive.
     pub const fn within(self, lower: f64, upper: f64) -> Self {
         Self {
             lower,
+            lower_open: false,
             upper,
             ..self
         }
+    }
+
+    /// Whether `value` is within the bounds.
+    pub fn admits(&self, value: f64) -> bool {
+        let above = if self.lower_open {
+            value > self.lower
+        } else {
+            value >= self.lower
+        };
+        above && value <= self.upper
     }
 }
 
@@ -386,7 +403,7 @@ where
                     reason: "must be finite",
                 });
             }
-            if v < p.lower || v > p.upper {
+            if !p.admits(v) {
                 return Err(Error::InvalidParameter {
                     name: p.name,
                     reason: "outside the bounds of the model's parameter table",
@@ -614,17 +631,59 @@ where
     }
 }
 
-/// Every built-in model, in the order front ends list them.
-pub static MODELS: &[&dyn AnyModel] = &[
-    &Entry::<crate::models::Acrobot<f64>, 4, 1, 5>::new(),
-    &Entry::<crate::models::DoubleIntegrator<f64>, 2, 1, 1>::new(),
-    &Entry::<crate::models::HarmonicOscillator<f64>, 2, 1, 1>::new(),
-    &Entry::<crate::models::PlanarDoubleIntegrator<f64>, 4, 2, 2>::new(),
-    &Entry::<crate::models::CartPole<f64>, 4, 1, 4>::new(),
-    &Entry::<crate::models::GantryCrane<f64>, 4, 1, 4>::new(),
-    &Entry::<crate::models::Pendubot<f64>, 4, 1, 5>::new(),
-    &Entry::<crate::models::TwoLinkArm<f64>, 4, 2, 5>::new(),
-];
+/// Runs generic code on a registered model at its own dimensions: what
+/// the dimension-erased [`AnyModel`] cannot offer (a front end's own
+/// reports over the fixed-size core types).
+pub trait Visitor {
+    /// What the visit gives.
+    type Out;
+    /// Called with the model built from the values (checked).
+    fn visit<M, const N: usize, const R: usize, const P: usize>(
+        self,
+        model: M,
+        values: &[f64],
+    ) -> Self::Out
+    where
+        M: Family<N, R, P> + 'static;
+}
+
+/// One list, two uses: [`MODELS`] and [`visit`] are generated from the
+/// same lines, so a model is registered once.
+macro_rules! registry {
+    ($($model:ty => $n:literal, $r:literal, $p:literal;)*) => {
+        /// Every built-in model, in the order front ends list them.
+        pub static MODELS: &[&dyn AnyModel] = &[$(&Entry::<$model, $n, $r, $p>::new(),)*];
+
+        /// Runs `visitor` on `model` built from `values` (checked as
+        /// [`AnyModel::check`] does).
+        pub fn visit<V: Visitor>(
+            model: &dyn AnyModel,
+            values: &[f64],
+            visitor: V,
+        ) -> Result<V::Out, Error> {
+            $(
+                if model.name() == <$model as Family<$n, $r, $p>>::NAME {
+                    let built = Entry::<$model, $n, $r, $p>::model(values)?;
+                    return Ok(visitor.visit::<$model, $n, $r, $p>(built, values));
+                }
+            )*
+            Err(Error::InvalidSettings {
+                reason: "the model is not in the registry",
+            })
+        }
+    };
+}
+
+registry! {
+    crate::models::Acrobot<f64> => 4, 1, 5;
+    crate::models::DoubleIntegrator<f64> => 2, 1, 1;
+    crate::models::HarmonicOscillator<f64> => 2, 1, 1;
+    crate::models::PlanarDoubleIntegrator<f64> => 4, 2, 2;
+    crate::models::CartPole<f64> => 4, 1, 4;
+    crate::models::GantryCrane<f64> => 4, 1, 4;
+    crate::models::Pendubot<f64> => 4, 1, 5;
+    crate::models::TwoLinkArm<f64> => 4, 2, 5;
+}
 
 /// The model of this name.
 pub fn find(name: &str) -> Option<&'static dyn AnyModel> {

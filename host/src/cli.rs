@@ -156,39 +156,6 @@ pub struct LearnArgs {
     pub output: OutputArgs,
 }
 
-/// Which plant.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum ModelName {
-    /// The paper's acrobot (4 states, 1 input); x0 = down at rest, xf = up at rest.
-    Acrobot,
-    /// ẋ1 = x2, ẋ2 = u (2 states, 1 input); xf = 0.
-    DoubleIntegrator,
-    /// ẋ1 = x2, ẋ2 = −x1 + u (2 states, 1 input); xf = 0.
-    HarmonicOscillator,
-    /// Two double integrators side by side (4 states, 2 inputs); xf = 0.
-    PlanarDoubleIntegrator,
-}
-
-impl ModelName {
-    /// The command-line spelling.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ModelName::Acrobot => "acrobot",
-            ModelName::DoubleIntegrator => "double-integrator",
-            ModelName::HarmonicOscillator => "harmonic-oscillator",
-            ModelName::PlanarDoubleIntegrator => "planar-double-integrator",
-        }
-    }
-
-    /// Every model, in listing order.
-    pub const ALL: [ModelName; 4] = [
-        ModelName::Acrobot,
-        ModelName::DoubleIntegrator,
-        ModelName::HarmonicOscillator,
-        ModelName::PlanarDoubleIntegrator,
-    ];
-}
-
 /// One `--param NAME=VALUE`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Param {
@@ -231,9 +198,9 @@ pub enum SensitivityArg {
 /// The model and its parameters (shared by every subcommand).
 #[derive(Clone, Debug, Args)]
 pub struct ModelArgs {
-    /// The plant.
-    #[arg(long, value_enum, default_value_t = ModelName::Acrobot)]
-    pub model: ModelName,
+    /// The plant (`mintime models` lists them).
+    #[arg(long, default_value = "acrobot", value_parser = parse_registered_model)]
+    pub model: String,
     /// Set a model parameter (repeatable); `mintime models` lists them.
     #[arg(long = "param", value_name = "NAME=VALUE", value_parser = parse_param)]
     pub params: Vec<Param>,

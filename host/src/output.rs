@@ -17,6 +17,12 @@ use crate::error::CliError;
 #[derive(Clone, Debug)]
 pub struct ParamMap(pub Vec<(&'static str, f64)>);
 
+impl From<Vec<(&'static str, f64)>> for ParamMap {
+    fn from(list: Vec<(&'static str, f64)>) -> Self {
+        Self(list)
+    }
+}
+
 impl Serialize for ParamMap {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         let mut map = s.serialize_map(Some(self.0.len()))?;
@@ -241,19 +247,44 @@ pub struct VerifyReport {
     pub verified: bool,
 }
 
+/// One parameter of a model's table.
+#[derive(Clone, Debug, Serialize)]
+pub struct ParameterEntry {
+    /// Name (`--param NAME=VALUE`).
+    pub name: &'static str,
+    /// SI unit.
+    pub unit: &'static str,
+    /// What it is.
+    pub description: &'static str,
+    /// Default (the model's nominal value).
+    pub default: f64,
+    /// Smallest accepted value.
+    pub lower: f64,
+    /// Whether `lower` itself is refused.
+    pub lower_open: bool,
+    /// Largest accepted value.
+    pub upper: f64,
+    /// `physical`, `bound` or `task`.
+    pub role: mintime_core::registry::Role,
+}
+
 /// One model's entry for `mintime models`.
 #[derive(Clone, Debug, Serialize)]
 pub struct ModelEntry {
     /// Name.
     pub model: &'static str,
+    /// One line.
+    pub summary: &'static str,
     /// States.
     pub states: usize,
+    /// The state components, with units.
+    pub state_names: Vec<&'static str>,
     /// Inputs.
     pub inputs: usize,
-    /// Parameters with their defaults.
-    pub params: ParamMap,
-    /// Whether `--initial paper` applies.
-    pub paper_guess: bool,
+    /// The parameter table.
+    pub params: Vec<ParameterEntry>,
+    /// The default learning experiment's plant: the parameters it changes.
+    pub plant_mismatch: ParamMap,
 }
 
 /// The listing of `mintime models`: one JSON object, `{"models": [...]}`
@@ -559,8 +590,10 @@ pub fn human_models(entries: &ModelList) -> String {
                 e.model.to_string(),
                 e.states.to_string(),
                 e.inputs.to_string(),
-                params_line(&e.params),
-                if e.paper_guess { "yes" } else { "no" }.to_string(),
+                params_line(&ParamMap(
+                    e.params.iter().map(|p| (p.name, p.default)).collect(),
+                )),
+                params_line(&e.plant_mismatch),
             ]
         })
         .collect();
@@ -570,7 +603,7 @@ pub fn human_models(entries: &ModelList) -> String {
             "states",
             "inputs",
             "parameters (defaults)",
-            "--initial paper",
+            "learn's plant",
         ],
         &rows,
         &[true, false, false, true, true],

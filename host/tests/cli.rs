@@ -201,7 +201,6 @@ fn bad_input_is_one_error_line_and_no_panic() {
         vec!["simulate", "--schedule", ""],
         vec!["simulate"],
         vec!["solve", "--model", "nope"],
-        vec!["solve", "--model", "double-integrator"],
         vec![
             "solve",
             "--model",
@@ -241,5 +240,18 @@ fn help_succeeds() {
     let out = run(&["models", "--json"]);
     assert!(out.status.success());
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["models"].as_array().unwrap().len(), 4, "{v}");
+    let models = v["models"].as_array().unwrap();
+    assert_eq!(models.len(), mintime_core::registry::MODELS.len(), "{v}");
+    // Every parameter has its unit; every model a default experiment.
+    for m in models {
+        assert!(!m["plant_mismatch"].as_object().unwrap().is_empty(), "{m}");
+        for p in m["params"].as_array().unwrap() {
+            assert!(!p["unit"].as_str().unwrap().is_empty(), "{p}");
+        }
+    }
+    // Every model solves from its default guess to a verified optimum.
+    for m in models {
+        let r = json(&["solve", "--model", m["model"].as_str().unwrap(), "--json"]);
+        assert_eq!(r["pmp"]["verified"], true, "{}", m["model"]);
+    }
 }

@@ -586,8 +586,7 @@ impl Family<4, 1, 5> for Acrobot<f64> {
         .within(0.0, MAX_PARAMETER),
         Parameter::positive("g", "m/s²", "gravitational acceleration", 9.81)
             .within(0.0, MAX_PARAMETER),
-        Parameter::bound("u_max", "N m", "torque bound |u| ≤ u_max", 3.0)
-            .within(f64::MIN_POSITIVE, MAX_PARAMETER),
+        Parameter::bound("u_max", "N m", "torque bound |u| ≤ u_max", 3.0),
     ];
     /// The paper's actual plant: both masses 40 % heavier.
     const PLANT_MISMATCH: &'static [(&'static str, f64)] = &[("m1", 1.4), ("m2", 1.4)];

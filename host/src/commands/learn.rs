@@ -9,60 +9,13 @@ use std::sync::Arc;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use mintime_core::learn::JacobianSource;
-use mintime_core::registry::AnyModel;
 
-use crate::cli::{JacobianArg, LearnArgs, LearnerArg, Param};
+use crate::cli::{JacobianArg, LearnArgs, LearnerArg};
 use crate::error::CliError;
 use crate::learning::{
     paper_table, run_session, Event, Experiment, LearnReport, LearnerKind, SessionOptions,
 };
 use crate::output::{compact, emit};
-
-/// `base` (values in the model's table order) with the command line's
-/// `--model-param` or `--plant-param` changes (`flag`); each name at most
-/// once, the result checked by the model.
-fn params(
-    model: &dyn AnyModel,
-    base: &[f64],
-    changes: &[Param],
-    flag: &'static str,
-) -> Result<Vec<f64>, CliError> {
-    crate::models::refuse_repeats(flag, changes)?;
-    let table = model.parameters();
-    let mut values = base.to_vec();
-    for p in changes {
-        let k = table.iter().position(|q| q.name == p.name).ok_or_else(|| {
-            CliError::Usage(format!(
-                "{flag}: unknown parameter '{}' for model {} (expected one of: {})",
-                p.name,
-                model.name(),
-                table.iter().map(|q| q.name).collect::<Vec<_>>().join(", ")
-            ))
-        })?;
-        let q = &table[k];
-        if !(q.lower..=q.upper).contains(&p.value) {
-            let number = |v: f64| {
-                if v != 0.0 && !(1e-3..1e4).contains(&v.abs()) {
-                    format!("{v:e}")
-                } else {
-                    format!("{v}")
-                }
-            };
-            return Err(CliError::Usage(format!(
-                "{flag} {}={}: {} must be at least {} and at most {} ({})",
-                p.name,
-                p.value,
-                q.description,
-                number(q.lower),
-                number(q.upper),
-                q.unit
-            )));
-        }
-        values[k] = p.value;
-    }
-    model.check(&values).map_err(CliError::usage(flag))?;
-    Ok(values)
-}
 
 /// Refuses the paper learner's flags with `--learner exact`, and
 /// `--perturbation` without `--jacobian perturbation`.
@@ -102,8 +55,11 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
     let model = mintime_core::registry::find(&args.model)
         .ok_or_else(|| CliError::Usage(format!("unknown model '{}'", args.model)))?;
     let mut e = Experiment::default_for(model, learner)?;
-    e.model_params = params(model, &e.model_params, &args.model_params, "--model-param")?;
-    e.plant_params = params(model, &e.plant_params, &args.plant_params, "--plant-param")?;
+    use crate::models::with_changes;
+    e.model_params =
+        with_changes(model, &e.model_params, &args.model_params, "--model-param")?.to_vec();
+    e.plant_params =
+        with_changes(model, &e.plant_params, &args.plant_params, "--plant-param")?.to_vec();
     // The default guess is the model's, for the values given.
     let guess: crate::learning::Sched = model
         .guess(&e.model_params)

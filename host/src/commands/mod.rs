@@ -1,6 +1,6 @@
 //! The subcommands. Each builds its model with [`crate::models::load`],
 //! runs the core generically over the model's dimensions (see
-//! [`crate::with_model`]) and hands a report to [`crate::output`].
+//! [`crate::models::visit`]) and hands a report to [`crate::output`].
 
 pub mod learn;
 pub mod models;

@@ -25,7 +25,6 @@ use crate::error::CliError;
 use crate::learning::{load_state, Experiment};
 use crate::models::{self, Instance, Sched, CAPACITY};
 use crate::plot::{short, Figure, RefKind, Reference, Series};
-use crate::with_model;
 
 const COLORS: [&str; 4] = ["#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd"];
 
@@ -422,11 +421,15 @@ pub fn run(args: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
             .ok_or_else(|| CliError::Usage("give --schedule LIST or --state FILE".into()))?;
         let loaded = models::load(&args.model)?;
         let schedule = models::schedule(&loaded, &lists, "schedule")?;
-        let acrobot = loaded.name() == crate::cli::ModelName::Acrobot;
-        written.extend(with_model!(
+        written.extend(models::visit(
             &loaded,
-            schedule_figures(&schedule, &settings, &args.out, acrobot)
-        )?);
+            ScheduleFigures {
+                schedule: &schedule,
+                settings: &settings,
+                dir: &args.out,
+                acrobot: loaded.name() == "acrobot",
+            },
+        )??);
     }
     if args.output.json {
         let files: Vec<String> = written
@@ -446,4 +449,26 @@ pub fn run(args: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
         )?;
     }
     Ok(())
+}
+
+/// [`schedule_figures`] as an [`models::InstanceVisitor`].
+pub struct ScheduleFigures<'a> {
+    /// The schedule drawn.
+    pub schedule: &'a Sched,
+    /// Integrator settings.
+    pub settings: &'a Settings,
+    /// Where the files go.
+    pub dir: &'a Path,
+    /// Whether the acrobot's references are drawn.
+    pub acrobot: bool,
+}
+
+impl models::InstanceVisitor for ScheduleFigures<'_> {
+    type Out = Result<Vec<String>, CliError>;
+    fn visit<M, const N: usize, const R: usize>(self, inst: &Instance<M, N>) -> Self::Out
+    where
+        M: ControlAffine<f64, N, R> + Clone + 'static,
+    {
+        schedule_figures::<M, N, R>(inst, self.schedule, self.settings, self.dir, self.acrobot)
+    }
 }

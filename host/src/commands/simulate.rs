@@ -13,7 +13,6 @@ use crate::cli::ScheduleArgs;
 use crate::error::CliError;
 use crate::models::{self, Instance, Sched, CAPACITY};
 use crate::output::{emit, human_simulate, Intervals, ParamMap, SimulateReport};
-use crate::with_model;
 
 /// Runs the subcommand.
 pub fn run(args: &ScheduleArgs, out: &mut dyn Write) -> Result<(), CliError> {
@@ -21,10 +20,14 @@ pub fn run(args: &ScheduleArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let schedule = models::schedule(&loaded, &args.schedule, "schedule")?;
     let mut settings = Settings::default();
     apply_integrator(&mut settings, &args.integrator);
-    let report = with_model!(
+    let report = models::visit(
         &loaded,
-        run_model(loaded.name().as_str(), &schedule, &settings)
-    )?;
+        Simulate {
+            name: loaded.name(),
+            schedule: &schedule,
+            settings: &settings,
+        },
+    )??;
     emit(out, args.output.json, &report, human_simulate)
 }
 
@@ -53,4 +56,20 @@ where
         target_state: inst.xf.iter().copied().collect(),
         terminal_error: max_norm_diff(x.as_slice(), inst.xf.as_slice()),
     })
+}
+
+struct Simulate<'a> {
+    name: &'static str,
+    schedule: &'a Sched,
+    settings: &'a Settings,
+}
+
+impl models::InstanceVisitor for Simulate<'_> {
+    type Out = Result<SimulateReport, CliError>;
+    fn visit<M, const N: usize, const R: usize>(self, inst: &Instance<M, N>) -> Self::Out
+    where
+        M: ControlAffine<f64, N, R> + Clone + 'static,
+    {
+        run_model::<M, N, R>(inst, self.name, self.schedule, self.settings)
+    }
 }

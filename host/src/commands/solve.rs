@@ -11,14 +11,12 @@ use mintime_core::solver::{Problem, Settings, Strategy};
 use mintime_core::ControlAffine;
 
 use super::apply_integrator;
-use super::plot::schedule_figures;
 use crate::cli::{Gains, Initial, SolveArgs};
 use crate::error::CliError;
 use crate::models::{self, Instance, Sched, CAPACITY};
 use crate::output::{
     emit, human_solve, Intervals, ParamMap, PmpSummary, SolveReport, StrategyReport,
 };
-use crate::with_model;
 
 /// The solver settings the arguments ask for.
 pub fn settings(args: &SolveArgs) -> Result<Settings, CliError> {
@@ -56,30 +54,33 @@ pub fn run(args: &SolveArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let loaded = models::load(&args.model)?;
     let settings = settings(args)?;
     let lists = match &args.initial {
-        Initial::Paper => loaded.paper_guess().ok_or_else(|| {
-            CliError::Usage(format!(
-                "model {} has no paper initial guess: give --initial LIST",
-                loaded.name().as_str()
-            ))
-        })?,
+        Initial::Paper => loaded.guess()?,
         Initial::List(lists) => lists.clone(),
     };
     let initial = models::schedule(&loaded, &lists, "initial guess")?;
-    let report = with_model!(
+    let report = models::visit(
         &loaded,
-        run_model(loaded.name().as_str(), &initial, &settings)
-    )?;
+        Solve {
+            name: loaded.name(),
+            initial: &initial,
+            settings: &settings,
+        },
+    )??;
     if let Some(dir) = &args.plot {
         let lists: Vec<Vec<f64>> = match &report.intervals {
             Intervals::Single(v) => vec![v.clone()],
             Intervals::Multi(v) => v.clone(),
         };
         let solution = models::schedule(&loaded, &lists, "solution")?;
-        let acrobot = loaded.name() == crate::cli::ModelName::Acrobot;
-        with_model!(
+        models::visit(
             &loaded,
-            schedule_figures(&solution, &settings, dir, acrobot)
-        )?;
+            super::plot::ScheduleFigures {
+                schedule: &solution,
+                settings: &settings,
+                dir,
+                acrobot: loaded.name() == "acrobot",
+            },
+        )??;
     }
     emit(out, args.output.json, &report, human_solve)
 }
@@ -140,4 +141,20 @@ where
         pmp,
         solve_time_s,
     })
+}
+
+struct Solve<'a> {
+    name: &'static str,
+    initial: &'a Sched,
+    settings: &'a Settings,
+}
+
+impl models::InstanceVisitor for Solve<'_> {
+    type Out = Result<SolveReport, CliError>;
+    fn visit<M, const N: usize, const R: usize>(self, inst: &Instance<M, N>) -> Self::Out
+    where
+        M: ControlAffine<f64, N, R> + Clone + 'static,
+    {
+        run_model::<M, N, R>(inst, self.name, self.initial, self.settings)
+    }
 }

@@ -15,7 +15,6 @@ use crate::cli::ScheduleArgs;
 use crate::error::CliError;
 use crate::models::{self, Instance, Sched, CAPACITY};
 use crate::output::{emit, human_verify, Intervals, ParamMap, PmpSummary, VerifyReport};
-use crate::with_model;
 
 /// Runs the subcommand.
 pub fn run(args: &ScheduleArgs, out: &mut dyn Write) -> Result<(), CliError> {
@@ -23,10 +22,14 @@ pub fn run(args: &ScheduleArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let schedule = models::schedule(&loaded, &args.schedule, "schedule")?;
     let mut settings = Settings::default();
     apply_integrator(&mut settings, &args.integrator);
-    let report = with_model!(
+    let report = models::visit(
         &loaded,
-        run_model(loaded.name().as_str(), &schedule, &settings)
-    )?;
+        Verify {
+            name: loaded.name(),
+            schedule: &schedule,
+            settings: &settings,
+        },
+    )??;
     emit(out, args.output.json, &report, human_verify)
 }
 
@@ -68,4 +71,20 @@ where
         verified: pmp.verified,
         pmp,
     })
+}
+
+struct Verify<'a> {
+    name: &'static str,
+    schedule: &'a Sched,
+    settings: &'a Settings,
+}
+
+impl models::InstanceVisitor for Verify<'_> {
+    type Out = Result<VerifyReport, CliError>;
+    fn visit<M, const N: usize, const R: usize>(self, inst: &Instance<M, N>) -> Self::Out
+    where
+        M: ControlAffine<f64, N, R> + Clone + 'static,
+    {
+        run_model::<M, N, R>(inst, self.name, self.schedule, self.settings)
+    }
 }
