@@ -12,6 +12,7 @@ use mintime_core::schedule::Schedule;
 use mintime_core::solver::{Settings, Status};
 
 struct Run {
+    noise_passed: bool,
     trials: usize,
     converged: bool,
     tf: f64,
@@ -21,6 +22,11 @@ struct Run {
 
 /// Learns on the simulated plant (period 0.01 s, no noise).
 fn learn(model: &dyn AnyModel, learner: LearnerKind, limit: usize) -> Run {
+    learn_with_noise(model, learner, limit, 0.0)
+}
+
+/// Learns on the simulated plant (period 0.01 s, noise `sigma`).
+fn learn_with_noise(model: &dyn AnyModel, learner: LearnerKind, limit: usize, sigma: f64) -> Run {
     let values = model.values_with(&[]).unwrap();
     let plant = model.plant_values().unwrap();
     let (x0, xf) = model.task(&values).unwrap();
@@ -42,7 +48,7 @@ fn learn(model: &dyn AnyModel, learner: LearnerKind, limit: usize) -> Run {
                 &plant,
                 &x0,
                 &schedule,
-                (0.01, 0.0, 1),
+                (0.01, sigma, 1),
                 trial,
                 &mut times,
                 &mut states,
@@ -66,6 +72,7 @@ fn learn(model: &dyn AnyModel, learner: LearnerKind, limit: usize) -> Run {
     }
     let last = last.unwrap();
     Run {
+        noise_passed: last.noise_test.is_some_and(|t| t.passed),
         trials: state.trial,
         converged: state.converged,
         tf: state.schedule.normalized().tf(),
@@ -198,5 +205,33 @@ fn the_paper_learner_reaches_every_target_or_says_it_collapsed() {
         if run.converged {
             assert_ne!(run.optimality, Optimality::Unknown, "{}", model.name());
         }
+    }
+}
+
+/// σ = 1e-3: the noise estimator's sixth differences see a noise of 1e-4
+/// on the slower plants, but on the pendubot's fast swing (100 Hz) the
+/// trajectory's own `h⁶ x⁽⁶⁾` hides it (the learner then keeps its fixed
+/// tolerances and runs to its trial limit).
+#[test]
+fn with_measurement_noise_the_exact_learner_stops_on_the_noise_test() {
+    let sigma = 1e-3;
+    for model in MODELS {
+        let truth = true_tf(*model);
+        let run = learn_with_noise(*model, LearnerKind::Exact, 30, sigma);
+        let error = 100.0 * (run.tf - truth) / truth;
+        eprintln!(
+            "{} σ {sigma}: {} trials, {error:+.2e} %, terminal {:.1e}",
+            model.name(),
+            run.trials,
+            run.terminal_error
+        );
+        assert!(
+            run.converged && run.noise_passed,
+            "{}: {} trials",
+            model.name(),
+            run.trials
+        );
+        assert!(run.trials < 30, "{}", model.name());
+        assert!(error.abs() <= 0.05, "{}: {error} %", model.name());
     }
 }

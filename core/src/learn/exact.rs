@@ -220,7 +220,9 @@ where
         }
         let next = prepare(&solution.schedule, &self.settings.solver)?;
         let step = largest_change(&ran, &solution.schedule);
-        let (record, noise_stop) = state.noise.after(noise.as_ref());
+        let (record, terminal_is_noise) = state.noise.after(noise.as_ref(), ran.tf());
+        let noise_stop =
+            terminal_is_noise || (noise.is_some() && record.drift_is_noise(self.settings.step_tol));
         // Once on target within the noise, the re-solve's change is the
         // noise's: the step tolerance no longer applies.
         let converged =

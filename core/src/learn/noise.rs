@@ -10,18 +10,33 @@
 //! tolerance).
 //!
 //! - **Noise level**, model-free, from the trial's own samples: inside a
-//!   constant-input stretch with uniform spacing, the fourth difference
-//!   `d⁴_k = x_{k−2} − 4x_{k−1} + 6x_k − 4x_{k+1} + x_{k+2}` of white noise
-//!   of variance `σ²` has variance `70 σ²`, and that of a smooth trajectory
-//!   is `O(h⁴)`. The sixth difference of white noise has variance
-//!   `924 σ²` (ratio 13.2); of a smooth trajectory it is `O(h²)` times the
-//!   fourth. The samples are noise-dominated when the ratio of the mean
-//!   squares is above [`NOISE_RATIO`]; then `σ̂_i² = mean((d⁴_i)²)/70` per
-//!   state component. Otherwise there is no noise to speak of, and the
-//!   learners keep their fixed tolerances.
+//!   constant-input stretch with uniform spacing `h`, the sixth difference
+//!   `d⁶_k = Σ_j (−1)^j C(6, j) x_{k+j−3}` of white noise of variance `σ²`
+//!   has variance `924 σ²`, and that of a smooth trajectory is `O(h⁶)`.
+//!   The eighth difference of white noise has variance `12870 σ²` (ratio
+//!   13.9); of a smooth trajectory it is `O(h²)` times the sixth. The
+//!   samples are noise-dominated when the ratio of the mean squares is
+//!   above [`NOISE_RATIO`]; then `σ̂_i² = mean((d⁶_i)²)/924` per state
+//!   component. Otherwise there is no noise to speak of, and the learners
+//!   keep their fixed tolerances. (Sixth and eighth, not fourth and sixth:
+//!   on the pendubot's fast swing, `h⁴ x⁗` at 100 Hz is as large as a noise
+//!   of 1e-4 and hid it.)
 //! - **Test**: `χ² = Σ_i (e_i/σ̂_i)²` against the 99 % quantile of the
 //!   χ² distribution with `N` degrees of freedom (Wilson–Hilferty),
 //!   passed on [`NOISE_TRIALS`] consecutive trials.
+//! - **The schedule's drift.** The paper learner's null-space term follows
+//!   the model's Jacobian along the *measured* trajectory, so under noise
+//!   it never falls below a fixed tolerance either; and where the plant
+//!   amplifies the schedule's own jitter (the pendubot's unstable upright)
+//!   the terminal error settles above the measurement noise, so the χ²
+//!   test never passes. At a fixed point the trial-to-trial changes of
+//!   `tf` have zero mean; before it they drift one way. Over the last
+//!   [`DRIFT_WINDOW`] changes, the drift is indistinguishable from the
+//!   noise when `|mean| ≤ 3.25 s/√W` (a two-sided t-test at 1 % with
+//!   `W − 1 = 9` degrees of freedom, `s` the sample standard deviation), or
+//!   when every change is below the step tolerance. The paper learner
+//!   needs both tests; the exact learner, whose step is the noise's once
+//!   on target, either.
 
 use nalgebra::SVector;
 
@@ -29,13 +44,18 @@ use super::measurement::Measurement;
 use crate::trajectory::Plan;
 use crate::Error;
 
-/// The samples are noise-dominated when `mean(d⁶²)/mean(d⁴²)` is above
-/// this (white noise: 924/70 = 13.2; a smooth trajectory: ≪ 1).
-pub const NOISE_RATIO: f64 = 6.0;
+/// The samples are noise-dominated when `mean(d⁸²)/mean(d⁶²)` is above
+/// this (white noise: 12870/924 = 13.9; a smooth trajectory: ≪ 1).
+pub const NOISE_RATIO: f64 = 7.0;
 /// Consecutive trials the χ² test must pass before the learner stops.
 pub const NOISE_TRIALS: usize = 3;
 /// The test's level: the quantile's standard normal deviate (99 %).
 const Z_99: f64 = 2.326_347_874_040_841;
+/// Trial-to-trial changes of `tf` the drift test looks at.
+pub const DRIFT_WINDOW: usize = 10;
+/// The drift test's two-sided 1 % point: Student's t with 9 degrees of
+/// freedom.
+const T_995_9: f64 = 3.249_835_541_592_15;
 /// A noise level below this is rounding, not measurement noise.
 pub const NOISE_FLOOR: f64 = 1e-11;
 /// Fewer difference windows than this give no estimate.
@@ -57,16 +77,26 @@ pub struct NoiseTest {
 }
 
 /// What the stop remembers between trials.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NoiseRecord {
     /// Consecutive trials that passed the test, up to the last one.
     pub passed_in_a_row: usize,
+    /// `tf` of the last trial.
+    #[serde(default)]
+    pub last_tf: Option<f64>,
+    /// The last [`DRIFT_WINDOW`] changes of `tf` between trials, oldest
+    /// first.
+    #[serde(default)]
+    pub tf_changes: heapless::Vec<f64, DRIFT_WINDOW>,
 }
 
 impl NoiseRecord {
     /// Checks a saved record.
     pub fn check(&self) -> Result<(), Error> {
-        if self.passed_in_a_row > 1 << 30 {
+        if self.passed_in_a_row > 1 << 30
+            || self.last_tf.is_some_and(|t| !t.is_finite())
+            || self.tf_changes.iter().any(|d| !d.is_finite())
+        {
             return Err(Error::InvalidSchedule {
                 reason: "saved noise record is implausible",
             });
@@ -74,15 +104,50 @@ impl NoiseRecord {
         Ok(())
     }
 
-    /// The record after a trial with this test, and whether the learner
-    /// may stop on the noise (the test passed on [`NOISE_TRIALS`] trials in
-    /// a row).
-    pub fn after(&self, test: Option<&NoiseTest>) -> (Self, bool) {
+    /// The record after a trial of final time `tf` with this test, and
+    /// whether the learner may stop on the noise (the test passed on
+    /// [`NOISE_TRIALS`] trials in a row).
+    pub fn after(&self, test: Option<&NoiseTest>, tf: f64) -> (Self, bool) {
         let passed_in_a_row = match test {
             Some(t) if t.passed => self.passed_in_a_row + 1,
             _ => 0,
         };
-        (Self { passed_in_a_row }, passed_in_a_row >= NOISE_TRIALS)
+        let mut tf_changes = self.tf_changes.clone();
+        if let Some(last) = self.last_tf {
+            if tf_changes.is_full() {
+                tf_changes.remove(0);
+            }
+            let _ = tf_changes.push(tf - last); // room made above
+        }
+        (
+            Self {
+                passed_in_a_row,
+                last_tf: Some(tf),
+                tf_changes,
+            },
+            passed_in_a_row >= NOISE_TRIALS,
+        )
+    }
+
+    /// Whether the last [`DRIFT_WINDOW`] changes of `tf` are
+    /// indistinguishable from zero drift (see the module doc), or all
+    /// below `tolerance`; `false` until the window is full.
+    pub fn drift_is_noise(&self, tolerance: f64) -> bool {
+        let w = self.tf_changes.len();
+        if w < DRIFT_WINDOW {
+            return false;
+        }
+        if self.tf_changes.iter().all(|d| d.abs() <= tolerance) {
+            return true;
+        }
+        let mean = self.tf_changes.iter().sum::<f64>() / w as f64;
+        let var = self
+            .tf_changes
+            .iter()
+            .map(|d| (d - mean) * (d - mean))
+            .sum::<f64>()
+            / (w - 1) as f64;
+        mean.abs() <= T_995_9 * libm::sqrt(var / w as f64)
     }
 }
 
@@ -104,14 +169,14 @@ pub fn noise_level<const N: usize, const R: usize, const K: usize, const S: usiz
 ) -> Option<SVector<f64, N>> {
     let times = measurement.times();
     let states = measurement.states();
-    let mut sum4 = SVector::<f64, N>::zeros();
     let mut sum6 = SVector::<f64, N>::zeros();
+    let mut sum8 = SVector::<f64, N>::zeros();
     let mut windows = 0usize;
-    for k in 3..times.len().saturating_sub(3) {
-        let (t0, t1) = (times[k - 3], times[k + 3]);
+    for k in 4..times.len().saturating_sub(4) {
+        let (t0, t1) = (times[k - 4], times[k + 4]);
         let h = times[k] - times[k - 1];
-        let uniform = (1..7).all(|j| {
-            let hj = times[k + j - 3] - times[k + j - 4];
+        let uniform = (1..9).all(|j| {
+            let hj = times[k + j - 4] - times[k + j - 5];
             (hj - h).abs() <= 1e-9 * h
         });
         // Inside one segment: no switch inside the window.
@@ -122,21 +187,24 @@ pub fn noise_level<const N: usize, const R: usize, const K: usize, const S: usiz
         if !(uniform && inside) {
             continue;
         }
-        let x = |j: usize| states[k + j - 3];
-        let d4 = x(1) - x(2) * 4.0 + x(3) * 6.0 - x(4) * 4.0 + x(5);
-        let d6 = x(0) - x(1) * 6.0 + x(2) * 15.0 - x(3) * 20.0 + x(4) * 15.0 - x(5) * 6.0 + x(6);
-        sum4 += d4.component_mul(&d4);
+        let x = |j: usize| states[k + j - 4];
+        let d6 = x(1) - x(2) * 6.0 + x(3) * 15.0 - x(4) * 20.0 + x(5) * 15.0 - x(6) * 6.0 + x(7);
+        let d8 = x(0) - x(1) * 8.0 + x(2) * 28.0 - x(3) * 56.0 + x(4) * 70.0 - x(5) * 56.0
+            + x(6) * 28.0
+            - x(7) * 8.0
+            + x(8);
         sum6 += d6.component_mul(&d6);
+        sum8 += d8.component_mul(&d8);
         windows += 1;
     }
-    if windows < MIN_WINDOWS || sum4.iter().all(|v| *v == 0.0) {
+    if windows < MIN_WINDOWS || sum6.iter().all(|v| *v == 0.0) {
         return None;
     }
-    let (s4, s6) = (sum4.sum(), sum6.sum());
-    if s6.partial_cmp(&(NOISE_RATIO * s4)) != Some(core::cmp::Ordering::Greater) {
+    let (s6, s8) = (sum6.sum(), sum8.sum());
+    if s8.partial_cmp(&(NOISE_RATIO * s6)) != Some(core::cmp::Ordering::Greater) {
         return None;
     }
-    let sigma = sum4.map(|v| libm::sqrt(v / (70.0 * windows as f64)));
+    let sigma = sum6.map(|v| libm::sqrt(v / (924.0 * windows as f64)));
     // Rounding is white too: below this floor the samples are exact for
     // every tolerance a learner uses.
     (sigma.max() > NOISE_FLOOR).then_some(sigma)
@@ -210,11 +278,26 @@ mod tests {
         let mut record = NoiseRecord::default();
         let mut stops = [false; 5];
         for (i, t) in [&pass, &pass, &fail, &pass, &pass].iter().enumerate() {
-            let (next, stop) = record.after(Some(t));
+            let (next, stop) = record.after(Some(t), 1.0);
             record = next;
             stops[i] = stop;
         }
         assert_eq!(stops, [false; 5]);
-        assert!(record.after(Some(&pass)).1);
+        assert!(record.after(Some(&pass), 1.0).1);
+    }
+
+    #[test]
+    fn a_steady_drift_is_told_from_noise() {
+        let mut rng = SplitMix64::new(3);
+        let (mut drifting, mut steady) = (NoiseRecord::default(), NoiseRecord::default());
+        for k in 0..DRIFT_WINDOW + 1 {
+            let noise = 1e-4 * rng.next_gaussian();
+            drifting = drifting.after(None, 7.8 - 1e-3 * k as f64 + noise).0;
+            steady = steady.after(None, 7.5 + noise).0;
+            // Not judged before the window is full.
+            assert!(k == DRIFT_WINDOW || !steady.drift_is_noise(1e-7));
+        }
+        assert!(steady.drift_is_noise(1e-7));
+        assert!(!drifting.drift_is_noise(1e-7));
     }
 }

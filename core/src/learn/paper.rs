@@ -77,8 +77,11 @@ where
         outcome.step = pg;
         let terminal = eval.terminal;
         let e = (terminal - self.xf).amax();
-        let (record, noise_stop) = state.noise.after(noise);
-        let step_small = pg <= self.settings.step_tol;
+        let (record, noise_stop) = state.noise.after(noise, state.schedule.tf());
+        // Under noise the null-space term is measured along a noisy
+        // trajectory too: small once `tf` no longer drifts beyond it.
+        let step_small = pg <= self.settings.step_tol
+            || (noise.is_some() && record.drift_is_noise(self.settings.step_tol));
         let on_target = e <= self.settings.terminal_tol || noise_stop;
         outcome.optimality = if collapsed {
             Optimality::Collapsed
