@@ -23,24 +23,33 @@
 #define MINTIME_VERSION_PATCH 0
 
 /**
- * Largest number of states of a user plant.
+ * Largest number of states of a model (a built-in one or a user plant):
+ * the registry's `MAX_STATES`.
  */
 #define MINTIME_MAX_STATES 8
 
 /**
- * Largest number of inputs of a plant.
+ * Largest number of inputs of a model: the registry's `MAX_INPUTS`.
  */
 #define MINTIME_MAX_INPUTS 2
 
 /**
- * Largest number of intervals in a schedule (all inputs together).
+ * Largest number of intervals in a schedule (all inputs together): the
+ * registry's `CAPACITY`.
  */
 #define MINTIME_MAX_INTERVALS 32
 
 /**
- * Largest number of samples of one measured trial.
+ * Largest number of samples of one measured trial (40 s at 100 Hz): the
+ * registry's `SAMPLES`, the limit every front end shares.
  */
-#define MINTIME_MAX_SAMPLES 8192
+#define MINTIME_MAX_SAMPLES 4096
+
+/**
+ * Largest number of parameters of a built-in model's table: the
+ * registry's `MAX_PARAMETERS`.
+ */
+#define MINTIME_MAX_PARAMETERS 16
 
 /**
  * Size in bytes of the stack that the solver and learner calls
@@ -163,6 +172,40 @@ typedef uint32_t mintime_status;
 #endif // __cplusplus
 
 /**
+ * What an update says of the schedule's optimality, besides its
+ * feasibility (which the terminal error tells). Values fixed.
+ */
+enum mintime_optimality
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  /**
+   * The update is below tolerance with free intervals to spare (more
+   * than terminal constraints); for the exact learner the Pontryagin
+   * check on the identified model passes too: a stationary point.
+   */
+  MINTIME_OPTIMALITY_STATIONARY = 0,
+  /**
+   * The schedule has no more free intervals than terminal constraints:
+   * the update can only restore feasibility, and whether the time is
+   * optimal cannot be told.
+   */
+  MINTIME_OPTIMALITY_COLLAPSED = 1,
+  /**
+   * Neither can be said (yet): before convergence, typically.
+   */
+  MINTIME_OPTIMALITY_UNKNOWN = 2,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum mintime_optimality mintime_optimality;
+#else
+typedef uint32_t mintime_optimality;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
+/**
  * How a search ended (values fixed).
  */
 enum mintime_outcome
@@ -230,7 +273,7 @@ enum mintime_learner_kind
    */
   MINTIME_LEARNER_KIND_PAPER = 0,
   /**
-   * Identify the parameters and re-solve (built-in acrobot only).
+   * Identify the parameters and re-solve (every built-in model).
    */
   MINTIME_LEARNER_KIND_EXACT = 1,
 };
@@ -248,7 +291,7 @@ typedef uint32_t mintime_learner_kind;
 typedef struct mintime_learner mintime_learner;
 
 /**
- * A plant model: the built-in acrobot or a user plant.
+ * A plant model: a built-in model or a user plant.
  */
 typedef struct mintime_model mintime_model;
 
@@ -309,6 +352,12 @@ typedef struct mintime_trial_outcome {
    * Whether the convergence test is met (the schedule is final).
    */
   bool converged;
+  /**
+   * What this update says of optimality: `MINTIME_OPTIMALITY_STATIONARY`
+   * once converged to a stationary schedule, `_COLLAPSED` when the
+   * schedule has no free intervals left to tell, `_UNKNOWN` otherwise.
+   */
+  mintime_optimality optimality;
 } mintime_trial_outcome;
 
 /**
@@ -560,10 +609,37 @@ mintime_status mintime_learner_progress(const struct mintime_learner *learner,
                                         bool *converged);
 
 /**
- * Makes the built-in acrobot with the paper's nominal parameters
- * (`m1 = m2 = 1`, `l1 = l2 = 1`, `lc1 = 1/2`, `lc2 = 0`, `I1 = 1/6`,
- * `I2 = 1/2`, `g = 9.81`, `u_max = 3`): 4 states `[θ1, θ2, θ̇1, θ̇2]`, one
- * torque input, `|u| ≤ u_max`.
+ * The number of built-in models (the core registry's), at least 1.
+ */
+size_t mintime_builtin_count(void);
+
+/**
+ * The name of built-in model `index` (`0 ≤ index <
+ * mintime_builtin_count()`), as [`mintime_model_new_builtin`] takes it: a
+ * static NUL-terminated string, never to be freed. NULL for an index out
+ * of range.
+ */
+const char *mintime_builtin_name(size_t index);
+
+/**
+ * Makes the built-in model `name` (one of [`mintime_builtin_name`]'s:
+ * `acrobot`, `double-integrator`, `harmonic-oscillator`,
+ * `planar-double-integrator`, `cart-pole`, `gantry-crane`, `pendubot`,
+ * `two-link-arm`) with its table's nominal parameters. An unknown name is
+ * `MINTIME_STATUS_INVALID_ARGUMENT`, the known names in the message.
+ *
+ * # Safety
+ *
+ * `name` is NULL or a NUL-terminated string; `out` is NULL or writable.
+ */
+mintime_status mintime_model_new_builtin(const char *name, struct mintime_model **out);
+
+/**
+ * Makes the built-in acrobot, the same as
+ * `mintime_model_new_builtin("acrobot", out)`: the paper's nominal
+ * parameters (`m1 = m2 = 1`, `l1 = l2 = 1`, `lc1 = 1/2`, `lc2 = 0`,
+ * `I1 = 1/6`, `I2 = 1/2`, `g = 9.81`, `u_max = 3`), 4 states
+ * `[θ1, θ2, θ̇1, θ̇2]`, one torque input, `|u| ≤ u_max`.
  *
  * # Safety
  *
@@ -612,8 +688,13 @@ mintime_status mintime_model_dims(const struct mintime_model *model,
                                   size_t *n_inputs);
 
 /**
- * Sets a named acrobot parameter (`m1 m2 l1 l2 lc1 lc2 i1 i2 g u_max`),
- * validating the whole set; on failure the model is unchanged.
+ * Sets a built-in model's parameter by its table name
+ * ([`mintime_model_param_info`]; the acrobot's are `m1 m2 l1 l2 lc1 lc2
+ * i1 i2 g u_max`). The value must be finite
+ * (`MINTIME_STATUS_NON_FINITE`), within the table's bounds, and the whole
+ * set must pass the model's own checks (`MINTIME_STATUS_INVALID_PARAMETER`,
+ * `_SINGULAR_MASS_MATRIX`); an unknown name is
+ * `MINTIME_STATUS_UNKNOWN_PARAMETER`. On failure the model is unchanged.
  * `MINTIME_STATUS_UNSUPPORTED` for a user plant.
  *
  * # Safety
@@ -624,8 +705,9 @@ mintime_status mintime_model_dims(const struct mintime_model *model,
 mintime_status mintime_model_set_param(struct mintime_model *model, const char *name, double value);
 
 /**
- * Reads a named acrobot parameter. `MINTIME_STATUS_UNSUPPORTED` for a
- * user plant.
+ * Reads a built-in model's parameter by its table name.
+ * `MINTIME_STATUS_UNKNOWN_PARAMETER` for a name not in the table,
+ * `MINTIME_STATUS_UNSUPPORTED` for a user plant.
  *
  * # Safety
  *
@@ -635,6 +717,68 @@ mintime_status mintime_model_set_param(struct mintime_model *model, const char *
 mintime_status mintime_model_get_param(const struct mintime_model *model,
                                        const char *name,
                                        double *value);
+
+/**
+ * Writes the number of parameters of the model's table (at most
+ * `MINTIME_MAX_PARAMETERS`); 0 for a user plant.
+ *
+ * # Safety
+ *
+ * `model` is NULL or live; `count` is NULL or writable.
+ */
+mintime_status mintime_model_param_count(const struct mintime_model *model, size_t *count);
+
+/**
+ * Describes parameter `index` (`< mintime_model_param_count`) of a
+ * built-in model's table: its name (as [`mintime_model_set_param`] takes
+ * it) and SI unit (`kg`, `m`, `kg m²`, `N m`, `1` for none; UTF-8), static
+ * NUL-terminated strings never to be freed, and the accepted range
+ * `[lower, upper]` and the nominal value. An index out of range is
+ * `MINTIME_STATUS_INVALID_ARGUMENT`, a user plant
+ * `MINTIME_STATUS_UNSUPPORTED`. Every out-pointer is required.
+ *
+ * # Safety
+ *
+ * `model` is NULL or live; the out-pointers are NULL or writable.
+ */
+mintime_status mintime_model_param_info(const struct mintime_model *model,
+                                        size_t index,
+                                        const char **name,
+                                        const char **unit,
+                                        double *lower,
+                                        double *upper,
+                                        double *nominal);
+
+/**
+ * Writes a built-in model's task with its current parameters: the
+ * initial state to `x0` and the target to `xf`, `n_states` values each
+ * (the model's number of states, else `MINTIME_STATUS_DIMENSION_MISMATCH`).
+ * `MINTIME_STATUS_UNSUPPORTED` for a user plant.
+ *
+ * # Safety
+ *
+ * `model` is NULL or live; `x0`, `xf` are NULL or hold `n_states`
+ * writable doubles, not overlapping.
+ */
+mintime_status mintime_model_task(const struct mintime_model *model,
+                                  double *x0,
+                                  double *xf,
+                                  size_t n_states);
+
+/**
+ * Hands out a built-in model's default cold-start guess for its task with
+ * its current parameters (one the verified solve takes to the optimum;
+ * the acrobot's is the paper's 13-interval guess at `u_max = 3`),
+ * evaluated with the model's bounds: a new handle, to be freed with
+ * [`crate::mintime_schedule_free`]. `MINTIME_STATUS_UNSUPPORTED` for a
+ * user plant.
+ *
+ * # Safety
+ *
+ * `model` is NULL or live; `out` is NULL or writable.
+ */
+mintime_status mintime_model_default_guess(const struct mintime_model *model,
+                                           struct mintime_schedule **out);
 
 /**
  * Copies the paper's 13-interval initial guess for the acrobot,
@@ -649,7 +793,8 @@ mintime_status mintime_acrobot_initial_guess(double *buf, size_t cap, size_t *le
 
 /**
  * Makes a simulated plant from a model (copied: set its parameters
- * first, e.g. `m1 = m2 = 1.4` for the paper's actual acrobot), its initial
+ * first, e.g. `m1 = m2 = 1.4` for the paper's actual acrobot, or a
+ * built-in model's documented mismatch), its initial
  * state `x0` (`n_states` values), the sample period (`> 0`), the standard
  * deviation of the measurement noise (`≥ 0`; 0 for exact samples) and the
  * noise seed. Trial `c`'s noise depends only on the seed and `c`.

@@ -10,22 +10,28 @@
 //!   model's Jacobian (9)–(10) along the measured trajectory. Any model.
 //! - `MINTIME_LEARNER_KIND_EXACT`: identifies the model's parameters from
 //!   the measurements and re-solves on the identified model (reaches the
-//!   plant's true optimum). Needs an identifiable model: the built-in
-//!   acrobot only; a user plant is `MINTIME_STATUS_UNSUPPORTED`.
+//!   plant's true optimum). Needs an identifiable model: every built-in
+//!   model (the core registry's); a user plant is
+//!   `MINTIME_STATUS_UNSUPPORTED`.
 //!
-//! A measurement that is refused leaves the learner unchanged.
+//! A learner for a built-in model goes through the registry's
+//! dimension-erased learners (`AnyModel::learn_start`, `learn_next`,
+//! `learn_record`): the handle holds the model, its values, the boundary
+//! states, the settings and the learner's state, nothing else. A
+//! measurement that is refused leaves the learner unchanged.
 
-use mintime_core::learn::exact::ExactLearner;
 use mintime_core::learn::paper::PaperLearner;
-use mintime_core::learn::{LearnSettings, Learner, LearnerState, Measurement, TrialOutcome};
-use mintime_core::models::acrobot::Acrobot;
+use mintime_core::learn::{
+    LearnSettings, Learner, LearnerState, Measurement, Optimality, TrialOutcome,
+};
+use mintime_core::registry::LearnerKind;
 use mintime_core::schedule::Schedule;
 use mintime_core::{ControlAffine, Error};
 use nalgebra::SVector;
 
 use crate::error::mintime_status;
 use crate::ffi::{self, Failure, Opaque};
-use crate::model::{mintime_model, visit, Model, Visit};
+use crate::model::{mintime_model, visit, Builtin, Model, Visit};
 use crate::schedule::{mintime_schedule, ScheduleData};
 use crate::settings::{mintime_settings, or_default};
 use crate::{K, MINTIME_MAX_INPUTS, MINTIME_MAX_SAMPLES, MINTIME_MAX_STATES, S};
@@ -36,8 +42,35 @@ use crate::{K, MINTIME_MAX_INPUTS, MINTIME_MAX_SAMPLES, MINTIME_MAX_STATES, S};
 pub enum mintime_learner_kind {
     /// The paper's eq. (12), along the measured trajectory.
     Paper = 0,
-    /// Identify the parameters and re-solve (built-in acrobot only).
+    /// Identify the parameters and re-solve (every built-in model).
     Exact = 1,
+}
+
+/// What an update says of the schedule's optimality, besides its
+/// feasibility (which the terminal error tells). Values fixed.
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum mintime_optimality {
+    /// The update is below tolerance with free intervals to spare (more
+    /// than terminal constraints); for the exact learner the Pontryagin
+    /// check on the identified model passes too: a stationary point.
+    Stationary = 0,
+    /// The schedule has no more free intervals than terminal constraints:
+    /// the update can only restore feasibility, and whether the time is
+    /// optimal cannot be told.
+    Collapsed = 1,
+    /// Neither can be said (yet): before convergence, typically.
+    Unknown = 2,
+}
+
+impl From<Optimality> for mintime_optimality {
+    fn from(o: Optimality) -> Self {
+        match o {
+            Optimality::Stationary => mintime_optimality::Stationary,
+            Optimality::Collapsed => mintime_optimality::Collapsed,
+            Optimality::Unknown => mintime_optimality::Unknown,
+        }
+    }
 }
 
 /// What one recorded trial gave.
@@ -61,6 +94,10 @@ pub struct mintime_trial_outcome {
     pub updated: bool,
     /// Whether the convergence test is met (the schedule is final).
     pub converged: bool,
+    /// What this update says of optimality: `MINTIME_OPTIMALITY_STATIONARY`
+    /// once converged to a stationary schedule, `_COLLAPSED` when the
+    /// schedule has no free intervals left to tell, `_UNKNOWN` otherwise.
+    pub optimality: mintime_optimality,
 }
 
 impl From<TrialOutcome> for mintime_trial_outcome {
@@ -74,6 +111,7 @@ impl From<TrialOutcome> for mintime_trial_outcome {
             step: o.step,
             updated: o.updated,
             converged: o.converged,
+            optimality: o.optimality.into(),
         }
     }
 }
@@ -83,26 +121,93 @@ pub struct mintime_learner {
     _private: [u8; 0],
 }
 
-/// A learner at erased dimensions. The core's learners borrow their model,
-/// so the handle keeps the model and the learner's state and rebuilds the
-/// learner (`resume`) for each trial: with the model's Jacobian that is
-/// the same computation as one long-lived learner.
+/// A learner for a user plant at erased dimensions. The core's learners
+/// borrow their model and hold configuration only, so the handle keeps
+/// the model and the learner's state and makes the learner for each
+/// trial.
 pub(crate) trait DynLearner {
-    fn next_schedule(&self) -> Schedule<K>;
     fn record(&mut self, times: &[f64], states: &[f64])
         -> std::result::Result<TrialOutcome, Error>;
     fn state(&self) -> &LearnerState<K>;
 }
 
+/// A learner for a built-in model, through the registry.
+struct BuiltinLearner {
+    model: Builtin,
+    kind: LearnerKind,
+    n: usize,
+    x0: [f64; MINTIME_MAX_STATES],
+    xf: [f64; MINTIME_MAX_STATES],
+    settings: LearnSettings,
+    state: LearnerState<K>,
+}
+
+impl BuiltinLearner {
+    fn boundary(&self) -> (&[f64], &[f64]) {
+        (&self.x0[..self.n], &self.xf[..self.n])
+    }
+}
+
+enum Inner {
+    Builtin(Box<BuiltinLearner>),
+    User(Box<dyn DynLearner>),
+}
+
 /// The value behind a `mintime_learner`.
 pub(crate) struct LearnerData {
-    inner: Box<dyn DynLearner>,
+    inner: Inner,
     n: usize,
     bounds: ([f64; MINTIME_MAX_INPUTS], [f64; MINTIME_MAX_INPUTS]),
 }
 
 impl Opaque for mintime_learner {
     type Inner = LearnerData;
+}
+
+impl LearnerData {
+    fn state(&self) -> &LearnerState<K> {
+        match &self.inner {
+            Inner::Builtin(b) => &b.state,
+            Inner::User(u) => u.state(),
+        }
+    }
+
+    fn next_schedule(&self) -> std::result::Result<Schedule<K>, Error> {
+        match &self.inner {
+            Inner::Builtin(b) => b.model.model.learn_next(
+                b.kind,
+                b.model.values(),
+                b.boundary(),
+                &b.settings,
+                &b.state,
+            ),
+            // The paper learner with the model's Jacobian (the only one a
+            // user plant has through the ABI) runs the working schedule.
+            Inner::User(u) => Ok(u.state().schedule.normalized()),
+        }
+    }
+
+    fn record(
+        &mut self,
+        times: &[f64],
+        states: &[f64],
+    ) -> std::result::Result<TrialOutcome, Error> {
+        match &mut self.inner {
+            Inner::Builtin(b) => {
+                let b = &mut **b;
+                b.model.model.learn_record(
+                    b.kind,
+                    b.model.values(),
+                    (&b.x0[..b.n], &b.xf[..b.n]),
+                    &b.settings,
+                    &mut b.state,
+                    times,
+                    states,
+                )
+            }
+            Inner::User(u) => u.record(times, states),
+        }
+    }
 }
 
 /// Fills a measurement from the caller's arrays (checked lengths).
@@ -121,7 +226,8 @@ fn fill<const N: usize>(
     Ok(())
 }
 
-struct Common<const N: usize> {
+struct PaperDyn<M, const N: usize, const R: usize> {
+    model: M,
     x0: SVector<f64, N>,
     xf: SVector<f64, N>,
     settings: LearnSettings,
@@ -129,58 +235,22 @@ struct Common<const N: usize> {
     measurement: Box<Measurement<N, S>>,
 }
 
-struct PaperDyn<M, const N: usize, const R: usize> {
-    model: M,
-    common: Common<N>,
-}
-
 impl<M, const N: usize, const R: usize> DynLearner for PaperDyn<M, N, R>
 where
     M: ControlAffine<f64, N, R>,
 {
-    fn next_schedule(&self) -> Schedule<K> {
-        self.common.state.schedule.normalized()
-    }
-
     fn record(
         &mut self,
         times: &[f64],
         states: &[f64],
     ) -> std::result::Result<TrialOutcome, Error> {
-        let c = &mut self.common;
-        fill(&mut c.measurement, times, states)?;
-        PaperLearner::<M, N, R>::new(&self.model, c.x0, c.xf, c.settings)?
-            .record(&mut c.state, &*c.measurement)
+        fill(&mut self.measurement, times, states)?;
+        PaperLearner::<M, N, R>::new(&self.model, self.x0, self.xf, self.settings)?
+            .record(&mut self.state, &*self.measurement)
     }
 
     fn state(&self) -> &LearnerState<K> {
-        &self.common.state
-    }
-}
-
-struct ExactDyn {
-    model: Acrobot<f64>,
-    common: Common<4>,
-}
-
-impl DynLearner for ExactDyn {
-    fn next_schedule(&self) -> Schedule<K> {
-        self.common.state.schedule.normalized()
-    }
-
-    fn record(
-        &mut self,
-        times: &[f64],
-        states: &[f64],
-    ) -> std::result::Result<TrialOutcome, Error> {
-        let c = &mut self.common;
-        fill(&mut c.measurement, times, states)?;
-        ExactLearner::<Acrobot<f64>, 4, 1, 5>::new(&self.model, c.x0, c.xf, c.settings)?
-            .record(&mut c.state, &*c.measurement)
-    }
-
-    fn state(&self) -> &LearnerState<K> {
-        &self.common.state
+        &self.state
     }
 }
 
@@ -204,13 +274,11 @@ impl Visit for PaperVisit {
             PaperLearner::<M, N, R>::new(&model, x0, xf, self.settings)?.start(&self.initial)?;
         Ok(Box::new(PaperDyn::<M, N, R> {
             model,
-            common: Common {
-                x0,
-                xf,
-                settings: self.settings,
-                state,
-                measurement: Box::new(Measurement::new()),
-            },
+            x0,
+            xf,
+            settings: self.settings,
+            state,
+            measurement: Box::new(Measurement::new()),
         }))
     }
 }
@@ -252,8 +320,40 @@ pub unsafe extern "C" fn mintime_learner_new(
         crate::schedule::same_inputs(r, initial.schedule.inputs())?;
         // SAFETY: forwarded contract.
         let settings = unsafe { or_default(settings) };
-        let inner: Box<dyn DynLearner> = match kind {
-            k if k == mintime_learner_kind::Paper as u32 => {
+        let kind = match kind {
+            k if k == mintime_learner_kind::Paper as u32 => LearnerKind::Paper,
+            k if k == mintime_learner_kind::Exact as u32 => LearnerKind::Exact,
+            other => return Err(ffi::invalid(format!("unknown learner kind {other}"))),
+        };
+        let inner = match model {
+            Model::Builtin(b) => {
+                let state = b.model.learn_start(
+                    kind,
+                    b.values(),
+                    (x0s, xfs),
+                    &initial.schedule,
+                    &settings,
+                )?;
+                let mut l = BuiltinLearner {
+                    model: b,
+                    kind,
+                    n,
+                    x0: [0.0; MINTIME_MAX_STATES],
+                    xf: [0.0; MINTIME_MAX_STATES],
+                    settings,
+                    state,
+                };
+                l.x0[..n].copy_from_slice(x0s);
+                l.xf[..n].copy_from_slice(xfs);
+                Inner::Builtin(Box::new(l))
+            }
+            Model::User(_) if kind == LearnerKind::Exact => {
+                return Err(Failure::new(
+                    mintime_status::Unsupported,
+                    "the exact learner needs an identifiable model (a built-in one); use MINTIME_LEARNER_KIND_PAPER for a user plant",
+                ));
+            }
+            Model::User(_) => {
                 let mut visitor = PaperVisit {
                     x0: [0.0; MINTIME_MAX_STATES],
                     xf: [0.0; MINTIME_MAX_STATES],
@@ -262,36 +362,13 @@ pub unsafe extern "C" fn mintime_learner_new(
                 };
                 visitor.x0[..n].copy_from_slice(x0s);
                 visitor.xf[..n].copy_from_slice(xfs);
-                visit(&model, visitor)??
+                Inner::User(visit(&model, visitor)??)
             }
-            k if k == mintime_learner_kind::Exact as u32 => {
-                let Model::Acrobot(acrobot) = model else {
-                    return Err(Failure::new(
-                        mintime_status::Unsupported,
-                        "the exact learner needs an identifiable model (the built-in acrobot); use MINTIME_LEARNER_KIND_PAPER for a user plant",
-                    ));
-                };
-                let x0 = SVector::<f64, 4>::from_column_slice(x0s);
-                let xf = SVector::<f64, 4>::from_column_slice(xfs);
-                let state = ExactLearner::<Acrobot<f64>, 4, 1, 5>::new(&acrobot, x0, xf, settings)?
-                    .start(&initial.schedule)?;
-                Box::new(ExactDyn {
-                    model: acrobot,
-                    common: Common {
-                        x0,
-                        xf,
-                        settings,
-                        state,
-                        measurement: Box::new(Measurement::new()),
-                    },
-                })
-            }
-            other => return Err(ffi::invalid(format!("unknown learner kind {other}"))),
         };
         out.write(ffi::into_handle(LearnerData {
             inner,
             n,
-            bounds: model.bounds(),
+            bounds: model.bounds()?,
         }));
         Ok(())
     })
@@ -325,7 +402,7 @@ pub unsafe extern "C" fn mintime_learner_next_schedule(
         let l = unsafe { ffi::borrow(learner, "learner") }?;
         let out = ffi::out(out, "out")?;
         out.write(ffi::into_handle(ScheduleData::with_bounds(
-            l.inner.next_schedule(),
+            l.next_schedule()?,
             l.bounds,
         )));
         Ok(())
@@ -378,7 +455,7 @@ pub unsafe extern "C" fn mintime_learner_record(
         let times = unsafe { ffi::finite_slice(times, n_samples, "times") }?;
         // SAFETY: forwarded contract.
         let states = unsafe { ffi::finite_slice(states, states_len, "states") }?;
-        let o = l.inner.record(times, states)?;
+        let o = l.record(times, states)?;
         if let Some(out) = outcome {
             out.write(o.into());
         }
@@ -405,7 +482,7 @@ pub unsafe extern "C" fn mintime_learner_progress(
             ffi::out(trials, "trials")?,
             ffi::out(converged, "converged")?,
         );
-        let state = l.inner.state();
+        let state = l.state();
         t.write(state.trial);
         c.write(state.converged);
         Ok(())

@@ -77,17 +77,20 @@
 //!
 //! ## Dimensions
 //!
-//! The core is const-generic; the ABI supports a fixed menu: the built-in
-//! acrobot (4 states, 1 input) and user plants with
+//! The core is const-generic; the ABI supports the core registry's
+//! built-in models (by name, [`mintime_model_new_builtin`]; their
+//! dimensions from [`mintime_model_dims`]) and user plants with
 //! `1 ≤ N ≤ MINTIME_MAX_STATES` states and `1 ≤ R ≤ MINTIME_MAX_INPUTS`
 //! inputs (others: `MINTIME_STATUS_UNSUPPORTED_DIMENSION`), schedules of
 //! at most `MINTIME_MAX_INTERVALS` intervals and measurements of at most
-//! `MINTIME_MAX_SAMPLES` samples (`MINTIME_STATUS_CAPACITY`).
+//! `MINTIME_MAX_SAMPLES` (4096) samples (`MINTIME_STATUS_CAPACITY`). These
+//! limits are the registry's, shared by every front end.
 //!
 //! ## Modules
 //!
 //! - [`error`]: status codes, the last error, [`mintime_last_error`].
-//! - [`model`]: the acrobot and user plants through C callbacks.
+//! - [`model`]: the built-in models (the registry's) and user plants
+//!   through C callbacks.
 //! - [`settings`]: solver and learner settings.
 //! - [`schedule`]: bang-bang schedules and their evaluation in a loop.
 //! - [`solve`]: the minimum-time search and the Pontryagin check.
@@ -114,14 +117,27 @@ pub use schedule::*;
 pub use settings::*;
 pub use solve::*;
 
-/// Largest number of states of a user plant.
+/// Largest number of states of a model (a built-in one or a user plant):
+/// the registry's `MAX_STATES`.
 pub const MINTIME_MAX_STATES: usize = 8;
-/// Largest number of inputs of a plant.
+/// Largest number of inputs of a model: the registry's `MAX_INPUTS`.
 pub const MINTIME_MAX_INPUTS: usize = 2;
-/// Largest number of intervals in a schedule (all inputs together).
+/// Largest number of intervals in a schedule (all inputs together): the
+/// registry's `CAPACITY`.
 pub const MINTIME_MAX_INTERVALS: usize = 32;
-/// Largest number of samples of one measured trial.
-pub const MINTIME_MAX_SAMPLES: usize = 8192;
+/// Largest number of samples of one measured trial (40 s at 100 Hz): the
+/// registry's `SAMPLES`, the limit every front end shares.
+pub const MINTIME_MAX_SAMPLES: usize = 4096;
+/// Largest number of parameters of a built-in model's table: the
+/// registry's `MAX_PARAMETERS`.
+pub const MINTIME_MAX_PARAMETERS: usize = 16;
+
+// cbindgen needs literals for the header; the limits are the registry's.
+const _: () = assert!(MINTIME_MAX_STATES == mintime_core::registry::MAX_STATES);
+const _: () = assert!(MINTIME_MAX_INPUTS == mintime_core::registry::MAX_INPUTS);
+const _: () = assert!(MINTIME_MAX_INTERVALS == mintime_core::registry::CAPACITY);
+const _: () = assert!(MINTIME_MAX_SAMPLES == mintime_core::registry::SAMPLES);
+const _: () = assert!(MINTIME_MAX_PARAMETERS == mintime_core::registry::MAX_PARAMETERS);
 
 /// Size in bytes of the stack that the solver and learner calls
 /// (`mintime_solve`, `mintime_solve_verified`, `mintime_check`,

@@ -1,5 +1,11 @@
-//! Models: the built-in acrobot with settable parameters, and a user's own
-//! plant `ẋ = f(x) + G(x) u` (paper eq. 1) given through C callbacks.
+//! Models: the core registry's built-in models by name (the acrobot, the
+//! double integrator, the cart-pole, …) with their parameter tables, and a
+//! user's own plant `ẋ = f(x) + G(x) u` (paper eq. 1) given through C
+//! callbacks.
+//!
+//! A built-in model is the registry's dimension-erased `AnyModel` and its
+//! parameter values in table order; [`mintime_model_set_param`] checks a
+//! value against the table's bounds and the model's own checks.
 //!
 //! A user plant declares its number of states `N` and inputs `R` at
 //! creation; the core is const-generic, so the ABI dispatches on a fixed
@@ -14,15 +20,16 @@
 //! NaN, so an entry the callback forgot to write is caught as
 //! `MINTIME_STATUS_NON_FINITE`.
 
-use std::ffi::{c_char, c_int, c_void};
+use std::ffi::{c_char, c_int, c_void, CString};
+use std::sync::OnceLock;
 
-use mintime_core::model::Parameters;
-use mintime_core::models::acrobot::{Acrobot, AcrobotParams};
+use mintime_core::registry::{self, AnyModel, Family, MAX_PARAMETERS};
 use mintime_core::{ControlAffine, Error};
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::mintime_status;
 use crate::ffi::{self, Failure, Opaque, Result};
+use crate::schedule::{mintime_schedule, ScheduleData};
 use crate::{MINTIME_MAX_INPUTS, MINTIME_MAX_STATES};
 
 /// The drift `f(x)`: writes `N` values to `xdot`. Returns 0 on success.
@@ -56,7 +63,7 @@ pub struct mintime_callbacks {
     pub jacobian: mintime_jacobian_fn,
 }
 
-/// A plant model: the built-in acrobot or a user plant.
+/// A plant model: a built-in model or a user plant.
 pub struct mintime_model {
     _private: [u8; 0],
 }
@@ -74,10 +81,57 @@ pub(crate) struct UserPlant {
     jacobian: unsafe extern "C" fn(*mut c_void, *const f64, *const f64, *mut f64) -> c_int,
 }
 
+/// A built-in model: the registry's entry and its parameter values in
+/// table order (checked: within the table's bounds and by
+/// `AnyModel::check`).
+#[derive(Clone, Copy)]
+pub(crate) struct Builtin {
+    pub model: &'static dyn AnyModel,
+    values: [f64; MAX_PARAMETERS],
+    len: usize,
+}
+
+impl std::fmt::Debug for Builtin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Builtin")
+            .field("model", &self.model.name())
+            .field("values", &self.values())
+            .finish()
+    }
+}
+
+impl Builtin {
+    /// The model with its nominal values.
+    fn nominal(model: &'static dyn AnyModel) -> Result<Self> {
+        let nominal = model.values_with(&[])?;
+        let mut b = Self {
+            model,
+            values: [0.0; MAX_PARAMETERS],
+            len: nominal.len(),
+        };
+        b.values[..nominal.len()].copy_from_slice(&nominal);
+        Ok(b)
+    }
+
+    /// The parameter values in table order.
+    pub fn values(&self) -> &[f64] {
+        &self.values[..self.len]
+    }
+
+    /// `(x0, xf)` of the model's task, `N` values each, padded.
+    pub fn task(&self) -> Result<([f64; MINTIME_MAX_STATES], [f64; MINTIME_MAX_STATES])> {
+        let (x0, xf) = self.model.task(self.values())?;
+        let (mut a, mut b) = ([0.0; MINTIME_MAX_STATES], [0.0; MINTIME_MAX_STATES]);
+        a[..x0.len()].copy_from_slice(&x0);
+        b[..xf.len()].copy_from_slice(&xf);
+        Ok((a, b))
+    }
+}
+
 /// The value behind a `mintime_model`.
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum Model {
-    Acrobot(Acrobot<f64>),
+    Builtin(Builtin),
     User(UserPlant),
 }
 
@@ -89,19 +143,37 @@ impl Model {
     /// `(N, R)`.
     pub fn dims(&self) -> (usize, usize) {
         match self {
-            Model::Acrobot(_) => (4, 1),
+            Model::Builtin(b) => (b.model.states().len(), b.model.inputs()),
             Model::User(u) => (u.n, u.r),
         }
     }
 
-    /// Input bounds, padded to `MINTIME_MAX_INPUTS`.
-    pub fn bounds(&self) -> ([f64; MINTIME_MAX_INPUTS], [f64; MINTIME_MAX_INPUTS]) {
+    /// Input bounds, padded to `MINTIME_MAX_INPUTS` with `∓1`.
+    pub fn bounds(&self) -> Result<([f64; MINTIME_MAX_INPUTS], [f64; MINTIME_MAX_INPUTS])> {
         match self {
-            Model::Acrobot(a) => {
-                let u = a.params().u_max;
-                ([-u, -1.0], [u, 1.0])
+            Model::Builtin(b) => {
+                let (lo, hi) = b.model.input_bounds(b.values())?;
+                let (mut lower, mut upper) =
+                    ([-1.0; MINTIME_MAX_INPUTS], [1.0; MINTIME_MAX_INPUTS]);
+                for j in 0..lo.len().min(MINTIME_MAX_INPUTS) {
+                    lower[j] = lo[j];
+                    upper[j] = hi[j];
+                }
+                Ok((lower, upper))
             }
-            Model::User(u) => (u.lower, u.upper),
+            Model::User(u) => Ok((u.lower, u.upper)),
+        }
+    }
+
+    /// The built-in model, or `MINTIME_STATUS_UNSUPPORTED` for a user plant
+    /// (`what` names what it lacks).
+    pub fn builtin(&self, what: &str) -> Result<&Builtin> {
+        match self {
+            Model::Builtin(b) => Ok(b),
+            Model::User(_) => Err(Failure::new(
+                mintime_status::Unsupported,
+                format!("a user plant has no {what}: only built-in models do"),
+            )),
         }
     }
 }
@@ -179,11 +251,46 @@ macro_rules! dispatch {
     };
 }
 
+/// The built-in models at their own types and dimensions, for the calls
+/// the registry's erased interface does not offer (the unverified solve,
+/// the Pontryagin check with its report): `name => type, N, R, P`. A
+/// model of the registry missing here is `MINTIME_STATUS_UNSUPPORTED` for
+/// those calls only (`tests/abi.rs` checks that none is missing).
+macro_rules! builtin_dispatch {
+    ($builtin:expr, $visitor:expr; $($ty:ty, $n:literal, $r:literal, $p:literal);* $(;)?) => {{
+        let b: &Builtin = $builtin;
+        let name = b.model.name();
+        $(
+            if name == <$ty as Family<$n, $r, $p>>::NAME {
+                let model = <$ty as Family<$n, $r, $p>>::build(b.values())?;
+                return Ok($visitor.visit::<_, $n, $r>(model));
+            }
+        )*
+        Err(Failure::new(
+            mintime_status::Unsupported,
+            format!("the built-in model `{name}` has no fixed-dimension path in this library"),
+        ))
+    }};
+}
+
 /// Runs `visitor` on the model at its dimensions.
 pub(crate) fn visit<V: Visit>(model: &Model, visitor: V) -> Result<V::Out> {
-    match *model {
-        Model::Acrobot(a) => Ok(visitor.visit::<_, 4, 1>(a)),
-        Model::User(plant) => dispatch!(plant, visitor; 1, 2, 3, 4, 5, 6, 7, 8),
+    use mintime_core::models::{
+        Acrobot, CartPole, DoubleIntegrator, GantryCrane, HarmonicOscillator, Pendubot,
+        PlanarDoubleIntegrator, TwoLinkArm,
+    };
+    match model {
+        Model::Builtin(b) => builtin_dispatch!(b, visitor;
+            Acrobot<f64>, 4, 1, 5;
+            DoubleIntegrator<f64>, 2, 1, 1;
+            HarmonicOscillator<f64>, 2, 1, 1;
+            PlanarDoubleIntegrator<f64>, 4, 2, 2;
+            CartPole<f64>, 4, 1, 4;
+            GantryCrane<f64>, 4, 1, 4;
+            Pendubot<f64>, 4, 1, 5;
+            TwoLinkArm<f64>, 4, 2, 5;
+        ),
+        Model::User(plant) => dispatch!(*plant, visitor; 1, 2, 3, 4, 5, 6, 7, 8),
     }
 }
 
@@ -196,10 +303,107 @@ fn unsupported_dims(n: usize, r: usize) -> Failure {
     )
 }
 
-/// Makes the built-in acrobot with the paper's nominal parameters
-/// (`m1 = m2 = 1`, `l1 = l2 = 1`, `lc1 = 1/2`, `lc2 = 0`, `I1 = 1/6`,
-/// `I2 = 1/2`, `g = 9.81`, `u_max = 3`): 4 states `[θ1, θ2, θ̇1, θ̇2]`, one
-/// torque input, `|u| ≤ u_max`.
+/// NUL-terminated copies of the registry's strings, made once: every
+/// model's name, and its parameters' names and units.
+struct CStrings {
+    names: Vec<CString>,
+    parameters: Vec<Vec<(CString, CString)>>,
+}
+
+fn c_string(s: &str) -> CString {
+    // The registry's strings have no NUL; drop one if it ever had.
+    CString::new(s.replace('\0', "")).unwrap_or_default()
+}
+
+fn c_strings() -> &'static CStrings {
+    static TABLE: OnceLock<CStrings> = OnceLock::new();
+    TABLE.get_or_init(|| CStrings {
+        names: registry::MODELS
+            .iter()
+            .map(|m| c_string(m.name()))
+            .collect(),
+        parameters: registry::MODELS
+            .iter()
+            .map(|m| {
+                m.parameters()
+                    .iter()
+                    .map(|p| (c_string(p.name), c_string(p.unit)))
+                    .collect()
+            })
+            .collect(),
+    })
+}
+
+/// Index of a built-in model in the registry (and in [`c_strings`]).
+fn registry_index(model: &'static dyn AnyModel) -> Option<usize> {
+    registry::MODELS
+        .iter()
+        .position(|m| m.name() == model.name())
+}
+
+fn known_models() -> String {
+    registry::MODELS
+        .iter()
+        .map(|m| m.name())
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// The number of built-in models (the core registry's), at least 1.
+#[no_mangle]
+pub extern "C" fn mintime_builtin_count() -> usize {
+    std::panic::catch_unwind(|| registry::MODELS.len()).unwrap_or(0)
+}
+
+/// The name of built-in model `index` (`0 ≤ index <
+/// mintime_builtin_count()`), as [`mintime_model_new_builtin`] takes it: a
+/// static NUL-terminated string, never to be freed. NULL for an index out
+/// of range.
+#[no_mangle]
+pub extern "C" fn mintime_builtin_name(index: usize) -> *const c_char {
+    std::panic::catch_unwind(|| {
+        c_strings()
+            .names
+            .get(index)
+            .map_or(std::ptr::null(), |c| c.as_ptr())
+    })
+    .unwrap_or(std::ptr::null())
+}
+
+/// Makes the built-in model `name` (one of [`mintime_builtin_name`]'s:
+/// `acrobot`, `double-integrator`, `harmonic-oscillator`,
+/// `planar-double-integrator`, `cart-pole`, `gantry-crane`, `pendubot`,
+/// `two-link-arm`) with its table's nominal parameters. An unknown name is
+/// `MINTIME_STATUS_INVALID_ARGUMENT`, the known names in the message.
+///
+/// # Safety
+///
+/// `name` is NULL or a NUL-terminated string; `out` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn mintime_model_new_builtin(
+    name: *const c_char,
+    out: *mut *mut mintime_model,
+) -> mintime_status {
+    ffi::boundary("mintime_model_new_builtin", || {
+        let out = ffi::out(out, "out")?;
+        // SAFETY: forwarded contract.
+        let name = unsafe { ffi::str_arg(name, "name") }?;
+        let model = registry::find(name).ok_or_else(|| {
+            ffi::invalid(format!(
+                "unknown built-in model `{name}` (known: {})",
+                known_models()
+            ))
+        })?;
+        out.write(ffi::into_handle(Model::Builtin(Builtin::nominal(model)?)));
+        Ok(())
+    })
+}
+
+/// Makes the built-in acrobot, the same as
+/// `mintime_model_new_builtin("acrobot", out)`: the paper's nominal
+/// parameters (`m1 = m2 = 1`, `l1 = l2 = 1`, `lc1 = 1/2`, `lc2 = 0`,
+/// `I1 = 1/6`, `I2 = 1/2`, `g = 9.81`, `u_max = 3`), 4 states
+/// `[θ1, θ2, θ̇1, θ̇2]`, one torque input, `|u| ≤ u_max`.
 ///
 /// # Safety
 ///
@@ -208,8 +412,9 @@ fn unsupported_dims(n: usize, r: usize) -> Failure {
 pub unsafe extern "C" fn mintime_model_new_acrobot(out: *mut *mut mintime_model) -> mintime_status {
     ffi::boundary("mintime_model_new_acrobot", || {
         let out = ffi::out(out, "out")?;
-        let model = Acrobot::new(AcrobotParams::nominal())?;
-        out.write(ffi::into_handle(Model::Acrobot(model)));
+        let model = registry::find("acrobot")
+            .ok_or_else(|| Failure::new(mintime_status::Unsupported, "no built-in acrobot"))?;
+        out.write(ffi::into_handle(Model::Builtin(Builtin::nominal(model)?)));
         Ok(())
     })
 }
@@ -310,18 +515,29 @@ pub unsafe extern "C" fn mintime_model_dims(
     })
 }
 
-fn acrobot_mut(model: &mut Model) -> Result<&mut Acrobot<f64>> {
-    match model {
-        Model::Acrobot(a) => Ok(a),
-        Model::User(_) => Err(Failure::new(
-            mintime_status::Unsupported,
-            "a user plant has no named parameters",
-        )),
-    }
+/// The index of parameter `name` in a built-in model's table, or
+/// `MINTIME_STATUS_UNKNOWN_PARAMETER` naming the known ones.
+fn parameter_index(b: &Builtin, name: &str) -> Result<usize> {
+    let table = b.model.parameters();
+    table.iter().position(|p| p.name == name).ok_or_else(|| {
+        Failure::new(
+            mintime_status::UnknownParameter,
+            format!(
+                "unknown parameter `{name}` of `{}` (known: {})",
+                b.model.name(),
+                table.iter().map(|p| p.name).collect::<Vec<_>>().join(" ")
+            ),
+        )
+    })
 }
 
-/// Sets a named acrobot parameter (`m1 m2 l1 l2 lc1 lc2 i1 i2 g u_max`),
-/// validating the whole set; on failure the model is unchanged.
+/// Sets a built-in model's parameter by its table name
+/// ([`mintime_model_param_info`]; the acrobot's are `m1 m2 l1 l2 lc1 lc2
+/// i1 i2 g u_max`). The value must be finite
+/// (`MINTIME_STATUS_NON_FINITE`), within the table's bounds, and the whole
+/// set must pass the model's own checks (`MINTIME_STATUS_INVALID_PARAMETER`,
+/// `_SINGULAR_MASS_MATRIX`); an unknown name is
+/// `MINTIME_STATUS_UNKNOWN_PARAMETER`. On failure the model is unchanged.
 /// `MINTIME_STATUS_UNSUPPORTED` for a user plant.
 ///
 /// # Safety
@@ -340,24 +556,37 @@ pub unsafe extern "C" fn mintime_model_set_param(
         // SAFETY: forwarded contract.
         let name = unsafe { ffi::str_arg(name, "name") }?;
         ffi::finite_args(&[("value", value)])?;
-        let acrobot = acrobot_mut(model)?;
-        let params = acrobot.params().with(name, value).map_err(|e| match e {
-            Error::UnknownParameter => Failure::new(
-                mintime_status::UnknownParameter,
+        let Model::Builtin(b) = model else {
+            return Err(Failure::new(
+                mintime_status::Unsupported,
+                "a user plant has no named parameters",
+            ));
+        };
+        let k = parameter_index(b, name)?;
+        let p = &b.model.parameters()[k];
+        if value < p.lower || value > p.upper {
+            return Err(Failure::new(
+                mintime_status::InvalidParameter,
                 format!(
-                    "unknown parameter `{name}` (known: {})",
-                    AcrobotParams::NAMES.join(" ")
+                    "`{name}` = {value} is outside [{}, {}] ({}) of `{}`'s table",
+                    p.lower,
+                    p.upper,
+                    p.unit,
+                    b.model.name()
                 ),
-            ),
-            other => other.into(),
-        })?;
-        *acrobot = Acrobot::new(params)?;
+            ));
+        }
+        let mut changed = *b;
+        changed.values[k] = value;
+        b.model.check(changed.values())?;
+        *b = changed;
         Ok(())
     })
 }
 
-/// Reads a named acrobot parameter. `MINTIME_STATUS_UNSUPPORTED` for a
-/// user plant.
+/// Reads a built-in model's parameter by its table name.
+/// `MINTIME_STATUS_UNKNOWN_PARAMETER` for a name not in the table,
+/// `MINTIME_STATUS_UNSUPPORTED` for a user plant.
 ///
 /// # Safety
 ///
@@ -375,15 +604,156 @@ pub unsafe extern "C" fn mintime_model_get_param(
         // SAFETY: forwarded contract.
         let name = unsafe { ffi::str_arg(name, "name") }?;
         let value = ffi::out(value, "value")?;
-        let mut copy = *model;
-        let acrobot = acrobot_mut(&mut copy)?;
-        let v = acrobot.params().get(name).ok_or_else(|| {
-            Failure::new(
-                mintime_status::UnknownParameter,
-                format!("unknown parameter `{name}`"),
-            )
+        let b = model.builtin("named parameters")?;
+        let k = parameter_index(b, name)?;
+        value.write(b.values()[k]);
+        Ok(())
+    })
+}
+
+/// Writes the number of parameters of the model's table (at most
+/// `MINTIME_MAX_PARAMETERS`); 0 for a user plant.
+///
+/// # Safety
+///
+/// `model` is NULL or live; `count` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn mintime_model_param_count(
+    model: *const mintime_model,
+    count: *mut usize,
+) -> mintime_status {
+    ffi::boundary("mintime_model_param_count", || {
+        // SAFETY: forwarded contract.
+        let model = unsafe { ffi::borrow(model, "model") }?;
+        let count = ffi::out(count, "count")?;
+        count.write(match model {
+            Model::Builtin(b) => b.len,
+            Model::User(_) => 0,
+        });
+        Ok(())
+    })
+}
+
+/// Describes parameter `index` (`< mintime_model_param_count`) of a
+/// built-in model's table: its name (as [`mintime_model_set_param`] takes
+/// it) and SI unit (`kg`, `m`, `kg m²`, `N m`, `1` for none; UTF-8), static
+/// NUL-terminated strings never to be freed, and the accepted range
+/// `[lower, upper]` and the nominal value. An index out of range is
+/// `MINTIME_STATUS_INVALID_ARGUMENT`, a user plant
+/// `MINTIME_STATUS_UNSUPPORTED`. Every out-pointer is required.
+///
+/// # Safety
+///
+/// `model` is NULL or live; the out-pointers are NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn mintime_model_param_info(
+    model: *const mintime_model,
+    index: usize,
+    name: *mut *const c_char,
+    unit: *mut *const c_char,
+    lower: *mut f64,
+    upper: *mut f64,
+    nominal: *mut f64,
+) -> mintime_status {
+    ffi::boundary("mintime_model_param_info", || {
+        // SAFETY: forwarded contract.
+        let model = unsafe { ffi::borrow(model, "model") }?;
+        let (name, unit) = (ffi::out(name, "name")?, ffi::out(unit, "unit")?);
+        let (lower, upper, nominal) = (
+            ffi::out(lower, "lower")?,
+            ffi::out(upper, "upper")?,
+            ffi::out(nominal, "nominal")?,
+        );
+        let b = model.builtin("parameter table")?;
+        let table = b.model.parameters();
+        let p = table.get(index).ok_or_else(|| {
+            ffi::invalid(format!(
+                "parameter index {index}: `{}` has {} parameters",
+                b.model.name(),
+                table.len()
+            ))
         })?;
-        value.write(v);
+        let (c_name, c_unit) = registry_index(b.model)
+            .and_then(|m| c_strings().parameters.get(m)?.get(index))
+            .ok_or_else(|| {
+                Failure::new(
+                    mintime_status::CoreError,
+                    "the parameter table has no strings",
+                )
+            })?;
+        name.write(c_name.as_ptr());
+        unit.write(c_unit.as_ptr());
+        lower.write(p.lower);
+        upper.write(p.upper);
+        nominal.write(p.nominal);
+        Ok(())
+    })
+}
+
+/// Writes a built-in model's task with its current parameters: the
+/// initial state to `x0` and the target to `xf`, `n_states` values each
+/// (the model's number of states, else `MINTIME_STATUS_DIMENSION_MISMATCH`).
+/// `MINTIME_STATUS_UNSUPPORTED` for a user plant.
+///
+/// # Safety
+///
+/// `model` is NULL or live; `x0`, `xf` are NULL or hold `n_states`
+/// writable doubles, not overlapping.
+#[no_mangle]
+pub unsafe extern "C" fn mintime_model_task(
+    model: *const mintime_model,
+    x0: *mut f64,
+    xf: *mut f64,
+    n_states: usize,
+) -> mintime_status {
+    ffi::boundary("mintime_model_task", || {
+        // SAFETY: forwarded contract.
+        let model = unsafe { ffi::borrow(model, "model") }?;
+        let b = model.builtin("task")?;
+        let n = model.dims().0;
+        ffi::same_states(n_states, n)?;
+        if x0.is_null() {
+            return Err(ffi::null("x0"));
+        }
+        if xf.is_null() {
+            return Err(ffi::null("xf"));
+        }
+        let (a, f) = b.task()?;
+        // SAFETY: forwarded contract: `n_states` writable doubles.
+        let x0 = unsafe { ffi::slice_mut(x0, n, "x0") }?;
+        // SAFETY: as above, not overlapping `x0`.
+        let xf = unsafe { ffi::slice_mut(xf, n, "xf") }?;
+        x0.copy_from_slice(&a[..n]);
+        xf.copy_from_slice(&f[..n]);
+        Ok(())
+    })
+}
+
+/// Hands out a built-in model's default cold-start guess for its task with
+/// its current parameters (one the verified solve takes to the optimum;
+/// the acrobot's is the paper's 13-interval guess at `u_max = 3`),
+/// evaluated with the model's bounds: a new handle, to be freed with
+/// [`crate::mintime_schedule_free`]. `MINTIME_STATUS_UNSUPPORTED` for a
+/// user plant.
+///
+/// # Safety
+///
+/// `model` is NULL or live; `out` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn mintime_model_default_guess(
+    model: *const mintime_model,
+    out: *mut *mut mintime_schedule,
+) -> mintime_status {
+    ffi::boundary("mintime_model_default_guess", || {
+        // SAFETY: forwarded contract.
+        let model = unsafe { ffi::borrow(model, "model") }?;
+        let out = ffi::out(out, "out")?;
+        let b = model.builtin("default guess")?;
+        let guess = b.model.guess(b.values())?;
+        out.write(ffi::into_handle(ScheduleData::with_bounds(
+            guess,
+            model.bounds()?,
+        )));
         Ok(())
     })
 }

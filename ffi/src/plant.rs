@@ -3,7 +3,8 @@
 //! (Dormand–Prince, tolerances 1e-12), sampled every `period` seconds and
 //! at `tf`, with optional seeded Gaussian measurement noise (the core's
 //! `SimulatedPlant`). For tests and examples: a real controller measures
-//! its real plant instead.
+//! its real plant instead. A built-in model's plant runs through the
+//! registry (`AnyModel::simulate`), a user plant's at its dimensions.
 
 use mintime_core::learn::{Measurement, Plant, SimulatedPlant};
 use mintime_core::schedule::Schedule;
@@ -12,9 +13,9 @@ use nalgebra::SVector;
 
 use crate::error::mintime_status;
 use crate::ffi::{self, Opaque};
-use crate::model::{mintime_model, visit, Visit};
+use crate::model::{mintime_model, visit, Builtin, Model, Visit};
 use crate::schedule::mintime_schedule;
-use crate::{K, MINTIME_MAX_STATES, S};
+use crate::{K, MINTIME_MAX_SAMPLES, MINTIME_MAX_STATES, S};
 
 /// A simulated plant.
 pub struct mintime_plant {
@@ -48,6 +49,40 @@ where
         for (k, x) in self.measurement.states().iter().enumerate() {
             states[k * N..(k + 1) * N].copy_from_slice(x.as_slice());
         }
+    }
+}
+
+/// A built-in model's plant: its values, initial state and sampling, and
+/// the last trial's samples.
+struct BuiltinPlant {
+    model: Builtin,
+    x0: [f64; MINTIME_MAX_STATES],
+    n: usize,
+    sampling: (f64, f64, u64),
+    times: Vec<f64>,
+    states: Vec<f64>,
+    len: usize,
+}
+
+impl DynPlant for BuiltinPlant {
+    fn run(&mut self, trial: usize, schedule: &Schedule<K>) -> Result<usize, Error> {
+        self.len = 0;
+        let len = self.model.model.simulate(
+            self.model.values(),
+            &self.x0[..self.n],
+            schedule,
+            self.sampling,
+            trial,
+            &mut self.times,
+            &mut self.states,
+        )?;
+        self.len = len;
+        Ok(len)
+    }
+
+    fn copy(&self, times: &mut [f64], states: &mut [f64]) {
+        times.copy_from_slice(&self.times[..self.len]);
+        states.copy_from_slice(&self.states[..self.len * self.n]);
     }
 }
 
@@ -86,7 +121,8 @@ impl Visit for PlantVisit {
 }
 
 /// Makes a simulated plant from a model (copied: set its parameters
-/// first, e.g. `m1 = m2 = 1.4` for the paper's actual acrobot), its initial
+/// first, e.g. `m1 = m2 = 1.4` for the paper's actual acrobot, or a
+/// built-in model's documented mismatch), its initial
 /// state `x0` (`n_states` values), the sample period (`> 0`), the standard
 /// deviation of the measurement noise (`≥ 0`; 0 for exact samples) and the
 /// noise seed. Trial `c`'s noise depends only on the seed and `c`.
@@ -118,14 +154,28 @@ pub unsafe extern "C" fn mintime_plant_new_simulated(
         if noise < 0.0 {
             return Err(ffi::invalid(format!("noise = {noise} is negative")));
         }
-        let mut visitor = PlantVisit {
-            x0: [0.0; MINTIME_MAX_STATES],
-            period,
-            noise,
-            seed,
+        let mut x0 = [0.0; MINTIME_MAX_STATES];
+        x0[..n].copy_from_slice(x0s);
+        let inner: Box<dyn DynPlant> = match model {
+            Model::Builtin(b) => Box::new(BuiltinPlant {
+                model: b,
+                x0,
+                n,
+                sampling: (period, noise, seed),
+                times: vec![0.0; MINTIME_MAX_SAMPLES],
+                states: vec![0.0; MINTIME_MAX_SAMPLES * n],
+                len: 0,
+            }),
+            Model::User(_) => visit(
+                &model,
+                PlantVisit {
+                    x0,
+                    period,
+                    noise,
+                    seed,
+                },
+            )??,
         };
-        visitor.x0[..n].copy_from_slice(x0s);
-        let inner = visit(&model, visitor)??;
         out.write(ffi::into_handle(PlantData { inner, n, r }));
         Ok(())
     })

@@ -262,7 +262,7 @@ unsafe fn solve_common(
         let args = unsafe { problem_args(model, x0, xf, n_states, initial, "initial") }?;
         // SAFETY: forwarded contract.
         let settings = unsafe { or_default(settings) }.solver;
-        let bounds = args.model.bounds();
+        let bounds = args.model.bounds()?;
         let (schedule, summary, pmp) = visit(
             &args.model,
             SolveVisit {

@@ -5,7 +5,7 @@
 mod common;
 
 use std::cell::Cell;
-use std::ffi::{c_int, c_void, CStr};
+use std::ffi::{c_int, c_void, CStr, CString};
 use std::ptr::{null, null_mut};
 
 use common::{rust_learned_tf, Kind};
@@ -129,6 +129,424 @@ fn exact_learner_through_the_abi_matches_the_core() {
     assert!((abi - rust).abs() <= 1e-9, "{abi} vs {rust}");
     assert_eq!(abi_trials, rust_trials);
     assert!((abi - 7.5512).abs() < 1e-3, "{abi}");
+}
+
+// ---- built-in models ----------------------------------------------------------
+
+use mintime_core::registry::{self, AnyModel};
+
+/// A built-in model's handle by name.
+fn builtin(name: &str) -> *mut mintime_model {
+    let name = CString::new(name).unwrap();
+    let mut model = null_mut();
+    // SAFETY: a NUL-terminated string and a writable local.
+    ok(unsafe { mintime_model_new_builtin(name.as_ptr(), &mut model) });
+    model
+}
+
+fn get_param(model: *const mintime_model, name: &str) -> f64 {
+    let name = CString::new(name).unwrap();
+    let mut v = f64::NAN;
+    // SAFETY: a live handle, a NUL-terminated string, a writable local.
+    ok(unsafe { mintime_model_get_param(model, name.as_ptr(), &mut v) });
+    v
+}
+
+fn set_param(model: *mut mintime_model, name: &str, value: f64) -> mintime_status {
+    let name = CString::new(name).unwrap();
+    // SAFETY: a live handle and a NUL-terminated string.
+    unsafe { mintime_model_set_param(model, name.as_ptr(), value) }
+}
+
+/// The ABI's figures of one model's default experiment.
+struct BuiltinRun {
+    trials: usize,
+    converged: bool,
+    tf: f64,
+    terminal_error: f64,
+    optimality: mintime_optimality,
+}
+
+/// The exact learner through the ABI on `name`'s default experiment: the
+/// model nominal, the simulated plant with the documented mismatch set
+/// through `mintime_model_set_param` (100 Hz, no noise).
+fn abi_builtin_learn(any: &dyn AnyModel, limit: usize) -> BuiltinRun {
+    let model = builtin(any.name());
+    let actual = builtin(any.name());
+    for (p, v) in any.plant_mismatch() {
+        ok(set_param(actual, p, *v));
+        assert_eq!(get_param(actual, p), *v);
+    }
+    let (mut n, mut r) = (0, 0);
+    let (mut guess, mut learner, mut plant) = (null_mut(), null_mut(), null_mut());
+    // SAFETY: live locals and handles made here.
+    unsafe {
+        ok(mintime_model_dims(model, &mut n, &mut r));
+        let (mut x0, mut xf) = (vec![f64::NAN; n], vec![f64::NAN; n]);
+        ok(mintime_model_task(
+            model,
+            x0.as_mut_ptr(),
+            xf.as_mut_ptr(),
+            n,
+        ));
+        let (rx0, rxf) = any.task(&any.values_with(&[]).unwrap()).unwrap();
+        assert_eq!((&x0[..], &xf[..]), (&rx0[..], &rxf[..]), "{}", any.name());
+        ok(mintime_model_default_guess(model, &mut guess));
+        let (mut inputs, mut intervals) = (0, 0);
+        ok(mintime_schedule_dims(guess, &mut inputs, &mut intervals));
+        assert_eq!(inputs, r, "{}", any.name());
+        assert!(intervals >= r, "{}", any.name());
+        ok(mintime_learner_new(
+            model,
+            x0.as_ptr(),
+            xf.as_ptr(),
+            n,
+            guess,
+            mintime_learner_kind::Exact as u32,
+            null(),
+            &mut learner,
+        ));
+        ok(mintime_plant_new_simulated(
+            actual,
+            x0.as_ptr(),
+            n,
+            0.01,
+            0.0,
+            1,
+            &mut plant,
+        ));
+        let mut times = vec![0.0; MINTIME_MAX_SAMPLES];
+        let mut states = vec![0.0; n * MINTIME_MAX_SAMPLES];
+        let mut last = None;
+        for trial in 0..limit {
+            let mut s = null_mut();
+            ok(mintime_learner_next_schedule(learner, &mut s));
+            let mut samples = 0;
+            ok(mintime_plant_run(
+                plant,
+                trial,
+                s,
+                times.as_mut_ptr(),
+                states.as_mut_ptr(),
+                times.len(),
+                &mut samples,
+            ));
+            mintime_schedule_free(s);
+            let mut outcome = std::mem::MaybeUninit::<mintime_trial_outcome>::uninit();
+            ok(mintime_learner_record(
+                learner,
+                times.as_ptr(),
+                samples,
+                states.as_ptr(),
+                n * samples,
+                outcome.as_mut_ptr(),
+            ));
+            let outcome = outcome.assume_init();
+            last = Some(outcome);
+            if outcome.converged {
+                break;
+            }
+        }
+        let last = last.unwrap();
+        let mut s = null_mut();
+        ok(mintime_learner_next_schedule(learner, &mut s));
+        let mut tf = 0.0;
+        ok(mintime_schedule_tf(s, &mut tf));
+        mintime_schedule_free(s);
+        let (mut trials, mut converged) = (0, false);
+        ok(mintime_learner_progress(
+            learner,
+            &mut trials,
+            &mut converged,
+        ));
+        mintime_plant_free(plant);
+        mintime_learner_free(learner);
+        mintime_schedule_free(guess);
+        mintime_model_free(actual);
+        mintime_model_free(model);
+        BuiltinRun {
+            trials,
+            converged,
+            tf,
+            terminal_error: last.terminal_error,
+            optimality: last.optimality,
+        }
+    }
+}
+
+/// The plant's own optimum: the registry's verified solve on the plant's
+/// values from its default guess (the reference), and the same solve
+/// through the ABI (`mintime_solve_verified` on the plant's handle, the
+/// fixed-dimension path).
+fn plant_optimum(any: &dyn AnyModel) -> (f64, f64) {
+    let values = any.plant_values().unwrap();
+    let (x0, xf) = any.task(&values).unwrap();
+    let reference = any
+        .solve_verified(
+            &values,
+            &x0,
+            &xf,
+            &any.guess(&values).unwrap(),
+            &mintime_core::solver::Settings::default(),
+        )
+        .unwrap();
+    assert!(reference.verified, "{}", any.name());
+    let actual = builtin(any.name());
+    for (p, v) in any.plant_mismatch() {
+        ok(set_param(actual, p, *v));
+    }
+    let (mut guess, mut sol) = (null_mut(), null_mut());
+    // SAFETY: live locals and handles made here.
+    let abi = unsafe {
+        ok(mintime_model_default_guess(actual, &mut guess));
+        ok(mintime_solve_verified(
+            actual,
+            x0.as_ptr(),
+            xf.as_ptr(),
+            x0.len(),
+            guess,
+            null(),
+            &mut sol,
+        ));
+        let mut pmp = std::mem::MaybeUninit::<mintime_pmp_summary>::uninit();
+        ok(mintime_solution_get_pmp(sol, pmp.as_mut_ptr()));
+        assert!(pmp.assume_init().verified, "{}", any.name());
+        let mut summary = std::mem::MaybeUninit::<mintime_solution_summary>::uninit();
+        ok(mintime_solution_get_summary(sol, summary.as_mut_ptr()));
+        mintime_solution_free(sol);
+        mintime_schedule_free(guess);
+        mintime_model_free(actual);
+        summary.assume_init().tf
+    };
+    (reference.schedule.tf(), abi)
+}
+
+#[test]
+fn the_exact_learner_reaches_every_builtin_plants_own_optimum_through_the_abi() {
+    assert_eq!(mintime_builtin_count(), registry::MODELS.len());
+    for index in 0..mintime_builtin_count() {
+        // SAFETY: a static NUL-terminated string for an index in range.
+        let name = unsafe { CStr::from_ptr(mintime_builtin_name(index)) };
+        let any = registry::find(name.to_str().unwrap()).expect("a registry name");
+        assert_eq!(any.name(), registry::MODELS[index].name());
+        let (reference, abi_solve) = plant_optimum(any);
+        let run = abi_builtin_learn(any, 10);
+        let error = 100.0 * (run.tf - reference) / reference;
+        eprintln!(
+            "{}: {} trials, tf {:.12} (reference {:.12}, ABI solve {:.12}), {error:+.2e} %, terminal {:.1e}, {:?}",
+            any.name(),
+            run.trials,
+            run.tf,
+            reference,
+            abi_solve,
+            run.terminal_error,
+            run.optimality
+        );
+        assert!(
+            (abi_solve - reference).abs() <= 1e-9 * reference,
+            "{}: ABI solve {abi_solve} vs {reference}",
+            any.name()
+        );
+        assert!(
+            run.converged && run.trials <= 10,
+            "{}: not converged in 10 trials",
+            any.name()
+        );
+        assert!(
+            run.terminal_error <= 1e-9,
+            "{}: terminal error {}",
+            any.name(),
+            run.terminal_error
+        );
+        assert!(error.abs() <= 0.05, "{}: {error} %", any.name());
+        assert_eq!(
+            run.optimality,
+            mintime_optimality::Stationary,
+            "{}",
+            any.name()
+        );
+    }
+    // SAFETY: no pointer involved.
+    assert!(mintime_builtin_name(mintime_builtin_count()).is_null());
+}
+
+#[test]
+fn every_builtin_models_table_is_readable_and_settable_through_the_abi() {
+    for any in registry::MODELS {
+        let model = builtin(any.name());
+        let table = any.parameters();
+        let mut count = 0;
+        // SAFETY: live locals and handles made here.
+        unsafe {
+            ok(mintime_model_param_count(model, &mut count));
+            assert_eq!(count, table.len(), "{}", any.name());
+            for (i, p) in table.iter().enumerate() {
+                let (mut name, mut unit) = (null(), null());
+                let (mut lower, mut upper, mut nominal) = (0.0, 0.0, 0.0);
+                ok(mintime_model_param_info(
+                    model,
+                    i,
+                    &mut name,
+                    &mut unit,
+                    &mut lower,
+                    &mut upper,
+                    &mut nominal,
+                ));
+                assert_eq!(CStr::from_ptr(name).to_str().unwrap(), p.name);
+                assert_eq!(CStr::from_ptr(unit).to_str().unwrap(), p.unit);
+                assert_eq!((lower, upper, nominal), (p.lower, p.upper, p.nominal));
+                assert_eq!(get_param(model, p.name), p.nominal);
+            }
+            let (mut n, mut r) = (0, 0);
+            ok(mintime_model_dims(model, &mut n, &mut r));
+            assert_eq!((n, r), (any.states().len(), any.inputs()));
+            mintime_model_free(model);
+        }
+    }
+}
+
+#[test]
+fn builtin_models_refuse_bad_names_values_and_indices() {
+    // SAFETY: live locals, NUL-terminated strings and handles made here.
+    unsafe {
+        let mut model = null_mut();
+        assert_eq!(
+            mintime_model_new_builtin(c"no-such-model".as_ptr(), &mut model),
+            mintime_status::InvalidArgument
+        );
+        assert!(model.is_null());
+        let message = last_error();
+        for m in registry::MODELS {
+            assert!(message.contains(m.name()), "{message}");
+        }
+        assert_eq!(
+            mintime_model_new_builtin(null(), &mut model),
+            mintime_status::NullArgument
+        );
+        assert!(model.is_null());
+        assert_eq!(
+            mintime_model_new_builtin(c"cart-pole".as_ptr(), null_mut()),
+            mintime_status::NullArgument
+        );
+
+        let model = builtin("cart-pole");
+        let any = registry::find("cart-pole").unwrap();
+        let p = any.parameters()[0];
+        let before = get_param(model, p.name);
+        // Out of the table's bounds, either side, and not finite: refused,
+        // the model unchanged.
+        for (value, status) in [
+            (p.upper * 2.0, mintime_status::InvalidParameter),
+            (p.lower - 1.0, mintime_status::InvalidParameter),
+            (f64::NAN, mintime_status::NonFinite),
+            (f64::INFINITY, mintime_status::NonFinite),
+        ] {
+            assert_eq!(set_param(model, p.name, value), status, "{value}");
+            assert_eq!(get_param(model, p.name), before);
+        }
+        assert!(last_error().contains("`value` is inf"), "{}", last_error());
+        assert_eq!(
+            set_param(model, "no-such-parameter", 1.0),
+            mintime_status::UnknownParameter
+        );
+        assert!(last_error().contains(p.name), "{}", last_error());
+        assert_eq!(
+            mintime_model_set_param(model, null(), 1.0),
+            mintime_status::NullArgument
+        );
+        // A value inside the bounds is taken.
+        ok(set_param(model, p.name, before * 1.5));
+        assert_eq!(get_param(model, p.name), before * 1.5);
+
+        // Parameter index out of range: refused, outputs untouched.
+        let (mut name, mut unit) = (c"x".as_ptr(), c"y".as_ptr());
+        let (mut lower, mut upper, mut nominal) = (7.0, 7.0, 7.0);
+        let n = any.parameters().len();
+        assert_eq!(
+            mintime_model_param_info(
+                model,
+                n,
+                &mut name,
+                &mut unit,
+                &mut lower,
+                &mut upper,
+                &mut nominal
+            ),
+            mintime_status::InvalidArgument
+        );
+        assert_eq!((lower, upper, nominal), (7.0, 7.0, 7.0));
+        assert_eq!(CStr::from_ptr(name).to_str().unwrap(), "x");
+        assert_eq!(
+            mintime_model_param_info(
+                model,
+                0,
+                null_mut(),
+                &mut unit,
+                &mut lower,
+                &mut upper,
+                &mut nominal
+            ),
+            mintime_status::NullArgument
+        );
+
+        // The task needs the model's number of states.
+        let (mut x0, mut xf) = ([9.0; 8], [9.0; 8]);
+        assert_eq!(
+            mintime_model_task(model, x0.as_mut_ptr(), xf.as_mut_ptr(), 3),
+            mintime_status::DimensionMismatch
+        );
+        assert_eq!(x0, [9.0; 8]);
+        assert_eq!(
+            mintime_model_task(model, x0.as_mut_ptr(), null_mut(), 4),
+            mintime_status::NullArgument
+        );
+        mintime_model_free(model);
+
+        // A user plant has no table, task or default guess.
+        let code = Cell::new(0 as c_int);
+        let callbacks = mintime_callbacks {
+            user: (&code as *const Cell<c_int>).cast_mut().cast(),
+            drift: Some(di_drift),
+            input_matrix: Some(di_input),
+            jacobian: Some(di_jacobian),
+        };
+        let mut user = null_mut();
+        ok(mintime_model_new_user(
+            2,
+            1,
+            [-1.0].as_ptr(),
+            [1.0].as_ptr(),
+            &callbacks,
+            &mut user,
+        ));
+        let mut count = 99;
+        ok(mintime_model_param_count(user, &mut count));
+        assert_eq!(count, 0);
+        assert_eq!(
+            mintime_model_param_info(
+                user,
+                0,
+                &mut name,
+                &mut unit,
+                &mut lower,
+                &mut upper,
+                &mut nominal
+            ),
+            mintime_status::Unsupported
+        );
+        assert_eq!(
+            mintime_model_task(user, x0.as_mut_ptr(), xf.as_mut_ptr(), 2),
+            mintime_status::Unsupported
+        );
+        let mut guess = null_mut();
+        assert_eq!(
+            mintime_model_default_guess(user, &mut guess),
+            mintime_status::Unsupported
+        );
+        assert!(guess.is_null());
+        assert_eq!(set_param(user, "m1", 1.0), mintime_status::Unsupported);
+        mintime_model_free(user);
+    }
 }
 
 // ---- user plants ------------------------------------------------------------
@@ -498,6 +916,9 @@ fn status_values_and_names_are_fixed() {
     assert_eq!(mintime_outcome::Converged as u32, 0);
     assert_eq!(mintime_outcome::IterationLimit as u32, 1);
     assert_eq!(mintime_outcome::Stalled as u32, 2);
+    assert_eq!(mintime_optimality::Stationary as u32, 0);
+    assert_eq!(mintime_optimality::Collapsed as u32, 1);
+    assert_eq!(mintime_optimality::Unknown as u32, 2);
 }
 
 #[test]

@@ -28,7 +28,7 @@ fn run<L: Learner<4, 32>>(learner: &L, guess: &Schedule<32>, limit: usize) -> (f
         11,
     )
     .unwrap();
-    let mut m = Box::new(Measurement::<4, 8192>::new());
+    let mut m = Box::new(Measurement::<4, { mintime_core::registry::SAMPLES }>::new());
     for trial in 0..limit {
         plant
             .run(trial, &learner.next_schedule(&state), &mut m)
