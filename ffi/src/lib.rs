@@ -66,8 +66,10 @@
 //!   work space in stack frames, up to 452 KiB for the exact learner's
 //!   record (200 KiB for a verified solve), measured by
 //!   `tests/c/small_stack.c`'s high-water marks before the move. What
-//!   remains on the caller's stack is at most 8744 bytes (high-water mark of
-//!   the whole thread, glibc's thread descriptor and TLS included), and
+//!   remains on the caller's stack is at most 11576 bytes (high-water mark
+//!   of the whole thread, glibc's thread descriptor and TLS included; the
+//!   largest is [`mintime_learner_next_schedule`] of a built-in model,
+//!   which asks the registry's learner on the caller's stack), and
 //!   every call, the exact learner's included, runs on a thread with
 //!   glibc's smallest stack, `PTHREAD_STACK_MIN` = 16 KiB (bisection in
 //!   `tests/c/small_stack.c`, x86-64 Linux, release build). The schedule

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use common::{rust_learned_tf, Kind};
+use common::{registry_learned_tf, rust_learned_tf, Kind};
 
 /// The library as a C program links it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -288,6 +288,46 @@ fn c_example_learns_the_rust_learners_tf_with_both_libraries_and_both_plants() {
     }
 }
 
+/// Checks learn_builtin's output against the registry's learner on the
+/// same experiment: the same trials, the same tf within 1e-9.
+fn assert_registry_run(stdout: &str, model: &str, what: &str) {
+    assert!(stdout.contains("converged = yes"), "{stdout}");
+    assert!(stdout.contains("optimality = stationary"), "{stdout}");
+    let (tf, trials) = (printed(stdout, "learned tf"), printed(stdout, "trials"));
+    let (rust, rust_trials) = registry_learned_tf(model);
+    println!(
+        "{what}: {trials} trials, learned tf {tf:.17} (C) vs {rust:.17} (Rust, {rust_trials} trials), |Δ| = {:.3e}",
+        (tf - rust).abs()
+    );
+    assert_eq!(trials, rust_trials as f64, "{what}");
+    assert!((tf - rust).abs() <= 1e-9, "{what}: {tf} vs {rust}");
+}
+
+#[test]
+#[ignore = "needs gcc: scripts/test.sh ffi"]
+fn c_example_learns_the_cart_pole_with_the_exact_learner_by_name() {
+    for link in [Link::Shared, Link::Static] {
+        let exe = build(&["ffi/examples/c/learn_builtin.c"], "learn_builtin", link);
+        let out = run_checked(&mut Command::new(&exe));
+        assert!(out.contains("built-in models: acrobot "), "{out}");
+        assert!(out.contains("plant: mp=0.65"), "{out}");
+        assert_registry_run(&out, "cart-pole", &format!("learn_builtin ({link:?})"));
+    }
+    // An unknown model is refused with the known names.
+    let exe = build(
+        &["ffi/examples/c/learn_builtin.c"],
+        "learn_builtin",
+        Link::Shared,
+    );
+    let out = Command::new(&exe).arg("no-such-model").output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("MINTIME_STATUS_INVALID_ARGUMENT") && stderr.contains("cart-pole"),
+        "{stderr}"
+    );
+}
+
 #[test]
 #[ignore = "needs g++ and valgrind: scripts/test.sh ffi"]
 fn cpp_example_learns_the_rust_learners_tf_with_both_libraries() {
@@ -385,6 +425,13 @@ fn valgrind_finds_no_leak_and_no_invalid_access() {
         Link::Shared,
     );
     valgrind(&cpp, &[]);
+    let builtin = build(
+        &["ffi/examples/c/learn_builtin.c"],
+        "learn_builtin_vg",
+        Link::Shared,
+    );
+    let out = valgrind(&builtin, &["--quiet"]);
+    assert_registry_run(&out, "cart-pole", "learn_builtin under valgrind");
 }
 
 /// The `NEEDED` and `SONAME` entries of an ELF file's dynamic section.

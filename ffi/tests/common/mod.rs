@@ -58,3 +58,60 @@ pub fn rust_learned_tf(kind: Kind) -> (f64, usize) {
         }
     }
 }
+
+/// The exact learner on a built-in model's default experiment through the
+/// registry's erased interface (the model nominal, the plant with the
+/// documented mismatch, 100 Hz, no noise, seed 1, the default guess and
+/// settings), as `examples/c/learn_builtin.c` runs it through the ABI:
+/// `(learned tf, trials)`.
+pub fn registry_learned_tf(name: &str) -> (f64, usize) {
+    use mintime_core::registry::{find, LearnerKind, SAMPLES};
+    let model = find(name).unwrap();
+    let values = model.values_with(&[]).unwrap();
+    let plant = model.plant_values().unwrap();
+    let (x0, xf) = model.task(&values).unwrap();
+    let settings = LearnSettings::default();
+    let boundary = (x0.as_slice(), xf.as_slice());
+    let kind = LearnerKind::Exact;
+    let mut state = model
+        .learn_start(
+            kind,
+            &values,
+            boundary,
+            &model.guess(&values).unwrap(),
+            &settings,
+        )
+        .unwrap();
+    let (mut times, mut states) = (vec![0.0; SAMPLES], vec![0.0; SAMPLES * x0.len()]);
+    for trial in 0..10 {
+        let schedule = model
+            .learn_next(kind, &values, boundary, &settings, &state)
+            .unwrap();
+        let n = model
+            .simulate(
+                &plant,
+                &x0,
+                &schedule,
+                (0.01, 0.0, 1),
+                trial,
+                &mut times,
+                &mut states,
+            )
+            .unwrap();
+        let outcome = model
+            .learn_record(
+                kind,
+                &values,
+                boundary,
+                &settings,
+                &mut state,
+                &times[..n],
+                &states[..n * x0.len()],
+            )
+            .unwrap();
+        if outcome.converged {
+            return (state.schedule.normalized().tf(), trial + 1);
+        }
+    }
+    panic!("the registry's exact learner did not converge on {name} in 10 trials");
+}
