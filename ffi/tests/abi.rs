@@ -458,6 +458,19 @@ fn builtin_models_refuse_bad_names_values_and_indices() {
         ok(set_param(model, p.name, before * 1.5));
         assert_eq!(get_param(model, p.name), before * 1.5);
 
+        // Inside the table's bounds but refused by the model's own check
+        // (the acrobot's link 2 without inertia: `lc2 = 0` nominal, so
+        // `i2 = 0` makes the mass matrix singular): the model unchanged.
+        let acrobot = builtin("acrobot");
+        let st = set_param(acrobot, "i2", 0.0);
+        assert!(
+            st == mintime_status::SingularMassMatrix || st == mintime_status::InvalidParameter,
+            "{st:?}: {}",
+            last_error()
+        );
+        assert_eq!(get_param(acrobot, "i2"), 0.5);
+        mintime_model_free(acrobot);
+
         // Parameter index out of range: refused, outputs untouched.
         let (mut name, mut unit) = (c"x".as_ptr(), c"y".as_ptr());
         let (mut lower, mut upper, mut nominal) = (7.0, 7.0, 7.0);
