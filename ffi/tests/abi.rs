@@ -366,7 +366,7 @@ fn the_exact_learner_reaches_every_builtin_plants_own_optimum_through_the_abi() 
             any.name()
         );
     }
-    // SAFETY: no pointer involved.
+    // Past the end: NULL.
     assert!(mintime_builtin_name(mintime_builtin_count()).is_null());
 }
 
