@@ -3,7 +3,7 @@
 //! Rule (ffi/README.md, "Versions"): the SONAME names the part of the
 //! version within which releases keep the ABI, as Cargo's compatibility
 //! rule does for the Rust API: `libmintime.so.MAJOR` from 1.0 on, and
-//! `libmintime.so.0.MINOR` before (0.1.x is `libmintime.so.0.1`). A change
+//! `libmintime.so.0.MINOR` before (0.2.x is `libmintime.so.0.2`). A change
 //! that breaks the ABI bumps that part of the version.
 
 fn main() {

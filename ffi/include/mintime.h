@@ -17,9 +17,9 @@
 #include <stdlib.h>
 /* The version of the library this header was generated for (mintime-ffi's
  * version in Cargo); mintime_version() returns MINTIME_VERSION at run time. */
-#define MINTIME_VERSION "0.1.0"
+#define MINTIME_VERSION "0.2.0"
 #define MINTIME_VERSION_MAJOR 0
-#define MINTIME_VERSION_MINOR 1
+#define MINTIME_VERSION_MINOR 2
 #define MINTIME_VERSION_PATCH 0
 
 /**

@@ -266,7 +266,7 @@ impl Visit for PaperVisit {
 
     fn visit<M, const N: usize, const R: usize>(self, model: M) -> Self::Out
     where
-        M: ControlAffine<f64, N, R> + Copy + 'static,
+        M: ControlAffine<f64, N, R> + Clone + 'static,
     {
         let x0 = SVector::<f64, N>::from_column_slice(&self.x0[..N]);
         let xf = SVector::<f64, N>::from_column_slice(&self.xf[..N]);

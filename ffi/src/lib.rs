@@ -38,7 +38,7 @@
 //!   match the model or schedule and does not
 //!   `MINTIME_STATUS_DIMENSION_MISMATCH`, other bad lengths
 //!   `MINTIME_STATUS_INVALID_ARGUMENT`.
-//! - **Versions**: the header's `MINTIME_VERSION` (`"0.1.0"`) and
+//! - **Versions**: the header's `MINTIME_VERSION` (`"0.2.0"`) and
 //!   `MINTIME_VERSION_MAJOR`, `_MINOR`, `_PATCH` are the package version
 //!   the header was generated for, and [`mintime_version`] returns the
 //!   library's at run time. `libmintime.so`'s SONAME is

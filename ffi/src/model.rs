@@ -236,7 +236,7 @@ pub(crate) trait Visit {
     type Out;
     fn visit<M, const N: usize, const R: usize>(self, model: M) -> Self::Out
     where
-        M: ControlAffine<f64, N, R> + Copy + 'static;
+        M: ControlAffine<f64, N, R> + Clone + 'static;
 }
 
 macro_rules! dispatch {
@@ -251,45 +251,34 @@ macro_rules! dispatch {
     };
 }
 
-/// The built-in models at their own types and dimensions, for the calls
-/// the registry's erased interface does not offer (the unverified solve,
-/// the Pontryagin check with its report): `name => type, N, R, P`. A
-/// model of the registry missing here is `MINTIME_STATUS_UNSUPPORTED` for
-/// those calls only (`tests/abi.rs` checks that none is missing).
-macro_rules! builtin_dispatch {
-    ($builtin:expr, $visitor:expr; $($ty:ty, $n:literal, $r:literal, $p:literal);* $(;)?) => {{
-        let b: &Builtin = $builtin;
-        let name = b.model.name();
-        $(
-            if name == <$ty as Family<$n, $r, $p>>::NAME {
-                let model = <$ty as Family<$n, $r, $p>>::build(b.values())?;
-                return Ok($visitor.visit::<_, $n, $r>(model));
-            }
-        )*
-        Err(Failure::new(
-            mintime_status::Unsupported,
-            format!("the built-in model `{name}` has no fixed-dimension path in this library"),
-        ))
-    }};
+/// A [`Visit`] as the core registry's [`mintime_core::registry::Visitor`]:
+/// the built-in models at their own types and dimensions come from the
+/// registry's one list, for the calls its erased interface does not offer
+/// (the unverified solve, the Pontryagin check with its report).
+struct Registered<V>(V);
+
+impl<V: Visit> mintime_core::registry::Visitor for Registered<V> {
+    type Out = V::Out;
+    fn visit<M, const N: usize, const R: usize, const P: usize>(
+        self,
+        model: M,
+        _values: &[f64],
+    ) -> V::Out
+    where
+        M: Family<N, R, P> + 'static,
+    {
+        self.0.visit::<M, N, R>(model)
+    }
 }
 
 /// Runs `visitor` on the model at its dimensions.
 pub(crate) fn visit<V: Visit>(model: &Model, visitor: V) -> Result<V::Out> {
-    use mintime_core::models::{
-        Acrobot, CartPole, DoubleIntegrator, GantryCrane, HarmonicOscillator, Pendubot,
-        PlanarDoubleIntegrator, TwoLinkArm,
-    };
     match model {
-        Model::Builtin(b) => builtin_dispatch!(b, visitor;
-            Acrobot<f64>, 4, 1, 5;
-            DoubleIntegrator<f64>, 2, 1, 1;
-            HarmonicOscillator<f64>, 2, 1, 1;
-            PlanarDoubleIntegrator<f64>, 4, 2, 2;
-            CartPole<f64>, 4, 1, 4;
-            GantryCrane<f64>, 4, 1, 4;
-            Pendubot<f64>, 4, 1, 5;
-            TwoLinkArm<f64>, 4, 2, 5;
-        ),
+        Model::Builtin(b) => Ok(mintime_core::registry::visit(
+            b.model,
+            b.values(),
+            Registered(visitor),
+        )?),
         Model::User(plant) => dispatch!(*plant, visitor; 1, 2, 3, 4, 5, 6, 7, 8),
     }
 }

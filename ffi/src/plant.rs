@@ -109,7 +109,7 @@ impl Visit for PlantVisit {
 
     fn visit<M, const N: usize, const R: usize>(self, model: M) -> Self::Out
     where
-        M: ControlAffine<f64, N, R> + Copy + 'static,
+        M: ControlAffine<f64, N, R> + Clone + 'static,
     {
         let x0 = SVector::<f64, N>::from_column_slice(&self.x0[..N]);
         let plant = SimulatedPlant::<M, N, R>::new(model, x0, self.period, self.noise, self.seed)?;

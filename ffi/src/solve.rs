@@ -202,7 +202,7 @@ impl Visit for SolveVisit {
 
     fn visit<M, const N: usize, const R: usize>(self, model: M) -> Self::Out
     where
-        M: ControlAffine<f64, N, R> + Copy + 'static,
+        M: ControlAffine<f64, N, R> + Clone + 'static,
     {
         let problem = Problem {
             model: &model,
@@ -439,7 +439,7 @@ impl Visit for CheckVisit {
 
     fn visit<M, const N: usize, const R: usize>(self, model: M) -> Self::Out
     where
-        M: ControlAffine<f64, N, R> + Copy + 'static,
+        M: ControlAffine<f64, N, R> + Clone + 'static,
     {
         let problem = Problem {
             model: &model,
