@@ -22,10 +22,11 @@ pub mod hw;
 pub mod rt;
 pub mod uart;
 
-/// Most intervals of a schedule (the host's `CAPACITY`).
-pub const INTERVALS: usize = 32;
-/// Most samples of a trial (the host's `SAMPLES`: 40 s at 100 Hz).
-pub const SAMPLES: usize = 4096;
+/// Most intervals of a schedule: the core registry's, which every front
+/// end shares.
+pub const INTERVALS: usize = mintime_core::registry::CAPACITY;
+/// Most samples of a trial (40 s at 100 Hz): the core registry's.
+pub const SAMPLES: usize = mintime_core::registry::SAMPLES;
 
 /// The board: decoder, service, encoder over the real-time plant.
 pub type FirmwareBoard = Board<rt::RtPlant, INTERVALS>;

@@ -156,17 +156,7 @@ pub struct LearnArgs {
     pub output: OutputArgs,
 }
 
-/// One `--param NAME=VALUE`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Param {
-    /// The parameter's name.
-    pub name: String,
-    /// Its value (finite).
-    pub value: f64,
-}
-
-/// Signed intervals, one list per input.
-pub type SignedLists = Vec<Vec<f64>>;
+pub use crate::models::{Param, SignedLists};
 
 /// The `--initial` guess.
 #[derive(Clone, Debug, PartialEq)]
@@ -204,6 +194,13 @@ pub struct ModelArgs {
     /// Set a model parameter (repeatable); `mintime models` lists them.
     #[arg(long = "param", value_name = "NAME=VALUE", value_parser = parse_param)]
     pub params: Vec<Param>,
+}
+
+impl ModelArgs {
+    /// The model these arguments name, with their parameters.
+    pub fn load(&self) -> Result<crate::models::Loaded, crate::error::CliError> {
+        crate::models::load(&self.model, &self.params)
+    }
 }
 
 /// Integrator tolerances (shared by every subcommand).
@@ -284,17 +281,7 @@ pub struct ScheduleArgs {
     pub output: OutputArgs,
 }
 
-/// A finite number. Rust's float parser accepts `nan` and `inf`; these are
-/// refused.
-pub fn parse_finite(text: &str) -> Result<f64, String> {
-    let t = text.trim();
-    let value: f64 = t.parse().map_err(|_| format!("'{t}' is not a number"))?;
-    if value.is_finite() {
-        Ok(value)
-    } else {
-        Err(format!("'{t}' is not a finite number"))
-    }
-}
+pub use crate::number::parse_finite;
 
 /// A finite number `> 0`.
 pub fn parse_positive(text: &str) -> Result<f64, String> {

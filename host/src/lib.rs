@@ -1,7 +1,7 @@
 //! The std side of mintime: the `mintime` command line.
 //!
 //! - [`cli`]: argument types (clap derive) and their syntax checks;
-//! - [`models`]: the model registry (`--model`, `--param`);
+//! - [`models`]: the core registry's models by name (`--model`, `--param`);
 //! - [`commands`]: `solve`, `simulate`, `verify`, `models`, `learn`;
 //! - [`learning`]: the resumable learning session and Table 1;
 //! - [`link`]: learning against a board over a byte link (mock with faults,
@@ -9,7 +9,12 @@
 //! - [`plot`]: the paper's figures as SVG and PNG;
 //! - [`output`]: the reports, as one JSON object or a human summary;
 //! - [`error`]: failures, rendered as one line, and their exit codes
-//!   (2 for usage errors, 1 for runtime failures).
+//!   (2 for usage errors, 1 for runtime failures);
+//! - [`number`]: number parsing shared by the arguments and the link specs.
+//!
+//! Layers, with no import cycles (`host/tests/layers.rs` checks them):
+//! `error`, `number` → `output`, `plot` → `models` → `learning` → `link`
+//! → `cli` → `commands`; each module imports only from the ones before it.
 
 pub mod cli;
 pub mod commands;
@@ -17,6 +22,7 @@ pub mod error;
 pub mod learning;
 pub mod link;
 pub mod models;
+pub mod number;
 pub mod output;
 pub mod plot;
 

@@ -12,8 +12,19 @@ use mintime_core::registry::{self, AnyModel, Family, Values, Visitor};
 use mintime_core::{ControlAffine, Schedule};
 use nalgebra::SVector;
 
-use crate::cli::{ModelArgs, Param, SignedLists};
 use crate::error::CliError;
+
+/// One `--param NAME=VALUE`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Param {
+    /// The parameter's name.
+    pub name: String,
+    /// Its value (finite).
+    pub value: f64,
+}
+
+/// Signed intervals, one list per input.
+pub type SignedLists = Vec<Vec<f64>>;
 
 pub use mintime_core::registry::CAPACITY;
 
@@ -207,16 +218,16 @@ pub fn with_changes(
     Ok(values)
 }
 
-/// Builds the model named in `args`.
-pub fn load(args: &ModelArgs) -> Result<Loaded, CliError> {
-    let model = registry::find(&args.model)
-        .ok_or_else(|| CliError::Usage(format!("unknown model '{}'", args.model)))?;
+/// Builds the registered model `name` with `params` changed.
+pub fn load(name: &str, params: &[Param]) -> Result<Loaded, CliError> {
+    let model =
+        registry::find(name).ok_or_else(|| CliError::Usage(format!("unknown model '{name}'")))?;
     let nominal = model
         .values_with(&[])
         .map_err(CliError::core("the model's nominal values"))?;
     Ok(Loaded {
         model,
-        values: with_changes(model, &nominal, &args.params, "--param")?,
+        values: with_changes(model, &nominal, params, "--param")?,
     })
 }
 
@@ -249,30 +260,28 @@ pub fn schedule(
 mod tests {
     use super::*;
 
-    fn args(model: &str, params: &[(&str, f64)]) -> ModelArgs {
-        ModelArgs {
-            model: model.into(),
-            params: params
-                .iter()
-                .map(|&(n, v)| Param {
-                    name: n.into(),
-                    value: v,
-                })
-                .collect(),
-        }
+    fn load_with(model: &str, params: &[(&str, f64)]) -> Result<Loaded, CliError> {
+        let params: Vec<Param> = params
+            .iter()
+            .map(|&(n, v)| Param {
+                name: n.into(),
+                value: v,
+            })
+            .collect();
+        load(model, &params)
     }
 
     #[test]
     fn acrobot_overrides_do_not_depend_on_order() {
         // i2 = 0 alone (lc2 = 0) is singular; with lc2 = 0.5 it is not.
         for order in [[("i2", 0.0), ("lc2", 0.5)], [("lc2", 0.5), ("i2", 0.0)]] {
-            let a = load(&args("acrobot", &order)).unwrap();
+            let a = load_with(("acrobot", &order)).unwrap();
             assert_eq!(a.model.value(&a.values, "i2"), Some(0.0));
             assert_eq!(a.model.value(&a.values, "lc2"), Some(0.5));
         }
-        assert!(load(&args("acrobot", &[("i2", 0.0), ("lc2", 0.0)])).is_err());
+        assert!(load_with(("acrobot", &[("i2", 0.0), ("lc2", 0.0)])).is_err());
         assert!(matches!(
-            load(&args("acrobot", &[("bogus", 1.0)])),
+            load_with(("acrobot", &[("bogus", 1.0)])),
             Err(CliError::Usage(_))
         ));
     }
@@ -280,10 +289,10 @@ mod tests {
     #[test]
     fn a_repeated_parameter_is_refused_and_defaults_are_listed() {
         assert!(matches!(
-            load(&args("double-integrator", &[("x0_1", 2.0), ("x0_1", 3.0)])),
+            load_with(("double-integrator", &[("x0_1", 2.0), ("x0_1", 3.0)])),
             Err(CliError::Usage(m)) if m.contains("given twice")
         ));
-        let d = load(&args("double-integrator", &[("x0_1", 3.0)])).unwrap();
+        let d = load_with(("double-integrator", &[("x0_1", 3.0)])).unwrap();
         assert_eq!(
             d.params(),
             vec![("b", 1.0), ("u_max", 1.0), ("x0_1", 3.0), ("x0_2", 0.0)]

@@ -419,7 +419,7 @@ pub fn run(args: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
             .schedule
             .clone()
             .ok_or_else(|| CliError::Usage("give --schedule LIST or --state FILE".into()))?;
-        let loaded = models::load(&args.model)?;
+        let loaded = args.model.load()?;
         let schedule = models::schedule(&loaded, &lists, "schedule")?;
         written.extend(models::visit(
             &loaded,

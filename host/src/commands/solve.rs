@@ -51,7 +51,7 @@ pub fn settings(args: &SolveArgs) -> Result<Settings, CliError> {
 
 /// Runs the subcommand.
 pub fn run(args: &SolveArgs, out: &mut dyn Write) -> Result<(), CliError> {
-    let loaded = models::load(&args.model)?;
+    let loaded = args.model.load()?;
     let settings = settings(args)?;
     let lists = match &args.initial {
         Initial::Paper => loaded.guess()?,

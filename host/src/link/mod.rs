@@ -505,7 +505,7 @@ impl FromStr for Faults {
                     .map_err(|_| format!("disconnect: '{value}' is not a count"))?;
                 continue;
             }
-            let p = crate::cli::parse_finite(value).map_err(|e| format!("{key}: {e}"))?;
+            let p = crate::number::parse_finite(value).map_err(|e| format!("{key}: {e}"))?;
             if !(0.0..=1.0).contains(&p) {
                 return Err(format!("{key}: {p} is not a probability in [0, 1]"));
             }
