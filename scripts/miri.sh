@@ -52,6 +52,19 @@ SKIP_CORE=(
     # A whole 7.8 s trial of the acrobot, then two identifications over its
     # 190 windows.
     learn::identify::tests::analytic_and_differenced_sensitivities_identify_the_same_parameters
+    # Verified solves of the newer models' default tasks (a search, the
+    # Pontryagin check, restarts) and their power balances along whole
+    # trajectories.
+    models::cart_pole::tests::default_guess_reaches_the_verified_optimum
+    models::cart_pole::tests::energy_rate_is_input_power_along_a_trajectory
+    models::gantry_crane::tests::default_guess_reaches_the_verified_optimum
+    models::gantry_crane::tests::energy_rate_is_input_power_along_the_default_transfer
+    models::pendubot::tests::default_guess_reaches_verified_optimum
+    models::pendubot::tests::energy_rate_is_input_power
+    models::two_link_arm::tests::default_guess_reaches_verified_optimum
+    models::two_link_arm::tests::energy_rate_is_input_power
+    # 3 x 500 samples with sixth and eighth differences, and a noise-free run.
+    learn::noise::tests::the_noise_level_is_recovered_and_a_smooth_trajectory_has_none
 )
 SKIP_BOARD=(
     # Property tests with fixed case counts (300 to 2000 cases each).

@@ -7,7 +7,9 @@
 //! target or reports that its schedule collapsed.
 
 use mintime_core::learn::{LearnSettings, Optimality};
-use mintime_core::registry::{AnyModel, LearnerKind, Role, CAPACITY, MODELS, SAMPLES};
+use mintime_core::registry::{
+    AnyModel, Family, LearnerKind, Role, Visitor, CAPACITY, MODELS, SAMPLES,
+};
 use mintime_core::schedule::Schedule;
 use mintime_core::solver::{Settings, Status};
 
@@ -233,5 +235,86 @@ fn with_measurement_noise_the_exact_learner_stops_on_the_noise_test() {
         );
         assert!(run.trials < 30, "{}", model.name());
         assert!(error.abs() <= 0.05, "{}: {error} %", model.name());
+    }
+}
+
+/// Every model's closed-form `∂f/∂θ` (where it offers one) against central
+/// differences of its dynamics through `with_parameters`, and its `∂f/∂x`
+/// against differences of the dynamics, at pseudo-random states and
+/// inputs within the bounds.
+struct Sensitivities;
+
+impl Visitor for Sensitivities {
+    type Out = ();
+    fn visit<M, const N: usize, const R: usize, const P: usize>(self, model: M, _values: &[f64])
+    where
+        M: Family<N, R, P> + 'static,
+    {
+        use mintime_core::learn::Identifiable;
+        use mintime_core::ControlAffine;
+        use nalgebra::SVector;
+        let mut rng = mintime_core::learn::plant::SplitMix64::new(5);
+        let (lo, hi) = model.input_bounds();
+        let theta = model.parameters();
+        for _ in 0..50 {
+            let x = SVector::<f64, N>::from_fn(|_, _| 4.0 * rng.next_unit() - 2.0);
+            let u = SVector::<f64, R>::from_fn(|j, _| lo[j] + (hi[j] - lo[j]) * rng.next_unit());
+            let f = model.dynamics(&x, &u).unwrap();
+            let jx = model.jacobian(&x, &u).unwrap();
+            for c in 0..N {
+                let h = 1e-6 * (1.0 + x[c].abs());
+                let (mut xp, mut xm) = (x, x);
+                xp[c] += h;
+                xm[c] -= h;
+                let d = (model.dynamics(&xp, &u).unwrap() - model.dynamics(&xm, &u).unwrap())
+                    / (2.0 * h);
+                assert!(
+                    (d - jx.column(c)).amax() <= 1e-6 * (1.0 + jx.amax()),
+                    "{} ∂f/∂x",
+                    M::NAME
+                );
+            }
+            let Some(analytic) = model.parameter_sensitivity(&x, &u) else {
+                continue;
+            };
+            let (fs, jxs, jp) = analytic.unwrap();
+            assert_eq!(
+                (fs, jxs),
+                (f, jx),
+                "{}: f and ∂f/∂x as dynamics_and_jacobian",
+                M::NAME
+            );
+            for p in 0..P {
+                let h = 1e-6 * theta[p].abs().max(1e-3);
+                let (mut tp, mut tm) = (theta, theta);
+                tp[p] += h;
+                tm[p] -= h;
+                let fp = model
+                    .with_parameters(&tp)
+                    .unwrap()
+                    .dynamics(&x, &u)
+                    .unwrap();
+                let fm = model
+                    .with_parameters(&tm)
+                    .unwrap()
+                    .dynamics(&x, &u)
+                    .unwrap();
+                let d = (fp - fm) / (2.0 * h);
+                assert!(
+                    (d - jp.column(p)).amax() <= 1e-6 * (1.0 + jp.amax()),
+                    "{} ∂f/∂θ{p}: {d} vs {}",
+                    M::NAME,
+                    jp.column(p)
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn every_models_jacobians_match_finite_differences() {
+    for model in MODELS {
+        let values = model.values_with(&[]).unwrap();
+        mintime_core::registry::visit(*model, &values, Sensitivities).unwrap();
     }
 }
