@@ -250,8 +250,6 @@ impl Visitor for Sensitivities {
     where
         M: Family<N, R, P> + 'static,
     {
-        use mintime_core::learn::Identifiable;
-        use mintime_core::ControlAffine;
         use nalgebra::SVector;
         let mut rng = mintime_core::learn::plant::SplitMix64::new(5);
         let (lo, hi) = model.input_bounds();
