@@ -7,7 +7,7 @@ use mintime_core::learn::{
 };
 use mintime_core::models::{acrobot, Acrobot, AcrobotParams};
 use mintime_core::Schedule;
-use mintime_host::learning::{run_session, Experiment, LearnerKind, SessionOptions};
+use mintime_host::learning::{run_session_on, Experiment, LearnerKind, SessionOptions};
 
 #[test]
 fn host_session_equals_core_learner_driven_by_hand() {
@@ -21,7 +21,7 @@ fn host_session_equals_core_learner_driven_by_hand() {
         retries: 1,
         state: None,
     };
-    let report = run_session::<4>(&experiment, &mut plant, &options, &mut |_| {}).unwrap();
+    let report = run_session_on::<_, 4>(&experiment, &mut plant, &options, &mut |_| {}).unwrap();
 
     let model = Acrobot::<f64>::new(AcrobotParams::nominal()).unwrap();
     let guess = Schedule::<32>::from_signed(&acrobot::paper_initial_guess()).unwrap();

@@ -441,28 +441,74 @@ pub fn acrobot_instance(
     })
 }
 
+/// A plant at erased dimensions, as a session runs it: a trial's sample
+/// times and states (row-major) into the given vectors.
+pub trait TrialPlant {
+    /// Number of states it measures.
+    fn states(&self) -> usize;
+    /// Runs `schedule` as trial `trial`.
+    fn run(
+        &mut self,
+        trial: usize,
+        schedule: &Sched,
+        times: &mut Vec<f64>,
+        states: &mut Vec<f64>,
+    ) -> Result<(), mintime_core::Error>;
+}
+
+/// A core [`Plant`] of `N` states (a board over a link, a
+/// [`mintime_core::learn::SimulatedPlant`]) as a [`TrialPlant`].
+pub struct Measured<P, const N: usize> {
+    plant: P,
+    measurement: Box<Measurement<N, SAMPLES>>,
+}
+
+impl<P: Plant<N, CAPACITY, SAMPLES>, const N: usize> Measured<P, N> {
+    /// Wraps `plant`.
+    pub fn new(plant: P) -> Self {
+        Self {
+            plant,
+            measurement: Box::new(Measurement::new()),
+        }
+    }
+}
+
+impl<P: Plant<N, CAPACITY, SAMPLES>, const N: usize> TrialPlant for Measured<P, N> {
+    fn states(&self) -> usize {
+        N
+    }
+
+    fn run(
+        &mut self,
+        trial: usize,
+        schedule: &Sched,
+        times: &mut Vec<f64>,
+        states: &mut Vec<f64>,
+    ) -> Result<(), mintime_core::Error> {
+        self.plant.run(trial, schedule, &mut self.measurement)?;
+        times.clear();
+        states.clear();
+        times.extend_from_slice(self.measurement.times());
+        for x in self.measurement.states() {
+            states.extend_from_slice(x.as_slice());
+        }
+        Ok(())
+    }
+}
+
 /// A simulated plant of a registered model ([`AnyModel::simulate`]).
-pub struct RegistryPlant<const N: usize> {
+pub struct RegistryPlant {
     model: &'static dyn AnyModel,
     values: Vec<f64>,
     x0: Vec<f64>,
     sampling: (f64, f64, u64),
-    times: Vec<f64>,
-    states: Vec<f64>,
 }
 
-impl<const N: usize> RegistryPlant<N> {
+impl RegistryPlant {
     /// The experiment's simulated plant (its plant values, period, noise
     /// and seed).
     pub fn new(experiment: &Experiment) -> Result<Self, CliError> {
         let model = experiment.registered()?;
-        if model.states().len() != N {
-            return Err(CliError::State(format!(
-                "model {} has {} states, not {N}",
-                model.name(),
-                model.states().len()
-            )));
-        }
         let (x0, _) = model
             .task(&experiment.plant_params)
             .map_err(CliError::core("plant parameters"))?;
@@ -471,56 +517,76 @@ impl<const N: usize> RegistryPlant<N> {
             values: experiment.plant_params.clone(),
             x0: x0.to_vec(),
             sampling: (experiment.period, experiment.noise, experiment.seed),
-            times: vec![0.0; SAMPLES],
-            states: vec![0.0; SAMPLES * N],
         })
     }
 }
 
-impl<const N: usize> Plant<N, CAPACITY, SAMPLES> for RegistryPlant<N> {
+impl TrialPlant for RegistryPlant {
+    fn states(&self) -> usize {
+        self.model.states().len()
+    }
+
     fn run(
         &mut self,
         trial: usize,
         schedule: &Sched,
-        out: &mut Measurement<N, SAMPLES>,
+        times: &mut Vec<f64>,
+        states: &mut Vec<f64>,
     ) -> Result<(), mintime_core::Error> {
-        out.clear();
-        let n = self.model.simulate(
+        let n = self.states();
+        times.resize(SAMPLES, 0.0);
+        states.resize(SAMPLES * n, 0.0);
+        let count = self.model.simulate(
             &self.values,
             &self.x0,
             schedule,
             self.sampling,
             trial,
-            &mut self.times,
-            &mut self.states,
+            times,
+            states,
         )?;
-        for k in 0..n {
-            out.push(
-                self.times[k],
-                &nalgebra::SVector::from_column_slice(&self.states[k * N..(k + 1) * N]),
-            )?;
-        }
+        times.truncate(count);
+        states.truncate(count * n);
         Ok(())
     }
 }
 
-/// Runs (or resumes) the experiment on `plant`, a plant of the model's `N`
-/// states.
-pub fn run_session<const N: usize>(
+/// [`run_session`] on a core [`Plant`] of `N` states.
+pub fn run_session_on<P, const N: usize>(
     experiment: &Experiment,
-    plant: &mut dyn Plant<N, CAPACITY, SAMPLES>,
+    plant: P,
+    options: &SessionOptions,
+    observer: &mut dyn FnMut(&Event),
+) -> Result<LearnReport, CliError>
+where
+    P: Plant<N, CAPACITY, SAMPLES>,
+{
+    run_session(
+        experiment,
+        &mut Measured::<P, N>::new(plant),
+        options,
+        observer,
+    )
+}
+
+/// Runs (or resumes) the experiment on `plant`.
+pub fn run_session(
+    experiment: &Experiment,
+    plant: &mut dyn TrialPlant,
     options: &SessionOptions,
     observer: &mut dyn FnMut(&Event),
 ) -> Result<LearnReport, CliError> {
     let started = Instant::now();
     let model = experiment.registered()?;
-    if model.states().len() != N {
+    if model.states().len() != plant.states() {
         return Err(CliError::State(format!(
-            "model {} has {} states; the plant has {N}",
+            "model {} has {} states; the plant measures {}",
             model.name(),
-            model.states().len()
+            model.states().len(),
+            plant.states()
         )));
     }
+    let n_states = plant.states();
     let core = || CliError::core("starting the learner");
     model
         .check(&experiment.model_params)
@@ -584,7 +650,6 @@ pub fn run_session<const N: usize>(
         Ok(())
     };
     save(&state, &history, &failures)?;
-    let mut measurement = Box::new(Measurement::<N, SAMPLES>::new());
     let (mut times, mut states) = (Vec::new(), Vec::new());
     let start_trials = state.trial;
     'trials: while state.trial < options.trials && !state.converged {
@@ -597,7 +662,7 @@ pub fn run_session<const N: usize>(
         check_samples(&schedule, experiment.period)
             .map_err(|e| CliError::State(format!("trial {trial}: {e}")))?;
         for attempt in 0..options.retries.max(1) {
-            let result = match plant.run(trial, &schedule, &mut measurement) {
+            let result = match plant.run(trial, &schedule, &mut times, &mut states) {
                 // The plant cannot execute this schedule or setup at all.
                 Err(
                     e @ (mintime_core::Error::InvalidSchedule { .. }
@@ -615,12 +680,6 @@ pub fn run_session<const N: usize>(
                     )))
                 }
                 r => r.map_err(|e| format!("plant: {e}")).and_then(|()| {
-                    times.clear();
-                    states.clear();
-                    times.extend_from_slice(measurement.times());
-                    for x in measurement.states() {
-                        states.extend_from_slice(x.as_slice());
-                    }
                     model
                         .learn_record(
                             kind, values, boundary, &settings, &mut state, &times, &states,
@@ -669,7 +728,7 @@ pub fn run_session<const N: usize>(
         .task(&experiment.plant_params)
         .map_err(CliError::core("the plant's task"))?;
     let mut sample_times = vec![0.0; SAMPLES];
-    let mut sample_states = vec![0.0; SAMPLES * N];
+    let mut sample_states = vec![0.0; SAMPLES * n_states];
     let n = model
         .simulate(
             &experiment.plant_params,
@@ -681,7 +740,7 @@ pub fn run_session<const N: usize>(
             &mut sample_states,
         )
         .map_err(CliError::core("running the model-based schedule"))?;
-    let model_based_terminal_error_l1 = sample_states[(n - 1) * N..n * N]
+    let model_based_terminal_error_l1 = sample_states[(n - 1) * n_states..n * n_states]
         .iter()
         .zip(&plant_xf)
         .map(|(x, f)| (x - f).abs())

@@ -275,13 +275,13 @@ mod tests {
     fn acrobot_overrides_do_not_depend_on_order() {
         // i2 = 0 alone (lc2 = 0) is singular; with lc2 = 0.5 it is not.
         for order in [[("i2", 0.0), ("lc2", 0.5)], [("lc2", 0.5), ("i2", 0.0)]] {
-            let a = load_with(("acrobot", &order)).unwrap();
+            let a = load_with("acrobot", &order).unwrap();
             assert_eq!(a.model.value(&a.values, "i2"), Some(0.0));
             assert_eq!(a.model.value(&a.values, "lc2"), Some(0.5));
         }
-        assert!(load_with(("acrobot", &[("i2", 0.0), ("lc2", 0.0)])).is_err());
+        assert!(load_with("acrobot", &[("i2", 0.0), ("lc2", 0.0)]).is_err());
         assert!(matches!(
-            load_with(("acrobot", &[("bogus", 1.0)])),
+            load_with("acrobot", &[("bogus", 1.0)]),
             Err(CliError::Usage(_))
         ));
     }
@@ -289,10 +289,10 @@ mod tests {
     #[test]
     fn a_repeated_parameter_is_refused_and_defaults_are_listed() {
         assert!(matches!(
-            load_with(("double-integrator", &[("x0_1", 2.0), ("x0_1", 3.0)])),
+            load_with("double-integrator", &[("x0_1", 2.0), ("x0_1", 3.0)]),
             Err(CliError::Usage(m)) if m.contains("given twice")
         ));
-        let d = load_with(("double-integrator", &[("x0_1", 3.0)])).unwrap();
+        let d = load_with("double-integrator", &[("x0_1", 3.0)]).unwrap();
         assert_eq!(
             d.params(),
             vec![("b", 1.0), ("u_max", 1.0), ("x0_1", 3.0), ("x0_2", 0.0)]

@@ -9,7 +9,7 @@ use mintime_core::learn::{Measurement, Plant, SimulatedPlant};
 use mintime_core::models::{acrobot, Acrobot, AcrobotParams};
 use mintime_core::Error;
 use mintime_host::learning::{
-    run_session, Event, Experiment, LearnerKind, Sched, SessionOptions, CAPACITY, SAMPLES,
+    run_session_on, Event, Experiment, LearnerKind, Sched, SessionOptions, CAPACITY, SAMPLES,
 };
 use serde_json::Value;
 
@@ -195,7 +195,7 @@ fn failed_trials_are_reported_never_used_and_a_dead_plant_stops_cleanly() {
         retries: 3,
         state: None,
     };
-    let clean = run_session::<4>(
+    let clean = run_session_on::<_, 4>(
         &experiment,
         &mut flaky(vec![], vec![], None),
         &options,
@@ -204,7 +204,7 @@ fn failed_trials_are_reported_never_used_and_a_dead_plant_stops_cleanly() {
     .unwrap();
 
     let mut failures = Vec::new();
-    let report = run_session::<4>(
+    let report = run_session_on::<_, 4>(
         &experiment,
         &mut flaky(vec![1], vec![2], None),
         &options,
@@ -232,7 +232,7 @@ fn failed_trials_are_reported_never_used_and_a_dead_plant_stops_cleanly() {
         retries: 3,
         state: Some(state.clone()),
     };
-    let err = run_session::<4>(
+    let err = run_session_on::<_, 4>(
         &experiment,
         &mut flaky(vec![], vec![], Some(2)),
         &options,
@@ -246,7 +246,7 @@ fn failed_trials_are_reported_never_used_and_a_dead_plant_stops_cleanly() {
             && message.contains("run the same command again to resume"),
         "{message}"
     );
-    let resumed = run_session::<4>(
+    let resumed = run_session_on::<_, 4>(
         &experiment,
         &mut flaky(vec![], vec![], None),
         &options,

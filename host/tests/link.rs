@@ -15,7 +15,7 @@ use mintime_board::{Board, ExactPlant};
 use mintime_core::learn::{Measurement, Plant, SimulatedPlant};
 use mintime_core::models::{acrobot, Acrobot};
 use mintime_host::learning::{
-    run_session, Event, Experiment, LearnReport, LearnerKind, Sched, SessionOptions, CAPACITY,
+    run_session_on, Event, Experiment, LearnReport, LearnerKind, Sched, SessionOptions, CAPACITY,
     SAMPLES,
 };
 use mintime_host::link::mock::Audit;
@@ -46,7 +46,7 @@ fn direct_with(experiment: &Experiment, options: &SessionOptions) -> LearnReport
         experiment.seed,
     )
     .unwrap();
-    run_session(experiment, &mut plant, options, &mut |_| {}).unwrap()
+    run_session_on::<_, 4>(experiment, &mut plant, options, &mut |_| {}).unwrap()
 }
 
 fn assert_same(a: &LearnReport, b: &LearnReport, what: &str) -> f64 {
@@ -76,7 +76,7 @@ fn a_clean_mock_link_learns_what_the_direct_plant_does() {
     let t_direct = started.elapsed();
     let mut plant = mock_plant(Faults::NONE, 1, &experiment);
     let started = Instant::now();
-    let report = run_session::<4>(&experiment, &mut plant, &options(), &mut |_| {}).unwrap();
+    let report = run_session_on::<_, 4>(&experiment, &mut plant, &options(), &mut |_| {}).unwrap();
     let t_mock = started.elapsed();
     assert_same(&reference, &report, "clean mock link");
     assert_eq!(report.intervals, reference.intervals, "bit for bit");
@@ -113,7 +113,7 @@ fn faulty_run(name: &'static str, spec: &str, seed: u64, reference: &LearnReport
     let mut plant = mock_plant(faults, seed, &experiment);
     let mut failed = 0;
     let started = Instant::now();
-    let report = run_session::<4>(&experiment, &mut plant, &options(), &mut |e| {
+    let report = run_session_on::<_, 4>(&experiment, &mut plant, &options(), &mut |e| {
         if let Event::Failed(f) = e {
             eprintln!(
                 "{name}: trial {} attempt {} failed: {}",
@@ -226,7 +226,7 @@ fn the_paper_learner_over_a_clean_mock_link() {
     };
     let reference = direct_with(&experiment, &options);
     let mut plant = mock_plant(Faults::NONE, 2, &experiment);
-    let report = run_session::<4>(&experiment, &mut plant, &options, &mut |_| {}).unwrap();
+    let report = run_session_on::<_, 4>(&experiment, &mut plant, &options, &mut |_| {}).unwrap();
     assert_same(&reference, &report, "paper learner");
     assert_eq!(report.intervals, reference.intervals);
     assert_eq!(report.trials, reference.trials);
@@ -248,7 +248,7 @@ fn an_unreachable_board_fails_the_trial_and_the_session_resumes() {
     };
     // Trial 0 goes through, then every host frame is dropped.
     let mut plant = mock_plant(Faults::NONE, 3, &experiment);
-    run_session::<4>(
+    run_session_on::<_, 4>(
         &experiment,
         &mut plant,
         &SessionOptions {
@@ -277,7 +277,7 @@ fn an_unreachable_board_fails_the_trial_and_the_session_resumes() {
     );
     assert_eq!(plant.stats().sessions, 1);
     assert!(m.is_empty(), "a failed trial leaves no measurement");
-    let err = run_session::<4>(&experiment, &mut plant, &opts, &mut |_| {}).unwrap_err();
+    let err = run_session_on::<_, 4>(&experiment, &mut plant, &opts, &mut |_| {}).unwrap_err();
     let message = err.to_string();
     assert!(
         message.contains("trial 1: plant unreachable") && message.contains("(trials recorded: 1)"),
@@ -285,7 +285,7 @@ fn an_unreachable_board_fails_the_trial_and_the_session_resumes() {
     );
     assert_eq!(plant.stats().sessions, 2, "run_session does not retry it");
     let mut plant = mock_plant(Faults::NONE, 5, &experiment);
-    let resumed = run_session::<4>(&experiment, &mut plant, &opts, &mut |_| {}).unwrap();
+    let resumed = run_session_on::<_, 4>(&experiment, &mut plant, &opts, &mut |_| {}).unwrap();
     assert_same(&reference, &resumed, "resumed");
     assert_eq!(resumed.trials_this_run, reference.trials - 1);
     let _ = std::fs::remove_file(&state);
@@ -375,7 +375,7 @@ fn the_serial_link_works_through_a_pseudo_terminal_pair() {
         plant_setup(&experiment).unwrap(),
         LinkOptions::serial(),
     );
-    let report = run_session::<4>(&experiment, &mut plant, &options(), &mut |_| {}).unwrap();
+    let report = run_session_on::<_, 4>(&experiment, &mut plant, &options(), &mut |_| {}).unwrap();
     assert_same(&reference, &report, "serial through a pty");
     assert_eq!(report.intervals, reference.intervals);
     let stats = plant.stats();
@@ -418,7 +418,7 @@ fn the_tcp_link_reaches_a_board_on_a_local_port_and_reconnects() {
         plant_setup(&experiment).unwrap(),
         LinkOptions::serial(),
     );
-    let report = run_session::<4>(&experiment, &mut plant, &options(), &mut |_| {}).unwrap();
+    let report = run_session_on::<_, 4>(&experiment, &mut plant, &options(), &mut |_| {}).unwrap();
     assert_same(&reference, &report, "tcp");
     let stats = plant.stats();
     assert!(stats.reconnects >= 1, "{stats:?}");

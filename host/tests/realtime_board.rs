@@ -8,7 +8,7 @@ use mintime_board::{Board, VirtualPlant};
 use mintime_core::learn::{Measurement, Plant};
 use mintime_core::models::{acrobot, Acrobot};
 use mintime_host::learning::{
-    run_session, Experiment, LearnerKind, Sched, SessionOptions, BOARD_TERMINAL_TOL, CAPACITY,
+    run_session_on, Experiment, LearnerKind, Sched, SessionOptions, BOARD_TERMINAL_TOL, CAPACITY,
     SAMPLES,
 };
 use mintime_host::link::{plant_setup, Faults, LinkOptions, LinkPlant, MockLink};
@@ -37,7 +37,8 @@ fn the_exact_learner_converges_on_the_real_time_board() {
     let mut experiment = Experiment::paper(LearnerKind::Exact);
     experiment.terminal_tol = BOARD_TERMINAL_TOL;
     let mut plant = virtual_plant(&experiment);
-    let report = run_session::<4>(&experiment, &mut plant, &options(10), &mut |_| {}).unwrap();
+    let report =
+        run_session_on::<_, 4>(&experiment, &mut plant, &options(10), &mut |_| {}).unwrap();
     println!(
         "virtual board: {} trials, terminal error {:.3e}, tf {:.9} vs {:.9}",
         report.trials, report.terminal_error, report.learned_tf, report.true_tf
@@ -63,7 +64,8 @@ fn what_the_board_cannot_execute_is_refused_before_the_trial() {
         // sample capacity and reaches the board's own limit.
         experiment.initial = vec![vec![-0.5, 0.5]];
         let mut plant = virtual_plant(&experiment);
-        let err = run_session::<4>(&experiment, &mut plant, &options(5), &mut |_| {}).unwrap_err();
+        let err =
+            run_session_on::<_, 4>(&experiment, &mut plant, &options(5), &mut |_| {}).unwrap_err();
         assert!(err.to_string().contains(why), "{err}");
         assert!(err.to_string().contains("before it started"), "{err}");
         let stats = plant.stats();

@@ -23,6 +23,20 @@ pub trait Plant<const N: usize, const K: usize, const S: usize> {
     ) -> Result<(), Error>;
 }
 
+impl<P, const N: usize, const K: usize, const S: usize> Plant<N, K, S> for &mut P
+where
+    P: Plant<N, K, S> + ?Sized,
+{
+    fn run(
+        &mut self,
+        trial: usize,
+        schedule: &Schedule<K>,
+        out: &mut Measurement<N, S>,
+    ) -> Result<(), Error> {
+        (**self).run(trial, schedule, out)
+    }
+}
+
 /// A small, seedable generator (SplitMix64) for reproducible noise.
 #[derive(Clone, Copy, Debug)]
 pub struct SplitMix64(u64);

@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use mintime_core::learn::JacobianSource;
+use mintime_core::learn::{JacobianSource, Optimality};
 
 use crate::cli::{JacobianArg, LearnArgs, LearnerArg};
 use crate::error::CliError;
@@ -428,6 +428,31 @@ pub fn human_table(r: &LearnReport) -> String {
         r.wall_time_s
     ));
     s.push_str(&format!(
+        "optimality: {}\n",
+        match r.optimality {
+            Optimality::Stationary => {
+                "stationary (the step below tolerance with intervals to spare over the \
+                 terminal constraints; exact learner: the Pontryagin check of the \
+                 identified model passed)"
+            }
+            Optimality::Collapsed => {
+                "collapsed (no more free intervals than terminal constraints: the target \
+                 is met, but whether the time is optimal cannot be told)"
+            }
+            Optimality::Unknown => "unknown",
+        }
+    ));
+    if let Some(t) = &r.noise_test {
+        s.push_str(&format!(
+            "noise test: χ² = {:.3} {} {:.3} ({} states, σ̂ = {:.2e})\n",
+            t.chi2,
+            if t.passed { "≤" } else { ">" },
+            t.threshold,
+            t.dof,
+            t.sigma
+        ));
+    }
+    s.push_str(&format!(
         "learned intervals ({}): [{}]\n\n",
         r.intervals.len(),
         r.intervals
@@ -436,6 +461,32 @@ pub fn human_table(r: &LearnReport) -> String {
             .collect::<Vec<_>>()
             .join(" ")
     ));
+    if r.model != "acrobot" {
+        // The paper's Table 1 is the acrobot's; other models get ours.
+        let row = |label: &str, ours: String| format!("{label:<58} {ours:>12}\n");
+        s.push_str(&format!("{:<58} {:>12}\n", r.model, "mintime"));
+        s.push_str(&row(
+            "true minimum time of the plant (s)",
+            format!("{:.6}", r.true_tf),
+        ));
+        s.push_str(&row(
+            "learned minimum time (s)",
+            format!("{:.6}", r.learned_tf),
+        ));
+        s.push_str(&row(
+            "error of the learned time (%)",
+            format!("{:.4}", r.percent_error),
+        ));
+        s.push_str(&row(
+            "model-based schedule on the plant, terminal error (1-norm)",
+            compact(r.model_based_terminal_error_l1),
+        ));
+        s.push_str(&row(
+            "learned schedule on the plant, terminal error (1-norm)",
+            format!("{:.3e}", r.terminal_error_l1),
+        ));
+        return s;
+    }
     s.push_str(&format!(
         "{:<58} {:>10} {:>12}\n",
         "Table 1", "paper", "mintime"

@@ -40,7 +40,6 @@ use std::time::Duration;
 
 use mintime_board::plants::acrobot_param_list;
 use mintime_board::{Board, BoardIo, BoardPlant, PlantSetup};
-use mintime_core::learn::Plant;
 use mintime_core::models::{acrobot, Acrobot};
 
 use crate::error::CliError;
@@ -563,7 +562,7 @@ pub fn plant_setup(experiment: &Experiment) -> Result<PlantSetup, CliError> {
 /// A plant of `--plant`, and the link statistics when it has a link.
 pub struct BuiltPlant {
     /// The plant.
-    pub plant: Box<dyn Plant<4, CAPACITY, SAMPLES>>,
+    pub plant: Box<dyn crate::learning::TrialPlant>,
     /// The link's statistics (shared with the plant).
     pub stats: Option<std::sync::Arc<std::sync::Mutex<LinkStats>>>,
     /// The QEMU process behind `--plant qemu` (shut down on drop).
@@ -587,7 +586,7 @@ pub fn build_plant(
     }
     if *spec == PlantSpec::Sim {
         return Ok(BuiltPlant {
-            plant: Box::new(crate::learning::RegistryPlant::<4>::new(experiment)?),
+            plant: Box::new(crate::learning::RegistryPlant::new(experiment)?),
             stats: None,
             qemu: None,
             timing: None,
@@ -603,7 +602,7 @@ pub fn build_plant(
         let stats = Some(plant.stats_handle());
         let timing = Some(plant.timing_handle());
         BuiltPlant {
-            plant: Box::new(plant),
+            plant: Box::new(crate::learning::Measured::<_, 4>::new(plant)),
             stats,
             qemu: None,
             timing,
