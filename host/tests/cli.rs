@@ -255,3 +255,41 @@ fn help_succeeds() {
         assert_eq!(r["pmp"]["verified"], true, "{}", m["model"]);
     }
 }
+
+/// The case a user reported: a harmonic oscillator from (3, 0), the model's
+/// stiffness 1, the plant's 1.2 (`learn`'s default mismatch). The paper
+/// learner lands 1.37 % above the plant's optimum on a schedule of two
+/// intervals for two terminal constraints, and now says so (`collapsed`);
+/// the exact learner reaches the optimum, 4.97151 s (the closed form: the
+/// plant's own verified solve agrees), as `stationary`.
+#[test]
+fn the_reported_oscillator_case_is_honest_and_the_exact_learner_solves_it() {
+    let case = |learner: &str| {
+        json(&[
+            "learn",
+            "--model",
+            "harmonic-oscillator",
+            "--model-param",
+            "x0_1=3",
+            "--plant-param",
+            "x0_1=3",
+            "--learner",
+            learner,
+            "--json",
+        ])
+    };
+    let paper = case("paper");
+    assert_eq!(paper["converged"], true);
+    assert_eq!(paper["optimality"], "collapsed", "{paper}");
+    assert_eq!(numbers(&paper["intervals"]).len(), 2);
+    let gap = paper["percent_error"].as_f64().unwrap();
+    assert!((1.3..1.45).contains(&gap), "{gap} %");
+    let exact = case("exact");
+    assert_eq!(exact["converged"], true);
+    assert_eq!(exact["optimality"], "stationary", "{exact}");
+    assert!(exact["trials"].as_u64().unwrap() <= 10);
+    let tf = exact["learned_tf"].as_f64().unwrap();
+    assert!((tf - 4.97151).abs() < 1e-5, "{tf}");
+    assert!((tf - exact["true_tf"].as_f64().unwrap()).abs() < 1e-8 * tf);
+    assert!(exact["terminal_error"].as_f64().unwrap() <= 1e-9);
+}
