@@ -677,6 +677,7 @@ pub const PAPER_LEARNED: [f64; 8] = [
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::models::testing;
     use proptest::prelude::*;
 
     type V4 = SVector<f64, 4>;
@@ -717,35 +718,23 @@ mod tests {
     }
 
     fn fd_jacobian(m: &Acrobot<f64>, x: &V4, u: &V1) -> SMatrix<f64, 4, 4> {
-        let mut j = SMatrix::<f64, 4, 4>::zeros();
-        for c in 0..4 {
-            let h = 1e-5 * (1.0 + x[c].abs());
-            let mut xp = *x;
-            let mut xm = *x;
-            xp[c] += h;
-            xm[c] -= h;
-            let d = (m.dynamics(&xp, u).unwrap() - m.dynamics(&xm, u).unwrap()) / (2.0 * h);
-            j.set_column(c, &d);
-        }
-        j
+        testing::fd_jacobian(m, x, u)
     }
 
     /// Total energy `½ q̇ᵀ D q̇ + V`, computed from Cartesian kinematics of
     /// the two centres of mass (independent of the model's `D`).
     fn energy(p: &AcrobotParams, x: &V4) -> f64 {
-        let (t1, t2, w1, w2) = (x[0], x[1], x[2], x[3]);
-        let v1 = (p.lc1 * t1.cos() * w1, p.lc1 * t1.sin() * w1);
-        let v2 = (
-            p.l1 * t1.cos() * w1 + p.lc2 * (t1 + t2).cos() * (w1 + w2),
-            p.l1 * t1.sin() * w1 + p.lc2 * (t1 + t2).sin() * (w1 + w2),
-        );
-        let kin = 0.5 * p.m1 * (v1.0 * v1.0 + v1.1 * v1.1)
-            + 0.5 * p.i1 * w1 * w1
-            + 0.5 * p.m2 * (v2.0 * v2.0 + v2.1 * v2.1)
-            + 0.5 * p.i2 * (w1 + w2) * (w1 + w2);
-        let pot =
-            -(p.m1 * p.lc1 + p.m2 * p.l1) * p.g * t1.cos() - p.m2 * p.lc2 * p.g * (t1 + t2).cos();
-        kin + pot
+        let links = testing::Links {
+            m1: p.m1,
+            m2: p.m2,
+            l1: p.l1,
+            lc1: p.lc1,
+            lc2: p.lc2,
+            i1: p.i1,
+            i2: p.i2,
+            g: p.g,
+        };
+        testing::two_link_energy(&links, x)
     }
 
     /// Lagrangian `T − V` from the Cartesian kinematics of the two centres

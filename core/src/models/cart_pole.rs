@@ -459,6 +459,7 @@ impl Family<4, 1, 4> for CartPole<f64> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::models::testing;
     use proptest::prelude::*;
 
     type V4 = SVector<f64, 4>;
@@ -485,24 +486,6 @@ pub(crate) mod tests {
             .prop_map(|(a, b, c, d)| V4::new(a, b, c, d))
     }
 
-    pub(crate) fn fd_jacobian<M: ControlAffine<f64, 4, 1>>(
-        m: &M,
-        x: &V4,
-        u: &V1,
-    ) -> SMatrix<f64, 4, 4> {
-        let mut j = SMatrix::<f64, 4, 4>::zeros();
-        for c in 0..4 {
-            let h = 1e-5 * (1.0 + x[c].abs());
-            let mut xp = *x;
-            let mut xm = *x;
-            xp[c] += h;
-            xm[c] -= h;
-            let d = (m.dynamics(&xp, u).unwrap() - m.dynamics(&xm, u).unwrap()) / (2.0 * h);
-            j.set_column(c, &d);
-        }
-        j
-    }
-
     /// Total energy from the Cartesian kinematics of the cart and of the
     /// pole's centre of mass, `(x + l sin θ, −l cos θ)` (independent of the
     /// model's `M` and `r`).
@@ -513,13 +496,9 @@ pub(crate) mod tests {
         kin - p.mp * p.g * p.l * th.cos()
     }
 
+    /// One RK4 step at the force `u`.
     pub(crate) fn rk4<M: ControlAffine<f64, 4, 1>>(m: &M, x: &V4, u: f64, dt: f64) -> V4 {
-        let u = V1::new(u);
-        let k1 = m.dynamics(x, &u).unwrap();
-        let k2 = m.dynamics(&(x + k1 * (dt / 2.0)), &u).unwrap();
-        let k3 = m.dynamics(&(x + k2 * (dt / 2.0)), &u).unwrap();
-        let k4 = m.dynamics(&(x + k3 * dt), &u).unwrap();
-        x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)
+        testing::rk4(m, x, &V1::new(u), dt)
     }
 
     proptest! {
@@ -528,13 +507,7 @@ pub(crate) mod tests {
             p in params_strategy(), x in state_strategy(), u in -20.0f64..20.0,
         ) {
             let m = CartPole::<f64>::new(p).unwrap();
-            let u = V1::new(u);
-            let j = m.jacobian(&x, &u).unwrap();
-            let jfd = fd_jacobian(&m, &x, &u);
-            let scale = 1.0 + j.amax();
-            for (a, b) in j.iter().zip(jfd.iter()) {
-                prop_assert!((a - b).abs() <= 1e-6 * scale, "{j} vs {jfd}");
-            }
+            prop_assert_eq!(testing::check_jacobian(&m, &x, &V1::new(u)), Ok(()));
         }
 
         /// `∂f/∂θ` against central differences of the dynamics through
@@ -544,25 +517,7 @@ pub(crate) mod tests {
             p in params_strategy(), x in state_strategy(), u in -20.0f64..20.0,
         ) {
             let m = CartPole::<f64>::new(p).unwrap();
-            let u = V1::new(u);
-            let (f, j, jp) = m.parameter_sensitivity(&x, &u).unwrap().unwrap();
-            prop_assert_eq!(f, m.dynamics(&x, &u).unwrap());
-            prop_assert_eq!(j, m.jacobian(&x, &u).unwrap());
-            let theta = m.parameters();
-            for c in 0..4 {
-                let h = 1e-6 * theta[c].abs().max(1e-3);
-                let at = |d: f64| {
-                    let mut t = theta;
-                    t[c] += d;
-                    m.with_parameters(&t).map(|m| m.dynamics(&x, &u).unwrap())
-                };
-                // Near the singular-mass bound a step can leave the family.
-                let (Ok(fp), Ok(fm)) = (at(h), at(-h)) else { continue };
-                let fd = (fp - fm) / (2.0 * h);
-                let scale = 1.0 + fd.amax();
-                prop_assert!((fd - jp.column(c)).amax() <= 1e-6 * scale,
-                    "θ[{}]: {} vs {}", c, fd, jp.column(c));
-            }
+            prop_assert_eq!(testing::check_parameter_sensitivity(&m, &x, &V1::new(u)), Ok(()));
         }
 
         /// Pointwise power balance: `dE/dt = ∇E · f(x, u) = u ẋ`, with `∇E`
@@ -578,20 +533,6 @@ pub(crate) mod tests {
             let power = u * x[2];
             let scale = 1.0 + power.abs() + (energy(&p, &x).abs() + 1.0) * f.amax();
             prop_assert!((rate - power).abs() <= 1e-6 * scale, "{rate} vs {power}");
-        }
-
-        #[test]
-        fn dynamics_is_drift_plus_g_u(
-            p in params_strategy(), x in state_strategy(), u in -20.0f64..20.0,
-        ) {
-            let m = CartPole::<f64>::new(p).unwrap();
-            let u = V1::new(u);
-            let f = m.dynamics(&x, &u).unwrap();
-            let split = m.drift(&x).unwrap() + m.input_matrix(&x).unwrap() * u;
-            prop_assert!((f - split).amax() <= 1e-12 * (1.0 + f.amax()));
-            let (f2, j) = m.dynamics_and_jacobian(&x, &u).unwrap();
-            prop_assert_eq!(f2, f);
-            prop_assert_eq!(j, m.jacobian(&x, &u).unwrap());
         }
 
         /// The equations of motion as the module docs state them.

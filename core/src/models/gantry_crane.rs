@@ -225,9 +225,8 @@ impl Family<4, 1, 4> for GantryCrane<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::cart_pole::tests::{
-        energy, fd_jacobian, params_strategy, rk4, state_strategy,
-    };
+    use crate::models::cart_pole::tests::{energy, params_strategy, rk4, state_strategy};
+    use crate::models::testing;
     use proptest::prelude::*;
 
     type V4 = SVector<f64, 4>;
@@ -244,17 +243,8 @@ mod tests {
         ) {
             let m = GantryCrane::<f64>::new(p, 1.0).unwrap();
             let u = V1::new(u);
-            let j = m.jacobian(&x, &u).unwrap();
-            let jfd = fd_jacobian(&m, &x, &u);
-            let scale = 1.0 + j.amax();
-            for (a, b) in j.iter().zip(jfd.iter()) {
-                prop_assert!((a - b).abs() <= 1e-6 * scale, "{j} vs {jfd}");
-            }
-            let (f, j2) = m.dynamics_and_jacobian(&x, &u).unwrap();
-            prop_assert_eq!(j2, j);
-            prop_assert_eq!(f, m.cart_pole().dynamics(&x, &u).unwrap());
-            let split = m.drift(&x).unwrap() + m.input_matrix(&x).unwrap() * u;
-            prop_assert!((f - split).amax() <= 1e-12 * (1.0 + f.amax()));
+            prop_assert_eq!(testing::check_jacobian(&m, &x, &u), Ok(()));
+            prop_assert_eq!(m.dynamics(&x, &u).unwrap(), m.cart_pole().dynamics(&x, &u).unwrap());
         }
 
         #[test]
@@ -264,26 +254,10 @@ mod tests {
         ) {
             let m = GantryCrane::<f64>::new(p, d).unwrap();
             let u = V1::new(u);
-            let (f, j, jp) = m.parameter_sensitivity(&x, &u).unwrap().unwrap();
-            prop_assert_eq!(f, m.dynamics(&x, &u).unwrap());
-            prop_assert_eq!(j, m.jacobian(&x, &u).unwrap());
-            let theta = m.parameters();
-            for c in 0..4 {
-                let h = 1e-6 * theta[c].abs().max(1e-3);
-                let at = |dt: f64| {
-                    let mut t = theta;
-                    t[c] += dt;
-                    m.with_parameters(&t).map(|m| {
-                        assert_eq!(m.distance(), d);
-                        m.dynamics(&x, &u).unwrap()
-                    })
-                };
-                let (Ok(fp), Ok(fm)) = (at(h), at(-h)) else { continue };
-                let fd = (fp - fm) / (2.0 * h);
-                let scale = 1.0 + fd.amax();
-                prop_assert!((fd - jp.column(c)).amax() <= 1e-6 * scale,
-                    "θ[{}]: {} vs {}", c, fd, jp.column(c));
-            }
+            prop_assert_eq!(testing::check_parameter_sensitivity(&m, &x, &u), Ok(()));
+            // The identified combinations leave the task alone.
+            let moved = m.with_parameters(&m.parameters()).unwrap();
+            prop_assert_eq!(moved.distance(), d);
         }
     }
 

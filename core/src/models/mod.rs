@@ -25,6 +25,9 @@ pub mod pendubot;
 pub mod planar_double_integrator;
 pub mod two_link_arm;
 
+#[cfg(test)]
+pub(crate) mod testing;
+
 pub use acrobot::{Acrobot, AcrobotParams};
 pub use cart_pole::{CartPole, CartPoleParams};
 pub use double_integrator::{double_integrator_min_time, DoubleIntegrator};

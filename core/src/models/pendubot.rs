@@ -270,8 +270,9 @@ const NOMINAL: AcrobotParams = nominal();
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pmp::{solve_verified, PmpSettings};
-    use crate::solver::{Problem, Settings, Status};
+    use crate::models::testing::{
+        check_jacobian, check_parameter_sensitivity, rk4, two_link_energy, verified_default, Links,
+    };
     use proptest::prelude::*;
 
     type Subject<T> = Pendubot<T>;
@@ -307,54 +308,6 @@ mod tests {
         (-10.0f64..10.0).prop_map(VU::new)
     }
 
-    fn fd_jacobian(m: &Subject<f64>, x: &V4, u: &VU) -> SMatrix<f64, 4, 4> {
-        let mut j = SMatrix::<f64, 4, 4>::zeros();
-        for c in 0..4 {
-            let h = 1e-5 * (1.0 + x[c].abs());
-            let (mut xp, mut xm) = (*x, *x);
-            xp[c] += h;
-            xm[c] -= h;
-            let d = (m.dynamics(&xp, u).unwrap() - m.dynamics(&xm, u).unwrap()) / (2.0 * h);
-            j.set_column(c, &d);
-        }
-        j
-    }
-
-    /// Total energy from the Cartesian kinematics of the two centres of
-    /// mass (independent of the model's `D`).
-    #[allow(clippy::too_many_arguments)]
-    fn energy(
-        m1: f64,
-        m2: f64,
-        l1: f64,
-        lc1: f64,
-        lc2: f64,
-        i1: f64,
-        i2: f64,
-        g: f64,
-        x: &V4,
-    ) -> f64 {
-        let (t1, t2, w1, w2) = (x[0], x[1], x[2], x[3]);
-        let v1 = (lc1 * t1.cos() * w1, lc1 * t1.sin() * w1);
-        let v2 = (
-            l1 * t1.cos() * w1 + lc2 * (t1 + t2).cos() * (w1 + w2),
-            l1 * t1.sin() * w1 + lc2 * (t1 + t2).sin() * (w1 + w2),
-        );
-        let kin = 0.5 * m1 * (v1.0 * v1.0 + v1.1 * v1.1)
-            + 0.5 * i1 * w1 * w1
-            + 0.5 * m2 * (v2.0 * v2.0 + v2.1 * v2.1)
-            + 0.5 * i2 * (w1 + w2) * (w1 + w2);
-        kin - (m1 * lc1 + m2 * l1) * g * t1.cos() - m2 * lc2 * g * (t1 + t2).cos()
-    }
-
-    fn rk4(m: &Subject<f64>, x: &V4, u: &VU, dt: f64) -> V4 {
-        let k1 = m.dynamics(x, u).unwrap();
-        let k2 = m.dynamics(&(x + k1 * (dt / 2.0)), u).unwrap();
-        let k3 = m.dynamics(&(x + k2 * (dt / 2.0)), u).unwrap();
-        let k4 = m.dynamics(&(x + k3 * dt), u).unwrap();
-        x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)
-    }
-
     fn state_strategy() -> impl Strategy<Value = V4> {
         (-7.0f64..7.0, -7.0f64..7.0, -5.0f64..5.0, -5.0f64..5.0)
             .prop_map(|(a, b, c, d)| V4::new(a, b, c, d))
@@ -366,14 +319,7 @@ mod tests {
             p in params_strategy(), x in state_strategy(), u in input_strategy(),
         ) {
             let m = Subject::<f64>::new(p).unwrap();
-            let j = m.jacobian(&x, &u).unwrap();
-            let jfd = fd_jacobian(&m, &x, &u);
-            let scale = 1.0 + j.amax();
-            prop_assert!((j - jfd).amax() <= 1e-6 * scale, "{} vs {}", j, jfd);
-            let (f, jj) = m.dynamics_and_jacobian(&x, &u).unwrap();
-            prop_assert_eq!((f, jj), (m.dynamics(&x, &u).unwrap(), j));
-            let split = m.drift(&x).unwrap() + m.input_matrix(&x).unwrap() * u;
-            prop_assert!((f - split).amax() <= 1e-12 * (1.0 + f.amax()));
+            prop_assert_eq!(check_jacobian(&m, &x, &u), Ok(()));
         }
 
         /// `∂f/∂θ` against central differences through `with_parameters`.
@@ -382,59 +328,16 @@ mod tests {
             p in params_strategy(), x in state_strategy(), u in input_strategy(),
         ) {
             let m = Subject::<f64>::new(p).unwrap();
-            let (f, j, jp) = m.parameter_sensitivity(&x, &u).unwrap().unwrap();
-            prop_assert_eq!(f, m.dynamics(&x, &u).unwrap());
-            prop_assert_eq!(j, m.jacobian(&x, &u).unwrap());
-            let theta = m.parameters();
-            for c in 0..5 {
-                let h = 1e-6 * theta[c].abs().max(0.1);
-                let at = |d: f64| {
-                    let mut t = theta;
-                    t[c] += d;
-                    m.with_parameters(&t).map(|m| m.dynamics(&x, &u).unwrap())
-                };
-                let (Ok(fp), Ok(fm)) = (at(h), at(-h)) else { continue };
-                let fd = (fp - fm) / (2.0 * h);
-                prop_assert!((fd - jp.column(c)).amax() <= 1e-6 * (1.0 + fd.amax()),
-                    "θ[{}]: {} vs {}", c, fd, jp.column(c));
-            }
+            prop_assert_eq!(check_parameter_sensitivity(&m, &x, &u), Ok(()));
         }
     }
 
     /// The default guess reaches a Pontryagin-verified optimum.
     #[test]
     fn default_guess_reaches_verified_optimum() {
-        let values: Vec<f64> = Subject::<f64>::PARAMETERS
-            .iter()
-            .map(|p| p.nominal)
-            .collect();
-        let m = Subject::<f64>::build(&values).unwrap();
-        let (x0, xf) = Subject::<f64>::task(&values);
-        let guess = Subject::<f64>::guess::<32>(&values).unwrap();
-        let problem = Problem { model: &m, x0, xf };
-        let v = solve_verified::<_, 4, INPUTS, 32>(
-            &problem,
-            &guess,
-            &Settings::default(),
-            &PmpSettings::default(),
-            &mut |_| {},
-        )
-        .unwrap();
-        assert!(
-            v.report.verified && v.solution.status == Status::Converged,
-            "{v:?}"
-        );
-        assert!(
-            v.report.terminal_error <= 1e-9,
-            "{}",
-            v.report.terminal_error
-        );
-        assert!(
-            (v.solution.tf - OPTIMAL_TF).abs() < 1e-6,
-            "{}",
-            v.solution.tf
-        );
-        assert_eq!(v.solution.schedule.len(), OPTIMAL_INTERVALS);
+        let (tf, intervals) = verified_default::<Subject<f64>, 4, INPUTS, 5>();
+        assert!((tf - OPTIMAL_TF).abs() < 1e-6, "{tf}");
+        assert_eq!(intervals, OPTIMAL_INTERVALS);
     }
 
     #[test]
@@ -472,7 +375,17 @@ mod tests {
             ..nominal()
         };
         let m = Pendubot::<f64>::new(p).unwrap();
-        let e = |x: &V4| energy(p.m1, p.m2, p.l1, p.lc1, p.lc2, p.i1, p.i2, p.g, x);
+        let links = Links {
+            m1: p.m1,
+            m2: p.m2,
+            l1: p.l1,
+            lc1: p.lc1,
+            lc2: p.lc2,
+            i1: p.i1,
+            i2: p.i2,
+            g: p.g,
+        };
+        let e = |x: &V4| two_link_energy(&links, x);
         let mut x = x0::<f64>();
         let e0 = e(&x);
         let mut work = 0.0;
