@@ -555,39 +555,43 @@ pub fn xf<T: Real>() -> SVector<T, 4> {
     SVector::<T, 4>::new(T::pi(), T::zero(), T::zero(), T::zero())
 }
 
+/// The parameter table of a DeJong–Spong double pendulum (the acrobot's,
+/// the pendubot's, the two-link arm's), from `nominal` (anything with the
+/// fields `m1 m2 l1 l2 lc1 lc2 i1 i2 g`), with `g`'s entry and the input
+/// bounds' entries after it: one table, its checks those of
+/// `TwoLink::new` (masses and lengths positive, the rest non-negative).
+macro_rules! two_link_parameters {
+    ($nominal:expr, $g:expr; $($bound:expr),+ $(,)?) => {
+        &[
+            Parameter::positive("m1", "kg", "mass of link 1", $nominal.m1),
+            Parameter::positive("m2", "kg", "mass of link 2", $nominal.m2),
+            Parameter::positive("l1", "m", "length of link 1", $nominal.l1),
+            Parameter::positive("l2", "m", "length of link 2 (not in the dynamics)", $nominal.l2),
+            Parameter::positive("lc1", "m", "joint 1 to the centre of mass of link 1", $nominal.lc1)
+                .within(0.0, 1e6),
+            Parameter::positive("lc2", "m", "joint 2 to the centre of mass of link 2", $nominal.lc2)
+                .within(0.0, 1e6),
+            Parameter::positive("i1", "kg m²", "inertia of link 1 about its centre of mass", $nominal.i1)
+                .within(0.0, 1e6),
+            Parameter::positive("i2", "kg m²", "inertia of link 2 about its centre of mass", $nominal.i2)
+                .within(0.0, 1e6),
+            $g,
+            $($bound),+
+        ]
+    };
+}
+pub(crate) use two_link_parameters;
+
 impl Family<4, 1, 5> for Acrobot<f64> {
     const NAME: &'static str = "acrobot";
     const SUMMARY: &'static str =
         "the paper's case study: double pendulum, torque at joint 2, swing-up from down to up";
     const STATES: &'static [&'static str] = &["θ1 (rad)", "θ2 (rad)", "θ̇1 (rad/s)", "θ̇2 (rad/s)"];
-    const PARAMETERS: &'static [Parameter] = &[
-        Parameter::positive("m1", "kg", "mass of link 1", 1.0).within(0.0, MAX_PARAMETER),
-        Parameter::positive("m2", "kg", "mass of link 2", 1.0).within(0.0, MAX_PARAMETER),
-        Parameter::positive("l1", "m", "length of link 1", 1.0).within(0.0, MAX_PARAMETER),
-        Parameter::positive("l2", "m", "length of link 2 (not in the dynamics)", 1.0)
-            .within(0.0, MAX_PARAMETER),
-        Parameter::positive("lc1", "m", "joint 1 to link 1's centre of mass", 0.5)
-            .within(0.0, MAX_PARAMETER),
-        Parameter::positive("lc2", "m", "joint 2 to link 2's centre of mass", 0.0)
-            .within(0.0, MAX_PARAMETER),
-        Parameter::positive(
-            "i1",
-            "kg m²",
-            "inertia of link 1 about its centre of mass",
-            1.0 / 6.0,
-        )
-        .within(0.0, MAX_PARAMETER),
-        Parameter::positive(
-            "i2",
-            "kg m²",
-            "inertia of link 2 about its centre of mass",
-            0.5,
-        )
-        .within(0.0, MAX_PARAMETER),
-        Parameter::positive("g", "m/s²", "gravitational acceleration", 9.81)
-            .within(0.0, MAX_PARAMETER),
+    const PARAMETERS: &'static [Parameter] = two_link_parameters!(
+        AcrobotParams::nominal(),
+        Parameter::positive("g", "m/s²", "gravitational acceleration", 9.81).within(0.0, 1e6);
         Parameter::bound("u_max", "N m", "torque bound |u| ≤ u_max", 3.0),
-    ];
+    );
     /// The paper's actual plant: both masses 40 % heavier.
     const PLANT_MISMATCH: &'static [(&'static str, f64)] = &[("m1", 1.4), ("m2", 1.4)];
 

@@ -203,52 +203,16 @@ impl Family<4, 1, 5> for Pendubot<f64> {
     const SUMMARY: &'static str =
         "double pendulum with the torque at the shoulder (joint 1), swing-up to the upright";
     const STATES: &'static [&'static str] = &["θ1 (rad)", "θ2 (rad)", "θ̇1 (rad/s)", "θ̇2 (rad/s)"];
-    const PARAMETERS: &'static [Parameter] = &[
-        Parameter::positive("m1", "kg", "mass of link 1", NOMINAL.m1),
-        Parameter::positive("m2", "kg", "mass of link 2", NOMINAL.m2),
-        Parameter::positive("l1", "m", "length of link 1", NOMINAL.l1),
-        Parameter::positive(
-            "l2",
-            "m",
-            "length of link 2 (not in the dynamics)",
-            NOMINAL.l2,
-        ),
-        Parameter::positive(
-            "lc1",
-            "m",
-            "joint 1 to the centre of mass of link 1",
-            NOMINAL.lc1,
-        )
-        .within(0.0, 1e6),
-        Parameter::positive(
-            "lc2",
-            "m",
-            "joint 2 to the centre of mass of link 2",
-            NOMINAL.lc2,
-        )
-        .within(0.0, 1e6),
-        Parameter::positive(
-            "i1",
-            "kg m²",
-            "inertia of link 1 about its centre of mass",
-            NOMINAL.i1,
-        )
-        .within(0.0, 1e6),
-        Parameter::positive(
-            "i2",
-            "kg m²",
-            "inertia of link 2 about its centre of mass",
-            NOMINAL.i2,
-        )
-        .within(0.0, 1e6),
-        Parameter::positive("g", "m/s²", "gravitational acceleration", NOMINAL.g),
+    const PARAMETERS: &'static [Parameter] = super::acrobot::two_link_parameters!(
+        NOMINAL,
+        Parameter::positive("g", "m/s²", "gravitational acceleration", NOMINAL.g);
         Parameter::bound(
             "u_max",
             "N m",
             "shoulder torque bound |u| ≤ u_max",
             NOMINAL.u_max,
         ),
-    ];
+    );
     const PLANT_MISMATCH: &'static [(&'static str, f64)] = &[("i2", 0.1)];
 
     fn build(values: &[f64]) -> Result<Self, Error> {

@@ -245,51 +245,15 @@ impl Family<4, 2, 5> for TwoLinkArm<f64> {
     const SUMMARY: &'static str =
         "double pendulum with a torque at each joint, rest-to-rest quarter turns";
     const STATES: &'static [&'static str] = &["θ1 (rad)", "θ2 (rad)", "θ̇1 (rad/s)", "θ̇2 (rad/s)"];
-    const PARAMETERS: &'static [Parameter] = &[
-        Parameter::positive("m1", "kg", "mass of link 1", NOMINAL.m1),
-        Parameter::positive("m2", "kg", "mass of link 2", NOMINAL.m2),
-        Parameter::positive("l1", "m", "length of link 1", NOMINAL.l1),
-        Parameter::positive(
-            "l2",
-            "m",
-            "length of link 2 (not in the dynamics)",
-            NOMINAL.l2,
-        ),
-        Parameter::positive(
-            "lc1",
-            "m",
-            "joint 1 to the centre of mass of link 1",
-            NOMINAL.lc1,
-        )
-        .within(0.0, 1e6),
-        Parameter::positive(
-            "lc2",
-            "m",
-            "joint 2 to the centre of mass of link 2",
-            NOMINAL.lc2,
-        )
-        .within(0.0, 1e6),
-        Parameter::positive(
-            "i1",
-            "kg m²",
-            "inertia of link 1 about its centre of mass",
-            NOMINAL.i1,
-        )
-        .within(0.0, 1e6),
-        Parameter::positive(
-            "i2",
-            "kg m²",
-            "inertia of link 2 about its centre of mass",
-            NOMINAL.i2,
-        )
-        .within(0.0, 1e6),
+    const PARAMETERS: &'static [Parameter] = super::acrobot::two_link_parameters!(
+        NOMINAL,
         Parameter::positive(
             "g",
             "m/s²",
             "gravitational acceleration (0: horizontal)",
             NOMINAL.g,
         )
-        .within(0.0, 1e3),
+        .within(0.0, 1e3);
         Parameter::bound(
             "u1_max",
             "N m",
@@ -302,7 +266,7 @@ impl Family<4, 2, 5> for TwoLinkArm<f64> {
             "elbow torque bound |u2| ≤ u2_max",
             NOMINAL.u2_max,
         ),
-    ];
+    );
     /// The forearm 40 % heavier (a payload at the elbow's link). With both
     /// links 40 % heavier the paper learner, on the model's Jacobian, keeps
     /// growing chattering arcs at the elbow's end and never lands (0.33
