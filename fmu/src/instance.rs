@@ -229,8 +229,9 @@ fn fnv64(text: &str) -> u64 {
 }
 
 impl<M: Model> Instance<M> {
-    /// `fmi2Instantiate`: co-simulation only, and the GUID must be this
-    /// FMU's. Refusals are logged through `callbacks` and return `None`.
+    /// `fmi2Instantiate`: co-simulation only, and the GUID must be one of
+    /// this binary's FMUs ([`Model::variants`]): it selects which.
+    /// Refusals are logged through `callbacks` and return `None`.
     pub fn instantiate(
         name: &CStr,
         co_simulation: bool,
@@ -239,19 +240,24 @@ impl<M: Model> Instance<M> {
         logging_on: bool,
     ) -> Option<Box<Self>> {
         let logger = Logger::new(callbacks, name, logging_on);
-        let info = M::info();
+        let variants = M::variants();
+        let wanted = guid.to_string_lossy();
+        let Some(info) = variants.iter().find(|v| v.guid() == wanted).cloned() else {
+            let ours: Vec<String> = variants
+                .iter()
+                .map(|v| format!("{} {}", v.identifier, v.guid()))
+                .collect();
+            logger.error(&format!(
+                "fmi2Instantiate: GUID {wanted} does not match this binary's (modelDescription.xml of another build?): {}",
+                ours.join(", ")
+            ));
+            return None;
+        };
         let ours = info.guid();
         if !co_simulation {
             logger.error(&format!(
                 "fmi2Instantiate: {} supports co-simulation only (fmuType must be fmi2CoSimulation)",
                 info.identifier
-            ));
-            return None;
-        }
-        if guid.to_bytes() != ours.as_bytes() {
-            logger.error(&format!(
-                "fmi2Instantiate: GUID {} does not match this binary's {ours} (modelDescription.xml of another build?)",
-                guid.to_string_lossy()
             ));
             return None;
         }
@@ -379,7 +385,7 @@ impl<M: Model> Instance<M> {
         let log = Log {
             logger: &self.logger,
         };
-        match M::initialize(&mut self.values, self.start_time, &log) {
+        match M::initialize(&self.info, &mut self.values, self.start_time, &log) {
             Ok(model) => {
                 self.model = Some(model);
                 self.dirty = false;
@@ -423,7 +429,7 @@ impl<M: Model> Instance<M> {
         match self.state {
             State::InitializationMode if !self.dirty => Ok(Outcome::Ok),
             State::InitializationMode => {
-                match M::initialize(&mut self.values, self.start_time, &log) {
+                match M::initialize(&self.info, &mut self.values, self.start_time, &log) {
                     Ok(model) => {
                         self.model = Some(model);
                         self.dirty = false;
@@ -722,7 +728,7 @@ impl<M: Model> Instance<M> {
             0 => None,
             _ => {
                 let n = r.u32()? as usize;
-                Some(M::deserialize(&values, start_time, r.take(n)?)?)
+                Some(M::deserialize(&self.info, &values, start_time, r.take(n)?)?)
             }
         };
         if r.at != bytes.len() {

@@ -46,5 +46,7 @@ pub mod instance;
 pub mod learner;
 pub mod model;
 pub mod pack;
+pub mod plant;
+pub mod tables;
 pub mod variables;
 pub mod xml;

@@ -41,12 +41,21 @@ pub struct DefaultExperiment {
 
 /// What the importer learns about a model: identity, variables,
 /// capabilities. `modelDescription.xml` is written from it.
+///
+/// One binary may implement several FMUs ([`Model::variants`]): the
+/// generic plant and learner implement one per registry model, told apart
+/// by the GUID the importer passes to `fmi2Instantiate` (each FMU's
+/// `modelDescription.xml` carries its own), which selects the variant and
+/// with it [`ModelInfo::model`].
 #[derive(Clone, Debug)]
 pub struct ModelInfo {
-    /// `modelIdentifier` (and the binary's name).
-    pub identifier: &'static str,
+    /// `modelIdentifier` (and the binary's name inside the FMU).
+    pub identifier: String,
     /// One-line description.
-    pub description: &'static str,
+    pub description: String,
+    /// The registry model this FMU is an instance of
+    /// ([`mintime_core::registry::find`]), if any.
+    pub model: Option<&'static str>,
     /// The variables.
     pub table: Table,
     /// `canGetAndSetFMUstate`.
@@ -58,13 +67,15 @@ pub struct ModelInfo {
 }
 
 impl ModelInfo {
-    /// The GUID: a 128-bit FNV-1a hash of the identifier, the crate version
-    /// and the canonical variable table, so that it changes whenever the
-    /// interface does and the binary and the XML always agree.
+    /// The GUID: a 128-bit FNV-1a hash of the identifier, the registry
+    /// model, the crate version and the canonical variable table, so that
+    /// it changes whenever the interface does, the binary and the XML
+    /// always agree, and every variant of a binary has its own.
     pub fn guid(&self) -> String {
         let text = format!(
-            "{}\n{}\n{}{}{}",
+            "{}\n{}\n{}\n{}{}{}",
             self.identifier,
+            self.model.unwrap_or(""),
             env!("CARGO_PKG_VERSION"),
             self.table.canonical(),
             self.can_get_and_set_state,
@@ -113,13 +124,26 @@ impl<'a> Log<'a> {
 
 /// A co-simulation model.
 pub trait Model: Clone + Sized {
-    /// Identity, variables and capabilities.
+    /// Identity, variables and capabilities of the default variant.
     fn info() -> ModelInfo;
 
+    /// Every FMU this binary implements (the default: [`Model::info`]
+    /// alone). `fmi2Instantiate` picks the one whose GUID the importer
+    /// passes; GUIDs must differ.
+    fn variants() -> Vec<ModelInfo> {
+        vec![Self::info()]
+    }
+
     /// `fmi2ExitInitializationMode` (and outputs read during initialization
-    /// mode): validates the parameters in `values`, builds the model and
-    /// writes the initial outputs. An error is the logged reason.
-    fn initialize(values: &mut Values, start_time: f64, log: &Log) -> Result<Self, String>;
+    /// mode): validates the parameters in `values` of the variant `info`,
+    /// builds the model and writes the initial outputs. An error is the
+    /// logged reason.
+    fn initialize(
+        info: &ModelInfo,
+        values: &mut Values,
+        start_time: f64,
+        log: &Log,
+    ) -> Result<Self, String>;
 
     /// Brings outputs that depend directly on the inputs up to date, before
     /// they are read (the inputs in `values` changed since the last call).
@@ -141,9 +165,15 @@ pub trait Model: Clone + Sized {
     /// hold).
     fn serialize(&self, _out: &mut Vec<u8>) {}
 
-    /// Rebuilds the model from a serialized FMU state: `values` are the
-    /// restored values, `bytes` what [`Model::serialize`] wrote.
-    fn deserialize(_values: &Values, _start_time: f64, _bytes: &[u8]) -> Result<Self, String> {
+    /// Rebuilds the model (of the variant `info`) from a serialized FMU
+    /// state: `values` are the restored values, `bytes` what
+    /// [`Model::serialize`] wrote.
+    fn deserialize(
+        _info: &ModelInfo,
+        _values: &Values,
+        _start_time: f64,
+        _bytes: &[u8],
+    ) -> Result<Self, String> {
         Err("this FMU cannot serialize its state (canSerializeFMUstate = false)".into())
     }
 }

@@ -109,7 +109,7 @@ pub fn fmu_entries(info: &ModelInfo, library: &[u8], platform: &str) -> Vec<(Str
     let doc = format!(
         "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{id}</title></head><body>\n<h1>{id}</h1>\n<p>{desc}</p>\n<p>FMI 2.0 co-simulation FMU built by mintime-fmu {ver}; see fmu/README.md of mintime.</p>\n</body></html>\n",
         id = info.identifier,
-        desc = crate::xml::escape(info.description),
+        desc = crate::xml::escape(&info.description),
         ver = env!("CARGO_PKG_VERSION"),
     );
     vec![

@@ -188,6 +188,22 @@ pub const UNITS: &[Unit] = &[
         name: "N.m",
         exponents: [1, 2, -2, 0],
     },
+    Unit {
+        name: "N",
+        exponents: [1, 1, -2, 0],
+    },
+    Unit {
+        name: "m/s",
+        exponents: [0, 1, -1, 0],
+    },
+    Unit {
+        name: "1/s2",
+        exponents: [0, 0, -2, 0],
+    },
+    Unit {
+        name: "1",
+        exponents: [0, 0, 0, 0],
+    },
 ];
 
 /// The ordered, dense variable table.

@@ -46,7 +46,7 @@ pub fn model_description(info: &ModelInfo) -> String {
         r#"<fmiModelDescription fmiVersion="2.0" modelName="{id}" guid="{guid}" description="{desc}" version="{ver}" generationTool="mintime-fmu {ver}" variableNamingConvention="structured" numberOfEventIndicators="0">"#,
         id = info.identifier,
         guid = info.guid(),
-        desc = escape(info.description),
+        desc = escape(&info.description),
         ver = env!("CARGO_PKG_VERSION"),
     );
     let _ = writeln!(

@@ -7,12 +7,12 @@ use std::ffi::{c_char, CString};
 use std::ptr::null_mut;
 
 use mintime_core::learn::exact::ExactLearner;
-use mintime_core::learn::{LearnSettings, Learner, Plant, SimulatedPlant};
+use mintime_core::learn::{LearnSettings, Learner, Measurement, Plant, SimulatedPlant};
 use mintime_core::models::acrobot::{self, Acrobot, AcrobotParams};
 use mintime_fmu::acrobot::{self as plant_fmu, AcrobotFmu};
 use mintime_fmu::export as ex;
 use mintime_fmu::fmi2::*;
-use mintime_fmu::learner::{self as learner_fmu, LearnerFmu, Meas, Sched};
+use mintime_fmu::learner::{self as learner_fmu, LearnerFmu, Sched, SAMPLES};
 use mintime_fmu::model::Model;
 use mintime_fmu::variables::Type;
 
@@ -391,7 +391,7 @@ fn one_learning_trial_matches_the_core() {
     )
     .unwrap();
     let mut state = l.start(&initial).unwrap();
-    let mut m = Box::new(Meas::new());
+    let mut m = Box::new(Measurement::<4, SAMPLES>::new());
     Plant::<4, 32, 4096>::run(&mut core_plant, 0, &l.next_schedule(&state), &mut m).unwrap();
     assert_eq!(m.len(), 781);
     l.record(&mut state, &m).unwrap();
@@ -412,11 +412,13 @@ struct Panicky;
 impl Model for Panicky {
     fn info() -> mintime_fmu::model::ModelInfo {
         let mut info = AcrobotFmu::info();
-        info.identifier = "Panicky";
+        info.identifier = "Panicky".into();
+        info.model = None;
         info
     }
 
     fn initialize(
+        _: &mintime_fmu::model::ModelInfo,
         _: &mut mintime_fmu::variables::Values,
         _: f64,
         _: &mintime_fmu::model::Log,

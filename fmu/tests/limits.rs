@@ -250,7 +250,8 @@ impl Drop for Learner {
 /// (what `fmi2ExitInitializationMode` logs after its name), or "" when it
 /// starts.
 fn reason(setup: &Setup) -> String {
-    let mut values = LearnerFmu::info().table.start_values();
+    let info = LearnerFmu::info();
+    let mut values = info.table.start_values();
     for (vr, v) in &setup.0 {
         values.set_real(*vr, *v);
     }
@@ -258,7 +259,7 @@ fn reason(setup: &Setup) -> String {
         values.set_integer(*vr, *v);
     }
     let logger = Logger::new(None, c"reason", false);
-    match LearnerFmu::initialize(&mut values, 0.0, &Log::new(&logger)) {
+    match LearnerFmu::initialize(&info, &mut values, 0.0, &Log::new(&logger)) {
         Ok(_) => String::new(),
         Err(e) => e,
     }

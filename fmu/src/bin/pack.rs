@@ -1,11 +1,17 @@
-//! Builds the two FMU binaries and packs `Acrobot.fmu` and
-//! `BangBangLearner.fmu`.
+//! Builds the two FMU binaries (the generic plant and learner) and packs a
+//! plant FMU and a learner FMU for every registry model: `<Model>.fmu` and
+//! `<Model>Learner.fmu` (`Acrobot.fmu`, `AcrobotLearner.fmu`,
+//! `CartPole.fmu`, `CartPoleLearner.fmu`, …), and the acrobot's learner
+//! once more under its historical name, `BangBangLearner.fmu`. Every plant
+//! FMU holds the same plant binary (and every learner FMU the same learner
+//! binary) under its own `modelIdentifier`, with its own
+//! `modelDescription.xml`; the GUID in it selects the model.
 //!
 //! ```text
 //! cargo run -p mintime-fmu --release --bin pack [-- --out-dir DIR] [--debug] [--no-build]
 //! ```
 //!
-//! Builds the `cdylib` examples `acrobot_fmu` and `learner_fmu` (release
+//! Builds the `cdylib` examples `plant_fmu` and `learner_fmu` (release
 //! unless `--debug`) with the cargo that runs this program, locates them
 //! from cargo's own artifact messages (so `CARGO_TARGET_DIR` and
 //! `--target-dir` are honoured), and writes the FMUs into `--out-dir`,
@@ -15,12 +21,12 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, Stdio};
 
-use mintime_fmu::acrobot::AcrobotFmu;
 use mintime_fmu::learner::LearnerFmu;
 use mintime_fmu::model::Model;
 use mintime_fmu::pack::{library_extension, write_fmu};
+use mintime_fmu::plant::PlantFmu;
 
-const EXAMPLES: [&str; 2] = ["acrobot_fmu", "learner_fmu"];
+const EXAMPLES: [&str; 2] = ["plant_fmu", "learner_fmu"];
 
 struct Options {
     out_dir: Option<PathBuf>,
@@ -151,13 +157,22 @@ fn run() -> Result<(), String> {
     let out_dir = o.out_dir.unwrap_or_else(|| target.join("fmu"));
     std::fs::create_dir_all(&out_dir)
         .map_err(|e| format!("creating {}: {e}", out_dir.display()))?;
-    for (info, library) in [AcrobotFmu::info(), LearnerFmu::info()]
+    for (infos, library) in [PlantFmu::variants(), LearnerFmu::variants()]
         .iter()
         .zip(&libraries)
     {
-        let path = out_dir.join(format!("{}.fmu", info.identifier));
-        write_fmu(info, library, &path).map_err(|e| format!("writing {}: {e}", path.display()))?;
-        println!("{} {} ({})", path.display(), info.guid(), library.display());
+        for info in infos {
+            let path = out_dir.join(format!("{}.fmu", info.identifier));
+            write_fmu(info, library, &path)
+                .map_err(|e| format!("writing {}: {e}", path.display()))?;
+            println!(
+                "{} {} {} ({})",
+                path.display(),
+                info.model.unwrap_or("-"),
+                info.guid(),
+                library.display()
+            );
+        }
     }
     Ok(())
 }
