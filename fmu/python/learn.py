@@ -121,8 +121,8 @@ class Fmu:
 class Carry:
     """The learner's state between trials (its parameters for the next one)."""
 
-    schedule: list[float] | None = None  # None: the FMU's start values
-    n_intervals: int | None = None
+    schedule: list[float] | None = None  # None: the FMU's start values (every input's array, in order)
+    n_intervals: list[int] | int | None = None  # one per input
     trial: int = 0
     theta: list[float] | None = None
     estimates: int = 0
@@ -151,8 +151,21 @@ class Trajectory:
     u: list[float] = field(default_factory=list)
 
 
+def _names(fmu: Fmu, pred) -> list[str]:
+    """The variable names matching ``pred``, in value-reference order."""
+    return [v.name for v in sorted(fmu.md.modelVariables, key=lambda v: v.valueReference) if pred(v)]
+
+
 class Session:
-    """A learner FMU and a plant FMU, co-simulated trial after trial."""
+    """A learner FMU and a plant FMU, co-simulated trial after trial.
+
+    The variables come from the model descriptions, so any registry
+    model's pair works: the learner's inputs are the measured states (the
+    plant's outputs, same names), the plant's inputs (``u`` or ``u1``,
+    ``u2``, ...) are the learner's outputs of the same names, and the
+    schedule arrays are ``schedule[...]`` (one input) or ``schedule_u1[...]``,
+    ``schedule_u2[...]``, ... with ``n_intervals`` or ``n_intervals_u1``, ....
+    """
 
     def __init__(
         self,
@@ -170,18 +183,25 @@ class Session:
         self.learner = learner_fmu.slave("learner", logging_on)
         self.plant = plant_fmu.slave("plant", logging_on)
         lv, pv = learner_fmu.vrs, plant_fmu.vrs
-        self.v_inputs = lv(*STATES)
-        self.v_states = pv(*STATES)
-        self.v_u_in = pv("u")
-        self.v_step_out = lv("u", "next_sample_time", "next_switch_time")
+        self.states = _names(learner_fmu, lambda v: v.causality == "input")
+        plant_states = _names(plant_fmu, lambda v: v.causality == "output")
+        assert plant_states == self.states, (plant_states, self.states)
+        self.inputs = _names(plant_fmu, lambda v: v.causality == "input")
+        self.v_inputs = lv(*self.states)
+        self.v_states = pv(*self.states)
+        self.v_u_in = pv(*self.inputs)
+        self.v_u_out = lv(*self.inputs)
+        self.v_step_out = lv("next_sample_time", "next_switch_time")
         self.v_done = lv("trial_done")
         self.v_real_results = lv("tf", "terminal_error", "terminal_error_l1", "step", "next_tf")
-        self.v_next_schedule = lv(*[f"next_schedule[{i}]" for i in range(CAPACITY)])
-        self.v_next_theta = lv(*[f"next_theta[{i}]" for i in range(THETA)])
-        self.v_int_results = lv("next_n_intervals", "next_trial", "next_estimates", "status", "n_samples", "intervals")
+        self.v_next_schedule = lv(*_names(learner_fmu, lambda v: v.name.startswith("next_schedule")))
+        self.v_next_theta = lv(*_names(learner_fmu, lambda v: v.name.startswith("next_theta[")))
+        self.v_next_n = lv(*_names(learner_fmu, lambda v: v.name.startswith("next_n_intervals")))
+        self.v_int_results = lv("next_trial", "next_estimates", "status", "n_samples", "intervals")
         self.v_converged = lv("converged")
-        self.v_schedule = lv(*[f"schedule[{i}]" for i in range(CAPACITY)])
-        self.v_theta = lv(*[f"theta[{i}]" for i in range(THETA)])
+        self.v_schedule = lv(*_names(learner_fmu, lambda v: v.name.startswith("schedule")))
+        self.v_n = lv(*_names(learner_fmu, lambda v: v.name.startswith("n_intervals")))
+        self.v_theta = lv(*_names(learner_fmu, lambda v: v.name.startswith("theta[")))
         self.fresh = True
 
     def close(self) -> None:
@@ -202,8 +222,9 @@ class Session:
         self.learner.setInteger(lv("learner", "trial", "estimates"), [self.kind, carry.trial, carry.estimates])
         self.learner.setReal(lv("sample_period"), [self.period])
         if carry.schedule is not None:
+            n = carry.n_intervals if isinstance(carry.n_intervals, list) else [carry.n_intervals]
             self.learner.setReal(self.v_schedule, carry.schedule)
-            self.learner.setInteger(lv("n_intervals"), [carry.n_intervals])
+            self.learner.setInteger(self.v_n, n)
         if carry.theta is not None:
             self.learner.setReal(self.v_theta, carry.theta)
         for s in (self.learner, self.plant):
@@ -222,12 +243,13 @@ class Session:
             learner.setReal(self.v_inputs, x)
             if learner.getBoolean(self.v_done)[0]:
                 break
-            u, next_sample, next_switch = learner.getReal(self.v_step_out)
+            u = learner.getReal(self.v_u_out)
+            next_sample, next_switch = learner.getReal(self.v_step_out)
             if trajectory is not None:
                 trajectory.t.append(t)
                 trajectory.x.append(list(x))
-                trajectory.u.append(u)
-            plant.setReal(self.v_u_in, [u])
+                trajectory.u.append(u[0])
+            plant.setReal(self.v_u_in, u)
             t_next = min(next_sample, next_switch)
             h = t_next - t
             learner.doStep(currentCommunicationPoint=t, communicationStepSize=h)
@@ -241,7 +263,8 @@ class Session:
         tf, e_inf, e_l1, step, next_tf = learner.getReal(self.v_real_results)
         next_schedule = learner.getReal(self.v_next_schedule)
         next_theta = learner.getReal(self.v_next_theta)
-        n_next, next_trial, next_estimates, status, n_samples, intervals = learner.getInteger(self.v_int_results)
+        n_next = learner.getInteger(self.v_next_n)
+        next_trial, next_estimates, status, n_samples, intervals = learner.getInteger(self.v_int_results)
         converged = bool(learner.getBoolean(self.v_converged)[0])
         for s in (learner, plant):
             s.terminate()
@@ -261,7 +284,7 @@ class Session:
         )
         nxt = Carry(
             schedule=list(next_schedule),
-            n_intervals=n_next,
+            n_intervals=list(n_next),
             trial=next_trial,
             theta=list(next_theta),
             estimates=next_estimates,
@@ -270,7 +293,7 @@ class Session:
 
 
 def learn(
-    acrobot: str | os.PathLike,
+    plant_fmu: str | os.PathLike,
     learner_fmu: str | os.PathLike,
     learner: str = "exact",
     trials: int | None = None,
@@ -279,9 +302,11 @@ def learn(
     on_trial=None,
     logging_on: bool = False,
 ) -> dict:
-    """Runs the learning loop until converged or ``trials``; returns a report."""
+    """Runs the learning loop of a learner FMU on a plant FMU (any registry
+    model's pair; by default the acrobot with m1 = m2 = 1.4) until converged
+    or ``trials``; returns a report."""
     limit = trials if trials is not None else (100 if learner == "exact" else 5000)
-    lf, pf = Fmu(learner_fmu), Fmu(acrobot)
+    lf, pf = Fmu(learner_fmu), Fmu(plant_fmu)
     session = Session(lf, pf, learner, plant_params, period, logging_on)
     started = time.perf_counter()
     history: list[Trial] = []

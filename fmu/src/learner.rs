@@ -1350,12 +1350,12 @@ impl Model for LearnerFmu {
         values.set_boolean(l.converged, false);
         fmu.write_time_outputs(values, 0.0);
         log.event(&format!(
-            "trial {trial}: {} {} learner, {} intervals, tf = {}, {} communication points",
-            model.name(),
+            "trial {trial}: {} learner, {} intervals, tf = {}, {} communication points ({})",
             kind.as_str(),
             running.len(),
             fmu.plan.tf,
-            fmu.plan.points.len()
+            fmu.plan.points.len(),
+            model.name()
         ));
         Ok(fmu)
     }

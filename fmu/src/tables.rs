@@ -250,7 +250,7 @@ pub fn check_values(model: &dyn AnyModel, values: &[f64]) -> Result<(), String> 
                 if p.lower_open {
                     "must be positive".to_string()
                 } else {
-                    "must not be negative".to_string()
+                    "must be positive or zero".to_string()
                 }
             } else {
                 format!(
