@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # The FMU checks, self-contained: sets up what they need, builds and packs
-# Acrobot.fmu and BangBangLearner.fmu, checks the exported symbols with
-# `nm -D`, runs `fmpy validate` and `fmpy simulate` on both, and the pytest
-# suite in fmu/python/tests (learning loop against the reference, FMU state,
-# reset, several instances, illegal calls, bad parameters).
+# a plant and a learner FMU for every registry model (Acrobot.fmu,
+# AcrobotLearner.fmu, CartPole.fmu, ..., and BangBangLearner.fmu), checks
+# the exported symbols of both binaries with `nm -D`, runs `fmpy validate`
+# on every FMU and `fmpy simulate` on the acrobot's, and the pytest suite in
+# fmu/python/tests (learning loops against the reference, every model's
+# plant against the core's simulation, FMU state, reset, several
+# instances, illegal calls, bad parameters).
 #
 #   bash fmu/test.sh
 #
@@ -71,6 +74,8 @@ fmi2SerializedFMUstateSize fmi2SerializeFMUstate fmi2DeSerializeFMUstate
 fmi2GetDirectionalDerivative fmi2SetRealInputDerivatives fmi2GetRealOutputDerivatives
 fmi2DoStep fmi2CancelStep fmi2GetStatus fmi2GetRealStatus fmi2GetIntegerStatus
 fmi2GetBooleanStatus fmi2GetStringStatus"
+# Every plant FMU holds the plant binary, every learner FMU the learner
+# binary: one of each is checked.
 for id in Acrobot BangBangLearner; do
     "$PY" -c 'import sys, zipfile; zipfile.ZipFile(sys.argv[1]).extract(sys.argv[2], sys.argv[3])' \
         "$FMU_DIR/$id.fmu" "binaries/linux64/$id.so" "$WORK/$id"
@@ -84,9 +89,9 @@ for id in Acrobot BangBangLearner; do
 done
 
 header "fmpy validate"
-for id in Acrobot BangBangLearner; do
-    printf '%s: ' "$id"
-    "$PY" -m fmpy validate "$FMU_DIR/$id.fmu"
+for fmu in "$FMU_DIR"/*.fmu; do
+    printf '%s: ' "$(basename "$fmu" .fmu)"
+    "$PY" -m fmpy validate "$fmu"
 done
 
 header "fmpy simulate"
@@ -108,6 +113,10 @@ if [ -f "$FMU_DIR/test-report.jsonl" ]; then
 import json, sys
 for line in open(sys.argv[1]):
     r = json.loads(line)
+    if r["test"] == "simulation":
+        print("plant FMUs vs the core's simulation of the guess, max |diff|: "
+              + ", ".join(f"{k} {v:.1e}" for k, v in r["max_abs_difference"].items()))
+        continue
     print(f"{r['test']:>5} learner: FMU tf {r['fmu_tf']!r} ({r['fmu_trials']} trials, {r['wall_time_s']:.1f} s) "
           f"vs {r['reference_tf']!r} ({r['reference_trials']} trials, {r['reference']}): |diff| = {r['difference']:.1e}")
 EOF

@@ -394,7 +394,7 @@ def plot(report: dict, path: str | os.PathLike) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--fmu-dir", type=Path, default=None, help="directory with Acrobot.fmu and BangBangLearner.fmu")
+    p.add_argument("--fmu-dir", type=Path, default=None, help="directory with Acrobot.fmu and BangBangLearner.fmu (any registry model's pair works with --acrobot/--learner-fmu)")
     p.add_argument("--acrobot", type=Path, default=None, help="the plant FMU (default: FMU_DIR/Acrobot.fmu)")
     p.add_argument("--learner-fmu", type=Path, default=None, help="the learner FMU (default: FMU_DIR/BangBangLearner.fmu)")
     p.add_argument("--learner", choices=sorted(LEARNERS), default="exact")

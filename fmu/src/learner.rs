@@ -23,7 +23,7 @@
 //! points that are sample instants — exactly the instants at which the
 //! core's [`SimulatedPlant`](mintime_core::learn::SimulatedPlant) samples,
 //! taken from the core's own
-//! [`simulate_sampled`](mintime_core::trajectory::simulate_sampled) (see
+//! [`simulate_sampled`] (see
 //! [`sample_times`]); and once its time reaches `tf`, the first read of an
 //! output (or the next step) takes the inputs as the terminal state
 //! `x_m^c(tf)` and computes the update (the learner's `record`).

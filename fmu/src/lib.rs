@@ -1,15 +1,22 @@
 //! # mintime-fmu
 //!
-//! FMI 2.0 co-simulation FMUs of mintime, for importers such as fmpy:
+//! FMI 2.0 co-simulation FMUs of mintime, for importers such as fmpy: a
+//! plant and a learner for every model of the core's registry
+//! ([`mintime_core::registry::MODELS`]), generated from its tables
+//! ([`tables`]) with no code per model:
 //!
-//! - `Acrobot` ([`acrobot`]): the plant of the paper's case study, the
-//!   core's acrobot integrated with its Dormand–Prince 5(4) at the
-//!   simulated plant's tolerances.
-//! - `BangBangLearner` ([`learner`]): the bang-bang controller that runs a
-//!   schedule of signed switching intervals during a trial, measures the
+//! - `<Model>.fmu` ([`plant`]): the registry model integrated with the
+//!   core's integrator at the simulated plant's tolerances (`Acrobot.fmu`,
+//!   the paper's case study, is the acrobot's; [`acrobot`]).
+//! - `<Model>Learner.fmu` ([`learner`]): the bang-bang controller that runs
+//!   a schedule of signed switching intervals during a trial, measures the
 //!   plant, and at the trial's end computes the learning update of the
-//!   paper's eq. (12) (or the exact learner's), handing the next schedule
-//!   to the master through its outputs.
+//!   paper's eq. (12) (or the exact learner's) through the registry's erased
+//!   learners, handing the next schedule to the master through its outputs.
+//!   `BangBangLearner.fmu` is the acrobot's under its historical name.
+//!
+//! One binary per kind holds every model: the GUID an instance is created
+//! with selects it ([`model::Model::variants`]).
 //!
 //! ## Layers
 //!
@@ -29,10 +36,9 @@
 //! - [`variables`]: the variable table, the one source of truth for value
 //!   references and for `modelDescription.xml` ([`xml`]).
 //!
-//! The binaries are the `cdylib` examples `acrobot_fmu` and `learner_fmu`
+//! The binaries are the `cdylib` examples `plant_fmu` and `learner_fmu`
 //! (one `export_fmu!` line each); `cargo run -p mintime-fmu --release --bin
-//! pack` builds them and writes `Acrobot.fmu` and `BangBangLearner.fmu`
-//! ([`pack`]).
+//! pack` builds them and writes every model's FMUs ([`pack`]).
 //!
 //! Every `unsafe` block states why it is sound (`// SAFETY: …`), which
 //! clippy enforces.
