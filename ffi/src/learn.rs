@@ -11,15 +11,22 @@
 //! - `MINTIME_LEARNER_KIND_EXACT`: identifies the model's parameters from
 //!   the measurements and re-solves on the identified model (reaches the
 //!   plant's true optimum). Needs an identifiable model: every built-in
-//!   model (the core registry's); a user plant is
-//!   `MINTIME_STATUS_UNSUPPORTED`.
+//!   model (the core registry's) and a parametric user plant
+//!   ([`crate::mintime_model_new_user_parametric`]: its declared `θ`,
+//!   within the declared bounds, `∂f/∂θ` from its callback or by forward
+//!   differences); a user plant without parameters
+//!   ([`crate::mintime_model_new_user`]) is `MINTIME_STATUS_UNSUPPORTED`.
 //!
 //! A learner for a built-in model goes through the registry's
 //! dimension-erased learners (`AnyModel::learn_start`, `learn_next`,
 //! `learn_record`): the handle holds the model, its values, the boundary
-//! states, the settings and the learner's state, nothing else. A
+//! states, the settings and the learner's state, nothing else. A learner
+//! for a user plant holds the plant at its fixed dimensions (the paper
+//! learner through the same `(N, R)` dispatch as the solver; the exact one
+//! through the parametric plant's `Identifiable<N, R, 16>`, `θ` padded). A
 //! measurement that is refused leaves the learner unchanged.
 
+use mintime_core::learn::exact::ExactLearner;
 use mintime_core::learn::paper::PaperLearner;
 use mintime_core::learn::{
     LearnSettings, Learner, LearnerState, Measurement, Optimality, TrialOutcome,
@@ -31,7 +38,10 @@ use nalgebra::SVector;
 
 use crate::error::mintime_status;
 use crate::ffi::{self, Failure, Opaque};
-use crate::model::{mintime_model, visit, Builtin, Model, Visit};
+use crate::model::{
+    mintime_model, visit, visit_parametric, Builtin, CallbackModel, Model, Visit, VisitParametric,
+    PMAX,
+};
 use crate::schedule::{mintime_schedule, ScheduleData};
 use crate::settings::{mintime_settings, or_default};
 use crate::{K, MINTIME_MAX_INPUTS, MINTIME_MAX_SAMPLES, MINTIME_MAX_STATES, S};
@@ -42,7 +52,8 @@ use crate::{K, MINTIME_MAX_INPUTS, MINTIME_MAX_SAMPLES, MINTIME_MAX_STATES, S};
 pub enum mintime_learner_kind {
     /// The paper's eq. (12), along the measured trajectory.
     Paper = 0,
-    /// Identify the parameters and re-solve (every built-in model).
+    /// Identify the parameters and re-solve (every built-in model, and a
+    /// parametric user plant).
     Exact = 1,
 }
 
@@ -181,8 +192,8 @@ impl LearnerData {
                 &b.settings,
                 &b.state,
             ),
-            // The paper learner with the model's Jacobian (the only one a
-            // user plant has through the ABI) runs the working schedule.
+            // Both learners of a user plant (the paper one with the model's
+            // Jacobian, the exact one) run the working schedule.
             Inner::User(u) => Ok(u.state().schedule.normalized()),
         }
     }
@@ -254,14 +265,14 @@ where
     }
 }
 
-struct PaperVisit {
+struct LearnerVisit {
     x0: [f64; MINTIME_MAX_STATES],
     xf: [f64; MINTIME_MAX_STATES],
     initial: Schedule<K>,
     settings: LearnSettings,
 }
 
-impl Visit for PaperVisit {
+impl Visit for LearnerVisit {
     type Out = std::result::Result<Box<dyn DynLearner>, Error>;
 
     fn visit<M, const N: usize, const R: usize>(self, model: M) -> Self::Out
@@ -273,6 +284,57 @@ impl Visit for PaperVisit {
         let state =
             PaperLearner::<M, N, R>::new(&model, x0, xf, self.settings)?.start(&self.initial)?;
         Ok(Box::new(PaperDyn::<M, N, R> {
+            model,
+            x0,
+            xf,
+            settings: self.settings,
+            state,
+            measurement: Box::new(Measurement::new()),
+        }))
+    }
+}
+
+/// The exact learner of a parametric user plant (`θ` padded to [`PMAX`]).
+struct ExactDyn<const N: usize, const R: usize> {
+    model: CallbackModel<N, R>,
+    x0: SVector<f64, N>,
+    xf: SVector<f64, N>,
+    settings: LearnSettings,
+    state: LearnerState<K>,
+    measurement: Box<Measurement<N, S>>,
+}
+
+impl<const N: usize, const R: usize> DynLearner for ExactDyn<N, R> {
+    fn record(
+        &mut self,
+        times: &[f64],
+        states: &[f64],
+    ) -> std::result::Result<TrialOutcome, Error> {
+        fill(&mut self.measurement, times, states)?;
+        ExactLearner::<CallbackModel<N, R>, N, R, PMAX>::new(
+            &self.model,
+            self.x0,
+            self.xf,
+            self.settings,
+        )?
+        .record(&mut self.state, &*self.measurement)
+    }
+
+    fn state(&self) -> &LearnerState<K> {
+        &self.state
+    }
+}
+
+impl VisitParametric for LearnerVisit {
+    type Out = std::result::Result<Box<dyn DynLearner>, Error>;
+
+    fn visit<const N: usize, const R: usize>(self, model: CallbackModel<N, R>) -> Self::Out {
+        let x0 = SVector::<f64, N>::from_column_slice(&self.x0[..N]);
+        let xf = SVector::<f64, N>::from_column_slice(&self.xf[..N]);
+        let state =
+            ExactLearner::<CallbackModel<N, R>, N, R, PMAX>::new(&model, x0, xf, self.settings)?
+                .start(&self.initial)?;
+        Ok(Box::new(ExactDyn::<N, R> {
             model,
             x0,
             xf,
@@ -308,7 +370,7 @@ pub unsafe extern "C" fn mintime_learner_new(
     ffi::boundary_on_work_stack("mintime_learner_new", || {
         let out = ffi::out(out, "out")?;
         // SAFETY: forwarded contract.
-        let model = *unsafe { ffi::borrow(model, "model") }?;
+        let model = unsafe { ffi::borrow(model, "model") }?.clone();
         // SAFETY: forwarded contract.
         let initial = unsafe { ffi::borrow(initial, "initial") }?;
         let (n, r) = model.dims();
@@ -347,14 +409,8 @@ pub unsafe extern "C" fn mintime_learner_new(
                 l.xf[..n].copy_from_slice(xfs);
                 Inner::Builtin(Box::new(l))
             }
-            Model::User(_) if kind == LearnerKind::Exact => {
-                return Err(Failure::new(
-                    mintime_status::Unsupported,
-                    "the exact learner needs an identifiable model (a built-in one); use MINTIME_LEARNER_KIND_PAPER for a user plant",
-                ));
-            }
             Model::User(_) => {
-                let mut visitor = PaperVisit {
+                let mut visitor = LearnerVisit {
                     x0: [0.0; MINTIME_MAX_STATES],
                     xf: [0.0; MINTIME_MAX_STATES],
                     initial: initial.schedule.clone(),
@@ -362,7 +418,12 @@ pub unsafe extern "C" fn mintime_learner_new(
                 };
                 visitor.x0[..n].copy_from_slice(x0s);
                 visitor.xf[..n].copy_from_slice(xfs);
-                Inner::User(visit(&model, visitor)??)
+                Inner::User(match kind {
+                    LearnerKind::Paper => visit(&model, visitor)??,
+                    // A user plant without parameters: UNSUPPORTED, the
+                    // message names the parametric constructor.
+                    LearnerKind::Exact => visit_parametric(&model, visitor)??,
+                })
             }
         };
         out.write(ffi::into_handle(LearnerData {

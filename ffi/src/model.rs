@@ -1,7 +1,9 @@
 //! Models: the core registry's built-in models by name (the acrobot, the
 //! double integrator, the cart-pole, …) with their parameter tables, and a
 //! user's own plant `ẋ = f(x) + G(x) u` (paper eq. 1) given through C
-//! callbacks.
+//! callbacks, with or without a parameter vector `θ`
+//! ([`mintime_model_new_user_parametric`]: `ẋ = f(x; θ) + G(x; θ) u`, the
+//! parameters named and bounded, identifiable by the exact learner).
 //!
 //! A built-in model is the registry's dimension-erased `AnyModel` and its
 //! parameter values in table order; [`mintime_model_set_param`] checks a
@@ -19,10 +21,20 @@
 //! [`crate::mintime_last_error_callback_code`]. Outputs are pre-filled with
 //! NaN, so an entry the callback forgot to write is caught as
 //! `MINTIME_STATUS_NON_FINITE`.
+//!
+//! A parametric user plant's callbacks get `θ` (its `P` values) besides
+//! `x`; the optional `∂(f + G u)/∂θ` is row-major `N × P`
+//! (`dfdtheta[i * P + p]`). The core's identification is const-generic in
+//! `P` too; rather than a dispatch on `(N, R, P)` (8 × 2 × 16 instances of
+//! the exact learner), the ABI pads `θ` to `MINTIME_MAX_PARAMETERS`: the
+//! padding entries do not enter the dynamics, their sensitivity columns
+//! are zero and the identification leaves them at zero (see
+//! [`CallbackModel`]'s `Identifiable` impl).
 
 use std::ffi::{c_char, c_int, c_void, CString};
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
+use mintime_core::learn::Identifiable;
 use mintime_core::registry::{self, AnyModel, Family, MAX_PARAMETERS};
 use mintime_core::{ControlAffine, Error};
 use nalgebra::{SMatrix, SVector};
@@ -30,7 +42,7 @@ use nalgebra::{SMatrix, SVector};
 use crate::error::mintime_status;
 use crate::ffi::{self, Failure, Opaque, Result};
 use crate::schedule::{mintime_schedule, ScheduleData};
-use crate::{MINTIME_MAX_INPUTS, MINTIME_MAX_STATES};
+use crate::{MINTIME_MAX_INPUTS, MINTIME_MAX_PARAMETERS, MINTIME_MAX_STATES};
 
 /// The drift `f(x)`: writes `N` values to `xdot`. Returns 0 on success.
 pub type mintime_drift_fn =
@@ -63,23 +75,185 @@ pub struct mintime_callbacks {
     pub jacobian: mintime_jacobian_fn,
 }
 
+/// The drift `f(x; θ)` of a parametric user plant: reads the `P` values of
+/// `theta` and `N` of `x`, writes `N` values to `xdot`. Returns 0 on
+/// success.
+pub type mintime_param_drift_fn = Option<
+    unsafe extern "C" fn(
+        user: *mut c_void,
+        theta: *const f64,
+        x: *const f64,
+        xdot: *mut f64,
+    ) -> c_int,
+>;
+
+/// The input matrix `G(x; θ)`: writes `N × R` values, row-major
+/// (`g[i * R + j]`). Returns 0 on success.
+pub type mintime_param_input_matrix_fn = Option<
+    unsafe extern "C" fn(user: *mut c_void, theta: *const f64, x: *const f64, g: *mut f64) -> c_int,
+>;
+
+/// The state Jacobian `∂(f(x; θ) + G(x; θ) u)/∂x` at the input `u` (`R`
+/// values): writes `N × N` values, row-major (`jac[i * N + k]`). Returns 0
+/// on success.
+pub type mintime_param_jacobian_fn = Option<
+    unsafe extern "C" fn(
+        user: *mut c_void,
+        theta: *const f64,
+        x: *const f64,
+        u: *const f64,
+        jac: *mut f64,
+    ) -> c_int,
+>;
+
+/// The parameter Jacobian `∂(f(x; θ) + G(x; θ) u)/∂θ` at the input `u`:
+/// writes `N × P` values, row-major (`dfdtheta[i * P + p]`). Returns 0 on
+/// success.
+pub type mintime_param_sensitivity_fn = Option<
+    unsafe extern "C" fn(
+        user: *mut c_void,
+        theta: *const f64,
+        x: *const f64,
+        u: *const f64,
+        dfdtheta: *mut f64,
+    ) -> c_int,
+>;
+
+/// A parametric user plant's callbacks. `drift`, `input_matrix` and
+/// `jacobian` are required; `parameter_jacobian` is optional (NULL: the
+/// exact learner's identification takes forward differences of
+/// `f + G u` in `θ`, one extra evaluation of `f` and `G` per parameter).
+/// `theta` points to the model's current `P` values; `user` is passed
+/// unchanged and never dereferenced.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct mintime_parametric_callbacks {
+    /// The caller's data, passed to every callback.
+    pub user: *mut c_void,
+    /// `f(x; θ)`.
+    pub drift: mintime_param_drift_fn,
+    /// `G(x; θ)`.
+    pub input_matrix: mintime_param_input_matrix_fn,
+    /// `∂(f + G u)/∂x`.
+    pub jacobian: mintime_param_jacobian_fn,
+    /// `∂(f + G u)/∂θ`, or NULL (forward differences).
+    pub parameter_jacobian: mintime_param_sensitivity_fn,
+}
+
+/// One declared parameter of a parametric user plant (the strings are
+/// copied into the model).
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct mintime_parameter_spec {
+    /// Its name, as [`mintime_model_set_param`] takes it: a non-empty
+    /// NUL-terminated UTF-8 string, unique within the plant.
+    pub name: *const c_char,
+    /// Its unit (UTF-8), or NULL for none given (then `""`).
+    pub unit: *const c_char,
+    /// The smallest accepted value (finite).
+    pub lower: f64,
+    /// The largest accepted value (finite, `> lower`).
+    pub upper: f64,
+    /// The initial (nominal) value, within `[lower, upper]`.
+    pub nominal: f64,
+}
+
 /// A plant model: a built-in model or a user plant.
 pub struct mintime_model {
     _private: [u8; 0],
 }
 
-/// The callbacks of a user plant, checked, with its dimensions and bounds.
+/// The capacity of a parametric user plant's parameter vector: `θ` is
+/// padded to it (the core's const-generic `P` of the exact learner).
+pub(crate) const PMAX: usize = MINTIME_MAX_PARAMETERS;
+
+type Fx = unsafe extern "C" fn(*mut c_void, *const f64, *mut f64) -> c_int;
+type Fxu = unsafe extern "C" fn(*mut c_void, *const f64, *const f64, *mut f64) -> c_int;
+type Ftx = unsafe extern "C" fn(*mut c_void, *const f64, *const f64, *mut f64) -> c_int;
+type Ftxu =
+    unsafe extern "C" fn(*mut c_void, *const f64, *const f64, *const f64, *mut f64) -> c_int;
+
+/// A user plant's callbacks, checked non-NULL.
 #[derive(Clone, Copy, Debug)]
+enum Callbacks {
+    Plain {
+        drift: Fx,
+        input_matrix: Fx,
+        jacobian: Fxu,
+    },
+    Parametric {
+        drift: Ftx,
+        input_matrix: Ftx,
+        jacobian: Ftxu,
+        sensitivity: Option<Ftxu>,
+    },
+}
+
+/// A parametric user plant's declared parameters, copied and checked:
+/// names non-empty and unique, bounds finite with `lower < upper`, the
+/// nominal value within them.
+#[derive(Debug)]
+pub(crate) struct ParameterTable {
+    names: Vec<CString>,
+    units: Vec<CString>,
+    lower: [f64; PMAX],
+    upper: [f64; PMAX],
+    nominal: [f64; PMAX],
+}
+
+impl ParameterTable {
+    fn len(&self) -> usize {
+        self.names.len()
+    }
+
+    /// The index of parameter `name`, or `MINTIME_STATUS_UNKNOWN_PARAMETER`
+    /// naming the known ones.
+    fn index(&self, name: &str) -> Result<usize> {
+        self.names
+            .iter()
+            .position(|c| c.to_bytes() == name.as_bytes())
+            .ok_or_else(|| {
+                Failure::new(
+                    mintime_status::UnknownParameter,
+                    format!(
+                        "unknown parameter `{name}` of the user plant (known: {})",
+                        self.names
+                            .iter()
+                            .map(|c| c.to_string_lossy())
+                            .collect::<Vec<_>>()
+                            .join(" ")
+                    ),
+                )
+            })
+    }
+}
+
+/// The callbacks of a user plant, checked, with its dimensions and bounds,
+/// and for a parametric one its parameter table and current values.
+#[derive(Clone, Debug)]
 pub(crate) struct UserPlant {
     pub n: usize,
     pub r: usize,
     pub lower: [f64; MINTIME_MAX_INPUTS],
     pub upper: [f64; MINTIME_MAX_INPUTS],
     user: *mut c_void,
-    drift: unsafe extern "C" fn(*mut c_void, *const f64, *mut f64) -> c_int,
-    input_matrix: unsafe extern "C" fn(*mut c_void, *const f64, *mut f64) -> c_int,
-    jacobian: unsafe extern "C" fn(*mut c_void, *const f64, *const f64, *mut f64) -> c_int,
+    callbacks: Callbacks,
+    /// The current parameter values, the table's `P` first, padded with 0.
+    theta: [f64; PMAX],
+    /// `None` for a plant without parameters.
+    table: Option<Arc<ParameterTable>>,
 }
+
+impl UserPlant {
+    /// Whether the plant was made with a parameter vector.
+    pub fn is_parametric(&self) -> bool {
+        self.table.is_some()
+    }
+}
+
+/// The message of the exact learner (or a parameter call) on a user plant
+/// made without parameters.
+pub(crate) const NOT_PARAMETRIC: &str = "a user plant made by mintime_model_new_user has no parameters to identify: make it with mintime_model_new_user_parametric (callbacks taking the parameter vector theta, with its names and bounds) for the exact learner and named parameters, or use MINTIME_LEARNER_KIND_PAPER";
 
 /// A built-in model: the registry's entry and its parameter values in
 /// table order (checked: within the table's bounds and by
@@ -129,7 +303,7 @@ impl Builtin {
 }
 
 /// The value behind a `mintime_model`.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub(crate) enum Model {
     Builtin(Builtin),
     User(UserPlant),
@@ -179,8 +353,9 @@ impl Model {
 }
 
 /// A user plant at fixed dimensions: the core's [`ControlAffine`] through
-/// the callbacks.
-#[derive(Clone, Copy, Debug)]
+/// the callbacks, and for a parametric plant the core's [`Identifiable`]
+/// with `θ` padded to [`PMAX`].
+#[derive(Clone, Debug)]
 pub(crate) struct CallbackModel<const N: usize, const R: usize>(pub UserPlant);
 
 fn code(rc: c_int) -> std::result::Result<(), Error> {
@@ -191,24 +366,130 @@ fn code(rc: c_int) -> std::result::Result<(), Error> {
     }
 }
 
-impl<const N: usize, const R: usize> ControlAffine<f64, N, R> for CallbackModel<N, R> {
-    fn drift(&self, x: &SVector<f64, N>) -> std::result::Result<SVector<f64, N>, Error> {
+impl<const N: usize, const R: usize> CallbackModel<N, R> {
+    /// `f(x; θ)` (`θ` ignored by a plant without parameters).
+    fn drift_at(
+        &self,
+        theta: &[f64; PMAX],
+        x: &SVector<f64, N>,
+    ) -> std::result::Result<SVector<f64, N>, Error> {
         let mut out = [f64::NAN; MINTIME_MAX_STATES];
-        // SAFETY: `x` holds N contiguous f64 (an SVector is column storage);
-        // `out` holds MINTIME_MAX_STATES ≥ N. The callback's own contract
-        // is the user's: it reads N and writes N values.
-        code(unsafe { (self.0.drift)(self.0.user, x.as_ptr(), out.as_mut_ptr()) })?;
+        let (user, x_ptr, out_ptr) = (self.0.user, x.as_ptr(), out.as_mut_ptr());
+        let rc = match self.0.callbacks {
+            // SAFETY: `x` holds N contiguous f64 (an SVector is column
+            // storage); `out` holds MINTIME_MAX_STATES ≥ N. The callback's
+            // own contract is the user's: it reads N and writes N values.
+            Callbacks::Plain { drift, .. } => unsafe { drift(user, x_ptr, out_ptr) },
+            // SAFETY: as above; `theta` holds PMAX ≥ P values.
+            Callbacks::Parametric { drift, .. } => unsafe {
+                drift(user, theta.as_ptr(), x_ptr, out_ptr)
+            },
+        };
+        code(rc)?;
         let out = &out[..N];
         mintime_core::error::check_finite(out, "drift callback output")?;
         Ok(SVector::from_column_slice(out))
     }
 
-    fn input_matrix(&self, x: &SVector<f64, N>) -> std::result::Result<SMatrix<f64, N, R>, Error> {
+    /// `G(x; θ)`.
+    fn input_matrix_at(
+        &self,
+        theta: &[f64; PMAX],
+        x: &SVector<f64, N>,
+    ) -> std::result::Result<SMatrix<f64, N, R>, Error> {
         let mut out = [f64::NAN; MINTIME_MAX_STATES * MINTIME_MAX_INPUTS];
-        // SAFETY: as in `drift`; `out` holds N × R values at most.
-        code(unsafe { (self.0.input_matrix)(self.0.user, x.as_ptr(), out.as_mut_ptr()) })?;
+        let (user, x_ptr, out_ptr) = (self.0.user, x.as_ptr(), out.as_mut_ptr());
+        let rc = match self.0.callbacks {
+            // SAFETY: as in `drift_at`; `out` holds N × R values at most.
+            Callbacks::Plain { input_matrix, .. } => unsafe { input_matrix(user, x_ptr, out_ptr) },
+            // SAFETY: as above; `theta` holds PMAX ≥ P values.
+            Callbacks::Parametric { input_matrix, .. } => unsafe {
+                input_matrix(user, theta.as_ptr(), x_ptr, out_ptr)
+            },
+        };
+        code(rc)?;
         mintime_core::error::check_finite(&out[..N * R], "input matrix callback output")?;
         Ok(SMatrix::from_fn(|i, j| out[i * R + j]))
+    }
+
+    /// `f(x; θ) + G(x; θ) u`.
+    fn dynamics_at(
+        &self,
+        theta: &[f64; PMAX],
+        x: &SVector<f64, N>,
+        u: &SVector<f64, R>,
+    ) -> std::result::Result<SVector<f64, N>, Error> {
+        Ok(self.drift_at(theta, x)? + self.input_matrix_at(theta, x)? * u)
+    }
+
+    /// `(f + G u, ∂/∂x, ∂/∂θ)` of a parametric plant: `∂/∂θ` from the
+    /// callback, or by forward differences (step `1e-7 max(|θ_p|, 1e-3)`,
+    /// the core's, backwards at the upper bound); columns `P..PMAX` zero.
+    #[allow(clippy::type_complexity)]
+    fn sensitivity(
+        &self,
+        table: &ParameterTable,
+        sensitivity: Option<Ftxu>,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, R>,
+    ) -> std::result::Result<(SVector<f64, N>, SMatrix<f64, N, N>, SMatrix<f64, N, PMAX>), Error>
+    {
+        let theta = &self.0.theta;
+        let f = self.dynamics_at(theta, x, u)?;
+        let jx = self.jacobian(x, u)?;
+        let p = table.len();
+        let mut jp = SMatrix::<f64, N, PMAX>::zeros();
+        match sensitivity {
+            Some(callback) => {
+                let mut out = [f64::NAN; MINTIME_MAX_STATES * PMAX];
+                // SAFETY: `theta` holds PMAX ≥ P values, `x` N, `u` R;
+                // `out` holds MINTIME_MAX_STATES × PMAX ≥ N × P. The
+                // callback's contract is the user's.
+                code(unsafe {
+                    callback(
+                        self.0.user,
+                        theta.as_ptr(),
+                        x.as_ptr(),
+                        u.as_ptr(),
+                        out.as_mut_ptr(),
+                    )
+                })?;
+                mintime_core::error::check_finite(
+                    &out[..N * p],
+                    "parameter Jacobian callback output",
+                )?;
+                for i in 0..N {
+                    for k in 0..p {
+                        jp[(i, k)] = out[i * p + k];
+                    }
+                }
+            }
+            None => {
+                for k in 0..p {
+                    let mut step = 1e-7 * theta[k].abs().max(1e-3);
+                    if theta[k] + step > table.upper[k] {
+                        step = -step;
+                    }
+                    let mut shifted = *theta;
+                    shifted[k] = theta[k] + step;
+                    // The step as represented.
+                    let step = shifted[k] - theta[k];
+                    let column = (self.dynamics_at(&shifted, x, u)? - f) / step;
+                    jp.set_column(k, &column);
+                }
+            }
+        }
+        Ok((f, jx, jp))
+    }
+}
+
+impl<const N: usize, const R: usize> ControlAffine<f64, N, R> for CallbackModel<N, R> {
+    fn drift(&self, x: &SVector<f64, N>) -> std::result::Result<SVector<f64, N>, Error> {
+        self.drift_at(&self.0.theta, x)
+    }
+
+    fn input_matrix(&self, x: &SVector<f64, N>) -> std::result::Result<SMatrix<f64, N, R>, Error> {
+        self.input_matrix_at(&self.0.theta, x)
     }
 
     fn jacobian(
@@ -217,8 +498,17 @@ impl<const N: usize, const R: usize> ControlAffine<f64, N, R> for CallbackModel<
         u: &SVector<f64, R>,
     ) -> std::result::Result<SMatrix<f64, N, N>, Error> {
         let mut out = [f64::NAN; MINTIME_MAX_STATES * MINTIME_MAX_STATES];
-        // SAFETY: as in `drift`; `u` holds R contiguous f64, `out` N × N.
-        code(unsafe { (self.0.jacobian)(self.0.user, x.as_ptr(), u.as_ptr(), out.as_mut_ptr()) })?;
+        let (user, x_ptr, u_ptr, out_ptr) = (self.0.user, x.as_ptr(), u.as_ptr(), out.as_mut_ptr());
+        let rc = match self.0.callbacks {
+            // SAFETY: as in `drift_at`; `u` holds R contiguous f64, `out`
+            // N × N.
+            Callbacks::Plain { jacobian, .. } => unsafe { jacobian(user, x_ptr, u_ptr, out_ptr) },
+            // SAFETY: as above; `theta` holds PMAX ≥ P values.
+            Callbacks::Parametric { jacobian, .. } => unsafe {
+                jacobian(user, self.0.theta.as_ptr(), x_ptr, u_ptr, out_ptr)
+            },
+        };
+        code(rc)?;
         mintime_core::error::check_finite(&out[..N * N], "Jacobian callback output")?;
         Ok(SMatrix::from_fn(|i, k| out[i * N + k]))
     }
@@ -228,6 +518,60 @@ impl<const N: usize, const R: usize> ControlAffine<f64, N, R> for CallbackModel<
             SVector::from_fn(|j, _| self.0.lower[j]),
             SVector::from_fn(|j, _| self.0.upper[j]),
         )
+    }
+}
+
+/// The exact learner's view of a parametric user plant: `θ` padded to
+/// [`PMAX`]. The padding entries are not passed to the dynamics (the
+/// callbacks read `P` values), their sensitivity columns are zero, so the
+/// identification's normal equations have zero rows and columns there and
+/// its eigen-solve leaves them unchanged; [`Identifiable::with_parameters`]
+/// ignores them and checks the table's `P` values against the declared
+/// bounds. A plant without parameters refuses `with_parameters` (the ABI
+/// never makes an exact learner for one).
+impl<const N: usize, const R: usize> Identifiable<N, R, PMAX> for CallbackModel<N, R> {
+    fn parameters(&self) -> [f64; PMAX] {
+        self.0.theta
+    }
+
+    fn with_parameters(&self, theta: &[f64; PMAX]) -> std::result::Result<Self, Error> {
+        let Some(table) = &self.0.table else {
+            return Err(Error::InvalidParameter {
+                name: "theta",
+                reason: "the user plant has no parameters",
+            });
+        };
+        let mut next = self.clone();
+        for k in 0..table.len() {
+            let v = theta[k];
+            if !v.is_finite() {
+                return Err(Error::NonFinite {
+                    what: "user plant parameters",
+                });
+            }
+            if v < table.lower[k] || v > table.upper[k] {
+                return Err(Error::InvalidParameter {
+                    name: "theta",
+                    reason: "outside the user plant's declared bounds",
+                });
+            }
+            next.0.theta[k] = v;
+        }
+        Ok(next)
+    }
+
+    fn parameter_sensitivity(
+        &self,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, R>,
+    ) -> Option<
+        std::result::Result<(SVector<f64, N>, SMatrix<f64, N, N>, SMatrix<f64, N, PMAX>), Error>,
+    > {
+        let table = self.0.table.as_ref()?;
+        let Callbacks::Parametric { sensitivity, .. } = self.0.callbacks else {
+            return None;
+        };
+        Some(self.sensitivity(table, sensitivity, x, u))
     }
 }
 
@@ -279,7 +623,47 @@ pub(crate) fn visit<V: Visit>(model: &Model, visitor: V) -> Result<V::Out> {
             b.values(),
             Registered(visitor),
         )?),
-        Model::User(plant) => dispatch!(*plant, visitor; 1, 2, 3, 4, 5, 6, 7, 8),
+        Model::User(plant) => {
+            let plant = plant.clone();
+            dispatch!(plant, visitor; 1, 2, 3, 4, 5, 6, 7, 8)
+        }
+    }
+}
+
+/// Something to do with a parametric user plant at its fixed dimensions,
+/// as the core's [`Identifiable`] (the exact learner).
+pub(crate) trait VisitParametric {
+    type Out;
+    fn visit<const N: usize, const R: usize>(self, model: CallbackModel<N, R>) -> Self::Out;
+}
+
+macro_rules! dispatch_parametric {
+    ($plant:expr, $visitor:expr; $($n:literal),*) => {
+        match ($plant.n, $plant.r) {
+            $(
+                ($n, 1) => Ok($visitor.visit::<$n, 1>(CallbackModel::<$n, 1>($plant))),
+                ($n, 2) => Ok($visitor.visit::<$n, 2>(CallbackModel::<$n, 2>($plant))),
+            )*
+            (n, r) => Err(unsupported_dims(n, r)),
+        }
+    };
+}
+
+/// Runs `visitor` on a parametric user plant at its dimensions;
+/// `MINTIME_STATUS_UNSUPPORTED` for a user plant without parameters (the
+/// message names [`mintime_model_new_user_parametric`]) or a built-in model
+/// (which has the registry's own).
+pub(crate) fn visit_parametric<V: VisitParametric>(model: &Model, visitor: V) -> Result<V::Out> {
+    match model {
+        Model::User(plant) if plant.is_parametric() => {
+            let plant = plant.clone();
+            dispatch_parametric!(plant, visitor; 1, 2, 3, 4, 5, 6, 7, 8)
+        }
+        Model::User(_) => Err(Failure::new(mintime_status::Unsupported, NOT_PARAMETRIC)),
+        Model::Builtin(_) => Err(Failure::new(
+            mintime_status::Unsupported,
+            "a built-in model is identified through the registry",
+        )),
     }
 }
 
@@ -429,15 +813,8 @@ pub unsafe extern "C" fn mintime_model_new_user(
 ) -> mintime_status {
     ffi::boundary("mintime_model_new_user", || {
         let out = ffi::out(out, "out")?;
-        if !(1..=MINTIME_MAX_STATES).contains(&n_states)
-            || !(1..=MINTIME_MAX_INPUTS).contains(&n_inputs)
-        {
-            return Err(unsupported_dims(n_states, n_inputs));
-        }
-        // SAFETY: `n_inputs` doubles each (contract).
-        let lower = unsafe { ffi::finite_slice(u_min, n_inputs, "u_min") }?;
-        // SAFETY: as above.
-        let upper = unsafe { ffi::finite_slice(u_max, n_inputs, "u_max") }?;
+        // SAFETY: forwarded contract.
+        let (lower, upper) = unsafe { input_bounds(n_states, n_inputs, u_min, u_max) }?;
         // SAFETY: `callbacks` is NULL or valid (contract).
         let callbacks = unsafe { ffi::slice(callbacks, 1, "callbacks") }?[0];
         let (Some(drift), Some(input_matrix), Some(jacobian)) =
@@ -445,24 +822,216 @@ pub unsafe extern "C" fn mintime_model_new_user(
         else {
             return Err(ffi::null("callbacks->drift, input_matrix or jacobian"));
         };
-        let mut plant = UserPlant {
+        out.write(ffi::into_handle(Model::User(UserPlant {
             n: n_states,
             r: n_inputs,
-            lower: [-1.0; MINTIME_MAX_INPUTS],
-            upper: [1.0; MINTIME_MAX_INPUTS],
+            lower,
+            upper,
             user: callbacks.user,
-            drift,
-            input_matrix,
-            jacobian,
-        };
-        for j in 0..n_inputs {
-            if lower[j] >= upper[j] {
-                return Err(Error::BadBounds { input: j }.into());
-            }
-            plant.lower[j] = lower[j];
-            plant.upper[j] = upper[j];
+            callbacks: Callbacks::Plain {
+                drift,
+                input_matrix,
+                jacobian,
+            },
+            theta: [0.0; PMAX],
+            table: None,
+        })));
+        Ok(())
+    })
+}
+
+/// Checks a user plant's dimensions and input bounds; the bounds padded
+/// with `∓1`.
+///
+/// # Safety
+///
+/// `u_min`, `u_max` are NULL or hold `n_inputs` doubles.
+unsafe fn input_bounds(
+    n_states: usize,
+    n_inputs: usize,
+    u_min: *const f64,
+    u_max: *const f64,
+) -> Result<([f64; MINTIME_MAX_INPUTS], [f64; MINTIME_MAX_INPUTS])> {
+    if !(1..=MINTIME_MAX_STATES).contains(&n_states)
+        || !(1..=MINTIME_MAX_INPUTS).contains(&n_inputs)
+    {
+        return Err(unsupported_dims(n_states, n_inputs));
+    }
+    // SAFETY: `n_inputs` doubles each (contract).
+    let lo = unsafe { ffi::finite_slice(u_min, n_inputs, "u_min") }?;
+    // SAFETY: as above.
+    let hi = unsafe { ffi::finite_slice(u_max, n_inputs, "u_max") }?;
+    let (mut lower, mut upper) = ([-1.0; MINTIME_MAX_INPUTS], [1.0; MINTIME_MAX_INPUTS]);
+    for j in 0..n_inputs {
+        if lo[j] >= hi[j] {
+            return Err(Error::BadBounds { input: j }.into());
         }
-        out.write(ffi::into_handle(Model::User(plant)));
+        lower[j] = lo[j];
+        upper[j] = hi[j];
+    }
+    Ok((lower, upper))
+}
+
+/// Checks and copies a parametric plant's parameter declarations.
+///
+/// # Safety
+///
+/// `params` is NULL or holds `n_params` declarations whose strings are
+/// NULL or NUL-terminated.
+unsafe fn parameter_table(
+    params: *const mintime_parameter_spec,
+    n_params: usize,
+) -> Result<ParameterTable> {
+    if n_params == 0 {
+        return Err(ffi::invalid(
+            "`n_params` is 0: a user plant without parameters is mintime_model_new_user's",
+        ));
+    }
+    if n_params > MINTIME_MAX_PARAMETERS {
+        return Err(Failure::new(
+            mintime_status::Capacity,
+            format!(
+                "`n_params` is {n_params}: at most MINTIME_MAX_PARAMETERS = {MINTIME_MAX_PARAMETERS}"
+            ),
+        ));
+    }
+    // SAFETY: `n_params` declarations (contract).
+    let specs = unsafe { ffi::slice(params, n_params, "params") }?;
+    let mut table = ParameterTable {
+        names: Vec::with_capacity(n_params),
+        units: Vec::with_capacity(n_params),
+        lower: [0.0; PMAX],
+        upper: [0.0; PMAX],
+        nominal: [0.0; PMAX],
+    };
+    for (k, spec) in specs.iter().enumerate() {
+        let what = format!("params[{k}].name");
+        // SAFETY: NULL or NUL-terminated (contract).
+        let name = unsafe { ffi::str_arg(spec.name, &what) }?;
+        if name.is_empty() {
+            return Err(ffi::invalid(format!("`{what}` is empty")));
+        }
+        if let Some(first) = table
+            .names
+            .iter()
+            .position(|c| c.to_bytes() == name.as_bytes())
+        {
+            return Err(ffi::invalid(format!(
+                "`{what}` is `{name}`, the name of params[{first}] too: names must be unique"
+            )));
+        }
+        let unit = if spec.unit.is_null() {
+            ""
+        } else {
+            // SAFETY: NUL-terminated (contract).
+            unsafe { ffi::str_arg(spec.unit, &format!("params[{k}].unit")) }?
+        };
+        ffi::finite_args(&[
+            (&format!("params[{k}].lower"), spec.lower),
+            (&format!("params[{k}].upper"), spec.upper),
+            (&format!("params[{k}].nominal"), spec.nominal),
+        ])?;
+        if spec.lower >= spec.upper {
+            return Err(Failure::new(
+                mintime_status::InvalidParameter,
+                format!(
+                    "`{name}` (params[{k}]): lower = {} must be below upper = {}",
+                    spec.lower, spec.upper
+                ),
+            ));
+        }
+        if spec.nominal < spec.lower || spec.nominal > spec.upper {
+            return Err(Failure::new(
+                mintime_status::InvalidParameter,
+                format!(
+                    "`{name}` (params[{k}]): nominal = {} is outside [{}, {}]",
+                    spec.nominal, spec.lower, spec.upper
+                ),
+            ));
+        }
+        // From C strings: no interior NUL.
+        table.names.push(c_string(name));
+        table.units.push(c_string(unit));
+        table.lower[k] = spec.lower;
+        table.upper[k] = spec.upper;
+        table.nominal[k] = spec.nominal;
+    }
+    Ok(table)
+}
+
+/// Makes a parametric user plant `ẋ = f(x; θ) + G(x; θ) u` with
+/// `n_states` states, `n_inputs` inputs bounded by `u_min[j] < u_max[j]`
+/// (arrays of `n_inputs`), and `n_params` parameters
+/// (`1 ≤ n_params ≤ MINTIME_MAX_PARAMETERS`) declared in `params` (names,
+/// units, bounds and nominal values, copied; `θ` starts at the nominal
+/// values), from `callbacks` (copied; `callbacks->user` must outlive the
+/// model and everything made from it).
+///
+/// Such a plant does everything a plant of [`mintime_model_new_user`]
+/// does, and besides: its parameters are read and set by name
+/// ([`mintime_model_set_param`], [`mintime_model_get_param`],
+/// [`mintime_model_param_count`], [`mintime_model_param_info`]), so a
+/// second model of the same callbacks can simulate a plant that differs;
+/// and the exact learner (`MINTIME_LEARNER_KIND_EXACT`) identifies `θ`
+/// from the measured trials, within the declared bounds, and re-solves on
+/// the identified model: it reaches the plant's own optimum where the
+/// model's structure is the plant's.
+///
+/// Failures: `MINTIME_STATUS_NULL_ARGUMENT` (`out`, `callbacks`, a
+/// required callback, `params`, a name), `_UNSUPPORTED_DIMENSION`,
+/// `_NON_FINITE` (an input bound; a parameter's bound or nominal value,
+/// named as `params[1].nominal`), `_BAD_BOUNDS` (inputs),
+/// `_INVALID_ARGUMENT` (`n_params = 0`; an empty, duplicate or non-UTF-8
+/// name), `_CAPACITY` (`n_params > MINTIME_MAX_PARAMETERS`),
+/// `_INVALID_PARAMETER` (`lower ≥ upper`, a nominal value outside its
+/// bounds).
+///
+/// # Safety
+///
+/// `u_min`, `u_max` are NULL or hold `n_inputs` doubles; `params` is NULL
+/// or holds `n_params` declarations whose strings are NULL or
+/// NUL-terminated; `callbacks` is NULL or valid; `out` is NULL or
+/// writable. The callbacks must behave as documented on their types.
+#[allow(clippy::too_many_arguments)]
+#[no_mangle]
+pub unsafe extern "C" fn mintime_model_new_user_parametric(
+    n_states: usize,
+    n_inputs: usize,
+    u_min: *const f64,
+    u_max: *const f64,
+    params: *const mintime_parameter_spec,
+    n_params: usize,
+    callbacks: *const mintime_parametric_callbacks,
+    out: *mut *mut mintime_model,
+) -> mintime_status {
+    ffi::boundary("mintime_model_new_user_parametric", || {
+        let out = ffi::out(out, "out")?;
+        // SAFETY: forwarded contract.
+        let (lower, upper) = unsafe { input_bounds(n_states, n_inputs, u_min, u_max) }?;
+        // SAFETY: `callbacks` is NULL or valid (contract).
+        let callbacks = unsafe { ffi::slice(callbacks, 1, "callbacks") }?[0];
+        let (Some(drift), Some(input_matrix), Some(jacobian)) =
+            (callbacks.drift, callbacks.input_matrix, callbacks.jacobian)
+        else {
+            return Err(ffi::null("callbacks->drift, input_matrix or jacobian"));
+        };
+        // SAFETY: forwarded contract.
+        let table = unsafe { parameter_table(params, n_params) }?;
+        out.write(ffi::into_handle(Model::User(UserPlant {
+            n: n_states,
+            r: n_inputs,
+            lower,
+            upper,
+            user: callbacks.user,
+            callbacks: Callbacks::Parametric {
+                drift,
+                input_matrix,
+                jacobian,
+                sensitivity: callbacks.parameter_jacobian,
+            },
+            theta: table.nominal,
+            table: Some(Arc::new(table)),
+        })));
         Ok(())
     })
 }
@@ -520,14 +1089,25 @@ fn parameter_index(b: &Builtin, name: &str) -> Result<usize> {
     })
 }
 
-/// Sets a built-in model's parameter by its table name
+/// A user plant's parameter table, or `MINTIME_STATUS_UNSUPPORTED` for one
+/// made without parameters.
+fn user_table(plant: &UserPlant) -> Result<&ParameterTable> {
+    plant
+        .table
+        .as_deref()
+        .ok_or_else(|| Failure::new(mintime_status::Unsupported, NOT_PARAMETRIC))
+}
+
+/// Sets a model's parameter by its table name
 /// ([`mintime_model_param_info`]; the acrobot's are `m1 m2 l1 l2 lc1 lc2
-/// i1 i2 g u_max`). The value must be finite
-/// (`MINTIME_STATUS_NON_FINITE`), within the table's bounds, and the whole
-/// set must pass the model's own checks (`MINTIME_STATUS_INVALID_PARAMETER`,
+/// i1 i2 g u_max`; a parametric user plant's are its declared names). The
+/// value must be finite (`MINTIME_STATUS_NON_FINITE`), within the table's
+/// bounds, and for a built-in model the whole set must pass the model's
+/// own checks (`MINTIME_STATUS_INVALID_PARAMETER`,
 /// `_SINGULAR_MASS_MATRIX`); an unknown name is
 /// `MINTIME_STATUS_UNKNOWN_PARAMETER`. On failure the model is unchanged.
-/// `MINTIME_STATUS_UNSUPPORTED` for a user plant.
+/// `MINTIME_STATUS_UNSUPPORTED` for a user plant without parameters
+/// ([`mintime_model_new_user`]'s).
 ///
 /// # Safety
 ///
@@ -545,11 +1125,23 @@ pub unsafe extern "C" fn mintime_model_set_param(
         // SAFETY: forwarded contract.
         let name = unsafe { ffi::str_arg(name, "name") }?;
         ffi::finite_args(&[("value", value)])?;
-        let Model::Builtin(b) = model else {
-            return Err(Failure::new(
-                mintime_status::Unsupported,
-                "a user plant has no named parameters",
-            ));
+        let b = match model {
+            Model::Builtin(b) => b,
+            Model::User(plant) => {
+                let table = user_table(plant)?;
+                let k = table.index(name)?;
+                if value < table.lower[k] || value > table.upper[k] {
+                    return Err(Failure::new(
+                        mintime_status::InvalidParameter,
+                        format!(
+                            "`{name}` = {value} is outside [{}, {}] (its declared bounds)",
+                            table.lower[k], table.upper[k]
+                        ),
+                    ));
+                }
+                plant.theta[k] = value;
+                return Ok(());
+            }
         };
         let k = parameter_index(b, name)?;
         let p = &b.model.parameters()[k];
@@ -573,9 +1165,10 @@ pub unsafe extern "C" fn mintime_model_set_param(
     })
 }
 
-/// Reads a built-in model's parameter by its table name.
+/// Reads a model's parameter by its table name (a built-in model's, or a
+/// parametric user plant's declared names).
 /// `MINTIME_STATUS_UNKNOWN_PARAMETER` for a name not in the table,
-/// `MINTIME_STATUS_UNSUPPORTED` for a user plant.
+/// `MINTIME_STATUS_UNSUPPORTED` for a user plant without parameters.
 ///
 /// # Safety
 ///
@@ -593,15 +1186,23 @@ pub unsafe extern "C" fn mintime_model_get_param(
         // SAFETY: forwarded contract.
         let name = unsafe { ffi::str_arg(name, "name") }?;
         let value = ffi::out(value, "value")?;
-        let b = model.builtin("named parameters")?;
-        let k = parameter_index(b, name)?;
-        value.write(b.values()[k]);
+        match model {
+            Model::Builtin(b) => {
+                let k = parameter_index(b, name)?;
+                value.write(b.values()[k]);
+            }
+            Model::User(plant) => {
+                let k = user_table(plant)?.index(name)?;
+                value.write(plant.theta[k]);
+            }
+        }
         Ok(())
     })
 }
 
 /// Writes the number of parameters of the model's table (at most
-/// `MINTIME_MAX_PARAMETERS`); 0 for a user plant.
+/// `MINTIME_MAX_PARAMETERS`): a parametric user plant's declared `P`, 0
+/// for a user plant without parameters.
 ///
 /// # Safety
 ///
@@ -617,18 +1218,22 @@ pub unsafe extern "C" fn mintime_model_param_count(
         let count = ffi::out(count, "count")?;
         count.write(match model {
             Model::Builtin(b) => b.len,
-            Model::User(_) => 0,
+            Model::User(plant) => plant.table.as_ref().map_or(0, |t| t.len()),
         });
         Ok(())
     })
 }
 
 /// Describes parameter `index` (`< mintime_model_param_count`) of a
-/// built-in model's table: its name (as [`mintime_model_set_param`] takes
-/// it) and SI unit (`kg`, `m`, `kg m²`, `N m`, `1` for none; UTF-8), static
-/// NUL-terminated strings never to be freed, and the accepted range
-/// `[lower, upper]` and the nominal value. An index out of range is
-/// `MINTIME_STATUS_INVALID_ARGUMENT`, a user plant
+/// model's table: its name (as [`mintime_model_set_param`] takes it) and
+/// unit (a built-in model's SI unit: `kg`, `m`, `kg m²`, `N m`, `1` for
+/// none; a parametric user plant's declared one, `""` where none was
+/// given; UTF-8), NUL-terminated strings never to be freed (a built-in
+/// model's are static, a user plant's live as long as the model handle),
+/// and the accepted range `[lower, upper]` and the nominal value (for a
+/// user plant the declared initial one; the current value is
+/// [`mintime_model_get_param`]'s). An index out of range is
+/// `MINTIME_STATUS_INVALID_ARGUMENT`, a user plant without parameters
 /// `MINTIME_STATUS_UNSUPPORTED`. Every out-pointer is required.
 ///
 /// # Safety
@@ -653,7 +1258,24 @@ pub unsafe extern "C" fn mintime_model_param_info(
             ffi::out(upper, "upper")?,
             ffi::out(nominal, "nominal")?,
         );
-        let b = model.builtin("parameter table")?;
+        let b = match model {
+            Model::Builtin(b) => b,
+            Model::User(plant) => {
+                let table = user_table(plant)?;
+                if index >= table.len() {
+                    return Err(ffi::invalid(format!(
+                        "parameter index {index}: the user plant has {} parameters",
+                        table.len()
+                    )));
+                }
+                name.write(table.names[index].as_ptr());
+                unit.write(table.units[index].as_ptr());
+                lower.write(table.lower[index]);
+                upper.write(table.upper[index]);
+                nominal.write(table.nominal[index]);
+                return Ok(());
+            }
+        };
         let table = b.model.parameters();
         let p = table.get(index).ok_or_else(|| {
             ffi::invalid(format!(

@@ -144,7 +144,7 @@ pub unsafe extern "C" fn mintime_plant_new_simulated(
     ffi::boundary_on_work_stack("mintime_plant_new_simulated", || {
         let out = ffi::out(out, "out")?;
         // SAFETY: forwarded contract.
-        let model = *unsafe { ffi::borrow(model, "model") }?;
+        let model = unsafe { ffi::borrow(model, "model") }?.clone();
         let (n, r) = model.dims();
         ffi::same_states(n_states, n)?;
         // SAFETY: forwarded contract.

@@ -153,7 +153,7 @@ unsafe fn problem_args(
     what: &str,
 ) -> Result<ProblemArgs> {
     // SAFETY: forwarded contract.
-    let model = *unsafe { ffi::borrow(model, "model") }?;
+    let model = unsafe { ffi::borrow(model, "model") }?.clone();
     // SAFETY: forwarded contract.
     let schedule = unsafe { ffi::borrow(schedule, what) }?;
     let (n, r) = model.dims();

@@ -1206,3 +1206,785 @@ fn messages_name_scalar_arguments_without_array_notation() {
         mintime_model_free(model);
     }
 }
+
+// ---- parametric user plants -------------------------------------------------
+
+/// What the oscillator's callbacks read from `user`: a code that the named
+/// callback returns instead of 0 (0: every callback succeeds), and whether
+/// it is the drift's or the parameter Jacobian's.
+struct OscillatorUser {
+    drift_code: Cell<c_int>,
+    sensitivity_code: Cell<c_int>,
+}
+
+impl OscillatorUser {
+    fn new() -> Self {
+        Self {
+            drift_code: Cell::new(0),
+            sensitivity_code: Cell::new(0),
+        }
+    }
+}
+
+/// `ẋ1 = x2`, `ẋ2 = −k x1 + u`, `θ = [k]`.
+extern "C" fn osc_drift(
+    user: *mut c_void,
+    theta: *const f64,
+    x: *const f64,
+    xdot: *mut f64,
+) -> c_int {
+    // SAFETY: `user` is the test's `OscillatorUser`; `theta` holds P = 1,
+    // `x` and `xdot` N = 2 values.
+    unsafe {
+        let code = (*(user as *const OscillatorUser)).drift_code.get();
+        if code != 0 {
+            return code;
+        }
+        *xdot = *x.add(1);
+        *xdot.add(1) = -*theta * *x;
+    }
+    0
+}
+
+extern "C" fn osc_input(_: *mut c_void, _: *const f64, _: *const f64, g: *mut f64) -> c_int {
+    // SAFETY: N × R = 2 writable values.
+    unsafe {
+        *g = 0.0;
+        *g.add(1) = 1.0;
+    }
+    0
+}
+
+extern "C" fn osc_jacobian(
+    _: *mut c_void,
+    theta: *const f64,
+    _: *const f64,
+    _: *const f64,
+    jac: *mut f64,
+) -> c_int {
+    // SAFETY: `theta` holds P = 1 value, `jac` N × N = 4 writable values.
+    unsafe {
+        for (i, v) in [0.0, 1.0, -*theta, 0.0].into_iter().enumerate() {
+            *jac.add(i) = v;
+        }
+    }
+    0
+}
+
+/// `∂(f + G u)/∂k = [0, −x1]` (N × P = 2 × 1, row-major).
+extern "C" fn osc_dfdk(
+    user: *mut c_void,
+    _: *const f64,
+    x: *const f64,
+    _: *const f64,
+    d: *mut f64,
+) -> c_int {
+    // SAFETY: `user` is the test's `OscillatorUser`; `x` holds 2 values,
+    // `d` 2 writable ones.
+    unsafe {
+        let code = (*(user as *const OscillatorUser)).sensitivity_code.get();
+        if code != 0 {
+            return code;
+        }
+        *d = 0.0;
+        *d.add(1) = -*x;
+    }
+    0
+}
+
+fn oscillator_callbacks(user: &OscillatorUser, analytic: bool) -> mintime_parametric_callbacks {
+    mintime_parametric_callbacks {
+        user: (user as *const OscillatorUser).cast_mut().cast(),
+        drift: Some(osc_drift),
+        input_matrix: Some(osc_input),
+        jacobian: Some(osc_jacobian),
+        parameter_jacobian: if analytic { Some(osc_dfdk) } else { None },
+    }
+}
+
+const K_SPEC: mintime_parameter_spec = mintime_parameter_spec {
+    name: c"k".as_ptr(),
+    unit: c"1/s^2".as_ptr(),
+    lower: 0.1,
+    upper: 10.0,
+    nominal: 1.0,
+};
+
+/// The oscillator as a parametric user plant, `|u| ≤ 1`, `k` nominal 1.
+fn oscillator(user: &OscillatorUser, analytic: bool) -> *mut mintime_model {
+    let callbacks = oscillator_callbacks(user, analytic);
+    let mut model = null_mut();
+    // SAFETY: live locals; `user` outlives the model (the tests free it
+    // first).
+    ok(unsafe {
+        mintime_model_new_user_parametric(
+            2,
+            1,
+            [-1.0].as_ptr(),
+            [1.0].as_ptr(),
+            &K_SPEC,
+            1,
+            &callbacks,
+            &mut model,
+        )
+    });
+    model
+}
+
+/// Minimum time of `ẍ = −k x + u`, `|u| ≤ 1`, from `(a, 0)` to the origin,
+/// in closed form for `2 < k a ≤ 4` (Pontryagin's synthesis). In the time
+/// `τ = √k t` and the state `z = k x` the plant is the unit oscillator
+/// from `(z0, 0)`, `z0 = k a`: an arc with `u = −1` about `(−1, 0)` until
+/// the switching curve's semicircle about `(3, 0)`, a half turn about
+/// `(1, 0)` with `u = +1` onto the semicircle about `(−1, 0)`, and that
+/// semicircle's arc into the origin with `u = −1`.
+fn oscillator_min_time(k: f64, a: f64) -> f64 {
+    let z0 = k * a;
+    assert!(z0 > 2.0 && z0 <= 4.0, "closed form for 2 < k a ≤ 4: {z0}");
+    // (x + 1)² + y² = (z0 + 1)² and (x − 3)² + y² = 1.
+    let x = (z0 * z0 + 2.0 * z0 + 8.0) / 8.0;
+    let y = -(1.0 - (x - 3.0) * (x - 3.0)).max(0.0).sqrt();
+    let t1 = (-y).atan2(x + 1.0);
+    // After the half turn about (1, 0): (2 − x, −y), on the circle about
+    // (−1, 0) of radius 1; clockwise to the origin.
+    let t3 = (-y).atan2(3.0 - x);
+    (t1 + std::f64::consts::PI + t3) / k.sqrt()
+}
+
+/// The issue's printed optimum of the plant (`k = 1.2`, from `(3, 0)`).
+const ISSUE_OPTIMUM: f64 = 4.97151;
+
+/// Solves a model from the four half-period arcs of the built-in
+/// oscillator's default guess, `u = −1` first: the verified optimum.
+fn verified_optimum(model: *const mintime_model) -> (*mut mintime_schedule, f64) {
+    let h = std::f64::consts::FRAC_PI_2;
+    let (mut guess, mut sol, mut sched) = (null_mut(), null_mut(), null_mut());
+    let mut summary = std::mem::MaybeUninit::<mintime_solution_summary>::uninit();
+    let mut pmp = std::mem::MaybeUninit::<mintime_pmp_summary>::uninit();
+    // SAFETY: live locals and handles made here.
+    unsafe {
+        ok(mintime_schedule_new(
+            [-h, h, -h, h].as_ptr(),
+            [4].as_ptr(),
+            1,
+            &mut guess,
+        ));
+        ok(mintime_solve_verified(
+            model,
+            [3.0, 0.0].as_ptr(),
+            [0.0, 0.0].as_ptr(),
+            2,
+            guess,
+            null(),
+            &mut sol,
+        ));
+        ok(mintime_solution_get_summary(sol, summary.as_mut_ptr()));
+        ok(mintime_solution_get_pmp(sol, pmp.as_mut_ptr()));
+        ok(mintime_solution_schedule(sol, &mut sched));
+        let (summary, pmp) = (summary.assume_init(), pmp.assume_init());
+        assert_eq!(summary.outcome, mintime_outcome::Converged);
+        assert!(pmp.verified, "{pmp:?}");
+        mintime_solution_free(sol);
+        mintime_schedule_free(guess);
+        (sched, summary.tf)
+    }
+}
+
+/// One learning run of the issue's case.
+#[derive(Debug)]
+struct OscillatorRun {
+    trials: usize,
+    tf: f64,
+    terminal_error: f64,
+    optimality: mintime_optimality,
+}
+
+/// The issue's case through the ABI: the model `k = 1`, the plant `k = 1.2`
+/// (a second parametric model of the same callbacks, set by name), from
+/// `(3, 0)` to the origin, the learner started from the model's own
+/// optimum.
+fn learn_oscillator(kind: mintime_learner_kind, analytic: bool, limit: usize) -> OscillatorRun {
+    let (model_user, plant_user) = (OscillatorUser::new(), OscillatorUser::new());
+    let model = oscillator(&model_user, analytic);
+    let actual = oscillator(&plant_user, analytic);
+    let (x0, xf) = ([3.0, 0.0], [0.0, 0.0]);
+    let mut times = vec![0.0; MINTIME_MAX_SAMPLES];
+    let mut states = vec![0.0; 2 * MINTIME_MAX_SAMPLES];
+    let (mut learner, mut plant) = (null_mut(), null_mut());
+    // SAFETY: live locals and handles made here; the users outlive them.
+    unsafe {
+        ok(set_param(actual, "k", 1.2));
+        assert_eq!(get_param(actual, "k"), 1.2);
+        assert_eq!(get_param(model, "k"), 1.0);
+        let (initial, model_tf) = verified_optimum(model);
+        let closed = oscillator_min_time(1.0, 3.0);
+        assert!(
+            (model_tf - closed).abs() <= 1e-6 * closed,
+            "{model_tf} vs {closed}"
+        );
+        ok(mintime_learner_new(
+            model,
+            x0.as_ptr(),
+            xf.as_ptr(),
+            2,
+            initial,
+            kind as u32,
+            null(),
+            &mut learner,
+        ));
+        ok(mintime_plant_new_simulated(
+            actual,
+            x0.as_ptr(),
+            2,
+            0.01,
+            0.0,
+            7,
+            &mut plant,
+        ));
+        let mut run = None;
+        for trial in 0..limit {
+            let mut s = null_mut();
+            ok(mintime_learner_next_schedule(learner, &mut s));
+            let mut samples = 0;
+            ok(mintime_plant_run(
+                plant,
+                trial,
+                s,
+                times.as_mut_ptr(),
+                states.as_mut_ptr(),
+                times.len(),
+                &mut samples,
+            ));
+            mintime_schedule_free(s);
+            let mut outcome = std::mem::MaybeUninit::<mintime_trial_outcome>::uninit();
+            ok(mintime_learner_record(
+                learner,
+                times.as_ptr(),
+                samples,
+                states.as_ptr(),
+                2 * samples,
+                outcome.as_mut_ptr(),
+            ));
+            let outcome = outcome.assume_init();
+            if outcome.converged {
+                run = Some(OscillatorRun {
+                    trials: trial + 1,
+                    tf: outcome.tf,
+                    terminal_error: outcome.terminal_error,
+                    optimality: outcome.optimality,
+                });
+                break;
+            }
+        }
+        mintime_plant_free(plant);
+        mintime_learner_free(learner);
+        mintime_schedule_free(initial);
+        mintime_model_free(actual);
+        mintime_model_free(model);
+        run.unwrap_or_else(|| panic!("{kind:?} did not converge in {limit} trials"))
+    }
+}
+
+#[test]
+fn the_exact_learner_reaches_a_parametric_user_oscillators_true_optimum() {
+    let closed = oscillator_min_time(1.2, 3.0);
+    // The plant's optimum by mintime's own verified solve on k = 1.2.
+    let user = OscillatorUser::new();
+    let plant_model = oscillator(&user, true);
+    ok(set_param(plant_model, "k", 1.2));
+    let (sched, solved) = verified_optimum(plant_model);
+    // SAFETY: handles made here.
+    unsafe {
+        mintime_schedule_free(sched);
+        mintime_model_free(plant_model);
+    }
+    println!("plant optimum: closed form {closed:.12} s, verified solve {solved:.12} s");
+    assert!(
+        (solved - closed).abs() <= 1e-9 * closed,
+        "{solved} vs {closed}"
+    );
+    assert!((closed - ISSUE_OPTIMUM).abs() <= 5e-6, "{closed}");
+
+    for analytic in [true, false] {
+        let run = learn_oscillator(mintime_learner_kind::Exact, analytic, 10);
+        let what = if analytic {
+            "∂f/∂θ callback"
+        } else {
+            "∂f/∂θ by differences"
+        };
+        println!(
+            "exact learner ({what}): {} trials, tf {:.12} s, terminal error {:.2e}, tf − closed form {:.2e} ({:.2e} relative), tf − 4.97151 = {:.2e}, {:?}",
+            run.trials,
+            run.tf,
+            run.terminal_error,
+            run.tf - closed,
+            (run.tf - closed) / closed,
+            run.tf - ISSUE_OPTIMUM,
+            run.optimality
+        );
+        assert!(run.trials <= 10, "{what}: {run:?}");
+        assert!(run.terminal_error <= 1e-9, "{what}: {run:?}");
+        assert!((run.tf - closed).abs() <= 1e-6 * closed, "{what}: {run:?}");
+        assert!((run.tf - solved).abs() <= 1e-6 * solved, "{what}: {run:?}");
+        assert!((run.tf - ISSUE_OPTIMUM).abs() <= 5e-6, "{what}: {run:?}");
+        assert_eq!(run.optimality, mintime_optimality::Stationary, "{what}");
+    }
+}
+
+#[test]
+fn the_paper_learner_on_the_parametric_oscillator_reports_its_optimality() {
+    let closed = oscillator_min_time(1.2, 3.0);
+    let run = learn_oscillator(mintime_learner_kind::Paper, true, 5000);
+    println!(
+        "paper learner: {} trials, tf {:.12} s ({:+.3} % from the plant's optimum {closed:.6}), terminal error {:.2e}, {:?}",
+        run.trials,
+        run.tf,
+        100.0 * (run.tf - closed) / closed,
+        run.terminal_error,
+        run.optimality
+    );
+    assert!(
+        matches!(
+            run.optimality,
+            mintime_optimality::Stationary | mintime_optimality::Collapsed
+        ),
+        "{run:?}"
+    );
+    // Feasible on the plant, not faster than its optimum.
+    assert!(run.tf >= closed * (1.0 - 1e-9), "{run:?}");
+}
+
+#[test]
+fn a_parametric_user_plants_table_is_readable_and_settable_by_name() {
+    let user = OscillatorUser::new();
+    let model = oscillator(&user, true);
+    let (mut name, mut unit) = (null(), null());
+    let (mut lower, mut upper, mut nominal) = (0.0, 0.0, 0.0);
+    let mut count = 0;
+    // SAFETY: live locals, the handle made here.
+    unsafe {
+        ok(mintime_model_param_count(model, &mut count));
+        assert_eq!(count, 1);
+        ok(mintime_model_param_info(
+            model,
+            0,
+            &mut name,
+            &mut unit,
+            &mut lower,
+            &mut upper,
+            &mut nominal,
+        ));
+        assert_eq!(CStr::from_ptr(name).to_str().unwrap(), "k");
+        assert_eq!(CStr::from_ptr(unit).to_str().unwrap(), "1/s^2");
+        assert_eq!((lower, upper, nominal), (0.1, 10.0, 1.0));
+        assert_eq!(
+            mintime_model_param_info(
+                model,
+                1,
+                &mut name,
+                &mut unit,
+                &mut lower,
+                &mut upper,
+                &mut nominal
+            ),
+            mintime_status::InvalidArgument
+        );
+        ok(set_param(model, "k", 2.5));
+        assert_eq!(get_param(model, "k"), 2.5);
+        // The nominal value stays the declared one.
+        ok(mintime_model_param_info(
+            model,
+            0,
+            &mut name,
+            &mut unit,
+            &mut lower,
+            &mut upper,
+            &mut nominal,
+        ));
+        assert_eq!(nominal, 1.0);
+        for (value, status) in [
+            (10.5, mintime_status::InvalidParameter),
+            (0.0, mintime_status::InvalidParameter),
+            (f64::NAN, mintime_status::NonFinite),
+        ] {
+            assert_eq!(set_param(model, "k", value), status, "{value}");
+            assert_eq!(get_param(model, "k"), 2.5);
+        }
+        assert_eq!(set_param(model, "m", 1.0), mintime_status::UnknownParameter);
+        assert!(last_error().contains("known: k"), "{}", last_error());
+        let mut v = 0.0;
+        assert_eq!(
+            mintime_model_get_param(model, c"m".as_ptr(), &mut v),
+            mintime_status::UnknownParameter
+        );
+        mintime_model_free(model);
+    }
+}
+
+#[test]
+fn a_user_plant_without_parameters_has_no_exact_learner_and_names_the_parametric_constructor() {
+    let code = Cell::new(0 as c_int);
+    let callbacks = mintime_callbacks {
+        user: (&code as *const Cell<c_int>).cast_mut().cast(),
+        drift: Some(di_drift),
+        input_matrix: Some(di_input),
+        jacobian: Some(di_jacobian),
+    };
+    let (mut model, mut initial, mut learner) = (null_mut(), null_mut(), null_mut());
+    // SAFETY: live locals and handles made here.
+    unsafe {
+        ok(mintime_model_new_user(
+            2,
+            1,
+            [-1.0].as_ptr(),
+            [1.0].as_ptr(),
+            &callbacks,
+            &mut model,
+        ));
+        ok(mintime_schedule_new(
+            [-1.0, 1.0].as_ptr(),
+            [2].as_ptr(),
+            1,
+            &mut initial,
+        ));
+        let st = mintime_learner_new(
+            model,
+            [1.0, 0.0].as_ptr(),
+            [0.0, 0.0].as_ptr(),
+            2,
+            initial,
+            mintime_learner_kind::Exact as u32,
+            null(),
+            &mut learner,
+        );
+        assert_eq!(st, mintime_status::Unsupported);
+        assert!(learner.is_null());
+        assert!(
+            last_error().contains("mintime_model_new_user_parametric"),
+            "{}",
+            last_error()
+        );
+        assert_eq!(set_param(model, "k", 1.0), mintime_status::Unsupported);
+        assert!(
+            last_error().contains("mintime_model_new_user_parametric"),
+            "{}",
+            last_error()
+        );
+        mintime_schedule_free(initial);
+        mintime_model_free(model);
+    }
+}
+
+/// `mintime_model_new_user_parametric` with the oscillator's callbacks and
+/// the given declarations: the status, and `out` still NULL on failure.
+fn new_parametric(
+    callbacks: *const mintime_parametric_callbacks,
+    params: *const mintime_parameter_spec,
+    n_params: usize,
+) -> mintime_status {
+    let mut model = null_mut();
+    // SAFETY: live locals; `params` holds `n_params` declarations or is
+    // NULL, `callbacks` is valid or NULL.
+    let st = unsafe {
+        mintime_model_new_user_parametric(
+            2,
+            1,
+            [-1.0].as_ptr(),
+            [1.0].as_ptr(),
+            params,
+            n_params,
+            callbacks,
+            &mut model,
+        )
+    };
+    if st == mintime_status::Ok {
+        // SAFETY: made here.
+        unsafe { mintime_model_free(model) };
+    } else {
+        assert!(model.is_null());
+    }
+    st
+}
+
+#[test]
+fn the_parametric_constructor_refuses_bad_declarations_with_typed_statuses() {
+    let user = OscillatorUser::new();
+    let good = oscillator_callbacks(&user, false);
+    let spec = |name: &'static CStr, lower: f64, upper: f64, nominal: f64| mintime_parameter_spec {
+        name: name.as_ptr(),
+        unit: null(),
+        lower,
+        upper,
+        nominal,
+    };
+    assert_eq!(new_parametric(&good, &K_SPEC, 1), mintime_status::Ok);
+
+    // NULL callbacks, a NULL required callback; the optional one may be.
+    assert_eq!(
+        new_parametric(null(), &K_SPEC, 1),
+        mintime_status::NullArgument
+    );
+    for missing in 0..3 {
+        let mut c = good;
+        match missing {
+            0 => c.drift = None,
+            1 => c.input_matrix = None,
+            _ => c.jacobian = None,
+        }
+        assert_eq!(
+            new_parametric(&c, &K_SPEC, 1),
+            mintime_status::NullArgument,
+            "{missing}"
+        );
+    }
+    // P = 0, P > MINTIME_MAX_PARAMETERS, NULL declarations.
+    assert_eq!(
+        new_parametric(&good, &K_SPEC, 0),
+        mintime_status::InvalidArgument
+    );
+    assert!(
+        last_error().contains("mintime_model_new_user"),
+        "{}",
+        last_error()
+    );
+    let many: Vec<CString> = (0..=MINTIME_MAX_PARAMETERS)
+        .map(|i| CString::new(format!("p{i}")).unwrap())
+        .collect();
+    let specs: Vec<mintime_parameter_spec> = many
+        .iter()
+        .map(|n| mintime_parameter_spec {
+            name: n.as_ptr(),
+            unit: null(),
+            lower: 0.0,
+            upper: 1.0,
+            nominal: 0.5,
+        })
+        .collect();
+    assert_eq!(
+        new_parametric(&good, specs.as_ptr(), MINTIME_MAX_PARAMETERS + 1),
+        mintime_status::Capacity
+    );
+    // All 16 are accepted (the oscillator's callbacks read only the first).
+    assert_eq!(
+        new_parametric(&good, specs.as_ptr(), MINTIME_MAX_PARAMETERS),
+        mintime_status::Ok
+    );
+    assert_eq!(
+        new_parametric(&good, null(), 1),
+        mintime_status::NullArgument
+    );
+    // Bounds: lower ≥ upper, non-finite; nominal outside or NaN.
+    for (s, status, message) in [
+        (
+            spec(c"k", 2.0, 1.0, 1.5),
+            mintime_status::InvalidParameter,
+            "below upper",
+        ),
+        (
+            spec(c"k", 1.0, 1.0, 1.0),
+            mintime_status::InvalidParameter,
+            "below upper",
+        ),
+        (
+            spec(c"k", f64::NEG_INFINITY, 1.0, 0.5),
+            mintime_status::NonFinite,
+            "`params[0].lower` is -inf",
+        ),
+        (
+            spec(c"k", 0.0, f64::NAN, 0.5),
+            mintime_status::NonFinite,
+            "`params[0].upper` is NaN",
+        ),
+        (
+            spec(c"k", 0.0, 1.0, f64::NAN),
+            mintime_status::NonFinite,
+            "`params[0].nominal` is NaN",
+        ),
+        (
+            spec(c"k", 0.0, 1.0, 1.5),
+            mintime_status::InvalidParameter,
+            "outside [0, 1]",
+        ),
+        (
+            spec(c"", 0.0, 1.0, 0.5),
+            mintime_status::InvalidArgument,
+            "empty",
+        ),
+    ] {
+        assert_eq!(new_parametric(&good, &s, 1), status, "{s:?}");
+        assert!(last_error().contains(message), "{s:?}: {}", last_error());
+    }
+    // A NULL name; duplicate names.
+    let mut null_name = K_SPEC;
+    null_name.name = null();
+    assert_eq!(
+        new_parametric(&good, &null_name, 1),
+        mintime_status::NullArgument
+    );
+    assert!(last_error().contains("params[0].name"), "{}", last_error());
+    let twice = [spec(c"k", 0.0, 2.0, 1.0), spec(c"k", 0.0, 2.0, 1.0)];
+    assert_eq!(
+        new_parametric(&good, twice.as_ptr(), 2),
+        mintime_status::InvalidArgument
+    );
+    assert!(last_error().contains("unique"), "{}", last_error());
+    // Dimensions and input bounds as for mintime_model_new_user.
+    let mut model = null_mut();
+    // SAFETY: live locals.
+    unsafe {
+        assert_eq!(
+            mintime_model_new_user_parametric(
+                9,
+                1,
+                [-1.0].as_ptr(),
+                [1.0].as_ptr(),
+                &K_SPEC,
+                1,
+                &good,
+                &mut model
+            ),
+            mintime_status::UnsupportedDimension
+        );
+        assert_eq!(
+            mintime_model_new_user_parametric(
+                2,
+                1,
+                [1.0].as_ptr(),
+                [1.0].as_ptr(),
+                &K_SPEC,
+                1,
+                &good,
+                &mut model
+            ),
+            mintime_status::BadBounds
+        );
+        assert_eq!(
+            mintime_model_new_user_parametric(
+                2,
+                1,
+                [-1.0].as_ptr(),
+                [1.0].as_ptr(),
+                &K_SPEC,
+                1,
+                &good,
+                null_mut()
+            ),
+            mintime_status::NullArgument
+        );
+    }
+    assert!(model.is_null());
+}
+
+#[test]
+fn a_parametric_plants_failing_callbacks_reach_the_caller_with_their_codes() {
+    let model_user = OscillatorUser::new();
+    let plant_user = OscillatorUser::new();
+    let model = oscillator(&model_user, true);
+    let actual = oscillator(&plant_user, true);
+    let (x0, xf) = ([3.0, 0.0], [0.0, 0.0]);
+    let (mut learner, mut plant, mut sol) = (null_mut(), null_mut(), null_mut());
+    let mut times = vec![0.0; MINTIME_MAX_SAMPLES];
+    let mut states = vec![0.0; 2 * MINTIME_MAX_SAMPLES];
+    // SAFETY: live locals and handles made here; the users outlive them.
+    unsafe {
+        ok(set_param(actual, "k", 1.2));
+        let (initial, _) = verified_optimum(model);
+        // The drift fails: the solve reports the code.
+        model_user.drift_code.set(21);
+        assert_eq!(
+            mintime_solve(
+                model,
+                x0.as_ptr(),
+                xf.as_ptr(),
+                2,
+                initial,
+                null(),
+                &mut sol
+            ),
+            mintime_status::ModelCallback
+        );
+        assert!(sol.is_null());
+        let mut code = 0;
+        ok(mintime_last_error_callback_code(&mut code));
+        assert_eq!(code, 21);
+        model_user.drift_code.set(0);
+
+        // The parameter Jacobian fails in the exact learner's record: the
+        // code comes back and the learner is unchanged.
+        ok(mintime_learner_new(
+            model,
+            x0.as_ptr(),
+            xf.as_ptr(),
+            2,
+            initial,
+            mintime_learner_kind::Exact as u32,
+            null(),
+            &mut learner,
+        ));
+        ok(mintime_plant_new_simulated(
+            actual,
+            x0.as_ptr(),
+            2,
+            0.01,
+            0.0,
+            7,
+            &mut plant,
+        ));
+        let mut s = null_mut();
+        ok(mintime_learner_next_schedule(learner, &mut s));
+        let mut samples = 0;
+        ok(mintime_plant_run(
+            plant,
+            0,
+            s,
+            times.as_mut_ptr(),
+            states.as_mut_ptr(),
+            times.len(),
+            &mut samples,
+        ));
+        mintime_schedule_free(s);
+        model_user.sensitivity_code.set(-4);
+        assert_eq!(
+            mintime_learner_record(
+                learner,
+                times.as_ptr(),
+                samples,
+                states.as_ptr(),
+                2 * samples,
+                null_mut()
+            ),
+            mintime_status::ModelCallback
+        );
+        ok(mintime_last_error_callback_code(&mut code));
+        assert_eq!(code, -4);
+        assert!(last_error().contains("code -4"), "{}", last_error());
+        let (mut trials, mut converged) = (9, true);
+        ok(mintime_learner_progress(
+            learner,
+            &mut trials,
+            &mut converged,
+        ));
+        assert_eq!((trials, converged), (0, false));
+        model_user.sensitivity_code.set(0);
+        ok(mintime_learner_record(
+            learner,
+            times.as_ptr(),
+            samples,
+            states.as_ptr(),
+            2 * samples,
+            null_mut(),
+        ));
+        ok(mintime_learner_progress(
+            learner,
+            &mut trials,
+            &mut converged,
+        ));
+        assert_eq!(trials, 1);
+
+        mintime_plant_free(plant);
+        mintime_learner_free(learner);
+        mintime_schedule_free(initial);
+        mintime_model_free(actual);
+        mintime_model_free(model);
+    }
+}
