@@ -273,7 +273,8 @@ enum mintime_learner_kind
    */
   MINTIME_LEARNER_KIND_PAPER = 0,
   /**
-   * Identify the parameters and re-solve (every built-in model).
+   * Identify the parameters and re-solve (every built-in model, and a
+   * parametric user plant).
    */
   MINTIME_LEARNER_KIND_EXACT = 1,
 };
@@ -400,6 +401,107 @@ typedef struct mintime_callbacks {
    */
   mintime_jacobian_fn jacobian;
 } mintime_callbacks;
+
+/**
+ * One declared parameter of a parametric user plant (the strings are
+ * copied into the model).
+ */
+typedef struct mintime_parameter_spec {
+  /**
+   * Its name, as [`mintime_model_set_param`] takes it: a non-empty
+   * NUL-terminated UTF-8 string, unique within the plant.
+   */
+  const char *name;
+  /**
+   * Its unit (UTF-8), or NULL for none given (then `""`).
+   */
+  const char *unit;
+  /**
+   * The smallest accepted value (finite).
+   */
+  double lower;
+  /**
+   * The largest accepted value (finite, `> lower`).
+   */
+  double upper;
+  /**
+   * The initial (nominal) value, within `[lower, upper]`.
+   */
+  double nominal;
+} mintime_parameter_spec;
+
+/**
+ * The drift `f(x; θ)` of a parametric user plant: reads the `P` values of
+ * `theta` and `N` of `x`, writes `N` values to `xdot`. Returns 0 on
+ * success.
+ */
+typedef int (*mintime_param_drift_fn)(void *user, const double *theta, const double *x, double *xdot);
+
+/**
+ * The input matrix `G(x; θ)`: writes `N × R` values, row-major
+ * (`g[i * R + j]`). Returns 0 on success.
+ */
+typedef int (*mintime_param_input_matrix_fn)(void *user,
+                                             const double *theta,
+                                             const double *x,
+                                             double *g);
+
+/**
+ * The state Jacobian `∂(f(x; θ) + G(x; θ) u)/∂x` at the input `u` (`R`
+ * values): writes `N × N` values, row-major (`jac[i * N + k]`). Returns 0
+ * on success.
+ */
+typedef int (*mintime_param_jacobian_fn)(void *user,
+                                         const double *theta,
+                                         const double *x,
+                                         const double *u,
+                                         double *jac);
+
+/**
+ * The parameter Jacobian `∂(f(x; θ) + G(x; θ) u)/∂θ` at the input `u`:
+ * writes `N × P` values, row-major (`dfdtheta[i * P + p]`). Returns 0 on
+ * success.
+ */
+typedef int (*mintime_param_sensitivity_fn)(void *user,
+                                            const double *theta,
+                                            const double *x,
+                                            const double *u,
+                                            double *dfdtheta);
+
+/**
+ * A parametric user plant's callbacks. `drift`, `input_matrix` and
+ * `jacobian` are required; `parameter_jacobian` is optional (NULL: the
+ * exact learner's identification takes forward differences of
+ * `f + G u` in `θ`, one extra evaluation of `f` and `G` per parameter).
+ * `theta` points to the `P` values the plant is evaluated at: the model's
+ * current ones, or during the exact learner's identification a candidate
+ * within the declared bounds (the forward-difference steps of a NULL
+ * `parameter_jacobian` stay within them too: backwards at the upper
+ * bound).
+ * `user` is passed unchanged and never dereferenced.
+ */
+typedef struct mintime_parametric_callbacks {
+  /**
+   * The caller's data, passed to every callback.
+   */
+  void *user;
+  /**
+   * `f(x; θ)`.
+   */
+  mintime_param_drift_fn drift;
+  /**
+   * `G(x; θ)`.
+   */
+  mintime_param_input_matrix_fn input_matrix;
+  /**
+   * `∂(f + G u)/∂x`.
+   */
+  mintime_param_jacobian_fn jacobian;
+  /**
+   * `∂(f + G u)/∂θ`, or NULL (forward differences).
+   */
+  mintime_param_sensitivity_fn parameter_jacobian;
+} mintime_parametric_callbacks;
 
 /**
  * The numbers of a solution.
@@ -667,6 +769,50 @@ mintime_status mintime_model_new_user(size_t n_states,
                                       struct mintime_model **out);
 
 /**
+ * Makes a parametric user plant `ẋ = f(x; θ) + G(x; θ) u` with
+ * `n_states` states, `n_inputs` inputs bounded by `u_min[j] < u_max[j]`
+ * (arrays of `n_inputs`), and `n_params` parameters
+ * (`1 ≤ n_params ≤ MINTIME_MAX_PARAMETERS`) declared in `params` (names,
+ * units, bounds and nominal values, copied; `θ` starts at the nominal
+ * values), from `callbacks` (copied; `callbacks->user` must outlive the
+ * model and everything made from it).
+ *
+ * Such a plant does everything a plant of [`mintime_model_new_user`]
+ * does, and besides: its parameters are read and set by name
+ * ([`mintime_model_set_param`], [`mintime_model_get_param`],
+ * [`mintime_model_param_count`], [`mintime_model_param_info`]), so a
+ * second model of the same callbacks can simulate a plant that differs;
+ * and the exact learner (`MINTIME_LEARNER_KIND_EXACT`) identifies `θ`
+ * from the measured trials, within the declared bounds, and re-solves on
+ * the identified model: it reaches the plant's own optimum where the
+ * model's structure is the plant's.
+ *
+ * Failures: `MINTIME_STATUS_NULL_ARGUMENT` (`out`, `callbacks`, a
+ * required callback, `params`, a name), `_UNSUPPORTED_DIMENSION`,
+ * `_NON_FINITE` (an input bound; a parameter's bound or nominal value,
+ * named as `params[1].nominal`), `_BAD_BOUNDS` (inputs),
+ * `_INVALID_ARGUMENT` (`n_params = 0`; an empty, duplicate or non-UTF-8
+ * name), `_CAPACITY` (`n_params > MINTIME_MAX_PARAMETERS`),
+ * `_INVALID_PARAMETER` (`lower ≥ upper`, a nominal value outside its
+ * bounds).
+ *
+ * # Safety
+ *
+ * `u_min`, `u_max` are NULL or hold `n_inputs` doubles; `params` is NULL
+ * or holds `n_params` declarations whose strings are NULL or
+ * NUL-terminated; `callbacks` is NULL or valid; `out` is NULL or
+ * writable. The callbacks must behave as documented on their types.
+ */
+mintime_status mintime_model_new_user_parametric(size_t n_states,
+                                                 size_t n_inputs,
+                                                 const double *u_min,
+                                                 const double *u_max,
+                                                 const struct mintime_parameter_spec *params,
+                                                 size_t n_params,
+                                                 const struct mintime_parametric_callbacks *callbacks,
+                                                 struct mintime_model **out);
+
+/**
  * Frees a model; NULL is a no-op. Learners and plants made from it keep
  * their own copy and stay valid.
  *
@@ -688,14 +834,16 @@ mintime_status mintime_model_dims(const struct mintime_model *model,
                                   size_t *n_inputs);
 
 /**
- * Sets a built-in model's parameter by its table name
+ * Sets a model's parameter by its table name
  * ([`mintime_model_param_info`]; the acrobot's are `m1 m2 l1 l2 lc1 lc2
- * i1 i2 g u_max`). The value must be finite
- * (`MINTIME_STATUS_NON_FINITE`), within the table's bounds, and the whole
- * set must pass the model's own checks (`MINTIME_STATUS_INVALID_PARAMETER`,
+ * i1 i2 g u_max`; a parametric user plant's are its declared names). The
+ * value must be finite (`MINTIME_STATUS_NON_FINITE`), within the table's
+ * bounds, and for a built-in model the whole set must pass the model's
+ * own checks (`MINTIME_STATUS_INVALID_PARAMETER`,
  * `_SINGULAR_MASS_MATRIX`); an unknown name is
  * `MINTIME_STATUS_UNKNOWN_PARAMETER`. On failure the model is unchanged.
- * `MINTIME_STATUS_UNSUPPORTED` for a user plant.
+ * `MINTIME_STATUS_UNSUPPORTED` for a user plant without parameters
+ * ([`mintime_model_new_user`]'s).
  *
  * # Safety
  *
@@ -705,9 +853,10 @@ mintime_status mintime_model_dims(const struct mintime_model *model,
 mintime_status mintime_model_set_param(struct mintime_model *model, const char *name, double value);
 
 /**
- * Reads a built-in model's parameter by its table name.
+ * Reads a model's parameter by its table name (a built-in model's, or a
+ * parametric user plant's declared names).
  * `MINTIME_STATUS_UNKNOWN_PARAMETER` for a name not in the table,
- * `MINTIME_STATUS_UNSUPPORTED` for a user plant.
+ * `MINTIME_STATUS_UNSUPPORTED` for a user plant without parameters.
  *
  * # Safety
  *
@@ -720,7 +869,8 @@ mintime_status mintime_model_get_param(const struct mintime_model *model,
 
 /**
  * Writes the number of parameters of the model's table (at most
- * `MINTIME_MAX_PARAMETERS`); 0 for a user plant.
+ * `MINTIME_MAX_PARAMETERS`): a parametric user plant's declared `P`, 0
+ * for a user plant without parameters.
  *
  * # Safety
  *
@@ -730,11 +880,15 @@ mintime_status mintime_model_param_count(const struct mintime_model *model, size
 
 /**
  * Describes parameter `index` (`< mintime_model_param_count`) of a
- * built-in model's table: its name (as [`mintime_model_set_param`] takes
- * it) and SI unit (`kg`, `m`, `kg m²`, `N m`, `1` for none; UTF-8), static
- * NUL-terminated strings never to be freed, and the accepted range
- * `[lower, upper]` and the nominal value. An index out of range is
- * `MINTIME_STATUS_INVALID_ARGUMENT`, a user plant
+ * model's table: its name (as [`mintime_model_set_param`] takes it) and
+ * unit (a built-in model's SI unit: `kg`, `m`, `kg m²`, `N m`, `1` for
+ * none; a parametric user plant's declared one, `""` where none was
+ * given; UTF-8), NUL-terminated strings never to be freed (a built-in
+ * model's are static, a user plant's live as long as the model handle),
+ * and the accepted range `[lower, upper]` and the nominal value (for a
+ * user plant the declared initial one; the current value is
+ * [`mintime_model_get_param`]'s). An index out of range is
+ * `MINTIME_STATUS_INVALID_ARGUMENT`, a user plant without parameters
  * `MINTIME_STATUS_UNSUPPORTED`. Every out-pointer is required.
  *
  * # Safety

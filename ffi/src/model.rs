@@ -123,8 +123,12 @@ pub type mintime_param_sensitivity_fn = Option<
 /// `jacobian` are required; `parameter_jacobian` is optional (NULL: the
 /// exact learner's identification takes forward differences of
 /// `f + G u` in `θ`, one extra evaluation of `f` and `G` per parameter).
-/// `theta` points to the model's current `P` values; `user` is passed
-/// unchanged and never dereferenced.
+/// `theta` points to the `P` values the plant is evaluated at: the model's
+/// current ones, or during the exact learner's identification a candidate
+/// within the declared bounds (the forward-difference steps of a NULL
+/// `parameter_jacobian` stay within them too: backwards at the upper
+/// bound).
+/// `user` is passed unchanged and never dereferenced.
 #[repr(C)]
 #[derive(Clone, Copy, Debug)]
 pub struct mintime_parametric_callbacks {
@@ -542,8 +546,7 @@ impl<const N: usize, const R: usize> Identifiable<N, R, PMAX> for CallbackModel<
             });
         };
         let mut next = self.clone();
-        for k in 0..table.len() {
-            let v = theta[k];
+        for (k, &v) in theta.iter().enumerate().take(table.len()) {
             if !v.is_finite() {
                 return Err(Error::NonFinite {
                     what: "user plant parameters",

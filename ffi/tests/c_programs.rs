@@ -367,6 +367,72 @@ fn c_double_integrator_reproduces_the_closed_form() {
     }
 }
 
+/// The figures: the plant's optimum (`k = 1.2`, from `(3, 0)`,
+/// `|u| ≤ 1`) printed to 6 digits.
+const OSCILLATOR_OPTIMUM: f64 = 4.97151;
+
+/// Checks learn_oscillator's output for the exact learner: converged
+/// within 10 trials on the plant's closed-form optimum.
+fn assert_oscillator_exact(stdout: &str, what: &str) {
+    assert!(stdout.contains("converged = yes"), "{stdout}");
+    assert!(stdout.contains("optimality = stationary"), "{stdout}");
+    let (trials, tf, closed, error) = (
+        printed(stdout, "trials"),
+        printed(stdout, "learned tf"),
+        printed(stdout, "closed form"),
+        printed(stdout, "terminal error"),
+    );
+    println!(
+        "{what}: {trials} trials, learned tf {tf:.12}, closed form {closed:.12}, tf − 4.97151 = {:.3e}, terminal error {error:.2e}",
+        tf - OSCILLATOR_OPTIMUM
+    );
+    assert!(trials <= 10.0, "{what}: {stdout}");
+    assert!(error <= 1e-9, "{what}: {stdout}");
+    assert!((tf - closed).abs() <= 1e-6 * closed, "{what}: {stdout}");
+    assert!((tf - OSCILLATOR_OPTIMUM).abs() <= 5e-6, "{what}: {stdout}");
+}
+
+#[test]
+#[ignore = "needs gcc: scripts/test.sh ffi"]
+fn c_parametric_oscillator_learns_the_plants_optimum_with_the_exact_learner() {
+    for link in [Link::Shared, Link::Static] {
+        let exe = build(
+            &["ffi/examples/c/learn_oscillator.c"],
+            "learn_oscillator",
+            link,
+        );
+        let out = run_checked(&mut Command::new(&exe));
+        assert!(out.contains("plant k = 1.2"), "{out}");
+        assert_oscillator_exact(&out, &format!("learn_oscillator ({link:?})"));
+        let out = run_checked(Command::new(&exe).args(["--differences", "--quiet"]));
+        assert!(out.contains("(dθ by differences)"), "{out}");
+        assert_oscillator_exact(&out, &format!("learn_oscillator --differences ({link:?})"));
+    }
+    // The paper learner converges on the plant, slower than its optimum,
+    // and says whether it can tell optimality.
+    let exe = build(
+        &["ffi/examples/c/learn_oscillator.c"],
+        "learn_oscillator",
+        Link::Shared,
+    );
+    let out = run_checked(Command::new(&exe).args(["--learner", "paper", "--quiet"]));
+    assert!(out.contains("converged = yes"), "{out}");
+    assert!(
+        out.contains("optimality = collapsed") || out.contains("optimality = stationary"),
+        "{out}"
+    );
+    let (trials, tf, excess) = (
+        printed(&out, "trials"),
+        printed(&out, "learned tf"),
+        printed(&out, "relative excess"),
+    );
+    println!(
+        "learn_oscillator --learner paper: {trials} trials, learned tf {tf:.12}, {:.3} % above the optimum",
+        100.0 * excess
+    );
+    assert!(excess >= -1e-9, "{out}");
+}
+
 #[test]
 #[ignore = "needs gcc and valgrind: scripts/test.sh ffi"]
 fn c_error_paths_pass_with_both_libraries() {
@@ -432,6 +498,15 @@ fn valgrind_finds_no_leak_and_no_invalid_access() {
     );
     let out = valgrind(&builtin, &["--quiet"]);
     assert_registry_run(&out, "cart-pole", "learn_builtin under valgrind");
+    let oscillator = build(
+        &["ffi/examples/c/learn_oscillator.c"],
+        "learn_oscillator_vg",
+        Link::Static,
+    );
+    let out = valgrind(&oscillator, &["--quiet"]);
+    assert_oscillator_exact(&out, "learn_oscillator under valgrind");
+    let out = valgrind(&oscillator, &["--differences", "--quiet"]);
+    assert_oscillator_exact(&out, "learn_oscillator --differences under valgrind");
 }
 
 /// The `NEEDED` and `SONAME` entries of an ELF file's dynamic section.

@@ -372,9 +372,12 @@ static void user_plants(void) {
     mintime_solution_free(sol);
     sol = NULL;
 
-    /* The exact learner needs the acrobot; unknown kinds are refused. */
+    /* The exact learner needs an identifiable model (a built-in one or a
+     * parametric user plant; the message names its constructor); unknown
+     * kinds are refused. */
     EXPECT_STATUS(mintime_learner_new(model, x0, xf, 2, initial, MINTIME_LEARNER_KIND_EXACT, NULL, &learner),
                   MINTIME_STATUS_UNSUPPORTED);
+    EXPECT(last_error_has("mintime_model_new_user_parametric"));
     EXPECT_STATUS(mintime_learner_new(model, x0, xf, 2, initial, 42, NULL, &learner), MINTIME_STATUS_INVALID_ARGUMENT);
     EXPECT(learner == NULL);
     mintime_schedule_free(initial);
