@@ -1988,3 +1988,191 @@ fn a_parametric_plants_failing_callbacks_reach_the_caller_with_their_codes() {
         mintime_model_free(model);
     }
 }
+
+/// `ẋ0 = −θ0 x0 + θ1 Σ_j (j + 1) u_j`, the other states at rest; `user` is
+/// `[n, r]`; `θ` has all `MINTIME_MAX_PARAMETERS` entries, the others
+/// unused (unidentifiable: the exact learner must leave them alone).
+extern "C" fn lag_drift(
+    user: *mut c_void,
+    theta: *const f64,
+    x: *const f64,
+    xdot: *mut f64,
+) -> c_int {
+    // SAFETY: `user` is [n, r]; `theta` holds P values, `x`, `xdot` N.
+    unsafe {
+        let n = *(user as *const usize);
+        for i in 0..n {
+            *xdot.add(i) = if i == 0 { -*theta * *x } else { 0.0 };
+        }
+    }
+    0
+}
+
+extern "C" fn lag_input(user: *mut c_void, theta: *const f64, _: *const f64, g: *mut f64) -> c_int {
+    // SAFETY: `user` is [n, r]; `theta` holds P values, `g` N × R.
+    unsafe {
+        let dims = user as *const usize;
+        let (n, r) = (*dims, *dims.add(1));
+        for i in 0..n {
+            for j in 0..r {
+                *g.add(i * r + j) = if i == 0 {
+                    *theta.add(1) * (j + 1) as f64
+                } else {
+                    0.0
+                };
+            }
+        }
+    }
+    0
+}
+
+extern "C" fn lag_jacobian(
+    user: *mut c_void,
+    theta: *const f64,
+    _: *const f64,
+    _: *const f64,
+    jac: *mut f64,
+) -> c_int {
+    // SAFETY: `user` is [n, r]; `theta` holds P values, `jac` N × N.
+    unsafe {
+        let n = *(user as *const usize);
+        for i in 0..n * n {
+            *jac.add(i) = 0.0;
+        }
+        *jac = -*theta;
+    }
+    0
+}
+
+#[test]
+fn the_exact_learner_of_a_parametric_plant_runs_at_every_supported_dimension() {
+    let names: Vec<CString> = (0..MINTIME_MAX_PARAMETERS)
+        .map(|i| CString::new(format!("theta{i}")).unwrap())
+        .collect();
+    let specs: Vec<mintime_parameter_spec> = names
+        .iter()
+        .enumerate()
+        .map(|(i, c)| mintime_parameter_spec {
+            name: c.as_ptr(),
+            unit: null(),
+            lower: 0.1,
+            upper: 10.0,
+            nominal: if i == 0 { 1.0 } else { 2.0 },
+        })
+        .collect();
+    for n in 1..=MINTIME_MAX_STATES {
+        for r in 1..=MINTIME_MAX_INPUTS {
+            let mut dims = [n, r];
+            let callbacks = mintime_parametric_callbacks {
+                user: dims.as_mut_ptr().cast(),
+                drift: Some(lag_drift),
+                input_matrix: Some(lag_input),
+                jacobian: Some(lag_jacobian),
+                parameter_jacobian: None,
+            };
+            let (lo, hi) = (vec![-1.0; r], vec![1.0; r]);
+            let (mut model, mut actual, mut sched, mut learner, mut plant) =
+                (null_mut(), null_mut(), null_mut(), null_mut(), null_mut());
+            let x0 = vec![0.0; n];
+            // The model's state after u = +1 for 1 s: the target.
+            let c = 2.0 * (1..=r).sum::<usize>() as f64;
+            let mut xf = vec![0.0; n];
+            xf[0] = c * (1.0 - (-1.0f64).exp());
+            let mut times = vec![0.0; 256];
+            let mut states = vec![0.0; 256 * n];
+            let mut last = None;
+            // SAFETY: live locals and handles made here; `dims` outlives them.
+            unsafe {
+                for m in [&mut model, &mut actual] {
+                    ok(mintime_model_new_user_parametric(
+                        n,
+                        r,
+                        lo.as_ptr(),
+                        hi.as_ptr(),
+                        specs.as_ptr(),
+                        specs.len(),
+                        &callbacks,
+                        m,
+                    ));
+                }
+                ok(set_param(actual, "theta0", 1.1));
+                let dt = vec![1.0; r];
+                let counts = vec![1usize; r];
+                ok(mintime_schedule_new(
+                    dt.as_ptr(),
+                    counts.as_ptr(),
+                    r,
+                    &mut sched,
+                ));
+                ok(mintime_learner_new(
+                    model,
+                    x0.as_ptr(),
+                    xf.as_ptr(),
+                    n,
+                    sched,
+                    mintime_learner_kind::Exact as u32,
+                    null(),
+                    &mut learner,
+                ));
+                // 100 Hz: the trials of about 1 s give the padded
+                // identification its 16 windows of 4 samples even at N = 1.
+                ok(mintime_plant_new_simulated(
+                    actual,
+                    x0.as_ptr(),
+                    n,
+                    0.01,
+                    0.0,
+                    1,
+                    &mut plant,
+                ));
+                for trial in 0..10 {
+                    let (mut s, mut samples) = (null_mut(), 0);
+                    ok(mintime_learner_next_schedule(learner, &mut s));
+                    ok(mintime_plant_run(
+                        plant,
+                        trial,
+                        s,
+                        times.as_mut_ptr(),
+                        states.as_mut_ptr(),
+                        times.len(),
+                        &mut samples,
+                    ));
+                    mintime_schedule_free(s);
+                    let mut outcome = std::mem::MaybeUninit::<mintime_trial_outcome>::uninit();
+                    ok(mintime_learner_record(
+                        learner,
+                        times.as_ptr(),
+                        samples,
+                        states.as_ptr(),
+                        samples * n,
+                        outcome.as_mut_ptr(),
+                    ));
+                    let outcome = outcome.assume_init();
+                    last = Some((trial + 1, outcome));
+                    if outcome.converged {
+                        break;
+                    }
+                }
+                mintime_plant_free(plant);
+                mintime_learner_free(learner);
+                mintime_schedule_free(sched);
+                mintime_model_free(actual);
+                mintime_model_free(model);
+            }
+            let (trials, outcome) = last.unwrap();
+            println!("{n} states, {r} inputs: {trials} trials, {outcome:?}");
+            assert!(
+                outcome.converged && outcome.terminal_error <= 1e-9 && trials <= 3,
+                "{n}, {r}: {outcome:?}"
+            );
+            // The plant (θ0 = 1.1) reaches the model's 1-s state at
+            // −ln(1 − 1.1 (1 − e⁻¹)) / 1.1.
+            let plant_tf = -(1.0 - 1.1 * (1.0 - (-1.0f64).exp())).ln() / 1.1;
+            assert!(
+                (outcome.tf - plant_tf).abs() <= 1e-9,
+                "{n}, {r}: {} vs {plant_tf}",
+                outcome.tf
+            );
+        }
+    }
+}
