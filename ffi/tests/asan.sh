@@ -68,6 +68,8 @@ build double_integrator shared gcc -std=c11 ffi/examples/c/double_integrator.c
 build double_integrator static gcc -std=c11 ffi/examples/c/double_integrator.c
 build learn_acrobot shared gcc -std=c11 ffi/examples/c/learn_acrobot.c
 build learn_acrobot static gcc -std=c11 ffi/examples/c/learn_acrobot.c
+build learn_oscillator shared gcc -std=c11 ffi/examples/c/learn_oscillator.c
+build learn_oscillator static gcc -std=c11 ffi/examples/c/learn_oscillator.c
 build small_stack shared gcc -std=c11 ffi/tests/c/small_stack.c
 build learn_acrobot_cpp shared g++ -std=c++17 -Iffi/examples/cpp ffi/examples/cpp/learn_acrobot.cpp
 
@@ -127,6 +129,8 @@ run double_integrator-static
 run learn_acrobot-shared --plant builtin --learner exact --quiet
 run learn_acrobot-static --plant rk4 --learner exact --quiet
 run learn_acrobot-shared --plant builtin --learner paper --quiet
+run learn_oscillator-shared --quiet
+run learn_oscillator-static --differences --quiet
 run small_stack-shared --stack 64
 run learn_acrobot_cpp-shared
 
