@@ -46,8 +46,8 @@
 #define MINTIME_MAX_SAMPLES 4096
 
 /**
- * Largest number of parameters of a built-in model's table: the
- * registry's `MAX_PARAMETERS`.
+ * Largest number of parameters of a model's table (a built-in model's or
+ * a parametric user plant's): the registry's `MAX_PARAMETERS`.
  */
 #define MINTIME_MAX_PARAMETERS 16
 
@@ -103,8 +103,8 @@ enum mintime_status
    */
   MINTIME_STATUS_DIMENSION_MISMATCH = 6,
   /**
-   * The operation does not apply to this handle (a parameter of a user
-   * plant, the exact learner on a user plant).
+   * The operation does not apply to this handle (a parameter, or the
+   * exact learner, of a user plant made without parameters).
    */
   MINTIME_STATUS_UNSUPPORTED = 7,
   /**

@@ -33,8 +33,8 @@ pub enum mintime_status {
     /// Lengths or dimensions that must agree do not (a state vector and the
     /// model, a schedule and the model).
     DimensionMismatch = 6,
-    /// The operation does not apply to this handle (a parameter of a user
-    /// plant, the exact learner on a user plant).
+    /// The operation does not apply to this handle (a parameter, or the
+    /// exact learner, of a user plant made without parameters).
     Unsupported = 7,
     /// The information was not computed (the Pontryagin report of a plain
     /// solve; the callback code when the last failure was not a callback's).

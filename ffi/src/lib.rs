@@ -92,7 +92,7 @@
 //!
 //! - [`error`]: status codes, the last error, [`mintime_last_error`].
 //! - [`model`]: the built-in models (the registry's) and user plants
-//!   through C callbacks.
+//!   through C callbacks, with or without a parameter vector.
 //! - [`settings`]: solver and learner settings.
 //! - [`schedule`]: bang-bang schedules and their evaluation in a loop.
 //! - [`solve`]: the minimum-time search and the Pontryagin check.
@@ -130,8 +130,8 @@ pub const MINTIME_MAX_INTERVALS: usize = 32;
 /// Largest number of samples of one measured trial (40 s at 100 Hz): the
 /// registry's `SAMPLES`, the limit every front end shares.
 pub const MINTIME_MAX_SAMPLES: usize = 4096;
-/// Largest number of parameters of a built-in model's table: the
-/// registry's `MAX_PARAMETERS`.
+/// Largest number of parameters of a model's table (a built-in model's or
+/// a parametric user plant's): the registry's `MAX_PARAMETERS`.
 pub const MINTIME_MAX_PARAMETERS: usize = 16;
 
 // cbindgen needs literals for the header; the limits are the registry's.

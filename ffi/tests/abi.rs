@@ -1529,6 +1529,10 @@ fn the_exact_learner_reaches_a_parametric_user_oscillators_true_optimum() {
         assert!((run.tf - ISSUE_OPTIMUM).abs() <= 5e-6, "{what}: {run:?}");
         assert_eq!(run.optimality, mintime_optimality::Stationary, "{what}");
     }
+    // The same on a 64 KiB thread: the identification of a parametric
+    // plant runs on the work stack too.
+    let small = on_64_kib_stack(|| learn_oscillator(mintime_learner_kind::Exact, false, 10));
+    assert!((small.tf - closed).abs() <= 1e-6 * closed, "{small:?}");
 }
 
 #[test]
