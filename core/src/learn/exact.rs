@@ -37,6 +37,7 @@ use super::noise::{noise_level, terminal_test};
 use super::{norms, LearnSettings, Learner, LearnerState, Measurement, Optimality, TrialOutcome};
 use crate::integrate::Integrator;
 use crate::pmp::{check, solve_verified, PmpSettings};
+use crate::registry::{MAX_PARAMETERS, MAX_STATES};
 use crate::schedule::Schedule;
 use crate::solver::{prepare, solve, Problem, Status};
 use crate::trajectory::{simulate, MeasuredStates, Plan};
@@ -68,10 +69,10 @@ where
         settings.validate()?;
         crate::error::check_state(x0.as_slice(), "initial state")?;
         crate::error::check_state(xf.as_slice(), "target state")?;
-        if P > 16 {
+        if P > MAX_PARAMETERS {
             return Err(Error::Capacity {
                 what: "identified parameters",
-                capacity: 16,
+                capacity: MAX_PARAMETERS,
             });
         }
         Ok(Self {
@@ -144,7 +145,7 @@ where
         for p in self.nominal.parameters() {
             parameters.push(p).map_err(|_| Error::Capacity {
                 what: "identified parameters",
-                capacity: 16,
+                capacity: MAX_PARAMETERS,
             })?;
         }
         LearnerState::start(initial, &self.settings, parameters)
@@ -249,13 +250,13 @@ where
         // Commit only now: every fallible step above leaves the state as it was.
         state.parameters.clear();
         for p in mean {
-            let _ = state.parameters.push(p); // P ≤ 16, checked at construction
+            let _ = state.parameters.push(p); // P ≤ MAX_PARAMETERS, checked at construction
         }
         state.bias.clear();
         for r in 0..N {
             state.bias.push(bias[r]).map_err(|_| Error::Capacity {
                 what: "model bias",
-                capacity: 16,
+                capacity: MAX_STATES,
             })?;
         }
         state.estimates += 1;

@@ -33,7 +33,7 @@ pub mod plant;
 
 use heapless::Vec;
 
-use crate::registry::{CAPACITY, MAX_STATES};
+use crate::registry::{CAPACITY, MAX_PARAMETERS, MAX_STATES};
 use crate::schedule::Schedule;
 use crate::solver::Settings;
 use crate::Error;
@@ -144,9 +144,9 @@ pub struct LearnerState<const K: usize> {
     #[serde(default)]
     pub optimality: Optimality,
     /// The exact learner's identified parameters (running mean).
-    pub parameters: Vec<f64, 16>,
+    pub parameters: Vec<f64, MAX_PARAMETERS>,
     /// The exact learner's last model bias `x̂_m(tf) − x_θ(tf)`.
-    pub bias: Vec<f64, 16>,
+    pub bias: Vec<f64, MAX_STATES>,
     /// How many estimates the parameters' mean holds.
     pub estimates: usize,
     /// The paper learner's perturbation round in progress.
@@ -163,7 +163,7 @@ impl<const K: usize> LearnerState<K> {
     pub fn start(
         initial: &Schedule<K>,
         settings: &LearnSettings,
-        parameters: Vec<f64, 16>,
+        parameters: Vec<f64, MAX_PARAMETERS>,
     ) -> Result<Self, Error> {
         initial.validate()?;
         Ok(Self {

@@ -157,7 +157,8 @@ pub fn verified_default<M, const N: usize, const R: usize, const P: usize>() -> 
 where
     M: Family<N, R, P>,
 {
-    let values: heapless::Vec<f64, 16> = M::PARAMETERS.iter().map(|p| p.nominal).collect();
+    let values: heapless::Vec<f64, { crate::registry::MAX_PARAMETERS }> =
+        M::PARAMETERS.iter().map(|p| p.nominal).collect();
     let m = M::build(&values).unwrap();
     let (x0, xf) = M::task(&values);
     let guess = M::guess::<32>(&values).unwrap();
