@@ -345,3 +345,46 @@ fn learn_and_plot_write_the_papers_figures() {
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_file(&state);
 }
+
+/// The perturbation variant's round lives in the saved state: a run
+/// stopped in the middle of a round resumes inside it and ends, bit for
+/// bit, where an uninterrupted run does (before, the round restarted).
+#[test]
+fn a_run_stopped_mid_perturbation_round_resumes_inside_it() {
+    let base = [
+        "learn",
+        "--jacobian",
+        "perturbation",
+        "--kr",
+        "0.2",
+        "--kn",
+        "0.05",
+        "--json",
+    ];
+    let with = |trials: &str, state: Option<&str>| {
+        let mut args: Vec<&str> = base.to_vec();
+        args.extend(["--trials", trials]);
+        if let Some(s) = state {
+            args.extend(["--state", s]);
+        }
+        mintime(&args)
+    };
+    let whole = with("60", None);
+    let state = temp("mid-round");
+    let state_arg = state.to_str().unwrap().to_string();
+    // 13 intervals: a round is the base trial and 13 perturbed ones, so
+    // trial 20 is inside the second round.
+    with("20", Some(&state_arg));
+    let saved: Value = serde_json::from_str(&std::fs::read_to_string(&state).unwrap()).unwrap();
+    assert_eq!(saved["learner"]["trial"], 20);
+    let round = &saved["learner"]["round"];
+    assert!(
+        round["columns"].as_array().is_some_and(|c| !c.is_empty()),
+        "{round}"
+    );
+    let resumed = with("60", Some(&state_arg));
+    assert_eq!(resumed["trials_this_run"], 40);
+    assert_eq!(resumed["history"], whole["history"]);
+    assert_eq!(intervals(&resumed), intervals(&whole));
+    let _ = std::fs::remove_file(&state);
+}
