@@ -436,8 +436,8 @@ pub fn human_table(r: &LearnReport) -> String {
                  identified model passed)"
             }
             Optimality::Collapsed => {
-                "collapsed (no more free intervals than terminal constraints: the target \
-                 is met, but whether the time is optimal cannot be told)"
+                "collapsed (no more free intervals than terminal constraints, so whether \
+                 the time is optimal cannot be told)"
             }
             Optimality::Unknown => "unknown",
         }
@@ -452,14 +452,20 @@ pub fn human_table(r: &LearnReport) -> String {
             t.sigma
         ));
     }
-    s.push_str(&format!(
-        "learned intervals ({}): [{}]\n\n",
-        r.intervals.len(),
-        r.intervals
-            .iter()
-            .map(|v| format!("{v:.4}"))
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:.4}"))
             .collect::<Vec<_>>()
             .join(" ")
+    };
+    s.push_str(&format!(
+        "learned intervals ({}): {}\n\n",
+        r.schedule.iter().map(Vec::len).sum::<usize>(),
+        r.schedule
+            .iter()
+            .map(|input| format!("[{}]", list(input)))
+            .collect::<Vec<_>>()
+            .join(" ; ")
     ));
     if r.model != "acrobot" {
         // The paper's Table 1 is the acrobot's; other models get ours.
