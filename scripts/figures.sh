@@ -20,7 +20,7 @@
 # against. Progress and the run time go to stderr.
 set -euo pipefail
 
-BLOCKS=(table1 noise solver bench suite)
+BLOCKS=(table1 noise models solver bench suite)
 
 usage() {
     cat <<EOF
@@ -347,6 +347,60 @@ if own:
              " and ".join(f"{e2(floor[k][0])} ({k})" for k in own) +
              " on the σ = 0 schedules")
 print(wrap(prose + text + "."))
+EOF
+}
+
+# Every registered model's default experiment (`mintime models --json` lists
+# them): both learners, no noise, the paper's period.
+block_models() {
+    local date load0 model learner
+    date=$(now)
+    load0=$(load1)
+    "$BIN" models --json >"$tmp/models.json"
+    for model in $(python3 -c 'import json, sys
+print(" ".join(m["model"] for m in json.load(open(sys.argv[1]))["models"]))' "$tmp/models.json"); do
+        for learner in exact paper; do
+            "$BIN" learn --model "$model" --learner "$learner" --json >"$tmp/models-$model-$learner.json"
+        done
+    done
+    stamp models '`mintime models --json`, `mintime learn --model M --learner exact|paper --json`' "$date" "$load0"
+    python3 - "$tmp" <<'EOF'
+import json, os, sys
+folder = sys.argv[1]
+MINUS = "\u2212"
+
+def e2(x):
+    """2 significant digits, e-notation, README style: 1.1e-5, −3.6e-5."""
+    if x == 0:
+        return "0"
+    m, e = f"{abs(x):.1e}".split("e")
+    return (MINUS if x < 0 else "") + f"{m}e{int(e)}"
+
+def pct(x):
+    if abs(x) >= 1e-2:
+        return ("+" if x > 0 else MINUS if x < 0 else "") + f"{abs(x):.2f} %"
+    return ("+" if x > 0 else "") + e2(x) + " %"
+
+def num(x):
+    return f"{x:g}"
+
+models = json.load(open(os.path.join(folder, "models.json")))["models"]
+print()
+print("| model | plant (model's value → plant's) | exact: trials | exact: tf vs the plant's optimum "
+      "| exact: terminal error | paper: trials | paper: tf vs the plant's optimum | paper: optimality |")
+print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+for m in models:
+    name = m["model"]
+    default = {p["name"]: p["default"] for p in m["params"]}
+    mismatch = ", ".join(f"`{k}` {num(default[k])} → {num(v)}" for k, v in m["plant_mismatch"].items())
+    ex = json.load(open(os.path.join(folder, f"models-{name}-exact.json")))
+    pa = json.load(open(os.path.join(folder, f"models-{name}-paper.json")))
+    for run, learner in ((ex, "exact"), (pa, "paper")):
+        if not run["converged"]:
+            sys.exit(f"figures.sh: `mintime learn --model {name} --learner {learner}` did not converge")
+    print(f"| `{name}` | {mismatch} | {ex['trials']} | {pct(ex['percent_error'])} "
+          f"| {e2(ex['terminal_error'])} | {pa['trials']} | {pct(pa['percent_error'])} "
+          f"| {pa['optimality']} |")
 EOF
 }
 

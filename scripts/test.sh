@@ -43,16 +43,16 @@ section_doc() {
     RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps
 }
 
-# The README's measured tables that hold no timings (the noise table) are
+# The README's measured tables that hold no timings (noise, models) are
 # measured again and must match (the README's command examples are checked
 # by host/tests/readme.rs in the test section).
 section_figures() {
     local copy
     copy=$(mktemp)
     cp README.md "$copy"
-    bash scripts/figures.sh --only noise --write "$copy"
+    bash scripts/figures.sh --only noise,models --write "$copy"
     if ! diff <(grep -v '^\*`scripts/figures.sh' README.md) <(grep -v '^\*`scripts/figures.sh' "$copy"); then
-        echo "test.sh: README's noise table differs from a new measurement: bash scripts/figures.sh --write README.md" >&2
+        echo "test.sh: README's noise or models table differs from a new measurement: bash scripts/figures.sh --only noise,models --write README.md" >&2
         rm -f "$copy"
         return 1
     fi
