@@ -210,14 +210,15 @@ fn the_paper_learner_reaches_every_target_or_says_it_collapsed() {
     }
 }
 
-/// σ = 1e-3: the noise estimator's sixth differences see a noise of 1e-4
-/// on the slower plants, but on the pendubot's fast swing (100 Hz) the
-/// trajectory's own `h⁶ x⁽⁶⁾` hides it (the learner then keeps its fixed
-/// tolerances and runs to its trial limit).
+/// From σ = 1e-5 to 1e-3, on every model: the pendubot's fast swing at
+/// 100 Hz among them, whose own `h⁶ x⁽⁶⁾` in a few windows hid a noise of
+/// 1e-4 from a mean of the sixth differences (the estimator takes medians).
 #[test]
 fn with_measurement_noise_the_exact_learner_stops_on_the_noise_test() {
-    let sigma = 1e-3;
-    for model in MODELS {
+    for (model, sigma) in MODELS
+        .iter()
+        .flat_map(|m| [1e-5, 1e-4, 1e-3].map(|s| (m, s)))
+    {
         let truth = true_tf(*model);
         let run = learn_with_noise(*model, LearnerKind::Exact, 30, sigma);
         let error = 100.0 * (run.tf - truth) / truth;

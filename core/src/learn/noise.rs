@@ -12,15 +12,18 @@
 //! - **Noise level**, model-free, from the trial's own samples: inside a
 //!   constant-input stretch with uniform spacing `h`, the sixth difference
 //!   `d⁶_k = Σ_j (−1)^j C(6, j) x_{k+j−3}` of white noise of variance `σ²`
-//!   has variance `924 σ²`, and that of a smooth trajectory is `O(h⁶)`.
-//!   The eighth difference of white noise has variance `12870 σ²` (ratio
-//!   13.9); of a smooth trajectory it is `O(h²)` times the sixth. The
-//!   samples are noise-dominated when the ratio of the mean squares is
-//!   above [`NOISE_RATIO`]; then `σ̂_i² = mean((d⁶_i)²)/924` per state
-//!   component. Otherwise there is no noise to speak of, and the learners
-//!   keep their fixed tolerances. (Sixth and eighth, not fourth and sixth:
-//!   on the pendubot's fast swing, `h⁴ x⁗` at 100 Hz is as large as a noise
-//!   of 1e-4 and hid it.)
+//!   is Gaussian with variance `924 σ²`, and that of a smooth trajectory is
+//!   `O(h⁶)`. The eighth difference of white noise has variance `12870 σ²`
+//!   (ratio 13.9); of a smooth trajectory it is `O(h²)` times the sixth.
+//!   Per state component, the medians of `(d⁶)²` and `(d⁸)²` over the
+//!   windows (medians, not means: on the pendubot's fast swing a few
+//!   windows' `h⁶ x⁽⁶⁾` outweighs a noise of 1e-4 in a mean and hid it; a
+//!   median ignores any minority of windows). The samples are
+//!   noise-dominated when the ratio of the medians' sums is above
+//!   [`NOISE_RATIO`]; then `σ̂_i² = median((d⁶_i)²) / (924 · 0.4549)`, the
+//!   median of χ² with one degree of freedom being 0.4549. Otherwise there
+//!   is no noise to speak of, and the learners keep their fixed
+//!   tolerances.
 //! - **Test**: `χ² = Σ_i (e_i/σ̂_i)²` against the 99 % quantile of the
 //!   χ² distribution with `N` degrees of freedom (Wilson–Hilferty),
 //!   passed on [`NOISE_TRIALS`] consecutive trials.
@@ -44,8 +47,9 @@ use super::measurement::Measurement;
 use crate::trajectory::Plan;
 use crate::Error;
 
-/// The samples are noise-dominated when `mean(d⁸²)/mean(d⁶²)` is above
-/// this (white noise: 12870/924 = 13.9; a smooth trajectory: ≪ 1).
+/// The samples are noise-dominated when the ratio of the medians of `d⁸²`
+/// and `d⁶²` is above this (white noise: 12870/924 = 13.9; a smooth
+/// trajectory: ≪ 1).
 pub const NOISE_RATIO: f64 = 7.0;
 /// Consecutive trials the χ² test must pass before the learner stops.
 pub const NOISE_TRIALS: usize = 3;
@@ -161,17 +165,15 @@ pub fn chi2_quantile_99(dof: usize) -> f64 {
     k * c * c * c
 }
 
-/// The per-component noise standard deviation of a measurement, `None`
-/// when the samples are not noise-dominated (see the module doc).
-pub fn noise_level<const N: usize, const R: usize, const K: usize, const S: usize>(
+/// The sixth and eighth differences of every window of nine uniformly
+/// spaced samples inside one segment of `plan`, in time order.
+fn for_each_window<const N: usize, const R: usize, const K: usize, const S: usize>(
     plan: &Plan<R, K>,
     measurement: &Measurement<N, S>,
-) -> Option<SVector<f64, N>> {
+    mut visit: impl FnMut(&SVector<f64, N>, &SVector<f64, N>),
+) {
     let times = measurement.times();
     let states = measurement.states();
-    let mut sum6 = SVector::<f64, N>::zeros();
-    let mut sum8 = SVector::<f64, N>::zeros();
-    let mut windows = 0usize;
     for k in 4..times.len().saturating_sub(4) {
         let (t0, t1) = (times[k - 4], times[k + 4]);
         let h = times[k] - times[k - 1];
@@ -193,18 +195,76 @@ pub fn noise_level<const N: usize, const R: usize, const K: usize, const S: usiz
             + x(6) * 28.0
             - x(7) * 8.0
             + x(8);
-        sum6 += d6.component_mul(&d6);
-        sum8 += d8.component_mul(&d8);
-        windows += 1;
+        visit(&d6, &d8);
     }
-    if windows < MIN_WINDOWS || sum6.iter().all(|v| *v == 0.0) {
+}
+
+/// The median of χ² with one degree of freedom: that of `d²` for a
+/// Gaussian `d` of unit variance.
+const MEDIAN_CHI2_1: f64 = 0.454_936_423_119_572_7;
+/// Bisection steps of the medians over the bit patterns of non-negative
+/// `f64`s (monotone in the value): 2⁶³ halved 26 times leaves a relative
+/// width below 2⁻¹⁵.
+const MEDIAN_STEPS: usize = 26;
+
+/// The per-component noise standard deviation of a measurement, `None`
+/// when the samples are not noise-dominated (see the module doc).
+pub fn noise_level<const N: usize, const R: usize, const K: usize, const S: usize>(
+    plan: &Plan<R, K>,
+    measurement: &Measurement<N, S>,
+) -> Option<SVector<f64, N>> {
+    let mut windows = 0usize;
+    let mut top = [0.0f64; 2];
+    for_each_window(plan, measurement, |d6, d8| {
+        windows += 1;
+        top[0] = top[0].max(d6.amax() * d6.amax());
+        top[1] = top[1].max(d8.amax() * d8.amax());
+    });
+    if windows < MIN_WINDOWS || !(top[0].is_finite() && top[1].is_finite()) || top[0] == 0.0 {
         return None;
     }
-    let (s6, s8) = (sum6.sum(), sum8.sum());
+    // Medians, not means, of the squared differences: the few windows
+    // where the trajectory's own h⁶ x⁽⁶⁾ is large (a fast swing) dominate a
+    // mean and hide the noise everywhere else. For white noise the
+    // medians' ratio is the variances' (both are scaled χ²₁). Found by
+    // bisection (no storage): the lower median, the smallest value with at
+    // least half the windows at or below it.
+    let half = windows.div_ceil(2);
+    let mut lo = [[0u64; N]; 2];
+    let mut hi = [[top[0].to_bits(); N], [top[1].to_bits(); N]];
+    for _ in 0..MEDIAN_STEPS {
+        let mut mid = [[0u64; N]; 2];
+        let mut thresholds = [[0.0f64; N]; 2];
+        for q in 0..2 {
+            for i in 0..N {
+                mid[q][i] = lo[q][i] + (hi[q][i] - lo[q][i]) / 2;
+                thresholds[q][i] = f64::from_bits(mid[q][i]);
+            }
+        }
+        let mut below = [[0usize; N]; 2];
+        for_each_window(plan, measurement, |d6, d8| {
+            for i in 0..N {
+                below[0][i] += usize::from(d6[i] * d6[i] <= thresholds[0][i]);
+                below[1][i] += usize::from(d8[i] * d8[i] <= thresholds[1][i]);
+            }
+        });
+        for q in 0..2 {
+            for i in 0..N {
+                if below[q][i] >= half {
+                    hi[q][i] = mid[q][i];
+                } else {
+                    lo[q][i] = mid[q][i];
+                }
+            }
+        }
+    }
+    let median6 = SVector::<f64, N>::from_fn(|i, _| f64::from_bits(hi[0][i]));
+    let median8 = SVector::<f64, N>::from_fn(|i, _| f64::from_bits(hi[1][i]));
+    let (s6, s8) = (median6.sum(), median8.sum());
     if s8.partial_cmp(&(NOISE_RATIO * s6)) != Some(core::cmp::Ordering::Greater) {
         return None;
     }
-    let sigma = sum6.map(|v| libm::sqrt(v / (924.0 * windows as f64)));
+    let sigma = median6.map(|m| libm::sqrt(m / (924.0 * MEDIAN_CHI2_1)));
     // Rounding is white too: below this floor the samples are exact for
     // every tolerance a learner uses.
     (sigma.max() > NOISE_FLOOR).then_some(sigma)
@@ -262,6 +322,40 @@ mod tests {
             for i in 0..2 {
                 assert!((s[i] / sigma - 1.0).abs() < 0.15, "{} vs {sigma}", s[i]);
             }
+        }
+    }
+
+    #[test]
+    fn a_fast_stretch_of_the_trajectory_does_not_hide_the_noise() {
+        // 0.4 s of the 5 s oscillate at 100 rad/s: there h⁶ x⁽⁶⁾ ≈ 1e-2, far
+        // above the noise's sixth difference (3e-4), and it would dominate
+        // a mean over the windows.
+        let schedule = Schedule::<4>::from_signed(&[5.0]).unwrap();
+        let plan: Plan<1, 4> = Plan::new(&schedule).unwrap();
+        let mut rng = SplitMix64::new(11);
+        let sigma = 1e-5;
+        let mut m = Measurement::<2, 1024>::new();
+        for k in 0..=500 {
+            let t = k as f64 * 0.01;
+            let fast = if (1.0..1.4).contains(&t) {
+                1e-2 * libm::sin(100.0 * t)
+            } else {
+                0.0
+            };
+            let x = nalgebra::Vector2::new(libm::sin(t) + fast, libm::cos(t) - fast);
+            let n = nalgebra::Vector2::new(rng.next_gaussian(), rng.next_gaussian()) * sigma;
+            m.push(t, &(x + n)).unwrap();
+        }
+        let s = noise_level(&plan, &m).expect("noise-dominated");
+        // A tenth of the windows overlap the fast stretch: the median then
+        // sits at the noise's 56th percentile (σ̂ ≈ 1.14 σ), give or take
+        // the median's sampling error (about 10 % here).
+        for i in 0..2 {
+            assert!(
+                (0.85..1.45).contains(&(s[i] / sigma)),
+                "{} vs {sigma}",
+                s[i]
+            );
         }
     }
 

@@ -12,7 +12,7 @@ use crate::registry::Family;
 use crate::solver::{Problem, Settings, Status};
 use crate::ControlAffine;
 
-/// `∂(f + G u)/∂x` by central differences.
+/// `∂(f + G u)/∂x` by five-point central differences.
 pub fn fd_jacobian<M, const N: usize, const R: usize>(
     m: &M,
     x: &SVector<f64, N>,
@@ -23,11 +23,16 @@ where
 {
     let mut j = SMatrix::<f64, N, N>::zeros();
     for c in 0..N {
-        let h = 1e-5 * (1.0 + x[c].abs());
-        let (mut xp, mut xm) = (*x, *x);
-        xp[c] += h;
-        xm[c] -= h;
-        let d = (m.dynamics(&xp, u).unwrap() - m.dynamics(&xm, u).unwrap()) / (2.0 * h);
+        // Five points (error O(h⁴)): near a singular mass matrix the third
+        // derivatives reach 1e4, which the three-point difference's h²/6
+        // turned into errors above the check's tolerance.
+        let h = 1e-4 * (1.0 + x[c].abs());
+        let at = |k: f64| {
+            let mut xk = *x;
+            xk[c] += k * h;
+            m.dynamics(&xk, u).unwrap()
+        };
+        let d = ((at(1.0) - at(-1.0)) * 8.0 - (at(2.0) - at(-2.0))) / (12.0 * h);
         j.set_column(c, &d);
     }
     j
