@@ -65,7 +65,7 @@ SKIP_CORE=(
     models::two_link_arm::tests::energy_rate_is_input_power
     # 3 x 500 samples with sixth and eighth differences, and a noise-free run.
     learn::noise::tests::the_noise_level_is_recovered_and_a_smooth_trajectory_has_none
-    # 500 samples, 27 passes of the median's bisection over them.
+    # 500 samples, 21 passes of the medians' bisection over them.
     learn::noise::tests::a_fast_stretch_of_the_trajectory_does_not_hide_the_noise
 )
 SKIP_BOARD=(

@@ -174,6 +174,10 @@ fn for_each_window<const N: usize, const R: usize, const K: usize, const S: usiz
 ) {
     let times = measurement.times();
     let states = measurement.states();
+    let end = |s: &crate::trajectory::Segment<R>| s.start + s.duration + 1e-12;
+    // The segments and the windows are both in time order: the only
+    // segment that can hold a window is the first that ends after it.
+    let mut segment = 0;
     for k in 4..times.len().saturating_sub(4) {
         let (t0, t1) = (times[k - 4], times[k + 4]);
         let h = times[k] - times[k - 1];
@@ -181,11 +185,14 @@ fn for_each_window<const N: usize, const R: usize, const K: usize, const S: usiz
             let hj = times[k + j - 4] - times[k + j - 5];
             (hj - h).abs() <= 1e-9 * h
         });
+        while plan.segments.get(segment).is_some_and(|s| end(s) < t1) {
+            segment += 1;
+        }
         // Inside one segment: no switch inside the window.
         let inside = plan
             .segments
-            .iter()
-            .any(|s| t0 >= s.start - 1e-12 && t1 <= s.start + s.duration + 1e-12);
+            .get(segment)
+            .is_some_and(|s| t0 >= s.start - 1e-12 && t1 <= end(s));
         if !(uniform && inside) {
             continue;
         }
@@ -203,9 +210,9 @@ fn for_each_window<const N: usize, const R: usize, const K: usize, const S: usiz
 /// Gaussian `d` of unit variance.
 const MEDIAN_CHI2_1: f64 = 0.454_936_423_119_572_7;
 /// Bisection steps of the medians over the bit patterns of non-negative
-/// `f64`s (monotone in the value): 2⁶³ halved 26 times leaves a relative
-/// width below 2⁻¹⁵.
-const MEDIAN_STEPS: usize = 26;
+/// `f64`s (monotone in the value, 52 mantissa bits): from below 2⁶³, 20
+/// halvings leave a relative width below 2⁻⁹ (0.1 % in `σ̂`).
+const MEDIAN_STEPS: usize = 20;
 
 /// The per-component noise standard deviation of a measurement, `None`
 /// when the samples are not noise-dominated (see the module doc).
