@@ -29,7 +29,7 @@
 //! the exact learner), the ABI pads `θ` to `MINTIME_MAX_PARAMETERS`: the
 //! padding entries do not enter the dynamics, their sensitivity columns
 //! are zero and the identification leaves them at zero (see
-//! [`CallbackModel`]'s `Identifiable` impl).
+//! `CallbackModel`'s `Identifiable` impl).
 
 use std::ffi::{c_char, c_int, c_void, CString};
 use std::sync::{Arc, OnceLock};

@@ -1,5 +1,5 @@
 //! The host's side of the board link: byte streams to a board, and a
-//! [`Plant`] that runs trials over them.
+//! [`Plant`](mintime_core::learn::Plant) that runs trials over them.
 //!
 //! The board executes the bang-bang schedule on the plant and measures it;
 //! the host computes the updates. Between them runs the line protocol of
@@ -16,7 +16,8 @@
 //! - [`serial::SerialLink`]: a serial port (the `serialport` crate);
 //! - [`tcp::TcpLink`]: a TCP stream (an emulated microcontroller listening
 //!   on a local port);
-//! - [`plant::LinkPlant`]: the learner's [`Plant`] over any link:
+//! - [`plant::LinkPlant`]: the learner's
+//!   [`Plant`](mintime_core::learn::Plant) over any link:
 //!   handshake, plant setup, schedule load (validated on the board), run,
 //!   samples chunk by chunk with timeouts and retransmissions; a trial that
 //!   cannot be had whole is an error, never a measurement;
