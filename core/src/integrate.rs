@@ -192,6 +192,27 @@ impl Integrator {
         self.h = 0.0;
     }
 
+    /// The step size the next call starts with (0: chosen afresh, as after
+    /// [`Self::reset`]). With [`Self::resume`] it lets a trajectory be
+    /// integrated in pieces by different integrators, a co-simulation FMU's
+    /// steps restored from a saved state among them, bit for bit as by one.
+    pub fn carried_step(&self) -> f64 {
+        self.h
+    }
+
+    /// Starts the next call with the step size `h` (from
+    /// [`Self::carried_step`]; 0 chooses it afresh). A negative or
+    /// non-finite `h` is refused.
+    pub fn resume(&mut self, h: f64) -> Result<(), Error> {
+        if !(h.is_finite() && h >= 0.0) {
+            return Err(Error::InvalidSettings {
+                reason: "a carried step size must be finite and non-negative",
+            });
+        }
+        self.h = h;
+        Ok(())
+    }
+
     /// Integrates `(x, m)` from time `t0` over `duration ≥ 0` with the right
     /// side `rhs(t, x, m) = (ẋ, ṁ)`, landing exactly on the end.
     pub fn integrate<T, const N: usize, const M: usize, F>(
@@ -536,6 +557,47 @@ mod tests {
             assert!((s.0 - rot * Vector2::new(1.0, 0.5)).amax() < 1e-9);
             assert!((s.1 - rot).amax() < 1e-9);
         }
+    }
+
+    /// A trajectory integrated in pieces, each by a new integrator resumed
+    /// at the previous one's carried step, is the one integrator's to the
+    /// bit; without the carried step it is not.
+    #[test]
+    fn a_resumed_integrator_continues_bit_for_bit() {
+        let mut rhs = |_: f64, x: &Vector2<f64>, m: &Matrix2<f64>| {
+            Ok((Vector2::new(x[1], -libm::sin(x[0])), *m))
+        };
+        let tol = Tolerances {
+            rtol: 1e-12,
+            atol: 1e-12,
+            ..Tolerances::default()
+        };
+        let pieces = [0.0, 0.37, 0.8, 1.9, 3.0];
+        let x0 = (Vector2::new(2.0, 0.0), Matrix2::identity());
+        let mut one = Integrator::new(tol, Sensitivity::DiscreteMap).unwrap();
+        let (mut whole, mut resumed, mut fresh) = (x0, x0, x0);
+        let mut carried = 0.0;
+        for w in pieces.windows(2) {
+            one.integrate(&mut rhs, &mut whole, w[0], w[1] - w[0])
+                .unwrap();
+            let mut next = Integrator::new(tol, Sensitivity::DiscreteMap).unwrap();
+            next.resume(carried).unwrap();
+            next.integrate(&mut rhs, &mut resumed, w[0], w[1] - w[0])
+                .unwrap();
+            carried = next.carried_step();
+            let mut new = Integrator::new(tol, Sensitivity::DiscreteMap).unwrap();
+            new.integrate(&mut rhs, &mut fresh, w[0], w[1] - w[0])
+                .unwrap();
+        }
+        assert_eq!(resumed, whole);
+        assert_eq!(carried, one.carried_step());
+        assert_ne!(fresh.0, whole.0);
+        assert!((fresh.0 - whole.0).amax() < 1e-10);
+        let mut bad = Integrator::new(tol, Sensitivity::DiscreteMap).unwrap();
+        for h in [-1e-3, f64::NAN, f64::INFINITY] {
+            assert!(bad.resume(h).is_err(), "{h}");
+        }
+        assert_eq!(bad.carried_step(), 0.0);
     }
 
     /// Fixed steps (a loose tolerance, a small `h_max`): halving the step

@@ -114,6 +114,14 @@ pub struct Plan<const R: usize, const K: usize> {
 }
 
 impl<const R: usize, const K: usize> Plan<R, K> {
+    /// Where segment `b` ends: the next segment's start, or `T` after the
+    /// last, exactly (`start + duration` can round off by an ulp, and then
+    /// pieces of one trajectory integrated by different parties, a
+    /// co-simulation master's steps among them, no longer meet).
+    pub fn end(&self, b: usize) -> f64 {
+        self.segments.get(b + 1).map_or(self.tf, |s| s.start)
+    }
+
     /// Cuts a schedule into segments. Fails on a malformed schedule.
     pub fn new(schedule: &Schedule<K>) -> Result<Self, Error> {
         schedule.validate()?;
@@ -292,17 +300,24 @@ where
     let mut state = (*x0, SMatrix::<f64, N, 0>::zeros());
     sample(0.0, x0)?;
     let mut next_sample = 1usize;
-    for seg in plan.segments.iter() {
+    for (b, seg) in plan.segments.iter().enumerate() {
         let u = input_vector(&bounds, &seg.levels);
         let mut rhs =
             |_: f64, x: &SVector<f64, N>, m: &SMatrix<f64, N, 0>| Ok((model.dynamics(x, &u)?, *m));
-        let stop = seg.start + seg.duration;
+        let stop = plan.end(b);
         let mut t = seg.start;
         if let Some(p) = period {
             while (next_sample as f64) * p < stop - TIE * plan.tf.max(1.0) {
                 // A sample within the tie tolerance of the previous
-                // segment's end is taken at this segment's start.
-                let ts = (next_sample as f64 * p).max(t);
+                // segment's end is taken, and recorded, at this segment's
+                // start (not after a sliver of a step: a co-simulation
+                // master merges the two instants into one step too).
+                let nominal = next_sample as f64 * p;
+                let ts = if nominal - t <= TIE * plan.tf.max(1.0) {
+                    t
+                } else {
+                    nominal
+                };
                 stats += integrator.integrate(&mut rhs, &mut state, t, ts - t)?;
                 t = ts;
                 sample(t, &state.0)?;

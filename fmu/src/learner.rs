@@ -859,8 +859,9 @@ pub fn trial_plan(
     // The core's samples strictly between the first and the terminal one.
     let inner = &samples[1.min(samples.len())..samples.len().saturating_sub(1)];
     let mut next = 0;
-    for seg in &segments {
-        let stop = seg.start + seg.duration;
+    for b in 0..segments.len() {
+        // The core's segment end (`Plan::end`): the next start, or `tf`.
+        let stop = segments.get(b + 1).map_or(tf, |s| s.start);
         while next < inner.len() && inner[next] < stop - tie {
             let ts = inner[next];
             add(
@@ -1507,7 +1508,9 @@ mod tests {
     }
 
     /// Every model's default trial: the communication points sample where
-    /// the core's simulated plant does, and hold every switch.
+    /// the core's simulated plant does, and hold every switch; the plant
+    /// FMU's steps between them (the integrator's step carried across)
+    /// measure the simulated plant's states, to the bit.
     #[test]
     fn every_models_trial_samples_where_the_core_does() {
         for model in MODELS {
@@ -1547,6 +1550,30 @@ mod tests {
                     plan.points.iter().filter(|p| p.switch).count(),
                     plan.segments.len()
                 );
+                let nx = x0.len();
+                let (mut x, mut carried, mut t) = (x0.as_slice().to_vec(), 0.0, 0.0);
+                let mut sampled = vec![x.clone()];
+                for point in &plan.points[1..] {
+                    let segment = plan
+                        .segments
+                        .iter()
+                        .find(|s| 0.5 * (t + point.t) < s.start + s.duration)
+                        .unwrap();
+                    (x, carried) = crate::plant::advance(
+                        *model,
+                        &values,
+                        &x,
+                        &segment.u,
+                        point.t - t,
+                        carried,
+                    )
+                    .unwrap();
+                    t = point.t;
+                    if point.sample.is_some() {
+                        sampled.push(x.clone());
+                    }
+                }
+                assert_eq!(sampled.concat(), states[..n * nx], "{}", model.name());
             }
         }
     }

@@ -17,11 +17,15 @@
 //! ([`plant_tolerances`], the simulated plant's), landing exactly on the
 //! communication point; any step size is accepted
 //! (`canHandleVariableCommunicationStepSize`), so a master that steps to the
-//! switching instants applies the input change exactly there. The step size
-//! control starts afresh at every communication step, so the FMU state is
-//! the variables alone: it can be copied and serialized
-//! (`canGetAndSetFMUstate`, `canSerializeFMUstate`) and a restored state
-//! continues bit for bit.
+//! switching instants applies the input change exactly there. The step
+//! size control carries its step from one communication step to the next,
+//! as the simulated plant's integrator does over a whole trial, so a
+//! master that steps to the simulated plant's instants (the learner FMU's
+//! `next_sample_time`/`next_switch_time`) reproduces its trajectory to the
+//! bit. That carried step is part of the FMU state with the variables: it
+//! can be copied and serialized (`canGetAndSetFMUstate`,
+//! `canSerializeFMUstate`), and a restored state continues bit for bit. A
+//! new trial (`fmi2Reset`, then initialization) starts it afresh.
 
 use mintime_core::integrate::{Integrator, Sensitivity, Tolerances};
 use mintime_core::registry::{self, AnyModel, Family, Visitor, MODELS};
@@ -123,15 +127,17 @@ pub fn reals(values: &Values, first: u32, n: usize) -> Vec<f64> {
     (0..n).map(|i| values.real(first + i as u32)).collect()
 }
 
-/// One step of the plant: `x` advanced over `h` with the input `u` held.
+/// One step of the plant: `x` advanced over `h` with the input `u` held,
+/// the integrator starting with the step `carried`.
 struct Advance<'a> {
     x: &'a [f64],
     u: &'a [f64],
     h: f64,
+    carried: f64,
 }
 
 impl Visitor for Advance<'_> {
-    type Out = Result<Vec<f64>, mintime_core::Error>;
+    type Out = Result<(Vec<f64>, f64), mintime_core::Error>;
 
     fn visit<M, const N: usize, const R: usize, const P: usize>(
         self,
@@ -149,24 +155,28 @@ impl Visitor for Advance<'_> {
         let mut rhs =
             |_: f64, x: &SVector<f64, N>, m: &SMatrix<f64, N, 0>| Ok((model.dynamics(x, &u)?, *m));
         let mut integrator = Integrator::new(plant_tolerances(), Sensitivity::Variational)?;
+        integrator.resume(self.carried)?;
         integrator.integrate(&mut rhs, &mut state, 0.0, self.h)?;
-        Ok(state.0.as_slice().to_vec())
+        Ok((state.0.as_slice().to_vec(), integrator.carried_step()))
     }
 }
 
 /// `x` advanced over `h` by `model` with `values`, the input `u` held: the
-/// core's integrator at [`plant_tolerances`], as every `fmi2DoStep`.
+/// core's integrator at [`plant_tolerances`], starting with the step
+/// `carried` (0: chosen afresh), as every `fmi2DoStep`. Returns the state
+/// and the step the next piece starts with.
 pub fn advance(
     model: &dyn AnyModel,
     values: &[f64],
     x: &[f64],
     u: &[f64],
     h: f64,
-) -> Result<Vec<f64>, String> {
+    carried: f64,
+) -> Result<(Vec<f64>, f64), String> {
     if x.len() != model.states().len() || u.len() != model.inputs() {
         return Err("wrong number of states or inputs".into());
     }
-    registry::visit(model, values, Advance { x, u, h })
+    registry::visit(model, values, Advance { x, u, h, carried })
         .and_then(|r| r)
         .map_err(|e| format!("integrating the {} over {h} s: {e}", model.name()))
 }
@@ -178,6 +188,9 @@ pub struct PlantFmu {
     layout: Layout,
     values: Vec<f64>,
     bounds: (Vec<f64>, Vec<f64>),
+    /// The integrator's step carried to the next `fmi2DoStep` (0 at a
+    /// trial's start).
+    carried_step: f64,
 }
 
 fn registry_model(info: &ModelInfo) -> Result<&'static dyn AnyModel, String> {
@@ -200,6 +213,7 @@ impl PlantFmu {
             layout,
             values: params,
             bounds: (lo.to_vec(), hi.to_vec()),
+            carried_step: 0.0,
         })
     }
 
@@ -257,9 +271,15 @@ impl Model for PlantFmu {
             *v = v.clamp(self.bounds.0[j], self.bounds.1[j]);
         }
         let x = reals(values, l.states, l.n_states);
-        let x = advance(self.model, &self.values, &x, &u, h)?;
+        let (x, carried) = advance(self.model, &self.values, &x, &u, h, self.carried_step)?;
         values.set_reals(l.states, &x);
+        self.carried_step = carried;
         Ok(Outcome::Ok)
+    }
+
+    /// The carried step (8 bytes, little endian); the rest is in `values`.
+    fn serialize(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.carried_step.to_bits().to_le_bytes());
     }
 
     fn deserialize(
@@ -268,10 +288,22 @@ impl Model for PlantFmu {
         _start_time: f64,
         bytes: &[u8],
     ) -> Result<Self, String> {
-        if !bytes.is_empty() {
-            return Err("unexpected model bytes in the serialized state".into());
+        let bits: [u8; 8] = bytes.try_into().map_err(|_| {
+            format!(
+                "the plant's part of the serialized state has {} bytes, not 8 (the carried step)",
+                bytes.len()
+            )
+        })?;
+        let carried_step = f64::from_bits(u64::from_le_bytes(bits));
+        if !(carried_step.is_finite() && carried_step >= 0.0) {
+            return Err(format!(
+                "the serialized carried step {carried_step} is not finite and non-negative"
+            ));
         }
-        Self::build(info, values)
+        Ok(Self {
+            carried_step,
+            ..Self::build(info, values)?
+        })
     }
 }
 
@@ -313,7 +345,8 @@ mod tests {
     }
 
     /// The FMU's steps, switching at the schedule's instants, land on the
-    /// core's simulation of the same schedule (the simulated plant).
+    /// core's simulation of the same schedule (the simulated plant), to the
+    /// bit.
     #[test]
     fn stepping_every_model_follows_the_cores_simulation() {
         for model in MODELS {
@@ -354,21 +387,17 @@ mod tests {
             cuts.sort_by(f64::total_cmp);
             cuts.dedup();
             let mut x = x0.to_vec();
-            let mut t = 0.0;
+            let (mut t, mut carried) = (0.0, 0.0);
             for &stop in &cuts {
                 let mid = 0.5 * (t + stop);
                 let u: Vec<f64> = (0..model.inputs())
                     .map(|j| guess.level_at(j, mid).unwrap().pick(lo[j], hi[j]))
                     .collect();
-                x = advance(*model, &values, &x, &u, stop - t).unwrap();
+                (x, carried) = advance(*model, &values, &x, &u, stop - t, carried).unwrap();
                 t = stop;
             }
-            let diff = x
-                .iter()
-                .zip(core)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-            assert!(diff < 1e-8, "{}: {diff:e}", model.name());
+            // The carried step makes the pieces the core's one integration.
+            assert_eq!(x, core, "{}", model.name());
         }
     }
 }

@@ -95,7 +95,8 @@ _REFERENCE: dict[str, dict] = {}
 
 
 def reference(learner_kind: str) -> dict:
-    """The learned tf of `mintime learn --learner KIND --json` when the host
+    """The learned tf, trials and intervals of `mintime learn --learner KIND
+    --json` when the host
     has that command, else of the core's learner on the core's simulated
     plant (`fmu/examples/reference.rs`). ``MINTIME_REFERENCE=example``
     forces the latter."""
@@ -108,7 +109,8 @@ def reference(learner_kind: str) -> dict:
             run = _cargo("-p", "mintime-host", "--", "learn", "--learner", learner_kind, "--json")
             try:
                 data = json.loads(run.stdout)
-                result = {"learned_tf": float(data["learned_tf"]), "trials": data.get("trials"), "source": "mintime learn"}
+                result = {"learned_tf": float(data["learned_tf"]), "trials": data.get("trials"),
+                          "intervals": [float(v) for v in data["intervals"]], "source": "mintime learn"}
             except (ValueError, KeyError, TypeError):
                 print(f"mintime learn gave no learned_tf (rc {run.returncode}): {run.stderr[-500:]}")
     if result is None:
@@ -118,6 +120,7 @@ def reference(learner_kind: str) -> dict:
         result = {
             "learned_tf": data["learned_tf"],
             "trials": data["trials"],
+            "intervals": data["intervals"],
             "source": "fmu/examples/reference.rs (core learner + SimulatedPlant)",
         }
     _REFERENCE[learner_kind] = result

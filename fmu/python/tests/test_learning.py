@@ -1,7 +1,9 @@
 """The learning loop driven by fmpy: learner FMU + plant FMU (m1 = m2 = 1.4)
-reach the learned tf of `mintime learn` (or, until the host has that
+reach the learned schedule of `mintime learn` (or, until the host has that
 command, of the core's learner on the core's simulated plant) with the same
-learner and sample period."""
+learner and sample period, to the bit: the plant FMU carries its
+integrator's step from one communication step to the next, as the
+simulated plant does over a trial."""
 
 from __future__ import annotations
 
@@ -27,9 +29,9 @@ def test_exact_learner_matches_the_reference(acrobot_path, learner_path, tmp_pat
     print(f"exact: FMU {report['learned_tf']!r} vs {ref['source']} {ref['learned_tf']!r} (diff {diff:.2e}), "
           f"{report['trials']} trials, {report['wall_time_s']:.2f} s")
     assert report["converged"] and report["trials"] <= 30
-    assert diff <= 1e-6
-    if ref["trials"] is not None:
-        assert report["trials"] == ref["trials"]
+    assert report["learned_tf"] == ref["learned_tf"]
+    assert report["intervals"] == ref["intervals"]
+    assert report["trials"] == ref["trials"]
     # The learned schedule lands on the target on the plant, and is the
     # plant's true optimum (the paper's Table 1: 7.5512 s).
     assert report["terminal_error"] <= 1e-6
@@ -53,7 +55,9 @@ def test_paper_learner_matches_the_reference(acrobot_path, learner_path):
     print(f"paper: FMU {report['learned_tf']!r} vs {ref['source']} {ref['learned_tf']!r} (diff {diff:.2e}), "
           f"{report['trials']} trials, {report['wall_time_s']:.2f} s")
     assert report["converged"]
-    assert diff <= 1e-6
+    assert report["learned_tf"] == ref["learned_tf"]
+    assert report["intervals"] == ref["intervals"]
+    assert report["trials"] == ref["trials"]
     # The paper's learned time, 7.5930 s (Table 1), to its precision.
     assert report["learned_tf"] == pytest.approx(7.5930, rel=2e-3)
 

@@ -106,7 +106,10 @@ def _level(signed: list[float], t: float, lower: float, upper: float) -> float:
 def test_the_plant_fmu_follows_the_cores_simulation_of_the_guess(models):
     """fmpy steps each plant FMU to every switching instant of the default
     guess and every sample instant of the core's simulation; the states
-    agree with the core's at every sample to 1e-6."""
+    agree with the core's at every sample to 1e-12. (Not to the bit: the
+    switching instants here are sums of the guess's intervals, not the
+    core's plan; `test_learning.py` steps at the learner FMU's instants,
+    which are the core's, and is bit-identical.)"""
     worst = {}
     for m in models:
         fmu = learn.Fmu(fmu_dir() / f"{m['plant']}.fmu")
@@ -146,7 +149,7 @@ def test_the_plant_fmu_follows_the_cores_simulation_of_the_guess(models):
         finally:
             fmu.cleanup()
         worst[m["name"]] = err
-        assert err <= 1e-6, (m["name"], err)
+        assert err <= 1e-12, (m["name"], err)
     write_report("simulation", {"max_abs_difference": worst})
     print("plant FMU vs core simulation, max |x_fmu - x_core| over the samples:",
           ", ".join(f"{k} {v:.1e}" for k, v in worst.items()))
@@ -174,5 +177,6 @@ def test_exact_learning_on_the_plant_fmu_matches_the_core(models, name):
     assert report["converged"] and report["trials"] <= 10
     assert report["terminal_error"] <= 1e-9
     assert core["converged"] and report["trials"] == core["trials"]
-    assert diff <= 1e-9
+    assert report["learned_tf"] == core["learned_tf"]
+    assert report["terminal_error"] == core["terminal_error"]
     assert abs(report["learned_tf"] - CORE_TF[name]) <= 1e-9

@@ -4,6 +4,7 @@ and serialization, several instances, the state machine, bad parameters."""
 from __future__ import annotations
 
 import math
+import struct
 
 import pytest
 from fmpy.fmi1 import FMICallException
@@ -104,6 +105,45 @@ def test_get_set_and_serialized_state_continue_bit_for_bit(acrobot):
     for x in (s, other):
         x.terminate()
         x.freeInstance()
+
+
+def test_the_carried_step_is_part_of_the_serialized_state(acrobot, log):
+    """The plant's serialized state ends with its integrator's carried step
+    (8 bytes, little endian): restored with it, the continuation is the
+    uninterrupted one to the bit; with the step zeroed (chosen afresh) it
+    differs in the last bits; a negative or non-finite step is refused."""
+    import struct
+
+    s = start_plant(acrobot, "carried", m1=1.4, m2=1.4)
+    drive(acrobot, s, 0.0, 1.0)
+    data = s.serializeFMUstate(s.getFMUstate())
+    reference = drive(acrobot, s, 1.0, 2.0)
+    (carried,) = struct.unpack("<d", data[-8:])
+    assert 0.0 < carried < 1.0
+
+    def continue_from(blob):
+        other = acrobot.slave("carried-restored")
+        try:
+            state = other.deSerializeFMUstate(blob)
+            other.setFMUstate(state)
+            other.freeFMUstate(state)
+            return drive(acrobot, other, 1.0, 2.0)
+        finally:
+            other.terminate()
+            other.freeInstance()
+
+    assert continue_from(data) == reference
+    afresh = continue_from(data[:-8] + struct.pack("<d", 0.0))
+    assert afresh != reference
+    worst = max(abs(float.fromhex(a) - float.fromhex(b))
+                for ra, rb in zip(afresh, reference) for a, b in zip(ra, rb))
+    assert worst < 1e-9
+    for bad in (-1e-3, math.nan, math.inf):
+        with pytest.raises(FMICallException):
+            s.deSerializeFMUstate(data[:-8] + struct.pack("<d", bad))
+    assert any("carried step" in m for m in log.messages("carried"))
+    s.terminate()
+    s.freeInstance()
 
 
 def test_corrupt_serialized_states_are_refused(acrobot, learner, log):
