@@ -11,6 +11,8 @@ sample instant. At ``tf`` the learner's outputs hold the learning update;
 the master reads ``next_schedule[...]``, ``next_n_intervals``,
 ``next_trial``, ``next_theta[...]``, ``next_estimates``, resets both FMUs
 and sets them as the learner's parameters of the next trial.
+``Session.checkpoint()`` serializes both FMUs' states mid-trial (both can
+serialize theirs) and ``Session.resume()`` continues from it, bit for bit.
 
     python fmu/python/learn.py --learner exact --plot learn.png
 
@@ -26,6 +28,7 @@ import json
 import math
 import os
 import shutil
+import struct
 import sys
 import time
 from ctypes import byref
@@ -45,6 +48,7 @@ STATES = ["theta1", "theta2", "dtheta1", "dtheta2"]
 CAPACITY = 32
 THETA = 5
 LEARNERS = {"paper": 0, "exact": 1}
+CHECKPOINT_MAGIC = b"mtsessn1"
 STATUS = {0: "running", 1: "updated", 2: "converged", -1: "failed", -2: "implausible"}
 
 # One logger for every instance of this process: fmpy's native proxy (which
@@ -234,14 +238,27 @@ class Session:
 
     def run_trial(self, carry: Carry, trajectory: Trajectory | None = None) -> tuple[Trial, Carry]:
         """One trial; returns its result and the state for the next."""
+        self.begin(carry)
+        self.advance(trajectory=trajectory)
+        return self.finish()
+
+    def begin(self, carry: Carry) -> None:
+        """Starts a trial (both FMUs reset and initialized for it)."""
         self._start(carry)
+        self.trial, self.t, self.steps = carry.trial, 0.0, 0
+
+    def advance(self, max_steps: int | None = None, trajectory: Trajectory | None = None) -> bool:
+        """Steps both FMUs to the learner's next instants until the trial is
+        done (True) or ``max_steps`` communication steps were made (False)."""
         learner, plant = self.learner, self.plant
-        t = 0.0
-        steps = 0
-        while True:
+        t = self.t
+        x = plant.getReal(self.v_states)
+        done = False
+        while max_steps is None or max_steps > 0:
             x = plant.getReal(self.v_states)
             learner.setReal(self.v_inputs, x)
             if learner.getBoolean(self.v_done)[0]:
+                done = True
                 break
             u = learner.getReal(self.v_u_out)
             next_sample, next_switch = learner.getReal(self.v_step_out)
@@ -255,11 +272,45 @@ class Session:
             learner.doStep(currentCommunicationPoint=t, communicationStepSize=h)
             plant.doStep(currentCommunicationPoint=t, communicationStepSize=h)
             t = t_next
-            steps += 1
-        if trajectory is not None:
+            self.steps += 1
+            if max_steps is not None:
+                max_steps -= 1
+        self.t = t
+        if done and trajectory is not None:
             trajectory.t.append(t)
             trajectory.x.append(list(x))
             trajectory.u.append(trajectory.u[-1] if trajectory.u else 0.0)
+        return done
+
+    def checkpoint(self) -> bytes:
+        """Both FMUs' serialized states and the loop's position: a trial
+        stopped here and resumed by :meth:`resume` (in this session or
+        another, in this process or another) continues bit for bit."""
+        parts = []
+        for s in (self.learner, self.plant):
+            state = s.getFMUstate()
+            parts.append(bytes(s.serializeFMUstate(state)))
+            s.freeFMUstate(state)
+        head = struct.pack("<8sqdqII", CHECKPOINT_MAGIC, self.trial, self.t, self.steps, *map(len, parts))
+        return head + b"".join(parts)
+
+    def resume(self, blob: bytes) -> None:
+        """Restores a :meth:`checkpoint` into this session's FMUs."""
+        head = struct.calcsize("<8sqdqII")
+        magic, trial, t, steps, n_learner, n_plant = struct.unpack("<8sqdqII", blob[:head])
+        if magic != CHECKPOINT_MAGIC or len(blob) != head + n_learner + n_plant:
+            raise ValueError("not a checkpoint of a learn.Session")
+        learner_bytes = blob[head:head + n_learner]
+        plant_bytes = blob[head + n_learner:]
+        for s, data in ((self.learner, learner_bytes), (self.plant, plant_bytes)):
+            state = s.deSerializeFMUstate(data)
+            s.setFMUstate(state)
+            s.freeFMUstate(state)
+        self.trial, self.t, self.steps, self.fresh = trial, t, steps, False
+
+    def finish(self) -> tuple[Trial, Carry]:
+        """The finished trial's result and the state for the next."""
+        learner, plant = self.learner, self.plant
         tf, e_inf, e_l1, step, next_tf = learner.getReal(self.v_real_results)
         next_schedule = learner.getReal(self.v_next_schedule)
         next_theta = learner.getReal(self.v_next_theta)
@@ -269,7 +320,7 @@ class Session:
         for s in (learner, plant):
             s.terminate()
         result = Trial(
-            trial=carry.trial,
+            trial=self.trial,
             tf=tf,
             intervals=intervals,
             terminal_error=e_inf,
@@ -279,7 +330,7 @@ class Session:
             converged=converged,
             next_tf=next_tf,
             n_samples=n_samples,
-            steps=steps,
+            steps=self.steps,
             next_schedule=list(next_schedule),
         )
         nxt = Carry(

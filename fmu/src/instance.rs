@@ -683,7 +683,7 @@ impl<M: Model> Instance<M> {
     /// `fmi2DeSerializeFMUstate`: a snapshot from bytes written by
     /// [`Self::serialize`] of this FMU (any instance, any process).
     pub fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
-        let mut r = Reader { bytes, at: 0 };
+        let mut r = Reader::new(bytes);
         if r.take(8)? != MAGIC {
             return Err("not a serialized state of a mintime FMU".into());
         }
@@ -731,7 +731,7 @@ impl<M: Model> Instance<M> {
                 Some(M::deserialize(&self.info, &values, start_time, r.take(n)?)?)
             }
         };
-        if r.at != bytes.len() {
+        if !r.done() {
             return Err("trailing bytes after the serialized state".into());
         }
         Ok(Snapshot {
@@ -746,13 +746,25 @@ impl<M: Model> Instance<M> {
     }
 }
 
-struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
+/// Reads a serialized FMU state front to back; every read past the end is
+/// an error ("truncated").
+pub(crate) struct Reader<'a> {
+    pub(crate) bytes: &'a [u8],
+    pub(crate) at: usize,
 }
 
 impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+    /// A reader at the start of `bytes`.
+    pub(crate) fn new(bytes: &'a [u8]) -> Self {
+        Self { bytes, at: 0 }
+    }
+
+    /// Whether every byte has been read.
+    pub(crate) fn done(&self) -> bool {
+        self.at == self.bytes.len()
+    }
+
+    pub(crate) fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
         let end = self
             .at
             .checked_add(n)
@@ -763,17 +775,17 @@ impl<'a> Reader<'a> {
         Ok(s)
     }
 
-    fn u8(&mut self) -> Result<u8, String> {
+    pub(crate) fn u8(&mut self) -> Result<u8, String> {
         Ok(self.take(1)?[0])
     }
 
-    fn u32(&mut self) -> Result<u32, String> {
+    pub(crate) fn u32(&mut self) -> Result<u32, String> {
         let mut b = [0; 4];
         b.copy_from_slice(self.take(4)?);
         Ok(u32::from_le_bytes(b))
     }
 
-    fn u64(&mut self) -> Result<u64, String> {
+    pub(crate) fn u64(&mut self) -> Result<u64, String> {
         let mut b = [0; 8];
         b.copy_from_slice(self.take(8)?);
         Ok(u64::from_le_bytes(b))

@@ -578,7 +578,7 @@ pub fn info_named(model: &'static dyn AnyModel, identifier: String) -> ModelInfo
         model: Some(model.name()),
         table,
         can_get_and_set_state: true,
-        can_serialize_state: false,
+        can_serialize_state: true,
         experiment: DefaultExperiment {
             start: 0.0,
             stop,
@@ -1227,29 +1227,12 @@ impl LearnerFmu {
         self.write_time_outputs(values, tau);
         outcome
     }
-}
 
-impl Model for LearnerFmu {
-    /// The acrobot's under its historical name (`BangBangLearner.fmu`).
-    fn info() -> ModelInfo {
-        let model = registry::find(tables::LEGACY_LEARNER.0).unwrap_or(MODELS[0]);
-        info_named(model, tables::LEGACY_LEARNER.1.into())
-    }
-
-    /// One per registry model (`<Model>Learner`, in registry order), then
-    /// `BangBangLearner` (the acrobot's, [`Model::info`]).
-    fn variants() -> Vec<ModelInfo> {
-        let mut all: Vec<ModelInfo> = MODELS.iter().map(|m| info(*m)).collect();
-        all.push(Self::info());
-        all
-    }
-
-    fn initialize(
-        info: &ModelInfo,
-        values: &mut Values,
-        start_time: f64,
-        log: &Log,
-    ) -> Result<Self, String> {
+    /// The learner of the variant `info` from the parameters in `values`
+    /// (checked), at the start of its trial, and the number of intervals
+    /// the trial runs. Writes nothing: [`Model::initialize`] writes the
+    /// initial outputs, [`Model::deserialize`] restores them.
+    fn build(info: &ModelInfo, values: &Values, start_time: f64) -> Result<(Self, usize), String> {
         let model = info
             .model
             .and_then(registry::find)
@@ -1339,25 +1322,127 @@ impl Model for LearnerFmu {
             warned_crossing: false,
             missed: 0,
         };
+        Ok((fmu, running.len()))
+    }
+}
+
+impl Model for LearnerFmu {
+    /// The acrobot's under its historical name (`BangBangLearner.fmu`).
+    fn info() -> ModelInfo {
+        let model = registry::find(tables::LEGACY_LEARNER.0).unwrap_or(MODELS[0]);
+        info_named(model, tables::LEGACY_LEARNER.1.into())
+    }
+
+    /// One per registry model (`<Model>Learner`, in registry order), then
+    /// `BangBangLearner` (the acrobot's, [`Model::info`]).
+    fn variants() -> Vec<ModelInfo> {
+        let mut all: Vec<ModelInfo> = MODELS.iter().map(|m| info(*m)).collect();
+        all.push(Self::info());
+        all
+    }
+
+    fn initialize(
+        info: &ModelInfo,
+        values: &mut Values,
+        start_time: f64,
+        log: &Log,
+    ) -> Result<Self, String> {
+        let (fmu, running) = Self::build(info, values, start_time)?;
+        let l = fmu.layout;
         let start = fmu.start.clone();
         fmu.write_state(values, &start);
         values.set_real(l.tf, fmu.plan.tf);
         for r in [l.terminal_error, l.terminal_error_l1, l.step] {
             values.set_real(r, f64::NAN);
         }
-        values.set_integer(l.trial_index, trial);
-        values.set_integer(l.intervals, running.len() as i32);
+        values.set_integer(l.trial_index, start.trial as i32);
+        values.set_integer(l.intervals, running as i32);
         values.set_integer(l.status, status::RUNNING);
         values.set_boolean(l.converged, false);
         fmu.write_time_outputs(values, 0.0);
         log.event(&format!(
-            "trial {trial}: {} learner, {} intervals, tf = {}, {} communication points ({})",
-            kind.as_str(),
-            running.len(),
+            "trial {}: {} learner, {running} intervals, tf = {}, {} communication points ({})",
+            start.trial,
+            fmu.kind.as_str(),
             fmu.plan.tf,
             fmu.plan.points.len(),
-            model.name()
+            fmu.model.name()
         ));
+        Ok(fmu)
+    }
+
+    /// What the trial has recorded, the rest being rebuilt from the
+    /// variables (the parameters fix the trial): the cursor, the missed
+    /// samples, the flags, the samples, the terminal state of the last
+    /// update. Little endian, counts as `u32`.
+    fn serialize(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&(self.cursor as u32).to_le_bytes());
+        out.extend_from_slice(&(self.missed as u32).to_le_bytes());
+        out.push(
+            u8::from(self.ended)
+                | u8::from(self.frozen) << 1
+                | u8::from(self.warned_crossing) << 2
+                | u8::from(self.learned.is_some()) << 3,
+        );
+        out.extend_from_slice(&(self.times.len() as u32).to_le_bytes());
+        for v in self.times.iter().chain(&self.states) {
+            out.extend_from_slice(&v.to_bits().to_le_bytes());
+        }
+        for bits in self.learned.iter().flatten() {
+            out.extend_from_slice(&bits.to_le_bytes());
+        }
+    }
+
+    fn deserialize(
+        info: &ModelInfo,
+        values: &Values,
+        start_time: f64,
+        bytes: &[u8],
+    ) -> Result<Self, String> {
+        let (mut fmu, _) = Self::build(info, values, start_time)?;
+        let mut r = crate::instance::Reader::new(bytes);
+        let points = fmu.plan.points.len();
+        let cursor = r.u32()? as usize;
+        let missed = r.u32()? as usize;
+        let flags = r.u8()?;
+        let count = r.u32()? as usize;
+        // Checked against the trial's own plan before anything is read
+        // into memory: a corrupt count cannot allocate.
+        let passed = fmu.plan.points[..cursor.min(points)]
+            .iter()
+            .filter(|p| p.sample.is_some())
+            .count();
+        if cursor > points || flags > 0b1111 || count.checked_add(missed) != Some(passed) {
+            return Err(format!(
+                "the learner's part of the serialized state does not fit its trial \
+                 (cursor {cursor} of {points} points, {count} samples + {missed} missed of {passed})"
+            ));
+        }
+        let n = fmu.layout.n_states;
+        let mut real = || r.u64().map(f64::from_bits);
+        let times = (0..count).map(|_| real()).collect::<Result<Vec<_>, _>>()?;
+        let states = (0..count * n)
+            .map(|_| real())
+            .collect::<Result<Vec<_>, _>>()?;
+        let learned = if flags & 0b1000 != 0 {
+            Some((0..n).map(|_| r.u64()).collect::<Result<Vec<_>, _>>()?)
+        } else {
+            None
+        };
+        if !r.done() {
+            return Err("trailing bytes after the learner's serialized state".into());
+        }
+        if times.iter().any(|t| !t.is_finite()) {
+            return Err("a serialized sample time is not finite".into());
+        }
+        fmu.cursor = cursor;
+        fmu.missed = missed;
+        fmu.ended = flags & 0b1 != 0;
+        fmu.frozen = flags & 0b10 != 0;
+        fmu.warned_crossing = flags & 0b100 != 0;
+        fmu.times = times;
+        fmu.states = states;
+        fmu.learned = learned;
         Ok(fmu)
     }
 

@@ -36,7 +36,7 @@ def test_fmpy_validate_finds_no_problem(which, request):
 
 def test_descriptions_declare_units_experiment_and_capabilities(acrobot_path, learner_path):
     units = set()
-    for path, identifier, serialize in [(acrobot_path, "Acrobot", True), (learner_path, "BangBangLearner", False)]:
+    for path, identifier, serialize in [(acrobot_path, "Acrobot", True), (learner_path, "BangBangLearner", True)]:
         md = read_model_description(str(path))
         cs = md.coSimulation
         assert cs.modelIdentifier == identifier

@@ -146,6 +146,42 @@ def test_the_carried_step_is_part_of_the_serialized_state(acrobot, log):
     s.freeInstance()
 
 
+@pytest.mark.parametrize("learner_kind", ["exact", "paper"])
+def test_a_checkpointed_trial_resumes_bit_for_bit(learner, acrobot, learner_kind):
+    """Both FMUs serialized mid-trial (`Session.checkpoint`), restored into a
+    new session's never-initialized instances (`Session.resume`): the trial
+    ends with the uninterrupted trial's result, update included, to the
+    bit; and so does the next trial."""
+    reference = learn.Session(learner, acrobot, learner_kind)
+    try:
+        whole, carry = reference.run_trial(learn.Carry())
+        second, _ = reference.run_trial(carry)
+    finally:
+        reference.close()
+    first = learn.Session(learner, acrobot, learner_kind)
+    try:
+        first.begin(learn.Carry())
+        assert not first.advance(max_steps=400)
+        blob = first.checkpoint()
+        assert first.advance()
+        here, _ = first.finish()
+    finally:
+        first.close()
+    resumed = learn.Session(learner, acrobot, learner_kind)
+    try:
+        resumed.resume(blob)
+        assert resumed.advance()
+        there, carry_there = resumed.finish()
+        again, _ = resumed.run_trial(carry_there)
+    finally:
+        resumed.close()
+    assert here == whole and there == whole
+    assert there.next_schedule == whole.next_schedule and there.steps == whole.steps
+    assert again == second and again.next_schedule == second.next_schedule
+    with pytest.raises(ValueError):
+        learn.Session(learner, acrobot, learner_kind).resume(blob[:-1])
+
+
 def test_corrupt_serialized_states_are_refused(acrobot, learner, log):
     s = start_plant(acrobot, "corrupt")
     data = s.serializeFMUstate(s.getFMUstate())
@@ -154,17 +190,20 @@ def test_corrupt_serialized_states_are_refused(acrobot, learner, log):
             s.deSerializeFMUstate(bad)
     assert any("serialized state" in m for m in log.messages("corrupt"))
     s.freeInstance()
-    # The learner copies its state in memory but does not serialize it.
+    # The learner's part (cursor, missed samples, flags, samples, the last
+    # update's terminal state) is checked against its own trial.
     ls = learner.slave("learner-state")
     ls.setupExperiment(startTime=0.0)
     ls.enterInitializationMode()
     ls.exitInitializationMode()
-    st = ls.getFMUstate()
-    with pytest.raises(FMICallException):
-        ls.serializeFMUstate(st)
-    assert any("canSerializeFMUstate = false" in m for m in log.messages("learner-state"))
-    ls.setFMUstate(st)
-    ls.freeFMUstate(st)
+    data = ls.serializeFMUstate(ls.getFMUstate())
+    cursor_at = len(data) - (4 + 4 + 1 + 4)  # no samples yet, no update
+    huge = data[:cursor_at] + struct.pack("<II", 10**6, 0) + data[cursor_at + 8:]
+    lying = data[:-4] + struct.pack("<I", 5)  # 5 samples claimed, none there
+    for bad in (data[:-1], data + b"\0", huge, lying):
+        with pytest.raises(FMICallException):
+            ls.deSerializeFMUstate(bad)
+    assert any("does not fit its trial" in m for m in log.messages("learner-state"))
     ls.freeInstance()
 
 
