@@ -8,13 +8,32 @@
 
 use std::env;
 use std::path::PathBuf;
+use std::process::Command;
 
 fn main() {
     println!("cargo:rerun-if-changed=include/fmi2Functions.h");
     println!("cargo:rerun-if-changed=include/fmi2FunctionTypes.h");
     println!("cargo:rerun-if-changed=include/fmi2TypesPlatform.h");
     let out = PathBuf::from(env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
-    let bindings = bindgen::Builder::default()
+    let mut builder = bindgen::Builder::default();
+    // Cross-compiling the Windows DLLs with mingw-w64: clang reads mingw's
+    // headers, which include GCC's own (`mm_malloc.h`); their directory is
+    // the one the cross compiler reports.
+    if env::var("TARGET").is_ok_and(|t| t == "x86_64-pc-windows-gnu") {
+        let gcc = env::var("CC_x86_64_pc_windows_gnu")
+            .unwrap_or_else(|_| "x86_64-w64-mingw32-gcc".into());
+        let include = Command::new(&gcc)
+            .arg("-print-file-name=include")
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+            .unwrap_or_else(|| {
+                panic!("{gcc} -print-file-name=include failed: is mingw-w64 installed (apt-get install gcc-mingw-w64-x86-64)?")
+            });
+        builder = builder.clang_arg(format!("-isystem{include}"));
+    }
+    let bindings = builder
         .header("include/fmi2Functions.h")
         .allowlist_type("fmi2.*")
         .allowlist_var("fmi2.*")

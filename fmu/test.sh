@@ -6,7 +6,12 @@
 # on every FMU and `fmpy simulate` on the acrobot's, and the pytest suite in
 # fmu/python/tests (learning loops against the reference, every model's
 # plant against the core's simulation, FMU state, reset, several
-# instances, illegal calls, bad parameters).
+# instances, illegal calls, bad parameters). The Windows DLLs
+# (x86_64-pc-windows-gnu, mingw-w64) in every FMU are checked too: their
+# exports with objdump, and a C master (fmu/tests/c/master.c) built natively
+# and with mingw-w64, run on the Linux binaries and under wine on the
+# Windows DLLs, which must agree to the bit (the optimal schedule on the
+# plant FMU, and learning trials through both FMUs).
 #
 #   bash fmu/test.sh
 #
@@ -14,7 +19,8 @@
 # <target dir>/fmu unless FMU_DIR is set), MINTIME_REFERENCE=example (compare
 # with fmu/examples/reference.rs even when `mintime learn` exists).
 # Runs as root on a fresh Debian machine (installs libclang-dev for bindgen,
-# python3-venv if venv is missing); the Python packages are pinned in
+# python3-venv if venv is missing, mingw-w64 and wine, and the
+# x86_64-pc-windows-gnu Rust target); the Python packages are pinned in
 # fmu/python/requirements.txt and live in target/fmu-venv.
 set -euo pipefail
 
@@ -37,6 +43,13 @@ command -v cargo >/dev/null 2>&1 || { echo "fmu/test.sh: cargo is required" >&2;
 setup_build_deps
 need nm binutils
 need python3 python3
+# The Windows DLLs: cross-compiled with mingw-w64, tested under wine.
+need x86_64-w64-mingw32-gcc gcc-mingw-w64-x86-64
+need wine wine wine64
+if command -v rustup >/dev/null 2>&1; then
+    rustup target list --installed | grep -qx x86_64-pc-windows-gnu ||
+        rustup target add x86_64-pc-windows-gnu
+fi
 
 VENV=$ROOT/target/fmu-venv
 REQUIREMENTS=$ROOT/fmu/python/requirements.txt
@@ -87,6 +100,80 @@ for id in Acrobot BangBangLearner; do
     [ "$missing" -eq 0 ] || exit 1
     echo "$id.so: $(grep -c '^fmi2' "$WORK/$id.symbols") fmi2 functions exported, all 34 present"
 done
+
+header "objdump -p: every FMI 2.0 co-simulation function in the Windows DLLs"
+for id in Acrobot BangBangLearner; do
+    "$PY" -c 'import sys, zipfile; zipfile.ZipFile(sys.argv[1]).extract(sys.argv[2], sys.argv[3])' \
+        "$FMU_DIR/$id.fmu" "binaries/win64/$id.dll" "$WORK/$id"
+    x86_64-w64-mingw32-objdump -p "$WORK/$id/binaries/win64/$id.dll" |
+        awk '/\[Ordinal\/Name Pointer\] Table/ { table = 1; next } table && /^\t\[/ { print $NF } table && /^$/ { table = 0 }' |
+        sort >"$WORK/$id.dll.symbols"
+    missing=0
+    for f in $FUNCTIONS; do
+        grep -qx "$f" "$WORK/$id.dll.symbols" || { echo "$id.dll does not export $f" >&2; missing=1; }
+    done
+    [ "$missing" -eq 0 ] || exit 1
+    echo "$id.dll: $(grep -c '^fmi2' "$WORK/$id.dll.symbols") fmi2 functions exported, all 34 present"
+done
+
+header "the Windows DLLs under wine: a C master, natively and with mingw-w64, to the bit"
+MASTER=$WORK/master
+mkdir -p "$MASTER"
+for id in Acrobot BangBangLearner; do
+    "$PY" -c 'import sys, zipfile; zipfile.ZipFile(sys.argv[1]).extractall(sys.argv[2])' \
+        "$FMU_DIR/$id.fmu" "$MASTER/$id"
+done
+CFLAGS=(-std=c11 -Wall -Wextra -Werror -O2 -I"$ROOT/fmu/include")
+gcc "${CFLAGS[@]}" -D_DEFAULT_SOURCE -o "$MASTER/master" "$ROOT/fmu/tests/c/master.c" -ldl -lm
+x86_64-w64-mingw32-gcc "${CFLAGS[@]}" -o "$MASTER/master.exe" "$ROOT/fmu/tests/c/master.c"
+# Wine 8 (Debian 12) lacks bcryptprimitives.dll, which Rust's std imports
+# on Windows; a stand-in next to the master (not in the FMUs).
+x86_64-w64-mingw32-gcc "${CFLAGS[@]}" -shared -o "$MASTER/bcryptprimitives.dll" \
+    "$ROOT/fmu/tests/c/bcryptprimitives.c" -ladvapi32
+export WINEPREFIX=${WINEPREFIX:-$TARGET_DIR/wine-prefix} WINEDEBUG=-all
+# both NAME ARGS...: the master natively and under wine, outputs compared.
+both() {
+    local name=$1 rc_linux=0 rc_windows=0
+    shift
+    (cd "$MASTER" && ./master "$@") >"$MASTER/$name.linux" || rc_linux=$?
+    (cd "$MASTER" && wine ./master.exe "$@" 2>"$MASTER/$name.wine-stderr") | tr -d '\r' >"$MASTER/$name.windows" ||
+        rc_windows=$?
+    if ! cmp -s "$MASTER/$name.linux" "$MASTER/$name.windows" || [ "$rc_linux" != "$rc_windows" ]; then
+        echo "$name: the Windows DLL under wine differs from the Linux binary (exit $rc_windows vs $rc_linux):" >&2
+        diff "$MASTER/$name.linux" "$MASTER/$name.windows" >&2 || true
+        cat "$MASTER/$name.wine-stderr" >&2
+        exit 1
+    fi
+    echo "$name: $(wc -l <"$MASTER/$name.linux") lines, identical on both (exit $rc_linux); last: $(tail -n 1 "$MASTER/$name.linux")"
+}
+mintime() {
+    cargo run --release -q -p mintime-host -- "$@"
+}
+# The plant's optimal schedule (m1 = m2 = 1.4) on the plant FMU: it ends on
+# the target.
+optimal=$(mintime solve --param m1=1.4 --param m2=1.4 --json |
+    "$PY" -c 'import json, sys; print(" ".join(repr(x) for x in json.load(sys.stdin)["intervals"]))')
+# shellcheck disable=SC2086 # one argument per interval
+both optimal optimal Acrobot 1.4 1.4 $optimal
+"$PY" - "$MASTER/optimal.linux" <<'EOF'
+import math, sys
+x = {k: float.fromhex(v) for k, v in (l.split() for l in open(sys.argv[1]))}
+error = max(abs(x["theta1"] - math.pi), abs(x["theta2"]), abs(x["dtheta1"]), abs(x["dtheta2"]))
+print(f"optimal schedule on the plant FMU: |x(tf) - xf|_inf = {error:.1e}")
+assert error < 1e-9, error
+EOF
+# Learning through both FMUs: the exact learner to convergence, its tf that
+# of `mintime learn --learner exact`; the paper learner's first 30 trials.
+both exact learn Acrobot BangBangLearner exact 10 1.4 1.4
+reference=$(mintime learn --learner exact --json | "$PY" -c 'import json, sys; print(repr(json.load(sys.stdin)["learned_tf"]))')
+"$PY" - "$MASTER/exact.linux" "$reference" <<'EOF'
+import sys
+last = open(sys.argv[1]).read().splitlines()[-1]
+learned = float.fromhex(last.split("learned tf ")[1].split()[0])
+print(f"exact learner through the FMUs: tf {learned!r}; mintime learn --learner exact: {sys.argv[2]}")
+assert learned == float(sys.argv[2]), (learned, sys.argv[2])
+EOF
+both paper learn Acrobot BangBangLearner paper 30 1.4 1.4
 
 header "fmpy validate"
 for fmu in "$FMU_DIR"/*.fmu; do

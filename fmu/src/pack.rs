@@ -103,49 +103,76 @@ pub fn write_zip(out: &mut impl Write, entries: &[(String, Vec<u8>)]) -> io::Res
     out.write_all(&end)
 }
 
-/// The entries of an FMU: the description, the binary, and a short
-/// documentation page.
-pub fn fmu_entries(info: &ModelInfo, library: &[u8], platform: &str) -> Vec<(String, Vec<u8>)> {
+/// One of an FMU's binaries: its FMI platform folder (`linux64`,
+/// `win64`), the file extension there (`so`, `dll`) and the shared library.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Binary {
+    /// The folder under `binaries/`.
+    pub platform: &'static str,
+    /// The library's extension in it.
+    pub extension: &'static str,
+    /// The library.
+    pub path: std::path::PathBuf,
+}
+
+/// The Rust target the Windows DLLs are cross-compiled for (mingw-w64).
+pub const WINDOWS_TARGET: &str = "x86_64-pc-windows-gnu";
+
+/// The entries of an FMU: the description, one binary per platform, and a
+/// short documentation page.
+pub fn fmu_entries(
+    info: &ModelInfo,
+    libraries: &[(&str, &str, Vec<u8>)],
+) -> Vec<(String, Vec<u8>)> {
     let doc = format!(
         "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{id}</title></head><body>\n<h1>{id}</h1>\n<p>{desc}</p>\n<p>FMI 2.0 co-simulation FMU built by mintime-fmu {ver}; see fmu/README.md of mintime.</p>\n</body></html>\n",
         id = info.identifier,
         desc = crate::xml::escape(&info.description),
         ver = env!("CARGO_PKG_VERSION"),
     );
-    vec![
-        (
-            "modelDescription.xml".into(),
-            model_description(info).into_bytes(),
-        ),
-        (
-            format!(
-                "binaries/{platform}/{}.{}",
-                info.identifier,
-                library_extension()
-            ),
-            library.to_vec(),
-        ),
-        ("documentation/index.html".into(), doc.into_bytes()),
-    ]
+    let mut entries = vec![(
+        "modelDescription.xml".into(),
+        model_description(info).into_bytes(),
+    )];
+    for (platform, extension, bytes) in libraries {
+        entries.push((
+            format!("binaries/{platform}/{}.{extension}", info.identifier),
+            bytes.clone(),
+        ));
+    }
+    entries.push(("documentation/index.html".into(), doc.into_bytes()));
+    entries
 }
 
-/// Packs `info` with the shared library at `library` into `out`.
-pub fn write_fmu(info: &ModelInfo, library: &Path, out: &Path) -> io::Result<()> {
+/// This build's own binary: the shared library at `path`.
+pub fn native(path: &Path) -> io::Result<Binary> {
     let platform = platform().ok_or_else(|| {
         io::Error::new(
             io::ErrorKind::Unsupported,
             "no FMI platform name for this build",
         )
     })?;
+    Ok(Binary {
+        platform,
+        extension: library_extension(),
+        path: path.to_path_buf(),
+    })
+}
+
+/// Packs `info` with its `binaries` (one per platform) into `out`.
+pub fn write_fmu(info: &ModelInfo, binaries: &[Binary], out: &Path) -> io::Result<()> {
     info.table.check().map_err(|e| {
         io::Error::new(
             io::ErrorKind::InvalidData,
             format!("{}: {e}", info.identifier),
         )
     })?;
-    let library = std::fs::read(library)?;
+    let mut libraries = Vec::new();
+    for b in binaries {
+        libraries.push((b.platform, b.extension, std::fs::read(&b.path)?));
+    }
     let mut bytes = Vec::new();
-    write_zip(&mut bytes, &fmu_entries(info, &library, platform))?;
+    write_zip(&mut bytes, &fmu_entries(info, &libraries))?;
     let tmp = out.with_extension("fmu.tmp");
     std::fs::write(&tmp, bytes)?;
     std::fs::rename(&tmp, out)

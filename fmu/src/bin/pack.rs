@@ -8,22 +8,26 @@
 //! `modelDescription.xml`; the GUID in it selects the model.
 //!
 //! ```text
-//! cargo run -p mintime-fmu --release --bin pack [-- --out-dir DIR] [--debug] [--no-build]
+//! cargo run -p mintime-fmu --release --bin pack [-- --out-dir DIR] [--debug] [--no-build] [--no-windows]
 //! ```
 //!
 //! Builds the `cdylib` examples `plant_fmu` and `learner_fmu` (release
-//! unless `--debug`) with the cargo that runs this program, locates them
-//! from cargo's own artifact messages (so `CARGO_TARGET_DIR` and
-//! `--target-dir` are honoured), and writes the FMUs into `--out-dir`,
-//! by default `<target directory>/fmu` (`target/fmu` without
-//! `CARGO_TARGET_DIR`). Prints one line per FMU.
+//! unless `--debug`) with the cargo that runs this program, for this
+//! machine (`binaries/linux64/*.so`) and cross-compiled for Windows
+//! (`x86_64-pc-windows-gnu` with mingw-w64: `binaries/win64/*.dll`; which
+//! needs `rustup target add x86_64-pc-windows-gnu` and Debian's
+//! `gcc-mingw-w64-x86-64`; `--no-windows` packs this machine's binaries
+//! alone). It locates them from cargo's own artifact messages (so
+//! `CARGO_TARGET_DIR` and `--target-dir` are honoured), and writes the FMUs
+//! into `--out-dir`, by default `<target directory>/fmu` (`target/fmu`
+//! without `CARGO_TARGET_DIR`). Prints one line per FMU.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, Stdio};
 
 use mintime_fmu::learner::LearnerFmu;
 use mintime_fmu::model::Model;
-use mintime_fmu::pack::{library_extension, write_fmu};
+use mintime_fmu::pack::{library_extension, native, write_fmu, Binary, WINDOWS_TARGET};
 use mintime_fmu::plant::PlantFmu;
 
 const EXAMPLES: [&str; 2] = ["plant_fmu", "learner_fmu"];
@@ -32,6 +36,7 @@ struct Options {
     out_dir: Option<PathBuf>,
     release: bool,
     build: bool,
+    windows: bool,
 }
 
 fn parse() -> Result<Options, String> {
@@ -39,6 +44,7 @@ fn parse() -> Result<Options, String> {
         out_dir: None,
         release: true,
         build: true,
+        windows: true,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -48,8 +54,9 @@ fn parse() -> Result<Options, String> {
             }
             "--debug" => o.release = false,
             "--no-build" => o.build = false,
+            "--no-windows" => o.windows = false,
             "-h" | "--help" => {
-                println!("usage: pack [--out-dir DIR] [--debug] [--no-build]");
+                println!("usage: pack [--out-dir DIR] [--debug] [--no-build] [--no-windows]");
                 std::process::exit(0);
             }
             other => return Err(format!("unknown argument {other}")),
@@ -80,8 +87,9 @@ fn target_directory() -> Result<PathBuf, String> {
         .ok_or_else(|| "cargo metadata gave no target_directory".into())
 }
 
-/// Builds the examples and returns each one's shared library.
-fn build(release: bool) -> Result<Vec<PathBuf>, String> {
+/// Builds the examples (for `target`, or this machine) and returns each
+/// one's shared library, of extension `ext`.
+fn build(release: bool, target: Option<&str>, ext: &str) -> Result<Vec<PathBuf>, String> {
     let mut cmd = cargo();
     cmd.args([
         "build",
@@ -92,6 +100,9 @@ fn build(release: bool) -> Result<Vec<PathBuf>, String> {
     if release {
         cmd.arg("--release");
     }
+    if let Some(t) = target {
+        cmd.args(["--target", t]);
+    }
     for e in EXAMPLES {
         cmd.args(["--example", e]);
     }
@@ -100,9 +111,16 @@ fn build(release: bool) -> Result<Vec<PathBuf>, String> {
         .output()
         .map_err(|e| format!("running cargo build: {e}"))?;
     if !out.status.success() {
-        return Err("cargo build of the FMU binaries failed".into());
+        return Err(match target {
+            Some(t) => format!(
+                "cargo build of the FMU binaries for {t} failed: the Windows DLLs need \
+                 `rustup target add {t}` and mingw-w64 (`apt-get install gcc-mingw-w64-x86-64`); \
+                 `--no-windows` packs this machine's binaries alone"
+            ),
+            None => "cargo build of the FMU binaries failed".into(),
+        });
     }
-    let ext = format!(".{}", library_extension());
+    let ext = format!(".{ext}");
     let mut found = vec![None; EXAMPLES.len()];
     for line in out.stdout.split(|b| *b == b'\n') {
         let Ok(msg) = serde_json::from_slice::<serde_json::Value>(line) else {
@@ -129,31 +147,59 @@ fn build(release: bool) -> Result<Vec<PathBuf>, String> {
         .collect()
 }
 
-/// Without building: the libraries where cargo puts them.
-fn existing(target: &Path, release: bool) -> Vec<PathBuf> {
-    let dir = target
+/// Without building: the libraries where cargo puts them (for `triple`,
+/// or this machine), with the file name's `prefix` and `ext`.
+fn existing(
+    target: &Path,
+    release: bool,
+    triple: Option<&str>,
+    prefix: &str,
+    ext: &str,
+) -> Vec<PathBuf> {
+    let dir = triple
+        .map_or(target.to_path_buf(), |t| target.join(t))
         .join(if release { "release" } else { "debug" })
         .join("examples");
     EXAMPLES
         .iter()
-        .map(|e| {
-            dir.join(format!(
-                "{}{e}.{}",
-                std::env::consts::DLL_PREFIX,
-                library_extension()
-            ))
-        })
+        .map(|e| dir.join(format!("{prefix}{e}.{ext}")))
         .collect()
+}
+
+/// Each example's binaries: this machine's, and the Windows DLL unless
+/// `--no-windows`.
+fn binaries(o: &Options, target: &Path) -> Result<Vec<Vec<Binary>>, String> {
+    let ext = library_extension();
+    let here = if o.build {
+        build(o.release, None, ext)?
+    } else {
+        existing(target, o.release, None, std::env::consts::DLL_PREFIX, ext)
+    };
+    let mut all = here
+        .iter()
+        .map(|p| native(p).map(|b| vec![b]).map_err(|e| e.to_string()))
+        .collect::<Result<Vec<_>, _>>()?;
+    if o.windows && all.first().is_some_and(|b| b[0].platform != "win64") {
+        let dlls = if o.build {
+            build(o.release, Some(WINDOWS_TARGET), "dll")?
+        } else {
+            existing(target, o.release, Some(WINDOWS_TARGET), "", "dll")
+        };
+        for (list, path) in all.iter_mut().zip(dlls) {
+            list.push(Binary {
+                platform: "win64",
+                extension: "dll",
+                path,
+            });
+        }
+    }
+    Ok(all)
 }
 
 fn run() -> Result<(), String> {
     let o = parse()?;
     let target = target_directory()?;
-    let libraries = if o.build {
-        build(o.release)?
-    } else {
-        existing(&target, o.release)
-    };
+    let libraries = binaries(&o, &target)?;
     let out_dir = o.out_dir.unwrap_or_else(|| target.join("fmu"));
     std::fs::create_dir_all(&out_dir)
         .map_err(|e| format!("creating {}: {e}", out_dir.display()))?;
@@ -170,7 +216,11 @@ fn run() -> Result<(), String> {
                 path.display(),
                 info.model.unwrap_or("-"),
                 info.guid(),
-                library.display()
+                library
+                    .iter()
+                    .map(|b| format!("{}: {}", b.platform, b.path.display()))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             );
         }
     }
