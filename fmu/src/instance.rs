@@ -749,8 +749,8 @@ impl<M: Model> Instance<M> {
 /// Reads a serialized FMU state front to back; every read past the end is
 /// an error ("truncated").
 pub(crate) struct Reader<'a> {
-    pub(crate) bytes: &'a [u8],
-    pub(crate) at: usize,
+    bytes: &'a [u8],
+    at: usize,
 }
 
 impl<'a> Reader<'a> {

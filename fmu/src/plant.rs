@@ -288,13 +288,17 @@ impl Model for PlantFmu {
         _start_time: f64,
         bytes: &[u8],
     ) -> Result<Self, String> {
-        let bits: [u8; 8] = bytes.try_into().map_err(|_| {
+        let wrong_size = || {
             format!(
                 "the plant's part of the serialized state has {} bytes, not 8 (the carried step)",
                 bytes.len()
             )
-        })?;
-        let carried_step = f64::from_bits(u64::from_le_bytes(bits));
+        };
+        let mut r = crate::instance::Reader::new(bytes);
+        let carried_step = f64::from_bits(r.u64().map_err(|_| wrong_size())?);
+        if !r.done() {
+            return Err(wrong_size());
+        }
         if !(carried_step.is_finite() && carried_step >= 0.0) {
             return Err(format!(
                 "the serialized carried step {carried_step} is not finite and non-negative"

@@ -30,6 +30,8 @@
 
 use nalgebra::{SMatrix, SVector};
 
+// The acrobot's task: straight down at rest to straight up at rest.
+pub use super::acrobot::{x0, xf};
 use super::acrobot::{AcrobotParams, Torques, TwoLink};
 use crate::learn::Identifiable;
 use crate::model::ControlAffine;
@@ -157,16 +159,6 @@ impl Identifiable<4, 1, 5> for Pendubot<f64> {
     ) -> Option<Result<(SVector<f64, 4>, SMatrix<f64, 4, 4>, SMatrix<f64, 4, 5>), Error>> {
         Some(Ok(self.link.parameter_sensitivity(x, Self::tau(u[0]))))
     }
-}
-
-/// The task's initial state: straight down at rest, `[0, 0, 0, 0]`.
-pub fn x0<T: Real>() -> SVector<T, 4> {
-    SVector::<T, 4>::zeros()
-}
-
-/// The task's target state: straight up at rest, `[π, 0, 0, 0]`.
-pub fn xf<T: Real>() -> SVector<T, 4> {
-    SVector::<T, 4>::new(T::pi(), T::zero(), T::zero(), T::zero())
 }
 
 /// The default guess's signed intervals, near the nominal optimum
