@@ -21,10 +21,10 @@ use super::frame::WireError;
 
 /// Protocol version; a board refuses a `Hello` of another version.
 pub const VERSION: u16 = 2;
-/// Most states a sample carries.
-pub const MAX_STATES: usize = 8;
-/// Most plant parameters [`PlantSetup`] carries.
-pub const MAX_PARAMS: usize = 16;
+/// Most states a sample carries: core's.
+pub const MAX_STATES: usize = mintime_core::limits::MAX_STATES;
+/// Most plant parameters [`PlantSetup`] carries: core's.
+pub const MAX_PARAMS: usize = mintime_core::limits::MAX_PARAMETERS;
 /// Most samples one [`Response::TrajectorySamples`] carries (so that the
 /// frame stays under [`super::frame::MAX_FRAME`]: 8 samples of 9 numbers
 /// of at most 24 characters).

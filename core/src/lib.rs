@@ -18,8 +18,10 @@
 //!   Newton (SQP) strategy.
 //! - [`pmp`]: the Pontryagin check of eq. (11), (5), (6) and the restart
 //!   schedule built from (6).
-//! - [`registry`]: every built-in model's parameter table, task, guess and
-//!   default learning experiment, and the limits every front end shares.
+//! - [`limits`]: the capacities every front end shares; [`family`]: what a
+//!   model implements to be registered (its parameter table, task, guess
+//!   and default experiment); [`registry`]: the catalogue of models and
+//!   its type erasure.
 //! - [`learn`]: learning with the plant in the loop, eq. (12), and the
 //!   identify-and-re-solve learner that reaches the plant's own optimum.
 //!
@@ -30,8 +32,10 @@
 #![deny(missing_docs)]
 
 pub mod error;
+pub mod family;
 pub mod integrate;
 pub mod learn;
+pub mod limits;
 pub mod linalg;
 pub mod model;
 pub mod models;

@@ -6,10 +6,10 @@
 //! within 0.05 % in at most 10 trials, while the paper learner reaches the
 //! target or reports that its schedule collapsed.
 
+use mintime_core::family::{Family, Role};
 use mintime_core::learn::{LearnSettings, Optimality};
-use mintime_core::registry::{
-    AnyModel, Family, LearnerKind, Role, Visitor, CAPACITY, MODELS, SAMPLES,
-};
+use mintime_core::limits::{CAPACITY, SAMPLES};
+use mintime_core::registry::{AnyModel, LearnerKind, Visitor, MODELS};
 use mintime_core::schedule::Schedule;
 use mintime_core::solver::{Settings, Status};
 

@@ -135,11 +135,11 @@ pub const MINTIME_MAX_SAMPLES: usize = 4096;
 pub const MINTIME_MAX_PARAMETERS: usize = 16;
 
 // cbindgen needs literals for the header; the limits are the registry's.
-const _: () = assert!(MINTIME_MAX_STATES == mintime_core::registry::MAX_STATES);
-const _: () = assert!(MINTIME_MAX_INPUTS == mintime_core::registry::MAX_INPUTS);
-const _: () = assert!(MINTIME_MAX_INTERVALS == mintime_core::registry::CAPACITY);
-const _: () = assert!(MINTIME_MAX_SAMPLES == mintime_core::registry::SAMPLES);
-const _: () = assert!(MINTIME_MAX_PARAMETERS == mintime_core::registry::MAX_PARAMETERS);
+const _: () = assert!(MINTIME_MAX_STATES == mintime_core::limits::MAX_STATES);
+const _: () = assert!(MINTIME_MAX_INPUTS == mintime_core::limits::MAX_INPUTS);
+const _: () = assert!(MINTIME_MAX_INTERVALS == mintime_core::limits::CAPACITY);
+const _: () = assert!(MINTIME_MAX_SAMPLES == mintime_core::limits::SAMPLES);
+const _: () = assert!(MINTIME_MAX_PARAMETERS == mintime_core::limits::MAX_PARAMETERS);
 
 /// Size in bytes of the stack that the solver and learner calls
 /// (`mintime_solve`, `mintime_solve_verified`, `mintime_check`,

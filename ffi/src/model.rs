@@ -34,8 +34,10 @@
 use std::ffi::{c_char, c_int, c_void, CString};
 use std::sync::{Arc, OnceLock};
 
+use mintime_core::family::Family;
 use mintime_core::learn::Identifiable;
-use mintime_core::registry::{self, AnyModel, Family, MAX_PARAMETERS};
+use mintime_core::limits::MAX_PARAMETERS;
+use mintime_core::registry::{self, AnyModel};
 use mintime_core::{ControlAffine, Error};
 use nalgebra::{SMatrix, SVector};
 

@@ -24,9 +24,9 @@ pub mod uart;
 
 /// Most intervals of a schedule: the core registry's, which every front
 /// end shares.
-pub const INTERVALS: usize = mintime_core::registry::CAPACITY;
+pub const INTERVALS: usize = mintime_core::limits::CAPACITY;
 /// Most samples of a trial (40 s at 100 Hz): the core registry's.
-pub const SAMPLES: usize = mintime_core::registry::SAMPLES;
+pub const SAMPLES: usize = mintime_core::limits::SAMPLES;
 
 /// The board: decoder, service, encoder over the real-time plant.
 pub type FirmwareBoard = Board<rt::RtPlant, INTERVALS>;

@@ -20,7 +20,8 @@
 //! `converged`, `learned_tf`, `terminal_error`.
 
 use mintime_core::learn::LearnSettings;
-use mintime_core::registry::{find, AnyModel, LearnerKind, MODELS, SAMPLES};
+use mintime_core::limits::SAMPLES;
+use mintime_core::registry::{find, AnyModel, LearnerKind, MODELS};
 use mintime_fmu::tables;
 use serde_json::{json, Value};
 

@@ -45,10 +45,11 @@
 use core::any::Any;
 use core::cmp::Ordering;
 
+use mintime_core::family::Family;
 use mintime_core::integrate::{Integrator, Sensitivity, Tolerances};
 use mintime_core::learn::{LearnSettings, LearnerState, TrialOutcome};
 use mintime_core::models::acrobot::Acrobot;
-use mintime_core::registry::{self, AnyModel, Family, LearnerKind, Visitor, MODELS};
+use mintime_core::registry::{self, AnyModel, LearnerKind, Visitor, MODELS};
 use mintime_core::schedule::Schedule;
 use mintime_core::trajectory::{input_vector, simulate_sampled, Plan};
 use mintime_core::{ControlAffine, Error};
@@ -59,7 +60,7 @@ use crate::plant::reals;
 use crate::tables::{self, number};
 use crate::variables::{Extent, Table, Value, Values, Variability};
 
-pub use mintime_core::registry::{CAPACITY, SAMPLES};
+pub use mintime_core::limits::{CAPACITY, SAMPLES};
 
 /// A schedule of the learner.
 pub type Sched = Schedule<CAPACITY>;

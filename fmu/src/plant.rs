@@ -27,8 +27,9 @@
 //! `canSerializeFMUstate`), and a restored state continues bit for bit. A
 //! new trial (`fmi2Reset`, then initialization) starts it afresh.
 
+use mintime_core::family::Family;
 use mintime_core::integrate::{Integrator, Sensitivity, Tolerances};
-use mintime_core::registry::{self, AnyModel, Family, Visitor, MODELS};
+use mintime_core::registry::{self, AnyModel, Visitor, MODELS};
 use nalgebra::{SMatrix, SVector};
 
 use crate::model::{DefaultExperiment, Log, Model, ModelInfo, Outcome};
@@ -358,7 +359,7 @@ mod tests {
             let values = model.values_with(&[]).unwrap();
             let (x0, _) = model.task(&values).unwrap();
             let guess = model.guess(&values).unwrap().normalized();
-            let mut times = vec![0.0; mintime_core::registry::SAMPLES];
+            let mut times = vec![0.0; mintime_core::limits::SAMPLES];
             let mut states = vec![0.0; times.len() * x0.len()];
             let n = model
                 .simulate(

@@ -18,7 +18,8 @@
 //!   integrator's initial state `p1`, or one of the learner's own names
 //!   such as `theta`) is `state.NAME` instead.
 
-use mintime_core::registry::{AnyModel, Role};
+use mintime_core::family::Role;
+use mintime_core::registry::AnyModel;
 
 use crate::variables::Table;
 
@@ -218,7 +219,7 @@ fn upper_first(s: &str) -> String {
         .unwrap_or_default()
 }
 
-fn bounds_text(p: &mintime_core::registry::Parameter) -> String {
+fn bounds_text(p: &mintime_core::family::Parameter) -> String {
     format!(
         " [{}{}, {}]",
         if p.lower_open { "(" } else { "" },

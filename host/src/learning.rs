@@ -28,10 +28,11 @@ use mintime_core::learn::{
     JacobianSource, LearnSettings, LearnerState, Measurement, NoiseTest, Optimality, Plant,
     TrialOutcome,
 };
+pub use mintime_core::limits::{CAPACITY, SAMPLES};
 use mintime_core::model::Parameters;
 use mintime_core::models::AcrobotParams;
 use mintime_core::registry::AnyModel;
-pub use mintime_core::registry::{LearnerKind, CAPACITY, SAMPLES};
+pub use mintime_core::registry::LearnerKind;
 use mintime_core::solver::{Settings, Status};
 use mintime_core::Schedule;
 use serde::{Deserialize, Serialize};

@@ -8,7 +8,8 @@
 //! (`m1 = m2 = 1`), and the paper's actual plant is `--param m1=1.4
 //! --param m2=1.4`.
 
-use mintime_core::registry::{self, AnyModel, Family, Values, Visitor};
+use mintime_core::family::Family;
+use mintime_core::registry::{self, AnyModel, Values, Visitor};
 use mintime_core::{ControlAffine, Schedule};
 use nalgebra::SVector;
 
@@ -26,7 +27,7 @@ pub struct Param {
 /// Signed intervals, one list per input.
 pub type SignedLists = Vec<Vec<f64>>;
 
-pub use mintime_core::registry::CAPACITY;
+pub use mintime_core::limits::CAPACITY;
 
 /// The schedule type of the command line.
 pub type Sched = Schedule<CAPACITY>;

@@ -265,7 +265,7 @@ pub struct ParameterEntry {
     /// Largest accepted value.
     pub upper: f64,
     /// `physical`, `bound` or `task`.
-    pub role: mintime_core::registry::Role,
+    pub role: mintime_core::family::Role,
 }
 
 /// One model's entry for `mintime models`.

@@ -33,7 +33,7 @@ pub mod plant;
 
 use heapless::Vec;
 
-use crate::registry::{CAPACITY, MAX_PARAMETERS, MAX_STATES};
+use crate::limits::{CAPACITY, MAX_PARAMETERS, MAX_STATES};
 use crate::schedule::Schedule;
 use crate::solver::Settings;
 use crate::Error;

@@ -9,7 +9,7 @@ use super::{
     PerturbationRound, TrialOutcome,
 };
 use crate::integrate::Integrator;
-use crate::registry::MAX_STATES;
+use crate::limits::MAX_STATES;
 use crate::schedule::Schedule;
 use crate::solver::{fixed_gain_update, linearize};
 use crate::trajectory::{evaluate, Evaluation, MeasuredStates, Plan};
@@ -250,7 +250,7 @@ where
                             .push(to_vec(&((terminal - base) / step))?)
                             .map_err(|_| Error::Capacity {
                                 what: "perturbation round columns",
-                                capacity: crate::registry::CAPACITY,
+                                capacity: crate::limits::CAPACITY,
                             })?;
                         if round.columns.len() < next.schedule.len() {
                             next.round = Some(round);

@@ -38,9 +38,9 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::family::{Family, Parameter};
 use crate::learn::Identifiable;
 use crate::model::{ControlAffine, Parameters};
-use crate::registry::{Family, Parameter};
 use crate::schedule::{Arc, Level, Schedule};
 use crate::{Error, Real};
 

@@ -25,9 +25,9 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::family::{Family, Parameter};
 use crate::learn::Identifiable;
 use crate::model::ControlAffine;
-use crate::registry::{Family, Parameter};
 use crate::schedule::Schedule;
 use crate::{Error, Real};
 

@@ -33,9 +33,9 @@ use nalgebra::{SMatrix, SVector};
 // The acrobot's task: straight down at rest to straight up at rest.
 pub use super::acrobot::{x0, xf};
 use super::acrobot::{AcrobotParams, Torques, TwoLink};
+use crate::family::{Family, Parameter};
 use crate::learn::Identifiable;
 use crate::model::ControlAffine;
-use crate::registry::{Family, Parameter};
 use crate::schedule::Schedule;
 use crate::{Error, Real};
 

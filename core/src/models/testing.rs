@@ -6,9 +6,9 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::family::Family;
 use crate::learn::Identifiable;
 use crate::pmp::{solve_verified, PmpSettings};
-use crate::registry::Family;
 use crate::solver::{Problem, Settings, Status};
 use crate::ControlAffine;
 
@@ -162,7 +162,7 @@ pub fn verified_default<M, const N: usize, const R: usize, const P: usize>() -> 
 where
     M: Family<N, R, P>,
 {
-    let values: heapless::Vec<f64, { crate::registry::MAX_PARAMETERS }> =
+    let values: heapless::Vec<f64, { crate::limits::MAX_PARAMETERS }> =
         M::PARAMETERS.iter().map(|p| p.nominal).collect();
     let m = M::build(&values).unwrap();
     let (x0, xf) = M::task(&values);

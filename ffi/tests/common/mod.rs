@@ -28,7 +28,7 @@ fn run<L: Learner<4, 32>>(learner: &L, guess: &Schedule<32>, limit: usize) -> (f
         11,
     )
     .unwrap();
-    let mut m = Box::new(Measurement::<4, { mintime_core::registry::SAMPLES }>::new());
+    let mut m = Box::new(Measurement::<4, { mintime_core::limits::SAMPLES }>::new());
     for trial in 0..limit {
         plant
             .run(trial, &learner.next_schedule(&state), &mut m)
@@ -65,7 +65,8 @@ pub fn rust_learned_tf(kind: Kind) -> (f64, usize) {
 /// settings), as `examples/c/learn_builtin.c` runs it through the ABI:
 /// `(learned tf, trials)`.
 pub fn registry_learned_tf(name: &str) -> (f64, usize) {
-    use mintime_core::registry::{find, LearnerKind, SAMPLES};
+    use mintime_core::limits::SAMPLES;
+    use mintime_core::registry::{find, LearnerKind};
     let model = find(name).unwrap();
     let values = model.values_with(&[]).unwrap();
     let plant = model.plant_values().unwrap();

@@ -1,0 +1,17 @@
+//! The limits every front end shares: the one place they live (host, ffi,
+//! fmu, board and firmware read them here; the C header's literals are
+//! checked against them at compile time in `ffi`).
+//!
+//! Every size that grows with an input is checked against one of these
+//! before anything is allocated or looped over.
+
+/// Interval capacity of every schedule a front end builds.
+pub const CAPACITY: usize = 32;
+/// Sample capacity of one trial's measurement (40 s at 100 Hz).
+pub const SAMPLES: usize = 4096;
+/// The most states of any registered model (and of a user plant).
+pub const MAX_STATES: usize = 8;
+/// The most inputs of any registered model (and of a user plant).
+pub const MAX_INPUTS: usize = 2;
+/// The most parameters of a model's table.
+pub const MAX_PARAMETERS: usize = 16;
