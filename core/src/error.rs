@@ -41,6 +41,9 @@ pub enum Error {
     },
     /// The acrobot's mass matrix is singular (or nearly so) for some angle.
     SingularMassMatrix,
+    /// A compiled model's mass matrix is not positive definite at a state
+    /// the solver, a learner or a plant reached.
+    IndefiniteMassMatrix,
     /// An unknown parameter name.
     UnknownParameter,
     /// The integrator's step size fell below its floor.
@@ -96,6 +99,10 @@ impl fmt::Display for Error {
             Error::SingularMassMatrix => {
                 write!(f, "the mass matrix is singular for these parameters")
             }
+            Error::IndefiniteMassMatrix => write!(
+                f,
+                "the model's mass matrix is not positive definite at a state the trajectory reached"
+            ),
             Error::UnknownParameter => write!(f, "unknown parameter name"),
             Error::StepSizeUnderflow => write!(f, "integrator step size underflow"),
             Error::TooManySteps => write!(f, "integrator exceeded its step budget"),

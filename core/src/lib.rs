@@ -43,6 +43,7 @@ pub mod pmp;
 pub mod registry;
 pub mod schedule;
 pub mod solver;
+pub mod tape;
 pub mod trajectory;
 pub mod trig;
 
@@ -63,6 +64,12 @@ pub trait Real: nalgebra::RealField + Copy {
     /// `(sin x, cos x)`: `libm` in `f64`; in `f32` [`trig::sincosf`], which
     /// never goes through `f64` (the Cortex-M4F's FPU is single precision).
     fn sincos(self) -> (Self, Self);
+    /// The elementary function `op` of a [`tape::Op`] (`Sin` … `Sqrt`,
+    /// `Pow`, `Atan2`; `b` is read by the binary ones): `libm` in `f64`,
+    /// its single-precision functions in `f32`, sine and cosine through
+    /// [`Real::sincos`]. Arithmetic operations give NaN here: the tape
+    /// does them itself.
+    fn elementary(op: tape::Op, a: Self, b: Self) -> Self;
 }
 
 impl Real for f64 {
@@ -83,6 +90,26 @@ impl Real for f64 {
         // what else was built.
         libm::sincos(self)
     }
+    fn elementary(op: tape::Op, a: Self, b: Self) -> Self {
+        use tape::Op;
+        match op {
+            Op::Sin => libm::sin(a),
+            Op::Cos => libm::cos(a),
+            Op::Tan => libm::tan(a),
+            Op::Asin => libm::asin(a),
+            Op::Acos => libm::acos(a),
+            Op::Atan => libm::atan(a),
+            Op::Atan2 => libm::atan2(a, b),
+            Op::Sinh => libm::sinh(a),
+            Op::Cosh => libm::cosh(a),
+            Op::Tanh => libm::tanh(a),
+            Op::Exp => libm::exp(a),
+            Op::Log => libm::log(a),
+            Op::Sqrt => libm::sqrt(a),
+            Op::Pow => libm::pow(a, b),
+            _ => f64::NAN,
+        }
+    }
 }
 
 impl Real for f32 {
@@ -97,5 +124,25 @@ impl Real for f32 {
     #[inline]
     fn sincos(self) -> (Self, Self) {
         trig::sincosf(self)
+    }
+    fn elementary(op: tape::Op, a: Self, b: Self) -> Self {
+        use tape::Op;
+        match op {
+            Op::Sin => trig::sincosf(a).0,
+            Op::Cos => trig::sincosf(a).1,
+            Op::Tan => libm::tanf(a),
+            Op::Asin => libm::asinf(a),
+            Op::Acos => libm::acosf(a),
+            Op::Atan => libm::atanf(a),
+            Op::Atan2 => libm::atan2f(a, b),
+            Op::Sinh => libm::sinhf(a),
+            Op::Cosh => libm::coshf(a),
+            Op::Tanh => libm::tanhf(a),
+            Op::Exp => libm::expf(a),
+            Op::Log => libm::logf(a),
+            Op::Sqrt => libm::sqrtf(a),
+            Op::Pow => libm::powf(a, b),
+            _ => f32::NAN,
+        }
     }
 }

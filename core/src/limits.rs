@@ -15,3 +15,16 @@ pub const MAX_STATES: usize = 8;
 pub const MAX_INPUTS: usize = 2;
 /// The most parameters of a model's table.
 pub const MAX_PARAMETERS: usize = 16;
+
+/// Instructions of a compiled model's tape ([`crate::tape::Tape`]).
+pub const MAX_INSTRUCTIONS: usize = 4096;
+/// Constants of a tape.
+pub const MAX_CONSTANTS: usize = 256;
+/// Registers of a tape (its inputs included).
+pub const MAX_REGISTERS: usize = 256;
+/// Outputs of a tape: a compiled model's values and derivatives (at most
+/// `f`, `G` and their state and parameter derivatives at the largest
+/// dimensions, 600).
+pub const MAX_OUTPUTS: usize = 640;
+/// Sections of a tape.
+pub const MAX_SECTIONS: usize = 4;

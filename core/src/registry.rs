@@ -15,9 +15,11 @@
 use nalgebra::SVector;
 
 use crate::family::{Family, Parameter};
+use crate::learn::Identifiable;
 use crate::limits::{CAPACITY, MAX_INPUTS, MAX_PARAMETERS, MAX_STATES, SAMPLES};
+use crate::models::compiled::{Compiled, CompiledModel, IDENTIFIED};
 use crate::schedule::Schedule;
-use crate::Error;
+use crate::{ControlAffine, Error};
 
 /// Which learner (the same names on every front end).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -145,6 +147,12 @@ pub trait AnyModel: Sync {
         states: &[f64],
     ) -> Result<crate::learn::TrialOutcome, Error>;
 
+    /// The compiled model behind a model file's entry ([`CompiledEntry`]);
+    /// `None` for the built-ins.
+    fn compiled(&self) -> Option<&'static Compiled> {
+        None
+    }
+
     /// The nominal values with `changes` applied (each name known and
     /// given once), checked.
     fn values_with(&self, changes: &[(&str, f64)]) -> Result<Values, Error> {
@@ -244,57 +252,34 @@ where
 
     fn model(values: &[f64]) -> Result<M, Error> {
         Self::dims()?;
-        let table = M::PARAMETERS;
-        if values.len() != table.len() {
-            return Err(Error::InvalidSettings {
-                reason: "wrong number of parameter values for the model",
-            });
-        }
-        for (p, &v) in table.iter().zip(values) {
-            if !v.is_finite() {
-                return Err(Error::InvalidParameter {
-                    name: p.name,
-                    reason: "must be finite",
-                });
-            }
-            if !p.admits(v) {
-                return Err(Error::InvalidParameter {
-                    name: p.name,
-                    reason: "outside the bounds of the model's parameter table",
-                });
-            }
-        }
+        check_values(M::PARAMETERS, values)?;
         M::build(values)
     }
+}
 
-    fn boundary(x0: &[f64], xf: &[f64]) -> Result<(SVector<f64, N>, SVector<f64, N>), Error> {
-        Ok((
-            from_slice(x0, "initial state")?,
-            from_slice(xf, "target state")?,
-        ))
+/// Checks a full value list against a parameter table: the count, and
+/// each value finite and within its bounds.
+fn check_values(table: &[Parameter], values: &[f64]) -> Result<(), Error> {
+    if values.len() != table.len() {
+        return Err(Error::InvalidSettings {
+            reason: "wrong number of parameter values for the model",
+        });
     }
-
-    fn measurement<const S: usize>(
-        times: &[f64],
-        states: &[f64],
-    ) -> Result<crate::learn::Measurement<N, S>, Error> {
-        if times.len() > S {
-            return Err(Error::Capacity {
-                what: "measurement samples",
-                capacity: S,
+    for (p, &v) in table.iter().zip(values) {
+        if !v.is_finite() {
+            return Err(Error::InvalidParameter {
+                name: p.name,
+                reason: "must be finite",
             });
         }
-        if states.len() != times.len() * N {
-            return Err(Error::BadMeasurement {
-                reason: "states must hold N values per sample time",
+        if !p.admits(v) {
+            return Err(Error::InvalidParameter {
+                name: p.name,
+                reason: "outside the bounds of the model's parameter table",
             });
         }
-        let mut m = crate::learn::Measurement::new();
-        for (k, &t) in times.iter().enumerate() {
-            m.push(t, &SVector::from_column_slice(&states[k * N..(k + 1) * N]))?;
-        }
-        Ok(m)
     }
+    Ok(())
 }
 
 impl<M, const N: usize, const R: usize, const P: usize> AnyModel for Entry<M, N, R, P>
@@ -328,15 +313,7 @@ where
     }
 
     fn input_bounds(&self, values: &[f64]) -> Result<(State, State), Error> {
-        let (lo, hi) = crate::ControlAffine::<f64, N, R>::input_bounds(&Self::model(values)?);
-        let pack = |v: &SVector<f64, R>| {
-            let mut out = State::new();
-            for x in v.iter() {
-                let _ = out.push(*x); // R ≤ MAX_INPUTS ≤ MAX_STATES
-            }
-            out
-        };
-        Ok((pack(&lo), pack(&hi)))
+        Ok(erased::input_bounds(&Self::model(values)?))
     }
 
     fn task(&self, values: &[f64]) -> Result<(State, State), Error> {
@@ -358,13 +335,95 @@ where
         initial: &Schedule<CAPACITY>,
         settings: &crate::solver::Settings,
     ) -> Result<Solved, Error> {
-        let model = Self::model(values)?;
-        let (x0, xf) = Self::boundary(x0, xf)?;
-        let problem = crate::solver::Problem {
-            model: &model,
+        erased::solve_verified(&Self::model(values)?, (x0, xf), initial, settings)
+    }
+
+    fn simulate(
+        &self,
+        values: &[f64],
+        x0: &[f64],
+        schedule: &Schedule<CAPACITY>,
+        sampling: (f64, f64, u64),
+        trial: usize,
+        times: &mut [f64],
+        states: &mut [f64],
+    ) -> Result<usize, Error> {
+        erased::simulate(
+            Self::model(values)?,
             x0,
-            xf,
+            schedule,
+            sampling,
+            trial,
+            (times, states),
+        )
+    }
+
+    fn learn_start(
+        &self,
+        learner: LearnerKind,
+        values: &[f64],
+        boundary: (&[f64], &[f64]),
+        initial: &Schedule<CAPACITY>,
+        settings: &crate::learn::LearnSettings,
+    ) -> Result<crate::learn::LearnerState<CAPACITY>, Error> {
+        erased::learn_start(&Self::model(values)?, learner, boundary, initial, settings)
+    }
+
+    fn learn_next(
+        &self,
+        learner: LearnerKind,
+        values: &[f64],
+        boundary: (&[f64], &[f64]),
+        settings: &crate::learn::LearnSettings,
+        state: &crate::learn::LearnerState<CAPACITY>,
+    ) -> Result<Schedule<CAPACITY>, Error> {
+        erased::learn_next(&Self::model(values)?, learner, boundary, settings, state)
+    }
+
+    fn learn_record(
+        &self,
+        learner: LearnerKind,
+        values: &[f64],
+        boundary: (&[f64], &[f64]),
+        settings: &crate::learn::LearnSettings,
+        state: &mut crate::learn::LearnerState<CAPACITY>,
+        times: &[f64],
+        states: &[f64],
+    ) -> Result<crate::learn::TrialOutcome, Error> {
+        let model = Self::model(values)?;
+        erased::learn_record(&model, learner, boundary, settings, state, (times, states))
+    }
+}
+
+/// The erased calls' bodies, generic over a built model: one way through
+/// for the built-ins ([`Entry`]) and the compiled models
+/// ([`CompiledEntry`]).
+mod erased {
+    use super::*;
+    use crate::learn::{Identifiable, LearnSettings, Learner, LearnerState, TrialOutcome};
+
+    pub(super) fn input_bounds<M: ControlAffine<f64, N, R>, const N: usize, const R: usize>(
+        model: &M,
+    ) -> (State, State) {
+        let (lo, hi) = model.input_bounds();
+        let pack = |v: &SVector<f64, R>| {
+            let mut out = State::new();
+            for x in v.iter() {
+                let _ = out.push(*x); // R ≤ MAX_INPUTS ≤ MAX_STATES
+            }
+            out
         };
+        (pack(&lo), pack(&hi))
+    }
+
+    pub(super) fn solve_verified<M: ControlAffine<f64, N, R>, const N: usize, const R: usize>(
+        model: &M,
+        (x0, xf): (&[f64], &[f64]),
+        initial: &Schedule<CAPACITY>,
+        settings: &crate::solver::Settings,
+    ) -> Result<Solved, Error> {
+        let (x0, xf) = boundary::<N>(x0, xf)?;
+        let problem = crate::solver::Problem { model, x0, xf };
         let v = crate::pmp::solve_verified::<M, N, R, CAPACITY>(
             &problem,
             initial,
@@ -382,18 +441,15 @@ where
         })
     }
 
-    fn simulate(
-        &self,
-        values: &[f64],
+    pub(super) fn simulate<M: ControlAffine<f64, N, R>, const N: usize, const R: usize>(
+        model: M,
         x0: &[f64],
         schedule: &Schedule<CAPACITY>,
         (period, noise, seed): (f64, f64, u64),
         trial: usize,
-        times: &mut [f64],
-        states: &mut [f64],
+        (times, states): (&mut [f64], &mut [f64]),
     ) -> Result<usize, Error> {
         use crate::learn::Plant;
-        let model = Self::model(values)?;
         let x0 = from_slice::<N>(x0, "initial state")?;
         let mut plant =
             crate::learn::SimulatedPlant::<M, N, R>::new(model, x0, period, noise, seed)?;
@@ -412,76 +468,107 @@ where
         Ok(m.len())
     }
 
-    fn learn_start(
-        &self,
+    pub(super) fn learn_start<M, const N: usize, const R: usize, const P: usize>(
+        model: &M,
         learner: LearnerKind,
-        values: &[f64],
         (x0, xf): (&[f64], &[f64]),
         initial: &Schedule<CAPACITY>,
-        settings: &crate::learn::LearnSettings,
-    ) -> Result<crate::learn::LearnerState<CAPACITY>, Error> {
-        use crate::learn::Learner;
-        let model = Self::model(values)?;
-        let (x0, xf) = Self::boundary(x0, xf)?;
+        settings: &LearnSettings,
+    ) -> Result<LearnerState<CAPACITY>, Error>
+    where
+        M: Identifiable<N, R, P>,
+    {
+        let (x0, xf) = boundary::<N>(x0, xf)?;
         match learner {
             LearnerKind::Paper => {
-                crate::learn::paper::PaperLearner::<M, N, R>::new(&model, x0, xf, *settings)?
+                crate::learn::paper::PaperLearner::<M, N, R>::new(model, x0, xf, *settings)?
                     .start(initial)
             }
             LearnerKind::Exact => {
-                crate::learn::exact::ExactLearner::<M, N, R, P>::new(&model, x0, xf, *settings)?
+                crate::learn::exact::ExactLearner::<M, N, R, P>::new(model, x0, xf, *settings)?
                     .start(initial)
             }
         }
     }
 
-    fn learn_next(
-        &self,
+    pub(super) fn learn_next<M, const N: usize, const R: usize, const P: usize>(
+        model: &M,
         learner: LearnerKind,
-        values: &[f64],
         (x0, xf): (&[f64], &[f64]),
-        settings: &crate::learn::LearnSettings,
-        state: &crate::learn::LearnerState<CAPACITY>,
-    ) -> Result<Schedule<CAPACITY>, Error> {
-        use crate::learn::Learner;
-        let model = Self::model(values)?;
-        let (x0, xf) = Self::boundary(x0, xf)?;
+        settings: &LearnSettings,
+        state: &LearnerState<CAPACITY>,
+    ) -> Result<Schedule<CAPACITY>, Error>
+    where
+        M: Identifiable<N, R, P>,
+    {
+        let (x0, xf) = boundary::<N>(x0, xf)?;
         Ok(match learner {
             LearnerKind::Paper => {
-                crate::learn::paper::PaperLearner::<M, N, R>::new(&model, x0, xf, *settings)?
+                crate::learn::paper::PaperLearner::<M, N, R>::new(model, x0, xf, *settings)?
                     .next_schedule(state)
             }
             LearnerKind::Exact => {
-                crate::learn::exact::ExactLearner::<M, N, R, P>::new(&model, x0, xf, *settings)?
+                crate::learn::exact::ExactLearner::<M, N, R, P>::new(model, x0, xf, *settings)?
                     .next_schedule(state)
             }
         })
     }
 
-    fn learn_record(
-        &self,
+    pub(super) fn learn_record<M, const N: usize, const R: usize, const P: usize>(
+        model: &M,
         learner: LearnerKind,
-        values: &[f64],
         (x0, xf): (&[f64], &[f64]),
-        settings: &crate::learn::LearnSettings,
-        state: &mut crate::learn::LearnerState<CAPACITY>,
-        times: &[f64],
-        states: &[f64],
-    ) -> Result<crate::learn::TrialOutcome, Error> {
-        use crate::learn::Learner;
-        let model = Self::model(values)?;
-        let (x0, xf) = Self::boundary(x0, xf)?;
-        let m = Self::measurement::<SAMPLES>(times, states)?;
+        settings: &LearnSettings,
+        state: &mut LearnerState<CAPACITY>,
+        (times, states): (&[f64], &[f64]),
+    ) -> Result<TrialOutcome, Error>
+    where
+        M: Identifiable<N, R, P>,
+    {
+        let (x0, xf) = boundary::<N>(x0, xf)?;
+        let m = measurement::<N, SAMPLES>(times, states)?;
         match learner {
             LearnerKind::Paper => {
-                crate::learn::paper::PaperLearner::<M, N, R>::new(&model, x0, xf, *settings)?
+                crate::learn::paper::PaperLearner::<M, N, R>::new(model, x0, xf, *settings)?
                     .record(state, &m)
             }
             LearnerKind::Exact => {
-                crate::learn::exact::ExactLearner::<M, N, R, P>::new(&model, x0, xf, *settings)?
+                crate::learn::exact::ExactLearner::<M, N, R, P>::new(model, x0, xf, *settings)?
                     .record(state, &m)
             }
         }
+    }
+
+    pub(super) fn boundary<const N: usize>(
+        x0: &[f64],
+        xf: &[f64],
+    ) -> Result<(SVector<f64, N>, SVector<f64, N>), Error> {
+        Ok((
+            from_slice(x0, "initial state")?,
+            from_slice(xf, "target state")?,
+        ))
+    }
+
+    fn measurement<const N: usize, const S: usize>(
+        times: &[f64],
+        states: &[f64],
+    ) -> Result<crate::learn::Measurement<N, S>, Error> {
+        if times.len() > S {
+            return Err(Error::Capacity {
+                what: "measurement samples",
+                capacity: S,
+            });
+        }
+        if states.len() != times.len() * N {
+            return Err(Error::BadMeasurement {
+                reason: "states must hold N values per sample time",
+            });
+        }
+        let mut m = crate::learn::Measurement::new();
+        for (k, &t) in times.iter().enumerate() {
+            m.push(t, &SVector::from_column_slice(&states[k * N..(k + 1) * N]))?;
+        }
+        Ok(m)
     }
 }
 
@@ -491,14 +578,16 @@ where
 pub trait Visitor {
     /// What the visit gives.
     type Out;
-    /// Called with the model built from the values (checked).
+    /// Called with the model built from the values (checked), and the
+    /// erased entry it came from (its name, tables and task).
     fn visit<M, const N: usize, const R: usize, const P: usize>(
         self,
         model: M,
         values: &[f64],
+        entry: &dyn AnyModel,
     ) -> Self::Out
     where
-        M: Family<N, R, P> + 'static;
+        M: Identifiable<N, R, P> + Clone + 'static;
 }
 
 /// One list, two uses: [`MODELS`] and [`visit`] are generated from the
@@ -515,10 +604,17 @@ macro_rules! registry {
             values: &[f64],
             visitor: V,
         ) -> Result<V::Out, Error> {
+            if let Some(compiled) = model.compiled() {
+                check_values(model.parameters(), values)?;
+                return at_dimensions!(compiled.dimensions(), N, R => {
+                    let built = CompiledModel::<f64, N, R>::new(compiled, values)?;
+                    Ok(visitor.visit::<_, N, R, IDENTIFIED>(built, values, model))
+                });
+            }
             $(
                 if model.name() == <$model as Family<$n, $r, $p>>::NAME {
                     let built = Entry::<$model, $n, $r, $p>::model(values)?;
-                    return Ok(visitor.visit::<$model, $n, $r, $p>(built, values));
+                    return Ok(visitor.visit::<$model, $n, $r, $p>(built, values, model));
                 }
             )*
             Err(Error::InvalidSettings {
@@ -542,4 +638,178 @@ registry! {
 /// The model of this name.
 pub fn find(name: &str) -> Option<&'static dyn AnyModel> {
     MODELS.iter().copied().find(|m| m.name() == name)
+}
+
+/// Evaluates `$body` with the constants `$n`, `$r` set to the runtime
+/// dimensions `$dims = (N, R)` of a compiled model: every `N ≤
+/// MAX_STATES`, `R ≤ MAX_INPUTS`, each arm one monomorphisation.
+macro_rules! at_dimensions {
+    ($dims:expr, $n:ident, $r:ident => $body:expr) => {
+        at_dimensions!(@arms $dims, $n, $r, $body;
+            (1, 1) (2, 1) (3, 1) (4, 1) (5, 1) (6, 1) (7, 1) (8, 1)
+            (1, 2) (2, 2) (3, 2) (4, 2) (5, 2) (6, 2) (7, 2) (8, 2))
+    };
+    (@arms $dims:expr, $n:ident, $r:ident, $body:expr; $(($nv:literal, $rv:literal))*) => {
+        match $dims {
+            $(($nv, $rv) => {
+                const $n: usize = $nv;
+                const $r: usize = $rv;
+                $body
+            })*
+            _ => Err(Error::Capacity {
+                what: "compiled model dimensions",
+                capacity: MAX_STATES,
+            }),
+        }
+    };
+}
+use at_dimensions;
+
+const _: () = assert!(
+    MAX_STATES == 8 && MAX_INPUTS == 2,
+    "at_dimensions! lists every (N, R) up to the limits"
+);
+
+/// A model compiled from a model file, in the registry as a built-in is:
+/// the same erased calls, the same [`visit`]. Its tables are `'static`
+/// (the front end that loaded the file keeps them for the process).
+pub struct CompiledEntry {
+    /// Name.
+    pub name: &'static str,
+    /// One line.
+    pub summary: &'static str,
+    /// The state components, with units.
+    pub states: &'static [&'static str],
+    /// The parameter table (its physical parameters are the identified
+    /// ones).
+    pub parameters: &'static [Parameter],
+    /// The default experiment's plant changes.
+    pub plant_mismatch: &'static [(&'static str, f64)],
+    /// The default cold-start guess.
+    pub guess: Schedule<CAPACITY>,
+    /// The compiled dynamics.
+    pub compiled: &'static Compiled,
+}
+
+impl CompiledEntry {
+    fn model<const N: usize, const R: usize>(
+        &self,
+        values: &[f64],
+    ) -> Result<CompiledModel<'static, f64, N, R>, Error> {
+        check_values(self.parameters, values)?;
+        CompiledModel::new(self.compiled, values)
+    }
+}
+
+impl AnyModel for CompiledEntry {
+    fn name(&self) -> &'static str {
+        self.name
+    }
+    fn summary(&self) -> &'static str {
+        self.summary
+    }
+    fn states(&self) -> &'static [&'static str] {
+        self.states
+    }
+    fn inputs(&self) -> usize {
+        self.compiled.dimensions().1
+    }
+    fn parameters(&self) -> &'static [Parameter] {
+        self.parameters
+    }
+    fn plant_mismatch(&self) -> &'static [(&'static str, f64)] {
+        self.plant_mismatch
+    }
+    fn identified(&self) -> usize {
+        IDENTIFIED
+    }
+    fn compiled(&self) -> Option<&'static Compiled> {
+        Some(self.compiled)
+    }
+
+    fn check(&self, values: &[f64]) -> Result<(), Error> {
+        at_dimensions!(self.compiled.dimensions(), N, R => self.model::<N, R>(values).map(|_| ()))
+    }
+
+    fn input_bounds(&self, values: &[f64]) -> Result<(State, State), Error> {
+        at_dimensions!(self.compiled.dimensions(), N, R =>
+            Ok(erased::input_bounds(&self.model::<N, R>(values)?)))
+    }
+
+    fn task(&self, values: &[f64]) -> Result<(State, State), Error> {
+        check_values(self.parameters, values)?;
+        let (_, _, x0, xf) = self.compiled.task(values)?;
+        crate::error::check_state(&x0, "initial state")?;
+        crate::error::check_state(&xf, "target state")?;
+        Ok((x0, xf))
+    }
+
+    fn guess(&self, values: &[f64]) -> Result<Schedule<CAPACITY>, Error> {
+        self.check(values)?;
+        Ok(self.guess.clone())
+    }
+
+    fn solve_verified(
+        &self,
+        values: &[f64],
+        x0: &[f64],
+        xf: &[f64],
+        initial: &Schedule<CAPACITY>,
+        settings: &crate::solver::Settings,
+    ) -> Result<Solved, Error> {
+        at_dimensions!(self.compiled.dimensions(), N, R =>
+            erased::solve_verified(&self.model::<N, R>(values)?, (x0, xf), initial, settings))
+    }
+
+    fn simulate(
+        &self,
+        values: &[f64],
+        x0: &[f64],
+        schedule: &Schedule<CAPACITY>,
+        sampling: (f64, f64, u64),
+        trial: usize,
+        times: &mut [f64],
+        states: &mut [f64],
+    ) -> Result<usize, Error> {
+        at_dimensions!(self.compiled.dimensions(), N, R => erased::simulate(
+            self.model::<N, R>(values)?, x0, schedule, sampling, trial, (times, states)))
+    }
+
+    fn learn_start(
+        &self,
+        learner: LearnerKind,
+        values: &[f64],
+        boundary: (&[f64], &[f64]),
+        initial: &Schedule<CAPACITY>,
+        settings: &crate::learn::LearnSettings,
+    ) -> Result<crate::learn::LearnerState<CAPACITY>, Error> {
+        at_dimensions!(self.compiled.dimensions(), N, R => erased::learn_start(
+            &self.model::<N, R>(values)?, learner, boundary, initial, settings))
+    }
+
+    fn learn_next(
+        &self,
+        learner: LearnerKind,
+        values: &[f64],
+        boundary: (&[f64], &[f64]),
+        settings: &crate::learn::LearnSettings,
+        state: &crate::learn::LearnerState<CAPACITY>,
+    ) -> Result<Schedule<CAPACITY>, Error> {
+        at_dimensions!(self.compiled.dimensions(), N, R => erased::learn_next(
+            &self.model::<N, R>(values)?, learner, boundary, settings, state))
+    }
+
+    fn learn_record(
+        &self,
+        learner: LearnerKind,
+        values: &[f64],
+        boundary: (&[f64], &[f64]),
+        settings: &crate::learn::LearnSettings,
+        state: &mut crate::learn::LearnerState<CAPACITY>,
+        times: &[f64],
+        states: &[f64],
+    ) -> Result<crate::learn::TrialOutcome, Error> {
+        at_dimensions!(self.compiled.dimensions(), N, R => erased::learn_record(
+            &self.model::<N, R>(values)?, learner, boundary, settings, state, (times, states)))
+    }
 }

@@ -6,8 +6,8 @@
 //! within 0.05 % in at most 10 trials, while the paper learner reaches the
 //! target or reports that its schedule collapsed.
 
-use mintime_core::family::{Family, Role};
-use mintime_core::learn::{LearnSettings, Optimality};
+use mintime_core::family::Role;
+use mintime_core::learn::{Identifiable, LearnSettings, Optimality};
 use mintime_core::limits::{CAPACITY, SAMPLES};
 use mintime_core::registry::{AnyModel, LearnerKind, Visitor, MODELS};
 use mintime_core::schedule::Schedule;
@@ -247,9 +247,13 @@ struct Sensitivities;
 
 impl Visitor for Sensitivities {
     type Out = ();
-    fn visit<M, const N: usize, const R: usize, const P: usize>(self, model: M, _values: &[f64])
-    where
-        M: Family<N, R, P> + 'static,
+    fn visit<M, const N: usize, const R: usize, const P: usize>(
+        self,
+        model: M,
+        _values: &[f64],
+        entry: &dyn AnyModel,
+    ) where
+        M: Identifiable<N, R, P> + Clone + 'static,
     {
         use nalgebra::SVector;
         let mut rng = mintime_core::learn::plant::SplitMix64::new(5);
@@ -270,7 +274,7 @@ impl Visitor for Sensitivities {
                 assert!(
                     (d - jx.column(c)).amax() <= 1e-6 * (1.0 + jx.amax()),
                     "{} ∂f/∂x",
-                    M::NAME
+                    entry.name()
                 );
             }
             let Some(analytic) = model.parameter_sensitivity(&x, &u) else {
@@ -281,7 +285,7 @@ impl Visitor for Sensitivities {
                 (fs, jxs),
                 (f, jx),
                 "{}: f and ∂f/∂x as dynamics_and_jacobian",
-                M::NAME
+                entry.name()
             );
             for p in 0..P {
                 let h = 1e-6 * theta[p].abs().max(1e-3);
@@ -302,7 +306,7 @@ impl Visitor for Sensitivities {
                 assert!(
                     (d - jp.column(p)).amax() <= 1e-6 * (1.0 + jp.amax()),
                     "{} ∂f/∂θ{p}: {d} vs {}",
-                    M::NAME,
+                    entry.name(),
                     jp.column(p)
                 );
             }

@@ -34,7 +34,6 @@
 use std::ffi::{c_char, c_int, c_void, CString};
 use std::sync::{Arc, OnceLock};
 
-use mintime_core::family::Family;
 use mintime_core::learn::Identifiable;
 use mintime_core::limits::MAX_PARAMETERS;
 use mintime_core::registry::{self, AnyModel};
@@ -612,9 +611,10 @@ impl<V: Visit> mintime_core::registry::Visitor for Registered<V> {
         self,
         model: M,
         _values: &[f64],
+        _entry: &dyn AnyModel,
     ) -> V::Out
     where
-        M: Family<N, R, P> + 'static,
+        M: Identifiable<N, R, P> + Clone + 'static,
     {
         self.0.visit::<M, N, R>(model)
     }

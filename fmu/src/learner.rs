@@ -45,8 +45,8 @@
 use core::any::Any;
 use core::cmp::Ordering;
 
-use mintime_core::family::Family;
 use mintime_core::integrate::{Integrator, Sensitivity, Tolerances};
+use mintime_core::learn::Identifiable;
 use mintime_core::learn::{LearnSettings, LearnerState, TrialOutcome};
 use mintime_core::models::acrobot::Acrobot;
 use mintime_core::registry::{self, AnyModel, LearnerKind, Visitor, MODELS};
@@ -838,9 +838,10 @@ impl Visitor for PlanOf<'_> {
         self,
         model: M,
         _values: &[f64],
+        _entry: &dyn AnyModel,
     ) -> Self::Out
     where
-        M: Family<N, R, P> + 'static,
+        M: Identifiable<N, R, P> + Clone + 'static,
     {
         let plan = Plan::<R, CAPACITY>::new(self.schedule)?;
         let bounds = ControlAffine::<f64, N, R>::input_bounds(&model);
@@ -937,9 +938,10 @@ impl Visitor for AsAcrobot {
         self,
         model: M,
         _values: &[f64],
+        _entry: &dyn AnyModel,
     ) -> Self::Out
     where
-        M: Family<N, R, P> + 'static,
+        M: Identifiable<N, R, P> + Clone + 'static,
     {
         (&model as &dyn Any).downcast_ref::<Acrobot<f64>>().copied()
     }
@@ -954,9 +956,10 @@ impl Visitor for CheckTheta<'_> {
         self,
         model: M,
         _values: &[f64],
+        _entry: &dyn AnyModel,
     ) -> Self::Out
     where
-        M: Family<N, R, P> + 'static,
+        M: Identifiable<N, R, P> + Clone + 'static,
     {
         let theta: [f64; P] = self.0.try_into().map_err(|_| Error::InvalidSettings {
             reason: "wrong number of identified parameters",

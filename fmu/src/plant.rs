@@ -27,8 +27,8 @@
 //! `canSerializeFMUstate`), and a restored state continues bit for bit. A
 //! new trial (`fmi2Reset`, then initialization) starts it afresh.
 
-use mintime_core::family::Family;
 use mintime_core::integrate::{Integrator, Sensitivity, Tolerances};
+use mintime_core::learn::Identifiable;
 use mintime_core::registry::{self, AnyModel, Visitor, MODELS};
 use nalgebra::{SMatrix, SVector};
 
@@ -145,9 +145,10 @@ impl Visitor for Advance<'_> {
         self,
         model: M,
         _values: &[f64],
+        _entry: &dyn AnyModel,
     ) -> Self::Out
     where
-        M: Family<N, R, P> + 'static,
+        M: Identifiable<N, R, P> + Clone + 'static,
     {
         let u = SVector::<f64, R>::from_column_slice(self.u);
         let mut state = (

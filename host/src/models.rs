@@ -8,7 +8,7 @@
 //! (`m1 = m2 = 1`), and the paper's actual plant is `--param m1=1.4
 //! --param m2=1.4`.
 
-use mintime_core::family::Family;
+use mintime_core::learn::Identifiable;
 use mintime_core::registry::{self, AnyModel, Values, Visitor};
 use mintime_core::{ControlAffine, Schedule};
 use nalgebra::SVector;
@@ -111,7 +111,12 @@ pub trait InstanceVisitor {
         M: ControlAffine<f64, N, R> + Clone + 'static;
 }
 
-struct Adapter<V>(V);
+/// An [`InstanceVisitor`] as the registry's [`Visitor`], with the task of
+/// the checked values.
+struct Adapter<V> {
+    visitor: V,
+    task: (registry::State, registry::State),
+}
 
 impl<V: InstanceVisitor> Visitor for Adapter<V> {
     type Out = V::Out;
@@ -120,30 +125,36 @@ impl<V: InstanceVisitor> Visitor for Adapter<V> {
         self,
         model: M,
         values: &[f64],
+        entry: &dyn AnyModel,
     ) -> V::Out
     where
-        M: Family<N, R, P> + 'static,
+        M: Identifiable<N, R, P> + Clone + 'static,
     {
-        let (x0, xf) = M::task(values);
+        let (x0, xf) = self.task;
         let (lo, hi) = ControlAffine::<f64, N, R>::input_bounds(&model);
         let inst = Instance {
             model,
-            x0,
-            xf,
-            params: M::PARAMETERS
+            x0: SVector::from_column_slice(&x0),
+            xf: SVector::from_column_slice(&xf),
+            params: entry
+                .parameters()
                 .iter()
                 .zip(values)
                 .map(|(p, v)| (p.name, *v))
                 .collect(),
             bounds: (0..R).map(|j| (lo[j], hi[j])).collect(),
         };
-        self.0.visit::<M, N, R>(&inst)
+        self.visitor.visit::<M, N, R>(&inst)
     }
 }
 
 /// Runs `visitor` on the loaded model's instance.
 pub fn visit<V: InstanceVisitor>(loaded: &Loaded, visitor: V) -> Result<V::Out, CliError> {
-    registry::visit(loaded.model, &loaded.values, Adapter(visitor))
+    let task = loaded
+        .model
+        .task(&loaded.values)
+        .map_err(CliError::usage("--param"))?;
+    registry::visit(loaded.model, &loaded.values, Adapter { visitor, task })
         .map_err(CliError::usage("--param"))
 }
 

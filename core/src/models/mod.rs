@@ -13,11 +13,15 @@
 //! - [`planar_double_integrator`]: 4 states, 2 inputs, for the paper's
 //!   several-inputs case.
 //!
+//! - [`compiled`]: a model compiled from a model file (its tape), in the
+//!   input-affine or the mechanical form.
+//!
 //! The acrobot's task data (`x0`, `xf`, the paper's initial guess and
 //! reported interval vectors) live in [`acrobot`].
 
 pub mod acrobot;
 pub mod cart_pole;
+pub mod compiled;
 pub mod double_integrator;
 pub mod gantry_crane;
 pub mod harmonic_oscillator;

@@ -1,0 +1,630 @@
+//! A model compiled from a model file: eq. (1) evaluated by a
+//! [`Tape`](crate::tape::Tape), with exact derivatives (compiled into the
+//! tape by symbolic differentiation on the host).
+//!
+//! Two forms:
+//!
+//! - **input-affine**: the tape gives `f(x)`, `G(x)` (eq. 1), `∂f/∂x`,
+//!   `∂g_j/∂x`, and the parameter derivatives `∂f/∂θ`, `∂g_j/∂θ` that the
+//!   exact learner's identification takes;
+//! - **mechanical**: `M(q) q̈ + h(q, q̇) = B(q) u` with `x = [q; q̇]`, so that
+//!   `f = [q̇; −M⁻¹ h]`, `G = [0; M⁻¹ B]`; the tape gives `M`, `h`, `B` and
+//!   their derivatives, and the state Jacobian is
+//!   `∂q̈/∂x_k = M⁻¹ (∂B/∂x_k u − ∂h/∂x_k − ∂M/∂x_k q̈)` (the same for `θ`).
+//!   `M` is factorised by Cholesky at every evaluation: a mass matrix that is
+//!   not positive definite at a state is [`Error::IndefiniteMassMatrix`].
+//!
+//! The tape's inputs are the state and then every parameter of the table
+//! (in table order); its section 0 gives the input bounds and the task
+//! from the parameters, sections 1–3 the dynamics, with the state
+//! derivatives, with the parameter derivatives. [`Layout`] says where each
+//! output is, for the compiler and for this module alike.
+//!
+//! The identified parameters `θ` are the table's physical ones; the exact
+//! learner works at a fixed `P` ([`IDENTIFIED`]): entries past the model's
+//! own count are zero columns of `∂f/∂θ`, which the identification's
+//! eigen-decomposition drops.
+
+use heapless::Vec;
+use nalgebra::{SMatrix, SVector};
+
+use crate::learn::Identifiable;
+use crate::limits::{MAX_OUTPUTS, MAX_PARAMETERS, MAX_STATES};
+use crate::model::ControlAffine;
+use crate::tape::Tape;
+use crate::{Error, Real};
+
+/// The `P` at which compiled models are identified.
+pub const IDENTIFIED: usize = MAX_PARAMETERS;
+
+/// How the tape's dynamics outputs make `ẋ`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Form {
+    /// `ẋ = f(x) + G(x) u`.
+    Affine,
+    /// `M(q) q̈ + h = B u`, `x = [q; q̇]`.
+    Mechanical,
+}
+
+/// Where each output of a compiled model's tape is. Matrices are stored
+/// column-major; a derivative block holds one matrix per variable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Layout {
+    /// The form.
+    pub form: Form,
+    /// States `N`.
+    pub states: usize,
+    /// Inputs `R`.
+    pub inputs: usize,
+    /// Identified parameters (the model's own count, not [`IDENTIFIED`]).
+    pub identified: usize,
+}
+
+/// One block of outputs: `rows × cols` matrices, one per variable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Block {
+    /// Offset of the first entry.
+    pub offset: usize,
+    /// Rows.
+    pub rows: usize,
+    /// Columns.
+    pub cols: usize,
+}
+
+impl Block {
+    /// The output index of entry `(i, j)` of the matrix of variable `k`.
+    pub fn at(&self, k: usize, i: usize, j: usize) -> usize {
+        self.offset + self.rows * self.cols * k + self.rows * j + i
+    }
+    fn size(&self, vars: usize) -> usize {
+        self.rows * self.cols * vars
+    }
+}
+
+impl Layout {
+    /// Rows of the dynamics' blocks: `N` (affine) or `N / 2` (mechanical).
+    pub fn rows(&self) -> usize {
+        match self.form {
+            Form::Affine => self.states,
+            Form::Mechanical => self.states / 2,
+        }
+    }
+
+    /// The task outputs: `u_min` (`R`), `u_max` (`R`), `x0` (`N`), `xf` (`N`).
+    pub fn task(&self) -> [Block; 4] {
+        let (n, r) = (self.states, self.inputs);
+        [
+            Block {
+                offset: 0,
+                rows: r,
+                cols: 1,
+            },
+            Block {
+                offset: r,
+                rows: r,
+                cols: 1,
+            },
+            Block {
+                offset: 2 * r,
+                rows: n,
+                cols: 1,
+            },
+            Block {
+                offset: 2 * r + n,
+                rows: n,
+                cols: 1,
+            },
+        ]
+    }
+
+    /// The three dynamics matrices: `f`, `G` (affine) or `M`, `h`, `B`
+    /// (mechanical; `f` and the last block unused in affine form).
+    /// `vars` = 1 for the values, `N` for the state derivatives, the
+    /// identified count for the parameter ones; `level` 1, 2, 3.
+    pub fn dynamics(&self, level: usize) -> [Block; 3] {
+        let rows = self.rows();
+        let r = self.inputs;
+        let shapes: [(usize, usize); 3] = match self.form {
+            Form::Affine => [(rows, 1), (rows, r), (0, 0)],
+            Form::Mechanical => [(rows, rows), (rows, 1), (rows, r)],
+        };
+        let vars = [1, self.states, self.identified];
+        let mut offset = 2 * r + 2 * self.states;
+        let mut out = [Block {
+            offset: 0,
+            rows: 0,
+            cols: 0,
+        }; 3];
+        for (l, &v) in vars.iter().enumerate() {
+            for (b, &(rows, cols)) in shapes.iter().enumerate() {
+                let block = Block { offset, rows, cols };
+                offset += block.size(v);
+                if l + 1 == level {
+                    out[b] = block;
+                }
+            }
+        }
+        out
+    }
+
+    /// Every output.
+    pub fn outputs(&self) -> usize {
+        let last = self.dynamics(3);
+        let vars = self.identified;
+        last[2].offset + last[2].size(vars)
+    }
+}
+
+/// A compiled model: plain data (it serialises), checked once by
+/// [`Compiled::new`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Compiled {
+    tape: Tape,
+    form: Form,
+    states: u8,
+    inputs: u8,
+    parameters: u8,
+    /// Table indices of the identified parameters.
+    identified: Vec<u8, MAX_PARAMETERS>,
+    /// `(lower, lower_open, upper)` of every parameter, for the identified
+    /// values the learner proposes.
+    bounds: Vec<(f64, bool, f64), MAX_PARAMETERS>,
+}
+
+impl Compiled {
+    /// Checks the pieces against each other: the tape's inputs are the
+    /// states and the parameters, its outputs the [`Layout`]'s, it has the
+    /// four sections, a mechanical model has an even number of states.
+    pub fn new(
+        tape: Tape,
+        form: Form,
+        (states, inputs): (usize, usize),
+        identified: &[u8],
+        bounds: &[(f64, bool, f64)],
+    ) -> Result<Self, Error> {
+        let parameters = bounds.len();
+        if states == 0 || states > MAX_STATES {
+            return Err(Error::Capacity {
+                what: "model states",
+                capacity: MAX_STATES,
+            });
+        }
+        if inputs == 0 || inputs > crate::limits::MAX_INPUTS {
+            return Err(Error::Capacity {
+                what: "model inputs",
+                capacity: crate::limits::MAX_INPUTS,
+            });
+        }
+        if parameters > MAX_PARAMETERS || identified.len() > IDENTIFIED {
+            return Err(Error::Capacity {
+                what: "model parameters",
+                capacity: MAX_PARAMETERS,
+            });
+        }
+        if form == Form::Mechanical && states % 2 != 0 {
+            return Err(Error::InvalidSettings {
+                reason: "a mechanical model has an even number of states",
+            });
+        }
+        if identified.iter().any(|&k| usize::from(k) >= parameters) {
+            return Err(Error::InvalidSettings {
+                reason: "an identified parameter is not in the table",
+            });
+        }
+        let layout = Layout {
+            form,
+            states,
+            inputs,
+            identified: identified.len(),
+        };
+        if tape.inputs() != states + parameters
+            || tape.outputs() != layout.outputs()
+            || tape.sections() != 4
+        {
+            return Err(Error::InvalidSettings {
+                reason: "the tape does not fit the model's dimensions",
+            });
+        }
+        let tape = tape.checked()?;
+        let vec_err = || Error::Capacity {
+            what: "model parameters",
+            capacity: MAX_PARAMETERS,
+        };
+        Ok(Self {
+            tape,
+            form,
+            states: states as u8,
+            inputs: inputs as u8,
+            parameters: parameters as u8,
+            identified: Vec::from_slice(identified).map_err(|_| vec_err())?,
+            bounds: Vec::from_slice(bounds).map_err(|_| vec_err())?,
+        })
+    }
+
+    /// Re-checks a compiled model that arrived as data.
+    pub fn checked(self) -> Result<Self, Error> {
+        Self::new(
+            self.tape,
+            self.form,
+            (usize::from(self.states), usize::from(self.inputs)),
+            &self.identified,
+            &self.bounds,
+        )
+    }
+
+    /// The layout of the tape's outputs.
+    pub fn layout(&self) -> Layout {
+        Layout {
+            form: self.form,
+            states: usize::from(self.states),
+            inputs: usize::from(self.inputs),
+            identified: self.identified.len(),
+        }
+    }
+
+    /// `(states, inputs)`.
+    pub fn dimensions(&self) -> (usize, usize) {
+        (usize::from(self.states), usize::from(self.inputs))
+    }
+
+    /// Number of parameters of the table.
+    pub fn parameters(&self) -> usize {
+        usize::from(self.parameters)
+    }
+
+    /// The tape.
+    pub fn tape(&self) -> &Tape {
+        &self.tape
+    }
+
+    /// `(u_min, u_max, x0, xf)` for these parameter values (section 0).
+    #[allow(clippy::type_complexity)]
+    pub fn task<T: Real>(
+        &self,
+        values: &[T],
+    ) -> Result<
+        (
+            Vec<T, MAX_STATES>,
+            Vec<T, MAX_STATES>,
+            Vec<T, MAX_STATES>,
+            Vec<T, MAX_STATES>,
+        ),
+        Error,
+    > {
+        let (n, r) = self.dimensions();
+        if values.len() != self.parameters() {
+            return Err(Error::InvalidSettings {
+                reason: "wrong number of parameter values for the model",
+            });
+        }
+        let mut inputs = [T::zero(); MAX_STATES + MAX_PARAMETERS];
+        inputs[n..n + values.len()].copy_from_slice(values);
+        let mut out = [T::zero(); MAX_OUTPUTS];
+        self.tape
+            .run((0, 0), &inputs[..n + values.len()], &mut out, "the task")?;
+        let blocks = self.layout().task();
+        let take = |b: &Block, len: usize| {
+            let mut v = Vec::new();
+            for i in 0..len {
+                let _ = v.push(out[b.at(0, i, 0)]); // len ≤ MAX_STATES: checked in `new`
+            }
+            v
+        };
+        Ok((
+            take(&blocks[0], r),
+            take(&blocks[1], r),
+            take(&blocks[2], n),
+            take(&blocks[3], n),
+        ))
+    }
+}
+
+/// A [`Compiled`] model with parameter values, at its dimensions.
+#[derive(Clone, Debug)]
+pub struct CompiledModel<'a, T: Real, const N: usize, const R: usize> {
+    compiled: &'a Compiled,
+    values: Vec<T, MAX_PARAMETERS>,
+    lower: SVector<T, R>,
+    upper: SVector<T, R>,
+}
+
+/// The outputs of one evaluation.
+struct Outputs<T> {
+    out: [T; MAX_OUTPUTS],
+}
+
+impl<'a, T: Real, const N: usize, const R: usize> CompiledModel<'a, T, N, R> {
+    /// The model with these parameter values (every value of the table,
+    /// in order; the caller has checked them against the table). The input
+    /// bounds are evaluated here and checked (`u_min < u_max`, finite).
+    pub fn new(compiled: &'a Compiled, values: &[T]) -> Result<Self, Error> {
+        if compiled.dimensions() != (N, R) {
+            return Err(Error::InvalidSettings {
+                reason: "the compiled model has other dimensions",
+            });
+        }
+        let (lo, hi, _, _) = compiled.task(values)?;
+        let model = Self {
+            compiled,
+            values: Vec::from_slice(values).map_err(|_| Error::Capacity {
+                what: "model parameters",
+                capacity: MAX_PARAMETERS,
+            })?,
+            lower: SVector::from_column_slice(&lo),
+            upper: SVector::from_column_slice(&hi),
+        };
+        crate::model::validate_bounds(&(model.lower, model.upper))?;
+        Ok(model)
+    }
+
+    /// The compiled model.
+    pub fn compiled(&self) -> &'a Compiled {
+        self.compiled
+    }
+
+    fn eval(&self, x: &SVector<T, N>, level: usize) -> Result<Outputs<T>, Error> {
+        let np = self.values.len();
+        let mut inputs = [T::zero(); MAX_STATES + MAX_PARAMETERS];
+        inputs[..N].copy_from_slice(x.as_slice());
+        inputs[N..N + np].copy_from_slice(&self.values);
+        let mut out = Outputs {
+            out: [T::zero(); MAX_OUTPUTS],
+        };
+        self.compiled.tape.run(
+            (1, level),
+            &inputs[..N + np],
+            &mut out.out,
+            "the model's dynamics",
+        )?;
+        Ok(out)
+    }
+
+    /// `ẋ` from one evaluation and, for `level` 2 or 3, its derivative
+    /// with respect to the level's variables (the states, the identified
+    /// parameters), column `k` into `d(k)`.
+    fn rates(
+        &self,
+        o: &Outputs<T>,
+        (x, u): (&SVector<T, N>, &SVector<T, R>),
+        level: usize,
+        mut d: impl FnMut(usize, &SVector<T, N>),
+    ) -> Result<SVector<T, N>, Error> {
+        let layout = self.compiled.layout();
+        let value = layout.dynamics(1);
+        let deriv = layout.dynamics(level.max(2));
+        let vars = match level {
+            2 => N,
+            3 => layout.identified,
+            _ => 0,
+        };
+        match layout.form {
+            Form::Affine => {
+                let (f, g) = (value[0], value[1]);
+                let rate = SVector::<T, N>::from_fn(|i, _| {
+                    (0..R).fold(o.out[f.at(0, i, 0)], |s, j| s + o.out[g.at(0, i, j)] * u[j])
+                });
+                for k in 0..vars {
+                    let col = SVector::<T, N>::from_fn(|i, _| {
+                        (0..R).fold(o.out[deriv[0].at(k, i, 0)], |s, j| {
+                            s + o.out[deriv[1].at(k, i, j)] * u[j]
+                        })
+                    });
+                    d(k, &col);
+                }
+                Ok(rate)
+            }
+            Form::Mechanical => {
+                let n = N / 2;
+                let chol = Cholesky::new(n, |a, b| o.out[value[0].at(0, a, b)])?;
+                // q̈ = M⁻¹ (B u − h)
+                let mut acc = [T::zero(); MAX_STATES / 2];
+                for (a, v) in acc.iter_mut().enumerate().take(n) {
+                    *v = (0..R).fold(-o.out[value[1].at(0, a, 0)], |s, j| {
+                        s + o.out[value[2].at(0, a, j)] * u[j]
+                    });
+                }
+                chol.solve(n, &mut acc);
+                let rate =
+                    SVector::<T, N>::from_fn(|i, _| if i < n { x[n + i] } else { acc[i - n] });
+                for k in 0..vars {
+                    let mut rhs = [T::zero(); MAX_STATES / 2];
+                    for (a, v) in rhs.iter_mut().enumerate().take(n) {
+                        let mut s = -o.out[deriv[1].at(k, a, 0)];
+                        for j in 0..R {
+                            s += o.out[deriv[2].at(k, a, j)] * u[j];
+                        }
+                        for (b, qb) in acc.iter().enumerate().take(n) {
+                            s -= o.out[deriv[0].at(k, a, b)] * *qb;
+                        }
+                        *v = s;
+                    }
+                    chol.solve(n, &mut rhs);
+                    let col = SVector::<T, N>::from_fn(|i, _| {
+                        if i < n {
+                            // ∂q̇_i/∂x_k (zero for the parameters)
+                            if level == 2 && k == n + i {
+                                T::one()
+                            } else {
+                                T::zero()
+                            }
+                        } else {
+                            rhs[i - n]
+                        }
+                    });
+                    d(k, &col);
+                }
+                Ok(rate)
+            }
+        }
+    }
+}
+
+/// `M = L Lᵀ` of a small symmetric matrix (at most `MAX_STATES / 2`).
+struct Cholesky<T> {
+    l: [[T; MAX_STATES / 2]; MAX_STATES / 2],
+}
+
+// Index loops: the textbook recurrences, clearer than iterator chains.
+#[allow(clippy::needless_range_loop)]
+impl<T: Real> Cholesky<T> {
+    fn new(n: usize, m: impl Fn(usize, usize) -> T) -> Result<Self, Error> {
+        let mut l = [[T::zero(); MAX_STATES / 2]; MAX_STATES / 2];
+        for j in 0..n {
+            let mut d = m(j, j);
+            for k in 0..j {
+                d -= l[j][k] * l[j][k];
+            }
+            // Relative to the diagonal: a nearly singular M would only give
+            // accelerations the integrator cannot follow.
+            let positive = d.is_finite() && d > T::c(1e-12) * m(j, j).abs();
+            if !positive {
+                return Err(Error::IndefiniteMassMatrix);
+            }
+            let d = d.sqrt();
+            l[j][j] = d;
+            for i in j + 1..n {
+                let mut s = m(i, j);
+                for k in 0..j {
+                    s -= l[i][k] * l[j][k];
+                }
+                l[i][j] = s / d;
+            }
+        }
+        Ok(Self { l })
+    }
+
+    /// `v ← M⁻¹ v`.
+    fn solve(&self, n: usize, v: &mut [T; MAX_STATES / 2]) {
+        for i in 0..n {
+            let mut s = v[i];
+            for k in 0..i {
+                s -= self.l[i][k] * v[k];
+            }
+            v[i] = s / self.l[i][i];
+        }
+        for i in (0..n).rev() {
+            let mut s = v[i];
+            for k in i + 1..n {
+                s -= self.l[k][i] * v[k];
+            }
+            v[i] = s / self.l[i][i];
+        }
+    }
+}
+
+impl<T: Real, const N: usize, const R: usize> ControlAffine<T, N, R>
+    for CompiledModel<'_, T, N, R>
+{
+    fn drift(&self, x: &SVector<T, N>) -> Result<SVector<T, N>, Error> {
+        let o = self.eval(x, 1)?;
+        self.rates(&o, (x, &SVector::zeros()), 1, |_, _| {})
+    }
+
+    fn input_matrix(&self, x: &SVector<T, N>) -> Result<SMatrix<T, N, R>, Error> {
+        let o = self.eval(x, 1)?;
+        let layout = self.compiled.layout();
+        let value = layout.dynamics(1);
+        let mut g = SMatrix::<T, N, R>::zeros();
+        match layout.form {
+            Form::Affine => {
+                for j in 0..R {
+                    for i in 0..N {
+                        g[(i, j)] = o.out[value[1].at(0, i, j)];
+                    }
+                }
+            }
+            Form::Mechanical => {
+                let n = N / 2;
+                let chol = Cholesky::new(n, |a, b| o.out[value[0].at(0, a, b)])?;
+                for j in 0..R {
+                    let mut col = [T::zero(); MAX_STATES / 2];
+                    for (a, v) in col.iter_mut().enumerate().take(n) {
+                        *v = o.out[value[2].at(0, a, j)];
+                    }
+                    chol.solve(n, &mut col);
+                    for a in 0..n {
+                        g[(n + a, j)] = col[a];
+                    }
+                }
+            }
+        }
+        Ok(g)
+    }
+
+    fn jacobian(&self, x: &SVector<T, N>, u: &SVector<T, R>) -> Result<SMatrix<T, N, N>, Error> {
+        Ok(self.dynamics_and_jacobian(x, u)?.1)
+    }
+
+    fn input_bounds(&self) -> (SVector<T, R>, SVector<T, R>) {
+        (self.lower, self.upper)
+    }
+
+    fn dynamics(&self, x: &SVector<T, N>, u: &SVector<T, R>) -> Result<SVector<T, N>, Error> {
+        let o = self.eval(x, 1)?;
+        self.rates(&o, (x, u), 1, |_, _| {})
+    }
+
+    fn dynamics_and_jacobian(
+        &self,
+        x: &SVector<T, N>,
+        u: &SVector<T, R>,
+    ) -> Result<(SVector<T, N>, SMatrix<T, N, N>), Error> {
+        let mut jac = SMatrix::<T, N, N>::zeros();
+        let o = self.eval(x, 2)?;
+        let rate = self.rates(&o, (x, u), 2, |k, col| jac.set_column(k, col))?;
+        Ok((rate, jac))
+    }
+}
+
+impl<const N: usize, const R: usize> Identifiable<N, R, IDENTIFIED>
+    for CompiledModel<'_, f64, N, R>
+{
+    fn parameters(&self) -> [f64; IDENTIFIED] {
+        let mut theta = [0.0; IDENTIFIED];
+        for (t, &k) in theta.iter_mut().zip(&self.compiled.identified) {
+            *t = self.values[usize::from(k)];
+        }
+        theta
+    }
+
+    fn with_parameters(&self, theta: &[f64; IDENTIFIED]) -> Result<Self, Error> {
+        let mut values = self.values.clone();
+        for (t, &k) in theta.iter().zip(&self.compiled.identified) {
+            let (lower, open, upper) = self.compiled.bounds[usize::from(k)];
+            let above = if open { *t > lower } else { *t >= lower };
+            if !(t.is_finite() && above && *t <= upper) {
+                return Err(Error::InvalidParameter {
+                    name: "an identified parameter",
+                    reason: "outside the bounds of the model's parameter table",
+                });
+            }
+            values[usize::from(k)] = *t;
+        }
+        Self::new(self.compiled, &values)
+    }
+
+    fn parameter_sensitivity(
+        &self,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, R>,
+    ) -> Option<
+        Result<
+            (
+                SVector<f64, N>,
+                SMatrix<f64, N, N>,
+                SMatrix<f64, N, IDENTIFIED>,
+            ),
+            Error,
+        >,
+    > {
+        let run = || {
+            let o = self.eval(x, 3)?;
+            let mut jac = SMatrix::<f64, N, N>::zeros();
+            let rate = self.rates(&o, (x, u), 2, |k, col| jac.set_column(k, col))?;
+            let mut sens = SMatrix::<f64, N, IDENTIFIED>::zeros();
+            self.rates(&o, (x, u), 3, |k, col| sens.set_column(k, col))?;
+            Ok((rate, jac, sens))
+        };
+        Some(run())
+    }
+}

@@ -1,0 +1,362 @@
+//! A compiled expression program: the form in which a model written as a
+//! file (its `f`, `G` of eq. (1), or the mechanical `M`, `h`, `B`, with
+//! their exact derivatives) runs in the solver, both learners, the
+//! simulated plant and on the board.
+//!
+//! A [`Tape`] is plain data: a list of [`Instruction`]s over a fixed set of
+//! registers, a constant pool, and the number of inputs (loaded into the
+//! first registers) and outputs (written by [`Op::Store`]). The
+//! instructions are split into *sections*, each a contiguous range; a
+//! model's tape has a task section (bounds and boundary states from the
+//! parameters) and three nested dynamics levels (values; with the state
+//! derivatives; with the parameter derivatives), so that evaluating a level
+//! runs only the instructions it needs. The host compiles tapes (the
+//! `mintime-modelfile` crate, by symbolic differentiation with common
+//! subexpressions shared); the core only checks and evaluates them, in `f64`
+//! or `f32`, with no heap.
+
+use heapless::Vec;
+
+use crate::limits::{MAX_CONSTANTS, MAX_INSTRUCTIONS, MAX_OUTPUTS, MAX_REGISTERS, MAX_SECTIONS};
+use crate::{Error, Real};
+
+/// What an instruction computes. Binary operations read registers `a` and
+/// `b`, unary ones `a`; the result goes to register `dst`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[repr(u8)]
+pub enum Op {
+    /// `dst = constants[a]`.
+    Const,
+    /// `dst = a + b`.
+    Add,
+    /// `dst = a − b`.
+    Sub,
+    /// `dst = a · b`.
+    Mul,
+    /// `dst = a / b`.
+    Div,
+    /// `dst = −a`.
+    Neg,
+    /// `dst = a^n`, the integer `n = b as i16` (repeated multiplication).
+    PowI,
+    /// `dst = a^b` for `a > 0` (`exp(b ln a)`).
+    Pow,
+    /// `dst = sin a`.
+    Sin,
+    /// `dst = cos a`.
+    Cos,
+    /// `dst = tan a`.
+    Tan,
+    /// `dst = asin a`.
+    Asin,
+    /// `dst = acos a`.
+    Acos,
+    /// `dst = atan a`.
+    Atan,
+    /// `dst = atan2(a, b)`.
+    Atan2,
+    /// `dst = sinh a`.
+    Sinh,
+    /// `dst = cosh a`.
+    Cosh,
+    /// `dst = tanh a`.
+    Tanh,
+    /// `dst = exp a`.
+    Exp,
+    /// `dst = ln a`.
+    Log,
+    /// `dst = √a`.
+    Sqrt,
+    /// `outputs[dst] = a` (`dst` an output index, not a register).
+    Store,
+}
+
+/// One instruction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Instruction {
+    /// The operation.
+    pub op: Op,
+    /// The result's register (for [`Op::Store`], the output index).
+    pub dst: u16,
+    /// The first operand's register (for [`Op::Const`], the constant's index).
+    pub a: u16,
+    /// The second operand's register (for [`Op::PowI`], the exponent).
+    pub b: u16,
+}
+
+impl Instruction {
+    /// An instruction.
+    pub const fn new(op: Op, dst: u16, a: u16, b: u16) -> Self {
+        Self { op, dst, a, b }
+    }
+}
+
+/// A checked program: build it with [`Tape::new`], which refuses every
+/// index out of range, so that evaluation cannot go wrong.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Tape {
+    instructions: Vec<Instruction, MAX_INSTRUCTIONS>,
+    constants: Vec<f64, MAX_CONSTANTS>,
+    /// End (exclusive) of each section; section `k` starts where `k − 1`
+    /// ends.
+    sections: Vec<u16, MAX_SECTIONS>,
+    inputs: u16,
+    registers: u16,
+    outputs: u16,
+}
+
+fn capacity(what: &'static str, capacity: usize) -> Error {
+    Error::Capacity { what, capacity }
+}
+
+fn invalid(reason: &'static str) -> Error {
+    Error::InvalidSettings { reason }
+}
+
+impl Tape {
+    /// Checks and builds a tape: every register below `registers`, every
+    /// input register written before it is read (inputs are registers
+    /// `0..inputs`), every constant finite and in the pool, every output
+    /// index below `outputs`, the sections increasing and covering the
+    /// instructions.
+    pub fn new(
+        instructions: &[Instruction],
+        constants: &[f64],
+        sections: &[u16],
+        inputs: u16,
+        registers: u16,
+        outputs: u16,
+    ) -> Result<Self, Error> {
+        if instructions.len() > MAX_INSTRUCTIONS {
+            return Err(capacity("tape instructions", MAX_INSTRUCTIONS));
+        }
+        if constants.len() > MAX_CONSTANTS {
+            return Err(capacity("tape constants", MAX_CONSTANTS));
+        }
+        if sections.len() > MAX_SECTIONS {
+            return Err(capacity("tape sections", MAX_SECTIONS));
+        }
+        if usize::from(registers) > MAX_REGISTERS {
+            return Err(capacity("tape registers", MAX_REGISTERS));
+        }
+        if usize::from(outputs) > MAX_OUTPUTS {
+            return Err(capacity("tape outputs", MAX_OUTPUTS));
+        }
+        if inputs > registers {
+            return Err(invalid("tape: more inputs than registers"));
+        }
+        if constants.iter().any(|c| !c.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "tape constants",
+            });
+        }
+        let mut previous = 0;
+        for &end in sections {
+            if end < previous || usize::from(end) > instructions.len() {
+                return Err(invalid("tape: sections must increase within the program"));
+            }
+            previous = end;
+        }
+        if usize::from(previous) != instructions.len() {
+            return Err(invalid("tape: the sections must cover the program"));
+        }
+        for i in instructions {
+            let reg = |r: u16| r < registers;
+            let ok = match i.op {
+                Op::Const => reg(i.dst) && usize::from(i.a) < constants.len(),
+                Op::Store => i.dst < outputs && reg(i.a),
+                Op::PowI => reg(i.dst) && reg(i.a),
+                Op::Add | Op::Sub | Op::Mul | Op::Div | Op::Pow | Op::Atan2 => {
+                    reg(i.dst) && reg(i.a) && reg(i.b)
+                }
+                _ => reg(i.dst) && reg(i.a),
+            };
+            if !ok {
+                return Err(invalid("tape: an instruction's index is out of range"));
+            }
+        }
+        let copy = |what, cap| capacity(what, cap);
+        Ok(Self {
+            instructions: Vec::from_slice(instructions)
+                .map_err(|_| copy("tape instructions", MAX_INSTRUCTIONS))?,
+            constants: Vec::from_slice(constants)
+                .map_err(|_| copy("tape constants", MAX_CONSTANTS))?,
+            sections: Vec::from_slice(sections).map_err(|_| copy("tape sections", MAX_SECTIONS))?,
+            inputs,
+            registers,
+            outputs,
+        })
+    }
+
+    /// Re-checks a tape that arrived as data (deserialised: a file, an FMU
+    /// resource, a frame).
+    pub fn checked(self) -> Result<Self, Error> {
+        Self::new(
+            &self.instructions,
+            &self.constants,
+            &self.sections,
+            self.inputs,
+            self.registers,
+            self.outputs,
+        )
+    }
+
+    /// Number of inputs.
+    pub fn inputs(&self) -> usize {
+        usize::from(self.inputs)
+    }
+
+    /// Number of outputs.
+    pub fn outputs(&self) -> usize {
+        usize::from(self.outputs)
+    }
+
+    /// Number of sections.
+    pub fn sections(&self) -> usize {
+        self.sections.len()
+    }
+
+    /// Number of instructions.
+    pub fn len(&self) -> usize {
+        self.instructions.len()
+    }
+
+    /// Whether the program is empty.
+    pub fn is_empty(&self) -> bool {
+        self.instructions.is_empty()
+    }
+
+    /// The instructions.
+    pub fn instructions(&self) -> &[Instruction] {
+        &self.instructions
+    }
+
+    /// The constant pool.
+    pub fn constants(&self) -> &[f64] {
+        &self.constants
+    }
+
+    /// Runs sections `first..=last` on `inputs`, writing the outputs their
+    /// stores reach into `outputs` (others are left as they were). A
+    /// non-finite result of a store is [`Error::NonFinite`] naming `what`.
+    pub fn run<T: Real>(
+        &self,
+        (first, last): (usize, usize),
+        inputs: &[T],
+        outputs: &mut [T],
+        what: &'static str,
+    ) -> Result<(), Error> {
+        if inputs.len() != self.inputs() || outputs.len() < self.outputs() {
+            return Err(invalid("tape: wrong number of inputs or outputs"));
+        }
+        if first > last || last >= self.sections.len() {
+            return Err(invalid("tape: no such section"));
+        }
+        let start = if first == 0 {
+            0
+        } else {
+            usize::from(self.sections[first - 1])
+        };
+        let end = usize::from(self.sections[last]);
+        let mut reg = [T::zero(); MAX_REGISTERS];
+        reg[..inputs.len()].copy_from_slice(inputs);
+        for i in &self.instructions[start..end] {
+            let a = reg[usize::from(i.a)];
+            let b = reg[usize::from(i.b)];
+            let value = match i.op {
+                Op::Const => T::c(self.constants[usize::from(i.a)]),
+                Op::Add => a + b,
+                Op::Sub => a - b,
+                Op::Mul => a * b,
+                Op::Div => a / b,
+                Op::Neg => -a,
+                Op::PowI => powi(a, i.b as i16),
+                Op::Store => {
+                    if !a.is_finite() {
+                        return Err(Error::NonFinite { what });
+                    }
+                    outputs[usize::from(i.dst)] = a;
+                    continue;
+                }
+                op => T::elementary(op, a, b),
+            };
+            reg[usize::from(i.dst)] = value;
+        }
+        Ok(())
+    }
+}
+
+/// `x^n` by repeated squaring (exact for the small integer powers that
+/// model files use, and the same in `f64` and `f32`).
+fn powi<T: Real>(x: T, n: i16) -> T {
+    let mut base = if n < 0 { T::one() / x } else { x };
+    let mut e = n.unsigned_abs();
+    let mut acc = T::one();
+    while e > 0 {
+        if e & 1 == 1 {
+            acc *= base;
+        }
+        base *= base;
+        e >>= 1;
+    }
+    acc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn evaluates_a_small_program_in_both_precisions() {
+        // out0 = sin(x0) * c0 + x1^2, out1 = atan2(x0, x1)
+        let program = [
+            Instruction::new(Op::Sin, 2, 0, 0),
+            Instruction::new(Op::Const, 3, 0, 0),
+            Instruction::new(Op::Mul, 2, 2, 3),
+            Instruction::new(Op::PowI, 3, 1, 2),
+            Instruction::new(Op::Add, 2, 2, 3),
+            Instruction::new(Op::Store, 0, 2, 0),
+            Instruction::new(Op::Atan2, 2, 0, 1),
+            Instruction::new(Op::Store, 1, 2, 0),
+        ];
+        let tape = Tape::new(&program, &[2.5], &[6, 8], 2, 4, 2).unwrap();
+        let mut out = [0.0f64; 2];
+        tape.run((0, 1), &[0.3, -1.5], &mut out, "test").unwrap();
+        assert_eq!(out[0], libm::sin(0.3) * 2.5 + 2.25);
+        assert_eq!(out[1], libm::atan2(0.3, -1.5));
+        let mut out32 = [0.0f32; 2];
+        tape.run((0, 0), &[0.3f32, -1.5], &mut out32, "test")
+            .unwrap();
+        assert!((f64::from(out32[0]) - out[0]).abs() < 1e-6);
+        assert_eq!(out32[1], 0.0, "section 1 was not run");
+    }
+
+    #[test]
+    fn refuses_out_of_range_indices_and_non_finite_results() {
+        let bad_register = [Instruction::new(Op::Add, 9, 0, 1)];
+        assert!(Tape::new(&bad_register, &[], &[1], 2, 4, 1).is_err());
+        let bad_constant = [Instruction::new(Op::Const, 2, 3, 0)];
+        assert!(Tape::new(&bad_constant, &[1.0], &[1], 2, 4, 1).is_err());
+        let bad_output = [Instruction::new(Op::Store, 1, 0, 0)];
+        assert!(Tape::new(&bad_output, &[], &[1], 2, 4, 1).is_err());
+        assert!(Tape::new(&[], &[f64::NAN], &[0], 2, 4, 1).is_err());
+        assert!(Tape::new(&bad_output, &[], &[0], 2, 4, 2).is_err());
+        let log = [
+            Instruction::new(Op::Log, 1, 0, 0),
+            Instruction::new(Op::Store, 0, 1, 0),
+        ];
+        let tape = Tape::new(&log, &[], &[2], 1, 2, 1).unwrap();
+        let mut out = [0.0];
+        assert_eq!(
+            tape.run((0, 0), &[-1.0], &mut out, "the drift"),
+            Err(Error::NonFinite { what: "the drift" })
+        );
+    }
+
+    #[test]
+    fn integer_powers_are_exact() {
+        assert_eq!(powi(3.0f64, 4), 81.0);
+        assert_eq!(powi(2.0f64, -2), 0.25);
+        assert_eq!(powi(7.0f64, 0), 1.0);
+    }
+}
