@@ -22,7 +22,7 @@ use crate::{Error, Real};
 
 /// What an instruction computes. Binary operations read registers `a` and
 /// `b`, unary ones `a`; the result goes to register `dst`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[repr(u8)]
 pub enum Op {
     /// `dst = constants[a]`.
@@ -288,7 +288,7 @@ impl Tape {
 
 /// `x^n` by repeated squaring (exact for the small integer powers that
 /// model files use, and the same in `f64` and `f32`).
-fn powi<T: Real>(x: T, n: i16) -> T {
+pub fn powi<T: Real>(x: T, n: i16) -> T {
     let mut base = if n < 0 { T::one() / x } else { x };
     let mut e = n.unsigned_abs();
     let mut acc = T::one();
