@@ -738,7 +738,7 @@ impl AnyModel for CompiledEntry {
 
     fn task(&self, values: &[f64]) -> Result<(State, State), Error> {
         check_values(self.parameters, values)?;
-        let (_, _, x0, xf) = self.compiled.task(values)?;
+        let (_, _, x0, xf, _) = self.compiled.task(values)?;
         crate::error::check_state(&x0, "initial state")?;
         crate::error::check_state(&xf, "target state")?;
         Ok((x0, xf))

@@ -176,6 +176,8 @@ struct RawFile {
     dynamics: Spanned<RawDynamics>,
     task: Spanned<RawTask>,
     #[serde(default)]
+    identify: Option<Spanned<BTreeMap<String, Spanned<Expr>>>>,
+    #[serde(default)]
     learn: Option<RawLearn>,
 }
 
@@ -299,6 +301,9 @@ struct Names<'a> {
     states: Vec<String>,
     parameters: Vec<String>,
     lets: &'a BTreeMap<String, Spanned<Expr>>,
+    /// The identified parameters' names (tape inputs after the table's):
+    /// what the dynamics see in place of the table's.
+    identified: Vec<String>,
     resolved: HashMap<String, Let>,
     /// Whether the state may appear (not in the task and bounds).
     allow_states: bool,
@@ -312,6 +317,7 @@ impl Names<'_> {
         self.states
             .iter()
             .chain(&self.parameters)
+            .chain(&self.identified)
             .map(String::as_str)
             .chain(self.lets.keys().map(String::as_str))
     }
@@ -319,6 +325,11 @@ impl Names<'_> {
 
 impl Scope for Names<'_> {
     fn resolve(&mut self, graph: &mut Graph, name: &str) -> Result<Id, String> {
+        if self.allow_states {
+            if let Some(k) = self.identified.iter().position(|s| s == name) {
+                return Ok(graph.var((self.states.len() + self.parameters.len() + k) as u16));
+            }
+        }
         if let Some(k) = self.states.iter().position(|s| s == name) {
             if !self.allow_states {
                 return Err(format!(
@@ -571,6 +582,7 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
             .collect(),
         parameters: table.iter().map(|p| p.name.to_string()).collect(),
         lets: &dynamics.lets,
+        identified: Vec::new(),
         resolved: HashMap::new(),
         allow_states: false,
         inner: None,
@@ -603,20 +615,40 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
     };
     let x0 = boundary(&task.x0, "x0", &mut names, &mut graph)?;
     let xf = boundary(&task.xf, "xf", &mut names, &mut graph)?;
+    // The identified parameters: the file's combinations, or the physical
+    // parameters themselves.
+    let mut theta = Vec::new();
+    match &raw.identify {
+        Some(defs) => {
+            if defs.get_ref().len() > MAX_PARAMETERS {
+                return Err(src.at(
+                    defs,
+                    format!("more than {MAX_PARAMETERS} identified parameters"),
+                ));
+            }
+            for (name, def) in defs.get_ref() {
+                check_name(&src, &Spanned::new(def.span(), name.clone()), &mut seen)?;
+                theta.push((name.clone(), translate(&src, def, &mut graph, &mut names)?));
+            }
+        }
+        None => {
+            for (k, p) in table.iter().enumerate() {
+                if p.role == Role::Physical {
+                    theta.push((p.name.to_string(), graph.var((n + k) as u16)));
+                }
+            }
+        }
+    }
+    names.identified = theta.iter().map(|(name, _)| name.clone()).collect();
     // Section 1: the dynamics.
     names.allow_states = true;
     let (form, values) = dynamics_values(&src, &raw, n, r, &mut graph, &mut names)?;
-    let identified: Vec<u8> = table
-        .iter()
-        .enumerate()
-        .filter(|(_, p)| p.role == Role::Physical)
-        .map(|(k, _)| k as u8)
-        .collect();
+    let inputs = n + table.len() + theta.len();
     let layout = Layout {
         form,
         states: n,
         inputs: r,
-        identified: identified.len(),
+        identified: theta.len(),
     };
     let blocks = layout.task();
     for j in 0..r {
@@ -627,13 +659,13 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
         task_outputs.push((blocks[2].at(0, i, 0) as u16, x0[i]));
         task_outputs.push((blocks[3].at(0, i, 0) as u16, xf[i]));
     }
+    for (k, (_, id)) in theta.iter().enumerate() {
+        task_outputs.push((blocks[4].at(0, k, 0) as u16, *id));
+    }
     let variables: [Vec<u16>; 3] = [
         vec![0],
         (0..n as u16).collect(),
-        identified
-            .iter()
-            .map(|&k| n as u16 + u16::from(k))
-            .collect(),
+        ((n + table.len()) as u16..inputs as u16).collect(),
     ];
     let mut sections = vec![task_outputs];
     for (level, vars) in variables.iter().enumerate() {
@@ -655,26 +687,17 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
         }
         sections.push(outs);
     }
-    let tape = graph::emit(
-        &graph,
-        (n + table.len()) as u16,
-        layout.outputs() as u16,
-        &sections,
-    )
-    .map_err(|e| {
-        src.at(
-            &raw.dynamics,
-            format!(
-                "the compiled model needs more {} than the {} there are",
-                e.what, e.limit
-            ),
-        )
-    })?;
-    let bounds: Vec<(f64, bool, f64)> = table
-        .iter()
-        .map(|p| (p.lower, p.lower_open, p.upper))
-        .collect();
-    let compiled = Compiled::new(tape, form, (n, r), &identified, &bounds)
+    let tape =
+        graph::emit(&graph, inputs as u16, layout.outputs() as u16, &sections).map_err(|e| {
+            src.at(
+                &raw.dynamics,
+                format!(
+                    "the compiled model needs more {} than the {} there are",
+                    e.what, e.limit
+                ),
+            )
+        })?;
+    let compiled = Compiled::new(tape, form, (n, r), (table.len(), theta.len()))
         .map_err(|e| src.at(&raw.dynamics, format!("the compiled model is refused: {e}")))?;
     let guess = guess_schedule(&src, &task.guess, r)?;
     let mismatch = plant_mismatch(&src, &raw.learn, &table)?;
@@ -848,10 +871,11 @@ fn check_mass_matrix(
     entry: &CompiledEntry,
     nominal: &[f64],
 ) -> Result<(), Error> {
-    let (x0, _) = entry
+    let (_, _, x0, _, theta) = entry
+        .compiled
         .task(nominal)
         .map_err(|e| src.at(&raw.task, format!("the nominal task is refused: {e}")))?;
-    let inputs: Vec<f64> = x0.iter().chain(nominal).copied().collect();
+    let inputs: Vec<f64> = x0.iter().chain(nominal).chain(&theta).copied().collect();
     let Some(rows) = raw.dynamics.get_ref().m.as_ref() else {
         return Ok(());
     };

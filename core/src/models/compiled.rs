@@ -14,22 +14,29 @@
 //!   `M` is factorised by Cholesky at every evaluation: a mass matrix that is
 //!   not positive definite at a state is [`Error::IndefiniteMassMatrix`].
 //!
-//! The tape's inputs are the state and then every parameter of the table
-//! (in table order); its section 0 gives the input bounds and the task
+//! The tape's inputs are the state, every parameter of the table (in
+//! table order) and the identified values; its section 0 gives the input bounds and the task
 //! from the parameters, sections 1–3 the dynamics, with the state
 //! derivatives, with the parameter derivatives. [`Layout`] says where each
 //! output is, for the compiler and for this module alike.
 //!
-//! The identified parameters `θ` are the table's physical ones; the exact
-//! learner works at a fixed `P` ([`IDENTIFIED`]): entries past the model's
-//! own count are zero columns of `∂f/∂θ`, which the identification's
-//! eigen-decomposition drops.
+//! The identified parameters `θ` are tape inputs of their own, after the
+//! table's: the file's `[identify]` combinations of the table's parameters
+//! (the base parameters in which the model is identifiable, as the
+//! built-ins' `Identifiable`), or its physical parameters themselves. Their
+//! values come from the table's by section 0; the exact learner replaces
+//! them. It works at a fixed `P` ([`IDENTIFIED`]): entries past the
+//! model's own count are zero columns of `∂f/∂θ`, which the
+//! identification's eigen-decomposition drops.
 
 use heapless::Vec;
 use nalgebra::{SMatrix, SVector};
 
 use crate::learn::Identifiable;
 use crate::limits::{MAX_OUTPUTS, MAX_PARAMETERS, MAX_STATES};
+
+/// Most inputs of a tape: the states, the table, the identified values.
+const MAX_INPUTS_OF_TAPE: usize = MAX_STATES + 2 * MAX_PARAMETERS;
 use crate::model::ControlAffine;
 use crate::tape::Tape;
 use crate::{Error, Real};
@@ -90,30 +97,21 @@ impl Layout {
         }
     }
 
-    /// The task outputs: `u_min` (`R`), `u_max` (`R`), `x0` (`N`), `xf` (`N`).
-    pub fn task(&self) -> [Block; 4] {
+    /// The task outputs: `u_min` (`R`), `u_max` (`R`), `x0` (`N`), `xf`
+    /// (`N`), and the identified parameters' values `θ`.
+    pub fn task(&self) -> [Block; 5] {
         let (n, r) = (self.states, self.inputs);
+        let column = |offset, rows| Block {
+            offset,
+            rows,
+            cols: 1,
+        };
         [
-            Block {
-                offset: 0,
-                rows: r,
-                cols: 1,
-            },
-            Block {
-                offset: r,
-                rows: r,
-                cols: 1,
-            },
-            Block {
-                offset: 2 * r,
-                rows: n,
-                cols: 1,
-            },
-            Block {
-                offset: 2 * r + n,
-                rows: n,
-                cols: 1,
-            },
+            column(0, r),
+            column(r, r),
+            column(2 * r, n),
+            column(2 * r + n, n),
+            column(2 * r + 2 * n, self.identified),
         ]
     }
 
@@ -129,7 +127,7 @@ impl Layout {
             Form::Mechanical => [(rows, rows), (rows, 1), (rows, r)],
         };
         let vars = [1, self.states, self.identified];
-        let mut offset = 2 * r + 2 * self.states;
+        let mut offset = 2 * r + 2 * self.states + self.identified;
         let mut out = [Block {
             offset: 0,
             rows: 0,
@@ -164,25 +162,22 @@ pub struct Compiled {
     states: u8,
     inputs: u8,
     parameters: u8,
-    /// Table indices of the identified parameters.
-    identified: Vec<u8, MAX_PARAMETERS>,
-    /// `(lower, lower_open, upper)` of every parameter, for the identified
-    /// values the learner proposes.
-    bounds: Vec<(f64, bool, f64), MAX_PARAMETERS>,
+    /// Identified parameters `θ`: tape inputs after the table's, their
+    /// values from the table's by section 0.
+    identified: u8,
 }
 
 impl Compiled {
     /// Checks the pieces against each other: the tape's inputs are the
-    /// states and the parameters, its outputs the [`Layout`]'s, it has the
-    /// four sections, a mechanical model has an even number of states.
+    /// states, the table's parameters and the identified ones, its outputs
+    /// the [`Layout`]'s, it has the four sections, a mechanical model has
+    /// an even number of states.
     pub fn new(
         tape: Tape,
         form: Form,
         (states, inputs): (usize, usize),
-        identified: &[u8],
-        bounds: &[(f64, bool, f64)],
+        (parameters, identified): (usize, usize),
     ) -> Result<Self, Error> {
-        let parameters = bounds.len();
         if states == 0 || states > MAX_STATES {
             return Err(Error::Capacity {
                 what: "model states",
@@ -195,7 +190,7 @@ impl Compiled {
                 capacity: crate::limits::MAX_INPUTS,
             });
         }
-        if parameters > MAX_PARAMETERS || identified.len() > IDENTIFIED {
+        if parameters > MAX_PARAMETERS || identified > IDENTIFIED {
             return Err(Error::Capacity {
                 what: "model parameters",
                 capacity: MAX_PARAMETERS,
@@ -206,18 +201,13 @@ impl Compiled {
                 reason: "a mechanical model has an even number of states",
             });
         }
-        if identified.iter().any(|&k| usize::from(k) >= parameters) {
-            return Err(Error::InvalidSettings {
-                reason: "an identified parameter is not in the table",
-            });
-        }
         let layout = Layout {
             form,
             states,
             inputs,
-            identified: identified.len(),
+            identified,
         };
-        if tape.inputs() != states + parameters
+        if tape.inputs() != states + parameters + identified
             || tape.outputs() != layout.outputs()
             || tape.sections() != 4
         {
@@ -226,18 +216,13 @@ impl Compiled {
             });
         }
         let tape = tape.checked()?;
-        let vec_err = || Error::Capacity {
-            what: "model parameters",
-            capacity: MAX_PARAMETERS,
-        };
         Ok(Self {
             tape,
             form,
             states: states as u8,
             inputs: inputs as u8,
             parameters: parameters as u8,
-            identified: Vec::from_slice(identified).map_err(|_| vec_err())?,
-            bounds: Vec::from_slice(bounds).map_err(|_| vec_err())?,
+            identified: identified as u8,
         })
     }
 
@@ -247,8 +232,7 @@ impl Compiled {
             self.tape,
             self.form,
             (usize::from(self.states), usize::from(self.inputs)),
-            &self.identified,
-            &self.bounds,
+            (usize::from(self.parameters), usize::from(self.identified)),
         )
     }
 
@@ -258,7 +242,7 @@ impl Compiled {
             form: self.form,
             states: usize::from(self.states),
             inputs: usize::from(self.inputs),
-            identified: self.identified.len(),
+            identified: usize::from(self.identified),
         }
     }
 
@@ -277,7 +261,7 @@ impl Compiled {
         &self.tape
     }
 
-    /// `(u_min, u_max, x0, xf)` for these parameter values (section 0).
+    /// `(u_min, u_max, x0, xf, θ)` for these parameter values (section 0).
     #[allow(clippy::type_complexity)]
     pub fn task<T: Real>(
         &self,
@@ -288,6 +272,7 @@ impl Compiled {
             Vec<T, MAX_STATES>,
             Vec<T, MAX_STATES>,
             Vec<T, MAX_STATES>,
+            Vec<T, MAX_PARAMETERS>,
         ),
         Error,
     > {
@@ -297,24 +282,26 @@ impl Compiled {
                 reason: "wrong number of parameter values for the model",
             });
         }
-        let mut inputs = [T::zero(); MAX_STATES + MAX_PARAMETERS];
+        let mut inputs = [T::zero(); MAX_INPUTS_OF_TAPE];
         inputs[n..n + values.len()].copy_from_slice(values);
         let mut out = [T::zero(); MAX_OUTPUTS];
         self.tape
-            .run((0, 0), &inputs[..n + values.len()], &mut out, "the task")?;
+            .run((0, 0), &inputs[..self.tape.inputs()], &mut out, "the task")?;
         let blocks = self.layout().task();
-        let take = |b: &Block, len: usize| {
+        fn take<T: Copy, const C: usize>(out: &[T], b: &Block) -> Vec<T, C> {
             let mut v = Vec::new();
-            for i in 0..len {
-                let _ = v.push(out[b.at(0, i, 0)]); // len ≤ MAX_STATES: checked in `new`
+            for i in 0..b.rows {
+                let _ = v.push(out[b.at(0, i, 0)]); // rows ≤ C: checked in `new`
             }
             v
-        };
+        }
+        let _ = r;
         Ok((
-            take(&blocks[0], r),
-            take(&blocks[1], r),
-            take(&blocks[2], n),
-            take(&blocks[3], n),
+            take(&out, &blocks[0]),
+            take(&out, &blocks[1]),
+            take(&out, &blocks[2]),
+            take(&out, &blocks[3]),
+            take(&out, &blocks[4]),
         ))
     }
 }
@@ -324,6 +311,7 @@ impl Compiled {
 pub struct CompiledModel<'a, T: Real, const N: usize, const R: usize> {
     compiled: &'a Compiled,
     values: Vec<T, MAX_PARAMETERS>,
+    theta: Vec<T, MAX_PARAMETERS>,
     lower: SVector<T, R>,
     upper: SVector<T, R>,
 }
@@ -343,13 +331,14 @@ impl<'a, T: Real, const N: usize, const R: usize> CompiledModel<'a, T, N, R> {
                 reason: "the compiled model has other dimensions",
             });
         }
-        let (lo, hi, _, _) = compiled.task(values)?;
+        let (lo, hi, _, _, theta) = compiled.task(values)?;
         let model = Self {
             compiled,
             values: Vec::from_slice(values).map_err(|_| Error::Capacity {
                 what: "model parameters",
                 capacity: MAX_PARAMETERS,
             })?,
+            theta,
             lower: SVector::from_column_slice(&lo),
             upper: SVector::from_column_slice(&hi),
         };
@@ -363,16 +352,17 @@ impl<'a, T: Real, const N: usize, const R: usize> CompiledModel<'a, T, N, R> {
     }
 
     fn eval(&self, x: &SVector<T, N>, level: usize) -> Result<Outputs<T>, Error> {
-        let np = self.values.len();
-        let mut inputs = [T::zero(); MAX_STATES + MAX_PARAMETERS];
+        let (np, ni) = (self.values.len(), self.theta.len());
+        let mut inputs = [T::zero(); MAX_INPUTS_OF_TAPE];
         inputs[..N].copy_from_slice(x.as_slice());
         inputs[N..N + np].copy_from_slice(&self.values);
+        inputs[N + np..N + np + ni].copy_from_slice(&self.theta);
         let mut out = Outputs {
             out: [T::zero(); MAX_OUTPUTS],
         };
         self.compiled.tape.run(
             (1, level),
-            &inputs[..N + np],
+            &inputs[..N + np + ni],
             &mut out.out,
             "the model's dynamics",
         )?;
@@ -581,26 +571,23 @@ impl<const N: usize, const R: usize> Identifiable<N, R, IDENTIFIED>
 {
     fn parameters(&self) -> [f64; IDENTIFIED] {
         let mut theta = [0.0; IDENTIFIED];
-        for (t, &k) in theta.iter_mut().zip(&self.compiled.identified) {
-            *t = self.values[usize::from(k)];
-        }
+        theta[..self.theta.len()].copy_from_slice(&self.theta);
         theta
     }
 
+    /// The identified values are combinations of the table's (a file's
+    /// `[identify]`): no table bound applies to them; a value that makes
+    /// the mass matrix indefinite is refused where it is evaluated.
     fn with_parameters(&self, theta: &[f64; IDENTIFIED]) -> Result<Self, Error> {
-        let mut values = self.values.clone();
-        for (t, &k) in theta.iter().zip(&self.compiled.identified) {
-            let (lower, open, upper) = self.compiled.bounds[usize::from(k)];
-            let above = if open { *t > lower } else { *t >= lower };
-            if !(t.is_finite() && above && *t <= upper) {
-                return Err(Error::InvalidParameter {
-                    name: "an identified parameter",
-                    reason: "outside the bounds of the model's parameter table",
-                });
-            }
-            values[usize::from(k)] = *t;
+        let used = &theta[..self.theta.len()];
+        if used.iter().any(|t| !t.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "identified parameters",
+            });
         }
-        Self::new(self.compiled, &values)
+        let mut model = self.clone();
+        model.theta.copy_from_slice(used);
+        Ok(model)
     }
 
     fn parameter_sensitivity(
