@@ -26,7 +26,7 @@ pub enum Command {
     /// The Pontryagin report (λ(0), H, switching-function verdicts) of a schedule.
     Verify(ScheduleArgs),
     /// List the models and their parameters (with defaults).
-    Models(OutputArgs),
+    Models(ModelsArgs),
     /// Learn the acrobot swing-up with the plant in the loop (eq. 12),
     /// and print the paper's Table 1 beside ours.
     Learn(LearnArgs),
@@ -83,6 +83,16 @@ pub struct LearnArgs {
     /// experiment: the model nominal, the plant with a documented mismatch.
     #[arg(long, default_value = "acrobot", value_parser = parse_registered_model)]
     pub model: String,
+    /// The model from a model file instead (`docs/model-files.md`); its
+    /// `[learn] plant` is the default experiment's plant.
+    #[arg(long, value_name = "PATH", conflicts_with = "model")]
+    pub model_file: Option<std::path::PathBuf>,
+    /// The simulated plant from another model file with the same states
+    /// and inputs (a plant that differs from the model in structure, not
+    /// only in parameter values); its nominal values, changed by
+    /// `--plant-param`.
+    #[arg(long, value_name = "PATH")]
+    pub plant_file: Option<std::path::PathBuf>,
     /// Set a model parameter (repeatable); default: the model's nominal
     /// values.
     #[arg(long = "model-param", value_name = "NAME=VALUE", value_parser = parse_param)]
@@ -185,12 +195,27 @@ pub enum SensitivityArg {
     DiscreteMap,
 }
 
+/// `mintime models`.
+#[derive(Clone, Debug, Args)]
+pub struct ModelsArgs {
+    /// List the model of this model file instead of the built-ins
+    /// (`docs/model-files.md`).
+    #[arg(long, value_name = "PATH")]
+    pub file: Option<std::path::PathBuf>,
+    /// `--json`.
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
+
 /// The model and its parameters (shared by every subcommand).
 #[derive(Clone, Debug, Args)]
 pub struct ModelArgs {
     /// The plant (`mintime models` lists them).
     #[arg(long, default_value = "acrobot", value_parser = parse_registered_model)]
     pub model: String,
+    /// The plant from a model file instead (`docs/model-files.md`).
+    #[arg(long, value_name = "PATH", conflicts_with = "model")]
+    pub model_file: Option<std::path::PathBuf>,
     /// Set a model parameter (repeatable); `mintime models` lists them.
     #[arg(long = "param", value_name = "NAME=VALUE", value_parser = parse_param)]
     pub params: Vec<Param>,
@@ -199,7 +224,8 @@ pub struct ModelArgs {
 impl ModelArgs {
     /// The model these arguments name, with their parameters.
     pub fn load(&self) -> Result<crate::models::Loaded, crate::error::CliError> {
-        crate::models::load(&self.model, &self.params)
+        let model = crate::models::resolve(&self.model, self.model_file.as_deref())?;
+        crate::models::load_model(model, &self.params)
     }
 }
 

@@ -38,6 +38,7 @@ use mintime_core::Schedule;
 use serde::{Deserialize, Serialize};
 
 use crate::error::CliError;
+pub use crate::models::FileRef;
 
 /// A learned schedule.
 pub type Sched = Schedule<CAPACITY>;
@@ -60,8 +61,15 @@ pub mod paper_table {
 /// What defines an experiment; a state file can only resume the same one.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Experiment {
-    /// The registered model's name.
+    /// The model's name.
     pub model: String,
+    /// The model file the model came from (`--model-file`), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_file: Option<FileRef>,
+    /// The model file the simulated plant came from (`--plant-file`), if
+    /// any; otherwise the plant is the model with [`Self::plant_params`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant_file: Option<FileRef>,
     /// The model's parameter values, in its table's order.
     pub model_params: Vec<f64>,
     /// The plant's parameter values (used by a simulated plant, and for
@@ -114,6 +122,8 @@ impl Experiment {
         let guess: Sched = model.guess(&nominal).map_err(core())?;
         Ok(Self {
             model: model.name().into(),
+            model_file: None,
+            plant_file: None,
             model_params: nominal.to_vec(),
             plant_params: plant.to_vec(),
             learner,
@@ -140,10 +150,22 @@ impl Experiment {
         }
     }
 
-    /// The registered model.
+    /// The model: the registry's, or the model file's (unchanged since
+    /// the experiment was defined).
     pub fn registered(&self) -> Result<&'static dyn AnyModel, CliError> {
-        mintime_core::registry::find(&self.model)
-            .ok_or_else(|| CliError::Usage(format!("unknown model '{}'", self.model)))
+        match &self.model_file {
+            Some(file) => load_unchanged(file),
+            None => mintime_core::registry::find(&self.model)
+                .ok_or_else(|| CliError::Usage(format!("unknown model '{}'", self.model))),
+        }
+    }
+
+    /// The simulated plant's model: the plant file's, or the model.
+    pub fn plant_model(&self) -> Result<&'static dyn AnyModel, CliError> {
+        match &self.plant_file {
+            Some(file) => load_unchanged(file),
+            None => self.registered(),
+        }
     }
 
     /// The initial schedule.
@@ -155,7 +177,7 @@ impl Experiment {
     /// The plant's parameters as an acrobot's (the boards run the acrobot
     /// only).
     pub fn acrobot_plant(&self) -> Result<AcrobotParams, CliError> {
-        if self.model != "acrobot" {
+        if self.model != "acrobot" || self.model_file.is_some() || self.plant_file.is_some() {
             return Err(CliError::Usage(format!(
                 "the boards (--plant mock, serial, tcp, qemu) run the acrobot only; \
                  model {} learns on --plant sim",
@@ -164,6 +186,36 @@ impl Experiment {
         }
         acrobot_params(&self.plant_params)
     }
+}
+
+/// Why a saved experiment cannot resume as `now` because one of its model
+/// files changed (the same path, another content hash), if it is so.
+fn changed_file(saved: &Experiment, now: &Experiment) -> Option<String> {
+    let pairs = [
+        (&saved.model_file, &now.model_file),
+        (&saved.plant_file, &now.plant_file),
+    ];
+    pairs.into_iter().find_map(|(s, n)| match (s, n) {
+        (Some(s), Some(n)) if s.path == n.path && s.hash != n.hash => Some(format!(
+            "the model file {} changed since the state was saved (content hash {} then, {} now); \
+             restore it, or start a new --state",
+            s.path, s.hash, n.hash
+        )),
+        _ => None,
+    })
+}
+
+/// A model file, refused if its text changed since `file` was recorded.
+fn load_unchanged(file: &FileRef) -> Result<&'static dyn AnyModel, CliError> {
+    let (model, now) = crate::models::load_file(Path::new(&file.path))?;
+    if now.hash != file.hash {
+        return Err(CliError::Usage(format!(
+            "the model file {} changed since the experiment was defined (content hash {} then, {} now); \
+             restore it, or start a new --state",
+            file.path, file.hash, now.hash
+        )));
+    }
+    Ok(model)
 }
 
 /// The registry's acrobot.
@@ -509,7 +561,7 @@ impl RegistryPlant {
     /// The experiment's simulated plant (its plant values, period, noise
     /// and seed).
     pub fn new(experiment: &Experiment) -> Result<Self, CliError> {
-        let model = experiment.registered()?;
+        let model = experiment.plant_model()?;
         let (x0, _) = model
             .task(&experiment.plant_params)
             .map_err(CliError::core("plant parameters"))?;
@@ -589,10 +641,22 @@ pub fn run_session(
     }
     let n_states = plant.states();
     let core = || CliError::core("starting the learner");
+    let plant_model = experiment.plant_model()?;
+    if (plant_model.states().len(), plant_model.inputs()) != (n_states, model.inputs()) {
+        return Err(CliError::Usage(format!(
+            "the plant {} has {} states and {} inputs; the model {} has {} and {}",
+            plant_model.name(),
+            plant_model.states().len(),
+            plant_model.inputs(),
+            model.name(),
+            n_states,
+            model.inputs()
+        )));
+    }
     model
         .check(&experiment.model_params)
         .map_err(CliError::usage("the model's parameters"))?;
-    model
+    plant_model
         .check(&experiment.plant_params)
         .map_err(CliError::usage("the plant's parameters"))?;
     let initial = experiment.initial_schedule()?;
@@ -606,6 +670,11 @@ pub fn run_session(
         None => None,
     };
     let (mut history, mut failures, mut state) = match saved {
+        Some(s) if changed_file(&s.experiment, experiment).is_some() => {
+            return Err(CliError::Usage(
+                changed_file(&s.experiment, experiment).unwrap_or_default(),
+            ))
+        }
         Some(s) if s.experiment != *experiment => {
             return Err(CliError::Usage(format!(
                 "{} belongs to another experiment; remove it or choose another --state",
@@ -723,14 +792,14 @@ pub fn run_session(
     let learned = model
         .learn_next(kind, values, boundary, &settings, &state)
         .map_err(CliError::core("the learned schedule"))?;
-    let true_schedule = optimum(model, &experiment.plant_params, &initial, "plant")?;
+    let true_schedule = optimum(plant_model, &experiment.plant_params, &initial, "plant")?;
     let model_schedule = optimum(model, values, &initial, "model")?;
-    let (plant_x0, plant_xf) = model
+    let (plant_x0, plant_xf) = plant_model
         .task(&experiment.plant_params)
         .map_err(CliError::core("the plant's task"))?;
     let mut sample_times = vec![0.0; SAMPLES];
     let mut sample_states = vec![0.0; SAMPLES * n_states];
-    let n = model
+    let n = plant_model
         .simulate(
             &experiment.plant_params,
             &plant_x0,
@@ -769,7 +838,13 @@ pub fn run_session(
         model_based_terminal_error_l1,
         model_tf: model_schedule.tf(),
         wall_time_s: started.elapsed().as_secs_f64(),
-        identified: state.parameters.to_vec(),
+        // A compiled model is identified at a fixed width; its own count
+        // is the layout's.
+        identified: state.parameters[..model
+            .compiled()
+            .map_or(state.parameters.len(), |c| c.layout().identified)
+            .min(state.parameters.len())]
+            .to_vec(),
         history,
     })
 }

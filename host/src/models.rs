@@ -230,10 +230,74 @@ pub fn with_changes(
     Ok(values)
 }
 
+/// A model file an experiment was defined with: its path and the content
+/// hash of the text it was compiled from.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct FileRef {
+    /// The path as given.
+    pub path: String,
+    /// [`mintime_modelfile::content_hash`] of its text, in hex.
+    pub hash: String,
+}
+
+/// Loads a model file (a usage error, exit 2, names its file, line and
+/// column), and the reference a state file records.
+pub fn load_file(path: &std::path::Path) -> Result<(&'static dyn AnyModel, FileRef), CliError> {
+    let text = read_model_file(path)?;
+    let entry = mintime_modelfile::from_text(&text, &path.display().to_string())
+        .map_err(|e| CliError::Usage(e.to_string()))?;
+    Ok((
+        entry,
+        FileRef {
+            path: path.display().to_string(),
+            hash: format!("{:016x}", mintime_modelfile::content_hash(&text)),
+        },
+    ))
+}
+
+/// A model file's text, its size checked before it is read.
+fn read_model_file(path: &std::path::Path) -> Result<String, CliError> {
+    let refuse = |m: String| CliError::Usage(format!("{}:1:1: {m}", path.display()));
+    let meta = std::fs::metadata(path).map_err(|e| refuse(format!("cannot read: {e}")))?;
+    if !meta.is_file() {
+        return Err(refuse("not a regular file".into()));
+    }
+    if meta.len() > mintime_modelfile::MAX_FILE {
+        return Err(refuse(format!(
+            "the file is {} bytes; a model file is at most {}",
+            meta.len(),
+            mintime_modelfile::MAX_FILE
+        )));
+    }
+    let bytes = std::fs::read(path).map_err(|e| refuse(format!("cannot read: {e}")))?;
+    String::from_utf8(bytes).map_err(|e| {
+        refuse(format!(
+            "not UTF-8 text (invalid byte at offset {})",
+            e.utf8_error().valid_up_to()
+        ))
+    })
+}
+
+/// The model `--model NAME` or `--model-file PATH` names.
+pub fn resolve(
+    name: &str,
+    file: Option<&std::path::Path>,
+) -> Result<&'static dyn AnyModel, CliError> {
+    match file {
+        Some(path) => Ok(load_file(path)?.0),
+        None => {
+            registry::find(name).ok_or_else(|| CliError::Usage(format!("unknown model '{name}'")))
+        }
+    }
+}
+
 /// Builds the registered model `name` with `params` changed.
 pub fn load(name: &str, params: &[Param]) -> Result<Loaded, CliError> {
-    let model =
-        registry::find(name).ok_or_else(|| CliError::Usage(format!("unknown model '{name}'")))?;
+    load_model(resolve(name, None)?, params)
+}
+
+/// Builds `model` with `params` changed.
+pub fn load_model(model: &'static dyn AnyModel, params: &[Param]) -> Result<Loaded, CliError> {
     let nominal = model
         .values_with(&[])
         .map_err(CliError::core("the model's nominal values"))?;

@@ -52,14 +52,45 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
         LearnerArg::Exact => LearnerKind::Exact,
     };
     refuse_inapplicable(args)?;
-    let model = mintime_core::registry::find(&args.model)
-        .ok_or_else(|| CliError::Usage(format!("unknown model '{}'", args.model)))?;
+    let (model, model_file) = match &args.model_file {
+        Some(path) => {
+            let (m, file) = crate::models::load_file(path)?;
+            (m, Some(file))
+        }
+        None => (crate::models::resolve(&args.model, None)?, None),
+    };
     let mut e = Experiment::default_for(model, learner)?;
+    e.model_file = model_file;
     use crate::models::with_changes;
     e.model_params =
         with_changes(model, &e.model_params, &args.model_params, "--model-param")?.to_vec();
+    // The plant: the model with its documented mismatch, or another
+    // model file's nominal values; `--plant-param` changes either.
+    let plant = match &args.plant_file {
+        Some(path) => {
+            let (p, file) = crate::models::load_file(path)?;
+            if (p.states().len(), p.inputs()) != (model.states().len(), model.inputs()) {
+                return Err(CliError::Usage(format!(
+                    "--plant-file {}: the plant has {} states and {} inputs; the model {} has {} and {}",
+                    path.display(),
+                    p.states().len(),
+                    p.inputs(),
+                    model.name(),
+                    model.states().len(),
+                    model.inputs()
+                )));
+            }
+            e.plant_file = Some(file);
+            e.plant_params = p
+                .values_with(&[])
+                .map_err(CliError::core("the plant file's nominal values"))?
+                .to_vec();
+            p
+        }
+        None => model,
+    };
     e.plant_params =
-        with_changes(model, &e.plant_params, &args.plant_params, "--plant-param")?.to_vec();
+        with_changes(plant, &e.plant_params, &args.plant_params, "--plant-param")?.to_vec();
     // The default guess is the model's, for the values given.
     let guess: crate::learning::Sched = model
         .guess(&e.model_params)

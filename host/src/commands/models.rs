@@ -3,15 +3,19 @@
 
 use std::io::Write;
 
-use mintime_core::registry::MODELS;
+use mintime_core::registry::{AnyModel, MODELS};
 
-use crate::cli::OutputArgs;
+use crate::cli::ModelsArgs;
 use crate::error::CliError;
 use crate::output::{emit, human_models, ModelEntry, ModelList, ParameterEntry};
 
-/// Lists every model.
-pub fn run(args: &OutputArgs, out: &mut dyn Write) -> Result<(), CliError> {
-    let entries: Vec<ModelEntry> = MODELS
+/// Lists every built-in model, or the model of `--file`.
+pub fn run(args: &ModelsArgs, out: &mut dyn Write) -> Result<(), CliError> {
+    let models: Vec<&'static dyn AnyModel> = match &args.file {
+        Some(path) => vec![crate::models::load_file(path)?.0],
+        None => MODELS.to_vec(),
+    };
+    let entries: Vec<ModelEntry> = models
         .iter()
         .map(|m| ModelEntry {
             model: m.name(),
@@ -41,5 +45,10 @@ pub fn run(args: &OutputArgs, out: &mut dyn Write) -> Result<(), CliError> {
                 .into(),
         })
         .collect();
-    emit(out, args.json, &ModelList { models: entries }, human_models)
+    emit(
+        out,
+        args.output.json,
+        &ModelList { models: entries },
+        human_models,
+    )
 }

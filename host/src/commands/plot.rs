@@ -292,7 +292,7 @@ impl LearningReferences {
 /// The plant's minimum time, solved on its parameters from the experiment's
 /// initial schedule.
 fn true_optimum_tf(experiment: &Experiment) -> Option<f64> {
-    let model = experiment.registered().ok()?;
+    let model = experiment.plant_model().ok()?;
     let initial = experiment.initial_schedule().ok()?;
     let values = &experiment.plant_params;
     let (x0, xf) = model.task(values).ok()?;
