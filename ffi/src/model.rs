@@ -777,6 +777,58 @@ pub unsafe extern "C" fn mintime_model_new_builtin(
     })
 }
 
+/// Makes a model from the text of a model file (TOML, format 1,
+/// `docs/model-files.md`), with its table's nominal parameters. The model
+/// is used as a built-in is: parameters by name, the task and the default
+/// guess, both learners (the exact one identifies the file's `[identify]`
+/// combinations, or its physical parameters), the simulated plant. A file
+/// that does not compile is `MINTIME_STATUS_INVALID_ARGUMENT`, the message
+/// `<text>:LINE:COLUMN: what is wrong`. The compiled model lives for the
+/// process, one per distinct text (loading the same text again reuses
+/// it).
+///
+/// # Safety
+///
+/// `text` is NULL or a NUL-terminated string; `out` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn mintime_model_from_text(
+    text: *const c_char,
+    out: *mut *mut mintime_model,
+) -> mintime_status {
+    ffi::boundary("mintime_model_from_text", || {
+        let out = ffi::out(out, "out")?;
+        // SAFETY: forwarded contract.
+        let text = unsafe { ffi::str_arg(text, "text") }?;
+        let entry = mintime_modelfile::from_text(text, "<text>")
+            .map_err(|e| ffi::invalid(e.to_string()))?;
+        out.write(ffi::into_handle(Model::Builtin(Builtin::nominal(entry)?)));
+        Ok(())
+    })
+}
+
+/// Makes a model from a model file, as [`mintime_model_from_text`] does
+/// from its text; the file is read only if it is at most 256 KiB, and
+/// errors name it: `PATH:LINE:COLUMN: what is wrong`.
+///
+/// # Safety
+///
+/// `path` is NULL or a NUL-terminated string; `out` is NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn mintime_model_from_file(
+    path: *const c_char,
+    out: *mut *mut mintime_model,
+) -> mintime_status {
+    ffi::boundary("mintime_model_from_file", || {
+        let out = ffi::out(out, "out")?;
+        // SAFETY: forwarded contract.
+        let path = unsafe { ffi::str_arg(path, "path") }?;
+        let entry = mintime_modelfile::load(std::path::Path::new(path))
+            .map_err(|e| ffi::invalid(e.to_string()))?;
+        out.write(ffi::into_handle(Model::Builtin(Builtin::nominal(entry)?)));
+        Ok(())
+    })
+}
+
 /// Makes the built-in acrobot, the same as
 /// `mintime_model_new_builtin("acrobot", out)`: the paper's nominal
 /// parameters (`m1 = m2 = 1`, `l1 = l2 = 1`, `lc1 = 1/2`, `lc2 = 0`,

@@ -171,8 +171,18 @@ struct BuiltinRun {
 /// model nominal, the simulated plant with the documented mismatch set
 /// through `mintime_model_set_param` (100 Hz, no noise).
 fn abi_builtin_learn(any: &dyn AnyModel, limit: usize) -> BuiltinRun {
-    let model = builtin(any.name());
-    let actual = builtin(any.name());
+    abi_learn(any, &|| builtin(any.name()), limit)
+}
+
+/// [`abi_builtin_learn`] on the handles `make` gives (a built-in's, a model
+/// file's).
+fn abi_learn(
+    any: &dyn AnyModel,
+    make: &dyn Fn() -> *mut mintime_model,
+    limit: usize,
+) -> BuiltinRun {
+    let model = make();
+    let actual = make();
     for (p, v) in any.plant_mismatch() {
         ok(set_param(actual, p, *v));
         assert_eq!(get_param(actual, p), *v);
@@ -272,6 +282,93 @@ fn abi_builtin_learn(any: &dyn AnyModel, limit: usize) -> BuiltinRun {
             optimality: last.optimality,
         }
     }
+}
+
+/// A model file's handle from its text.
+fn from_text(text: &str) -> Result<*mut mintime_model, (mintime_status, String)> {
+    let text = CString::new(text).unwrap();
+    let mut model = null_mut();
+    // SAFETY: a NUL-terminated string and a writable local.
+    match unsafe { mintime_model_from_text(text.as_ptr(), &mut model) } {
+        mintime_status::Ok => Ok(model),
+        status => Err((status, last_error())),
+    }
+}
+
+#[test]
+fn a_model_file_behaves_as_the_builtin_it_describes() {
+    for any in registry::MODELS {
+        let path = format!(
+            "{}/../models/{}.toml",
+            env!("CARGO_MANIFEST_DIR"),
+            any.name()
+        );
+        let text = std::fs::read_to_string(&path).unwrap();
+        let file = abi_learn(*any, &|| from_text(&text).unwrap(), 10);
+        let compiled = abi_builtin_learn(*any, 10);
+        assert!(file.converged && compiled.converged, "{}", any.name());
+        assert_eq!(file.trials, compiled.trials, "{}", any.name());
+        assert!(
+            (file.tf - compiled.tf).abs() <= 1e-9,
+            "{}: {} vs {}",
+            any.name(),
+            file.tf,
+            compiled.tf
+        );
+        assert_eq!(file.optimality, compiled.optimality, "{}", any.name());
+        // Parameters by name, checked against the file's table.
+        let model = from_text(&text).unwrap();
+        let first = any.parameters()[0];
+        assert_eq!(get_param(model, first.name), first.nominal);
+        assert_eq!(
+            set_param(model, "no_such_parameter", 1.0),
+            mintime_status::UnknownParameter
+        );
+        // SAFETY: a handle made here.
+        unsafe { mintime_model_free(model) };
+    }
+    // From a file too, by path.
+    let path = CString::new(format!(
+        "{}/../models/acrobot.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let mut model = null_mut();
+    // SAFETY: a NUL-terminated string and a writable local.
+    ok(unsafe { mintime_model_from_file(path.as_ptr(), &mut model) });
+    assert_eq!(get_param(model, "m1"), 1.0);
+    // SAFETY: a handle made here.
+    unsafe { mintime_model_free(model) };
+}
+
+#[test]
+fn a_broken_model_file_is_invalid_argument_with_its_location() {
+    let (status, message) =
+        from_text("format = 1\nname = \"x\"\nstates = [{ name = \"x\" }]\n").unwrap_err();
+    assert_eq!(status, mintime_status::InvalidArgument);
+    assert!(message.contains("<text>:1:1: missing field `inputs`"), "{message}");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../models/harmonic-oscillator.toml"
+    ))
+    .unwrap()
+    .replace("\"-k*x1\"", "\"-abs(x1)\"");
+    let (status, message) = from_text(&text).unwrap_err();
+    assert_eq!(status, mintime_status::InvalidArgument);
+    assert!(message.contains("abs is not smooth"), "{message}");
+    // NULL text or out pointer.
+    let mut model = null_mut();
+    // SAFETY: NULL is allowed and refused.
+    assert_eq!(
+        unsafe { mintime_model_from_text(null(), &mut model) },
+        mintime_status::NullArgument
+    );
+    let text = CString::new("format = 1").unwrap();
+    // SAFETY: NULL out is allowed and refused.
+    assert_eq!(
+        unsafe { mintime_model_from_text(text.as_ptr(), null_mut()) },
+        mintime_status::NullArgument
+    );
 }
 
 /// The plant's own optimum: the registry's verified solve on the plant's

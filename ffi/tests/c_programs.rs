@@ -313,12 +313,36 @@ fn c_example_learns_the_cart_pole_with_the_exact_learner_by_name() {
         assert!(out.contains("plant: mp=0.65"), "{out}");
         assert_registry_run(&out, "cart-pole", &format!("learn_builtin ({link:?})"));
     }
-    // An unknown model is refused with the known names.
+    // A model file, used as the built-in is: the same trials and tf.
     let exe = build(
         &["ffi/examples/c/learn_builtin.c"],
         "learn_builtin",
         Link::Shared,
     );
+    let out = run_checked(
+        Command::new(&exe)
+            .current_dir(repo())
+            .args(["models/cart-pole.toml", "mp=0.65"]),
+    );
+    assert!(
+        out.contains("models/cart-pole.toml: 4 states, 1 inputs, 6 parameters"),
+        "{out}"
+    );
+    assert_registry_run(&out, "cart-pole", "learn_builtin on models/cart-pole.toml");
+    // A broken file is refused with its file, line and column.
+    let out = Command::new(&exe)
+        .current_dir(repo())
+        .arg("ffi/tests/c/no-such-model.toml")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("MINTIME_STATUS_INVALID_ARGUMENT")
+            && stderr.contains("ffi/tests/c/no-such-model.toml:1:1: cannot read"),
+        "{stderr}"
+    );
+    // An unknown model is refused with the known names.
     let out = Command::new(&exe).arg("no-such-model").output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());

@@ -1,9 +1,12 @@
 /*
- * learn_builtin: the exact learner on a built-in model, by name.
+ * learn_builtin: the exact learner on a built-in model, by name, or on a
+ * model file.
  *
  *   learn_builtin [--quiet] [MODEL [NAME=VALUE ...]]
  *
- * MODEL is one of mintime_builtin_name()'s (default: cart-pole). The
+ * MODEL is one of mintime_builtin_name()'s (default: cart-pole), or the
+ * path of a model file (ending in .toml, docs/model-files.md), loaded with
+ * mintime_model_from_file and used exactly as a built-in. The
  * program lists the built-in models and MODEL's parameter table, takes
  * the model's task and default guess from the library, and learns with the
  * exact learner (MINTIME_LEARNER_KIND_EXACT) on the library's simulated
@@ -108,8 +111,13 @@ int main(int argc, char **argv) {
         for (i = 0; i < mintime_builtin_count(); i++) printf(" %s", mintime_builtin_name(i));
         printf("\n");
     }
-    CHECK(mintime_model_new_builtin(name, &model));
-    CHECK(mintime_model_new_builtin(name, &actual));
+    if (strlen(name) > 5 && strcmp(name + strlen(name) - 5, ".toml") == 0) {
+        CHECK(mintime_model_from_file(name, &model));
+        CHECK(mintime_model_from_file(name, &actual));
+    } else {
+        CHECK(mintime_model_new_builtin(name, &model));
+        CHECK(mintime_model_new_builtin(name, &actual));
+    }
     CHECK(mintime_model_dims(model, &n, &r));
     CHECK(mintime_model_param_count(model, &count));
     if (!quiet) {
