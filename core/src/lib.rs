@@ -93,8 +93,8 @@ impl Real for f64 {
     fn elementary(op: tape::Op, a: Self, b: Self) -> Self {
         use tape::Op;
         match op {
-            Op::Sin => libm::sin(a),
-            Op::Cos => libm::cos(a),
+            Op::Sin => libm::sincos(a).0,
+            Op::Cos => libm::sincos(a).1,
             Op::Tan => libm::tan(a),
             Op::Asin => libm::asin(a),
             Op::Acos => libm::acos(a),

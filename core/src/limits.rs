@@ -22,9 +22,9 @@ pub const MAX_INSTRUCTIONS: usize = 4096;
 pub const MAX_CONSTANTS: usize = 256;
 /// Registers of a tape (its inputs included).
 pub const MAX_REGISTERS: usize = 256;
-/// Outputs of a tape: a compiled model's values and derivatives (at most
-/// `f`, `G` and their state and parameter derivatives at the largest
-/// dimensions, 600).
-pub const MAX_OUTPUTS: usize = 640;
+/// Outputs of a tape: a compiled model's values and derivatives (at the
+/// largest dimensions, 8 states, 2 inputs, 16 identified parameters: 636
+/// in the input-affine form, 736 in the mechanical one).
+pub const MAX_OUTPUTS: usize = 768;
 /// Sections of a tape.
-pub const MAX_SECTIONS: usize = 4;
+pub const MAX_SECTIONS: usize = 5;

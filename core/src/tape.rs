@@ -161,11 +161,16 @@ impl Tape {
             return Err(invalid("tape: the sections must cover the program"));
         }
         for i in instructions {
+            // Results never overwrite an input: a workspace keeps its loaded
+            // parameters across runs.
+            if i.op != Op::Store && i.dst < inputs {
+                return Err(invalid("tape: an instruction writes an input register"));
+            }
             let reg = |r: u16| r < registers;
             let ok = match i.op {
                 Op::Const => reg(i.dst) && usize::from(i.a) < constants.len(),
                 Op::Store => i.dst < outputs && reg(i.a),
-                Op::PowI => reg(i.dst) && reg(i.a),
+                Op::PowI => reg(i.dst) && reg(i.a) && (i.b as i16).unsigned_abs() <= 64,
                 Op::Add | Op::Sub | Op::Mul | Op::Div | Op::Pow | Op::Atan2 => {
                     reg(i.dst) && reg(i.a) && reg(i.b)
                 }
@@ -216,6 +221,11 @@ impl Tape {
         self.sections.len()
     }
 
+    /// Where each section ends (exclusive), in instructions.
+    pub fn section_ends(&self) -> &[u16] {
+        &self.sections
+    }
+
     /// Number of instructions.
     pub fn len(&self) -> usize {
         self.instructions.len()
@@ -236,19 +246,35 @@ impl Tape {
         &self.constants
     }
 
-    /// Runs sections `first..=last` on `inputs`, writing the outputs their
-    /// stores reach into `outputs` (others are left as they were). A
-    /// non-finite result of a store is [`Error::NonFinite`] naming `what`.
+    /// Loads `values` into the input registers `first..first + len` of
+    /// `ws` (the rest keep theirs: a model loads its parameters once and
+    /// its state at every evaluation).
+    pub fn load<T: Real>(
+        &self,
+        ws: &mut Workspace<T>,
+        first: usize,
+        values: &[T],
+    ) -> Result<(), Error> {
+        let end = first + values.len();
+        if end > self.inputs() {
+            return Err(invalid("tape: more values than inputs"));
+        }
+        ws.registers[first..end].copy_from_slice(values);
+        Ok(())
+    }
+
+    /// Runs sections `first..=last` on the inputs loaded into `ws`, writing
+    /// the outputs their stores reach into `ws`'s outputs (the others keep
+    /// their values). Every register an instruction reads was written
+    /// before by the same run or is an input (as [`Tape::new`] checks), so
+    /// the workspace needs no clearing between runs. A non-finite result of
+    /// a store is [`Error::NonFinite`] naming `what`.
     pub fn run<T: Real>(
         &self,
         (first, last): (usize, usize),
-        inputs: &[T],
-        outputs: &mut [T],
+        ws: &mut Workspace<T>,
         what: &'static str,
     ) -> Result<(), Error> {
-        if inputs.len() != self.inputs() || outputs.len() < self.outputs() {
-            return Err(invalid("tape: wrong number of inputs or outputs"));
-        }
         if first > last || last >= self.sections.len() {
             return Err(invalid("tape: no such section"));
         }
@@ -258,31 +284,87 @@ impl Tape {
             usize::from(self.sections[first - 1])
         };
         let end = usize::from(self.sections[last]);
-        let mut reg = [T::zero(); MAX_REGISTERS];
-        reg[..inputs.len()].copy_from_slice(inputs);
+        // Indices are below the capacities (checked in `new`); the masks
+        // only let the compiler drop the bounds checks.
+        let r = |k: u16| usize::from(k) & (MAX_REGISTERS - 1);
+        let reg = &mut ws.registers;
+        // sin and cos of one argument come from one `sincos` (the models'
+        // own trigonometry, `Real::sincos`); the last argument's pair is
+        // kept, keyed by its bits (sin −0 is −0).
+        let mut trig: Option<(u64, (T, T))> = None;
         for i in &self.instructions[start..end] {
-            let a = reg[usize::from(i.a)];
-            let b = reg[usize::from(i.b)];
+            let a = reg[r(i.a)];
             let value = match i.op {
                 Op::Const => T::c(self.constants[usize::from(i.a)]),
-                Op::Add => a + b,
-                Op::Sub => a - b,
-                Op::Mul => a * b,
-                Op::Div => a / b,
+                Op::Add => a + reg[r(i.b)],
+                Op::Sub => a - reg[r(i.b)],
+                Op::Mul => a * reg[r(i.b)],
+                Op::Div => a / reg[r(i.b)],
                 Op::Neg => -a,
                 Op::PowI => powi(a, i.b as i16),
                 Op::Store => {
                     if !a.is_finite() {
                         return Err(Error::NonFinite { what });
                     }
-                    outputs[usize::from(i.dst)] = a;
+                    ws.outputs[usize::from(i.dst) & (OUTPUT_SLOTS - 1)] = a;
                     continue;
                 }
-                op => T::elementary(op, a, b),
+                Op::Sin | Op::Cos => {
+                    let key = a.to_f64().to_bits();
+                    let (sin, cos) = match trig {
+                        Some((k, pair)) if k == key => pair,
+                        _ => {
+                            let pair = a.sincos();
+                            trig = Some((key, pair));
+                            pair
+                        }
+                    };
+                    if i.op == Op::Sin {
+                        sin
+                    } else {
+                        cos
+                    }
+                }
+                Op::Pow | Op::Atan2 => T::elementary(i.op, a, reg[r(i.b)]),
+                op => T::elementary(op, a, a),
             };
-            reg[usize::from(i.dst)] = value;
+            reg[r(i.dst)] = value;
         }
         Ok(())
+    }
+}
+
+/// Slots of a workspace's outputs: [`MAX_OUTPUTS`] rounded up to a power
+/// of two.
+const OUTPUT_SLOTS: usize = MAX_OUTPUTS.next_power_of_two();
+const _: () = assert!(MAX_REGISTERS.is_power_of_two());
+
+/// The registers and outputs a tape runs in: made once (zeroed) and kept
+/// by whoever evaluates the tape often.
+#[derive(Clone, Debug)]
+pub struct Workspace<T> {
+    registers: [T; MAX_REGISTERS],
+    outputs: [T; OUTPUT_SLOTS],
+}
+
+impl<T: Real> Workspace<T> {
+    /// A zeroed workspace.
+    pub fn new() -> Self {
+        Self {
+            registers: [T::zero(); MAX_REGISTERS],
+            outputs: [T::zero(); OUTPUT_SLOTS],
+        }
+    }
+
+    /// The outputs (an output no store reached is zero).
+    pub fn outputs(&self) -> &[T] {
+        &self.outputs[..MAX_OUTPUTS]
+    }
+}
+
+impl<T: Real> Default for Workspace<T> {
+    fn default() -> Self {
+        Self::new()
     }
 }
 
@@ -337,6 +419,8 @@ mod tests {
         assert!(Tape::new(&bad_register, &[], &[1], 2, 4, 1).is_err());
         let bad_constant = [Instruction::new(Op::Const, 2, 3, 0)];
         assert!(Tape::new(&bad_constant, &[1.0], &[1], 2, 4, 1).is_err());
+        let writes_input = [Instruction::new(Op::Neg, 1, 0, 0)];
+        assert!(Tape::new(&writes_input, &[], &[1], 2, 4, 1).is_err());
         let bad_output = [Instruction::new(Op::Store, 1, 0, 0)];
         assert!(Tape::new(&bad_output, &[], &[1], 2, 4, 1).is_err());
         assert!(Tape::new(&[], &[f64::NAN], &[0], 2, 4, 1).is_err());
@@ -346,11 +430,21 @@ mod tests {
             Instruction::new(Op::Store, 0, 1, 0),
         ];
         let tape = Tape::new(&log, &[], &[2], 1, 2, 1).unwrap();
-        let mut out = [0.0];
+        let mut ws = Workspace::new();
+        tape.load(&mut ws, 0, &[-1.0]).unwrap();
         assert_eq!(
-            tape.run((0, 0), &[-1.0], &mut out, "the drift"),
+            tape.run((0, 0), &mut ws, "the drift"),
             Err(Error::NonFinite { what: "the drift" })
         );
+        // A negative integer power reads no register with its exponent.
+        let inverse = [
+            Instruction::new(Op::PowI, 1, 0, (-2i16) as u16),
+            Instruction::new(Op::Store, 0, 1, 0),
+        ];
+        let tape = Tape::new(&inverse, &[], &[2], 1, 2, 1).unwrap();
+        tape.load(&mut ws, 0, &[2.0]).unwrap();
+        tape.run((0, 0), &mut ws, "test").unwrap();
+        assert_eq!(ws.outputs()[0], 0.25);
     }
 
     #[test]

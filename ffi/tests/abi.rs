@@ -346,7 +346,10 @@ fn a_broken_model_file_is_invalid_argument_with_its_location() {
     let (status, message) =
         from_text("format = 1\nname = \"x\"\nstates = [{ name = \"x\" }]\n").unwrap_err();
     assert_eq!(status, mintime_status::InvalidArgument);
-    assert!(message.contains("<text>:1:1: missing field `inputs`"), "{message}");
+    assert!(
+        message.contains("<text>:1:1: missing field `inputs`"),
+        "{message}"
+    );
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../models/harmonic-oscillator.toml"

@@ -45,7 +45,9 @@ use grammar::{Grammar, Rule};
 
 /// Longest expression accepted (bytes).
 pub const MAX_EXPRESSION: usize = 4096;
-/// Deepest nesting of parentheses and calls accepted.
+/// Deepest nesting of parentheses, calls and powers accepted ([`nesting`]);
+/// also of the definitions an expression uses, through theirs, each one
+/// level with its own nesting (`Names` in the crate root).
 pub const MAX_NESTING: usize = 64;
 
 /// An error inside an expression: the byte offset in the expression, and
@@ -85,22 +87,13 @@ pub fn translate(text: &str, graph: &mut Graph, scope: &mut dyn Scope) -> Result
             ),
         ));
     }
-    // Before pest: its recursion follows the nesting.
-    let mut depth = 0usize;
-    for (i, c) in text.char_indices() {
-        match c {
-            '(' => {
-                depth += 1;
-                if depth > MAX_NESTING {
-                    return Err(ExprError::at(
-                        i,
-                        format!("parentheses nested deeper than {MAX_NESTING}"),
-                    ));
-                }
-            }
-            ')' => depth = depth.saturating_sub(1),
-            _ => {}
-        }
+    // Before pest: its recursion (and the translation's) follows the
+    // nesting.
+    if let Err(i) = nesting(text, MAX_NESTING) {
+        return Err(ExprError::at(
+            i,
+            format!("parentheses, calls and powers nested deeper than {MAX_NESTING}"),
+        ));
     }
     let mut pairs = Grammar::parse(Rule::expression, text).map_err(|e| {
         let offset = match e.location {
@@ -123,6 +116,68 @@ pub fn translate(text: &str, graph: &mut Graph, scope: &mut dyn Scope) -> Result
         .and_then(|p| p.into_inner().next())
         .ok_or_else(|| ExprError::at(0, "an empty expression"))?;
     build(sum, graph, scope)
+}
+
+/// The deepest nesting of `text`: open parentheses (and calls) and the
+/// links of power chains (`a^b^c` nests to the right: each `^` is a level
+/// until the chain ends); `Err(offset)` where it first exceeds `limit`.
+pub fn nesting(text: &str, limit: usize) -> Result<usize, usize> {
+    let b = text.as_bytes();
+    // Per open parenthesis (the whole text first), its chain's links.
+    let mut links = vec![0usize];
+    let (mut depth, mut deepest, mut operand, mut i) = (0usize, 0usize, false, 0);
+    while i < b.len() {
+        let c = b[i];
+        if c.is_ascii_digit() || c == b'.' {
+            // A number, its exponent's sign included.
+            while i < b.len() && (b[i].is_ascii_digit() || b[i] == b'.') {
+                i += 1;
+            }
+            if i + 1 < b.len() && b[i] | 0x20 == b'e' && matches!(b[i + 1], b'+' | b'-') {
+                i += 2;
+            }
+            operand = true;
+            continue;
+        }
+        if c.is_ascii_alphabetic() || c == b'_' {
+            while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_') {
+                i += 1;
+            }
+            operand = true;
+            continue;
+        }
+        let top = links.len() - 1;
+        match c {
+            b'(' => {
+                depth += 1;
+                links.push(0);
+                operand = false;
+            }
+            b')' if top > 0 => {
+                depth -= 1 + links.pop().unwrap_or(0);
+                operand = true;
+            }
+            b'^' => {
+                links[top] += 1;
+                depth += 1;
+                operand = false;
+            }
+            // A sign, not an operator: the chain goes on.
+            b'+' | b'-' if !operand => {}
+            b'+' | b'-' | b'*' | b'/' | b',' => {
+                depth -= links[top];
+                links[top] = 0;
+                operand = false;
+            }
+            _ => {}
+        }
+        if depth > limit {
+            return Err(i);
+        }
+        deepest = deepest.max(depth);
+        i += 1;
+    }
+    Ok(deepest)
 }
 
 fn describe(rules: &[Rule]) -> String {

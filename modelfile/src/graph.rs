@@ -7,7 +7,7 @@
 //! nothing; commutative operands are ordered, so that `a·b` and `b·a` are one
 //! node.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use mintime_core::limits::{MAX_CONSTANTS, MAX_INSTRUCTIONS, MAX_REGISTERS};
 use mintime_core::tape::{Instruction, Op, Tape};
@@ -202,6 +202,27 @@ impl Graph {
 
     /// `∂id/∂(input k)`.
     pub fn derivative(&mut self, id: Id, k: u16) -> Id {
+        // Operands first, iteratively (a deep graph must not overflow the
+        // stack): each node's step then finds its operands' derivatives.
+        let mut stack = vec![id];
+        while let Some(&top) = stack.last() {
+            let pending: Vec<Id> = operands(self.node(top))
+                .into_iter()
+                .flatten()
+                .filter(|&o| self.depends_on(o, k) && !self.derivatives.contains_key(&(o, k)))
+                .collect();
+            if pending.is_empty() {
+                self.derivative_step(top, k);
+                stack.pop();
+            } else {
+                stack.extend(pending);
+            }
+        }
+        self.derivative_step(id, k)
+    }
+
+    /// `∂id/∂(input k)`, the operands' derivatives known (or shallow).
+    fn derivative_step(&mut self, id: Id, k: u16) -> Id {
         if !self.depends_on(id, k) {
             return self.num(0.0);
         }
@@ -212,20 +233,20 @@ impl Graph {
             Node::Const(_) => self.num(0.0),
             Node::Var(j) => self.num(if j == k { 1.0 } else { 0.0 }),
             Node::PowI(a, n) => {
-                let da = self.derivative(a, k);
+                let da = self.derivative_step(a, k);
                 let p = self.powi(a, n - 1);
                 let c = self.num(f64::from(n));
                 let np = self.mul(c, p);
                 self.mul(np, da)
             }
             Node::Unary(op, a) => {
-                let da = self.derivative(a, k);
+                let da = self.derivative_step(a, k);
                 let outer = self.outer_derivative(op, a, id);
                 self.mul(outer, da)
             }
             Node::Binary(op, a, b) => {
-                let da = self.derivative(a, k);
-                let db = self.derivative(b, k);
+                let da = self.derivative_step(a, k);
+                let db = self.derivative_step(b, k);
                 match op {
                     Op::Add => self.add(da, db),
                     Op::Sub => self.sub(da, db),
@@ -239,6 +260,15 @@ impl Graph {
                         let q = self.mul(id, db);
                         let top = self.sub(da, q);
                         self.div(top, b)
+                    }
+                    Op::Pow if self.constant(b).is_some() => {
+                        // c a^(c−1) a' for a constant exponent: finite at
+                        // a = 0 when c ≥ 1, where the general rule is 0·∞.
+                        let c = self.constant(b).unwrap_or_default();
+                        let cm1 = self.num(c - 1.0);
+                        let p = self.pow(a, cm1);
+                        let cp = self.mul(b, p);
+                        self.mul(cp, da)
                     }
                     Op::Pow => {
                         // a^b (b' ln a + b a' / a)
@@ -314,6 +344,31 @@ impl Graph {
         }
     }
 
+    /// How many nodes the graph holds.
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Whether the graph is empty.
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    /// How many nodes other than inputs `roots` reach: what a tape computes
+    /// for them.
+    pub fn reached(&self, roots: &[Id]) -> usize {
+        let mut seen = std::collections::HashSet::new();
+        let mut stack = roots.to_vec();
+        while let Some(id) = stack.pop() {
+            if seen.insert(id) {
+                stack.extend(operands(self.node(id)).into_iter().flatten());
+            }
+        }
+        seen.iter()
+            .filter(|&&id| !matches!(self.node(id), Node::Var(_)))
+            .count()
+    }
+
     /// Evaluates `id` at `inputs` (for checks at the nominal point).
     pub fn value(&self, id: Id, inputs: &[f64]) -> f64 {
         let mut memo: HashMap<Id, f64> = HashMap::new();
@@ -385,48 +440,77 @@ pub struct TooLarge {
 
 /// Emits `sections` (each a list of `(output index, node)`) as one tape
 /// with `inputs` inputs and `outputs` outputs. Section 0 stands alone (it
-/// is run by itself); every later section may use what the sections
-/// before it (from section 1 on) computed.
+/// is run by itself). The later ones are the levels of one program, each
+/// run after the ones before it; what in them does not depend on the
+/// `varying` inputs (bit `k` for input `k`: the state) is hoisted into a
+/// section of its own, emitted after section 0, whose values stay in
+/// their registers: it runs when the other inputs (the parameters) are
+/// loaded, not at every evaluation. The tape has one section more than
+/// `sections`.
 pub fn emit(
     graph: &Graph,
     inputs: u16,
     outputs: u16,
     sections: &[Vec<(u16, Id)>],
+    varying: u64,
 ) -> Result<Tape, TooLarge> {
-    // 1. The order: each output's operands depth-first, then its store.
+    // 1. The order: each output's operands depth-first, then its store;
+    // invariant nodes and stores go to the hoisted section.
     enum Step {
         Compute(Id),
         Store(u16, Id),
     }
-    let mut steps: Vec<Step> = Vec::new();
-    let mut ends: Vec<usize> = Vec::new();
+    let is_var = |id: Id| matches!(graph.node(id), Node::Var(_));
+    let mut task: Vec<Step> = Vec::new();
+    let mut hoisted: Vec<Step> = Vec::new();
+    let mut levels: Vec<Vec<Step>> = Vec::new();
     let mut done: HashMap<Id, ()> = HashMap::new();
     for (s, section) in sections.iter().enumerate() {
         if s == 1 {
             done.clear();
         }
+        let mut level = Vec::new();
         for &(out, id) in section {
             let mut stack = vec![id];
             while let Some(&top) = stack.last() {
-                if done.contains_key(&top) || matches!(graph.node(top), Node::Var(_)) {
+                if done.contains_key(&top) || is_var(top) {
                     stack.pop();
                     continue;
                 }
                 let pending: Vec<Id> = operands(graph.node(top))
                     .into_iter()
                     .flatten()
-                    .filter(|o| !done.contains_key(o) && !matches!(graph.node(*o), Node::Var(_)))
+                    .filter(|o| !done.contains_key(o) && !is_var(*o))
                     .collect();
                 if pending.is_empty() {
-                    steps.push(Step::Compute(top));
+                    let step = Step::Compute(top);
+                    match s {
+                        0 => task.push(step),
+                        _ if !graph.depends_on_any(top, varying) => hoisted.push(step),
+                        _ => level.push(step),
+                    }
                     done.insert(top, ());
                     stack.pop();
                 } else {
                     stack.extend(pending);
                 }
             }
-            steps.push(Step::Store(out, id));
+            let store = Step::Store(out, id);
+            match s {
+                0 => task.push(store),
+                _ if !graph.depends_on_any(id, varying) => hoisted.push(store),
+                _ => level.push(store),
+            }
         }
+        if s > 0 {
+            levels.push(level);
+        }
+    }
+    let mut ends = vec![task.len(), task.len() + hoisted.len()];
+    let mut steps = task;
+    steps.extend(hoisted);
+    for level in levels {
+        steps.extend(level);
         ends.push(steps.len());
     }
     if steps.len() > MAX_INSTRUCTIONS {
@@ -447,6 +531,34 @@ pub fn emit(
             last_use.insert((group(i), u), i);
         }
     }
+    // The constant pool first: hoisted constants hold registers for good,
+    // so a pool too large would otherwise show as a lack of registers.
+    let distinct: HashSet<u64> = steps
+        .iter()
+        .filter_map(|step| match step {
+            Step::Compute(id) => match graph.node(*id) {
+                Node::Const(bits) => Some(bits),
+                _ => None,
+            },
+            Step::Store(..) => None,
+        })
+        .collect();
+    if distinct.len() > MAX_CONSTANTS {
+        return Err(TooLarge {
+            what: "tape constants",
+            limit: MAX_CONSTANTS,
+        });
+    }
+    // Hoisted values the levels read keep their registers.
+    let pinned: HashSet<Id> = steps[ends[0]..ends[1]]
+        .iter()
+        .filter_map(|step| match step {
+            Step::Compute(id) if last_use.get(&(1, *id)).is_some_and(|&u| u >= ends[1]) => {
+                Some(*id)
+            }
+            _ => None,
+        })
+        .collect();
     // 3. Registers: inputs fixed at 0..inputs, the rest from a free list.
     let mut constants: Vec<f64> = Vec::new();
     let mut constant_index: HashMap<u64, u16> = HashMap::new();
@@ -468,7 +580,14 @@ pub fn emit(
         match *step {
             Step::Store(out, id) => {
                 code.push(Instruction::new(Op::Store, out, reg_of(&register, id), 0));
-                release(&mut free, &register, &last_use, g, i, &[id], graph);
+                release(
+                    &mut free,
+                    &register,
+                    &last_use,
+                    (g, i, &pinned),
+                    &[id],
+                    graph,
+                );
             }
             Step::Compute(id) => {
                 let node = graph.node(id);
@@ -476,7 +595,14 @@ pub fn emit(
                 let regs: Vec<u16> = ops.iter().map(|&o| reg_of(&register, o)).collect();
                 // Operands whose last use this is free their registers
                 // first, so that the result may take one of them.
-                release(&mut free, &register, &last_use, g, i, &ops, graph);
+                release(
+                    &mut free,
+                    &register,
+                    &last_use,
+                    (g, i, &pinned),
+                    &ops,
+                    graph,
+                );
                 let dst = match free.pop() {
                     Some(r) => r,
                     None => {
@@ -538,17 +664,19 @@ pub fn emit(
     })
 }
 
+/// Frees the registers of `ids` whose last use (in `group`) is `at`; a
+/// hoisted value keeps its register once the levels read it.
 fn release(
     free: &mut Vec<u16>,
     register: &HashMap<Id, u16>,
     last_use: &HashMap<(usize, Id), usize>,
-    group: usize,
-    at: usize,
+    (group, at, pinned): (usize, usize, &HashSet<Id>),
     ids: &[Id],
     graph: &Graph,
 ) {
     for (n, &id) in ids.iter().enumerate() {
-        if ids[..n].contains(&id) || matches!(graph.node(id), Node::Var(_)) {
+        if ids[..n].contains(&id) || matches!(graph.node(id), Node::Var(_)) || pinned.contains(&id)
+        {
             continue;
         }
         if last_use.get(&(group, id)) == Some(&at) {
@@ -585,12 +713,14 @@ mod tests {
             2,
             3,
             &[vec![], vec![(0, y)], vec![(1, d0), (2, d1)], vec![]],
+            0b11,
         )
         .unwrap();
         let at_point = |x: [f64; 2]| {
-            let mut out = [0.0; 3];
-            tape.run((1, 2), &x, &mut out, "test").unwrap();
-            out
+            let mut ws = mintime_core::tape::Workspace::new();
+            tape.load(&mut ws, 0, &x).unwrap();
+            tape.run((1, 3), &mut ws, "test").unwrap();
+            [ws.outputs()[0], ws.outputs()[1], ws.outputs()[2]]
         };
         let x = [0.7, -1.3];
         let out = at_point(x);
@@ -624,10 +754,11 @@ mod tests {
             let s = g.unary(Op::Sin, acc);
             acc = g.add(s, y);
         }
-        let tape = emit(&g, 2, 1, &[vec![], vec![(0, acc)], vec![], vec![]]).unwrap();
+        let tape = emit(&g, 2, 1, &[vec![], vec![(0, acc)], vec![], vec![]], 0b11).unwrap();
         assert!(tape.len() > 1000);
-        let mut out = [0.0];
-        tape.run((1, 1), &[0.1, 0.2], &mut out, "test").unwrap();
-        assert_eq!(out[0], g.value(acc, &[0.1, 0.2]));
+        let mut ws = mintime_core::tape::Workspace::new();
+        tape.load(&mut ws, 0, &[0.1, 0.2]).unwrap();
+        tape.run((1, 2), &mut ws, "test").unwrap();
+        assert_eq!(ws.outputs()[0], g.value(acc, &[0.1, 0.2]));
     }
 }

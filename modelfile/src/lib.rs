@@ -20,7 +20,7 @@ use std::path::Path;
 use std::sync::{Mutex, OnceLock};
 
 use mintime_core::family::{Parameter, Role};
-use mintime_core::limits::{CAPACITY, MAX_INPUTS, MAX_PARAMETERS, MAX_STATES};
+use mintime_core::limits::{CAPACITY, MAX_INPUTS, MAX_INSTRUCTIONS, MAX_PARAMETERS, MAX_STATES};
 use mintime_core::models::compiled::{Compiled, Form, Layout};
 use mintime_core::registry::{AnyModel, CompiledEntry};
 use mintime_core::schedule::Schedule;
@@ -36,6 +36,9 @@ pub const FORMAT: i64 = 1;
 pub const MAX_FILE: u64 = 256 * 1024;
 /// Most `let` definitions.
 pub const MAX_LETS: usize = 256;
+/// Most expression nodes translated (a tape holds `MAX_INSTRUCTIONS`):
+/// beyond it the translation stops, not after the whole file.
+const MAX_NODES: usize = 4 * MAX_INSTRUCTIONS;
 
 /// A model file's error: where, and what.
 #[derive(Debug, Clone, PartialEq)]
@@ -89,7 +92,23 @@ pub fn load(path: &Path) -> Result<&'static CompiledEntry, Error> {
             meta.len()
         )));
     }
-    let text = std::fs::read_to_string(path).map_err(|e| at_start(format!("cannot read: {e}")))?;
+    let bytes = std::fs::read(path).map_err(|e| at_start(format!("cannot read: {e}")))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        // Located at the first byte that is not UTF-8.
+        let (bytes, valid) = (e.as_bytes(), e.utf8_error().valid_up_to());
+        let before = std::str::from_utf8(&bytes[..valid]).unwrap_or_default();
+        Source {
+            text: before,
+            file: &file,
+        }
+        .error(
+            valid,
+            format!(
+                "not UTF-8 text: the byte 0x{:02x} begins no character",
+                bytes[valid]
+            ),
+        )
+    })?;
     from_text(&text, &file)
 }
 
@@ -156,7 +175,10 @@ pub fn content_hash(text: &str) -> u64 {
 // --- the raw file ------------------------------------------------------------
 
 #[derive(Deserialize)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "expected an expression: a number, or a string such as \"k*x1\""
+)]
 enum Expr {
     Number(f64),
     Text(String),
@@ -182,7 +204,10 @@ struct RawFile {
 }
 
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(
+    deny_unknown_fields,
+    expecting = "a state: { name = \"…\", unit = \"…\" }"
+)]
 struct RawState {
     name: Spanned<String>,
     #[serde(default)]
@@ -190,7 +215,10 @@ struct RawState {
 }
 
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(
+    deny_unknown_fields,
+    expecting = "an input: { name = \"…\", max = \"…\" }"
+)]
 struct RawInput {
     name: Spanned<String>,
     /// Documentation only: no table holds input units.
@@ -201,7 +229,7 @@ struct RawInput {
 }
 
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, expecting = "a [[parameter]] table")]
 struct RawParameter {
     name: Spanned<String>,
     #[serde(default)]
@@ -218,7 +246,7 @@ struct RawParameter {
 type Rows = Vec<Vec<Spanned<Expr>>>;
 
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, expecting = "the [dynamics] table")]
 struct RawDynamics {
     #[serde(rename = "let", default)]
     lets: BTreeMap<String, Spanned<Expr>>,
@@ -233,7 +261,7 @@ struct RawDynamics {
 }
 
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, expecting = "the [task] table")]
 struct RawTask {
     x0: Spanned<Vec<Spanned<Expr>>>,
     xf: Spanned<Vec<Spanned<Expr>>>,
@@ -241,14 +269,17 @@ struct RawTask {
 }
 
 #[derive(Deserialize)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "expected the guess: a list of signed durations (s), or one list per input"
+)]
 enum Guess {
     One(Vec<f64>),
     Several(Vec<Vec<f64>>),
 }
 
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, expecting = "the [learn] table")]
 struct RawLearn {
     plant: Option<Spanned<BTreeMap<String, f64>>>,
 }
@@ -263,7 +294,20 @@ struct Source<'a> {
 
 impl Source<'_> {
     fn error(&self, byte: usize, message: impl Into<String>) -> Error {
-        let byte = byte.min(self.text.len());
+        // An offset inside an escaped string may land within a character.
+        let mut byte = byte.min(self.text.len());
+        while !self.text.is_char_boundary(byte) {
+            byte -= 1;
+        }
+        // One line: control characters (of a quoted text) escaped.
+        let mut text = String::new();
+        for c in message.into().chars() {
+            if c.is_control() {
+                text.extend(c.escape_default());
+            } else {
+                text.push(c);
+            }
+        }
         let before = &self.text[..byte];
         let line = before.matches('\n').count() + 1;
         let column = before[before.rfind('\n').map_or(0, |i| i + 1)..]
@@ -274,7 +318,7 @@ impl Source<'_> {
             file: self.file.into(),
             line,
             column,
-            message: message.into(),
+            message: text,
         }
     }
 
@@ -301,6 +345,11 @@ struct Names<'a> {
     states: Vec<String>,
     parameters: Vec<String>,
     lets: &'a BTreeMap<String, Spanned<Expr>>,
+    /// The physical parameters' names.
+    physical: Vec<String>,
+    /// Whether the dynamics may use the physical parameters directly (no
+    /// `[identify]`: they are the identified ones).
+    direct: bool,
     /// The identified parameters' names (tape inputs after the table's):
     /// what the dynamics see in place of the table's.
     identified: Vec<String>,
@@ -310,6 +359,10 @@ struct Names<'a> {
     /// An error inside a `let` (its own location), reported instead of the
     /// one at the use.
     inner: Option<Error>,
+    /// The nesting of the definitions being translated (each one level
+    /// and its own nesting), at most `MAX_NESTING`: their translation
+    /// recurses.
+    depth: usize,
 }
 
 impl Names<'_> {
@@ -328,6 +381,13 @@ impl Scope for Names<'_> {
         if self.allow_states {
             if let Some(k) = self.identified.iter().position(|s| s == name) {
                 return Ok(graph.var((self.states.len() + self.parameters.len() + k) as u16));
+            }
+            if !self.direct && self.physical.iter().any(|p| p == name) {
+                return Err(format!(
+                    "the physical parameter '{name}' enters the dynamics directly, but [identify] \
+                     names what the exact learner estimates: use the combinations it defines \
+                     (or add {name} = \"{name}\" to it)"
+                ));
             }
         }
         if let Some(k) = self.states.iter().position(|s| s == name) {
@@ -356,8 +416,21 @@ impl Scope for Names<'_> {
                 }
                 Let::Pending => {}
             }
+            let cost = 1 + match def.get_ref() {
+                Expr::Text(text) => expr::nesting(text, usize::MAX).unwrap_or(0),
+                Expr::Number(_) => 0,
+            };
+            if self.depth + cost > expr::MAX_NESTING {
+                return Err(format!(
+                    "the definitions nest deeper than {} through '{name}' (each one level, and its own parentheses, calls and powers)",
+                    expr::MAX_NESTING
+                ));
+            }
             self.resolved.insert(name.into(), Let::Busy);
-            let id = match translate(self.src, def, graph, self) {
+            self.depth += cost;
+            let translated = translate(self.src, def, graph, self);
+            self.depth -= cost;
+            let id = match translated {
                 Ok(id) => id,
                 Err(e) => {
                     let message = format!("in the definition of '{name}'");
@@ -387,7 +460,10 @@ fn translate(
     match e.get_ref() {
         Expr::Number(v) => {
             if !v.is_finite() || v.abs() > 1e300 {
-                return Err(src.at(e, format!("the number {v} is not finite or beyond 1e300")));
+                return Err(src.at(
+                    e,
+                    format!("the number {} is not finite or beyond 1e300", short(*v)),
+                ));
             }
             Ok(graph.num(*v))
         }
@@ -400,15 +476,31 @@ fn translate(
             } else {
                 1
             };
-            expr::translate(text, graph, names).map_err(|ExprError { offset, message }| {
-                names.inner.take().unwrap_or_else(|| {
-                    src.error(
-                        e.span().start + quote + offset,
-                        format!("{message} in \"{}\"", shorten(text)),
-                    )
-                })
-            })
+            let id =
+                expr::translate(text, graph, names).map_err(|ExprError { offset, message }| {
+                    names.inner.take().unwrap_or_else(|| {
+                        src.error(
+                            e.span().start + quote + offset,
+                            format!("{message} in \"{}\"", shorten(text)),
+                        )
+                    })
+                })?;
+            if graph.len() > MAX_NODES {
+                return Err(src.at(e, format!(
+                    "the compiled model needs more tape instructions than the {MAX_INSTRUCTIONS} there are (the expressions up to here make more than {MAX_NODES} nodes)"
+                )));
+            }
+            Ok(id)
         }
+    }
+}
+
+/// A number for a message: `1e301`, not its 302 digits.
+fn short(v: f64) -> String {
+    if v == 0.0 || (1e-5..1e16).contains(&v.abs()) || !v.is_finite() {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
     }
 }
 
@@ -477,6 +569,14 @@ fn dimension_error<T>(
 fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
     let src = Source { text, file };
     let raw: RawFile = toml::from_str(text).map_err(|e| {
+        // Of syntax errors, the earliest: the one reported first may be
+        // found later (an unclosed string as an unclosed array at the end).
+        let (_, errors) = toml::de::DeTable::parse_recoverable(text);
+        let e = errors
+            .into_iter()
+            .chain([e])
+            .min_by_key(|e| e.span().map_or(usize::MAX, |s| s.start))
+            .expect("one error at least");
         src.error(
             e.span().map_or(0, |s| s.start),
             e.message().trim().replace('\n', " "),
@@ -556,8 +656,11 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
             return Err(src.at(
                 &p.nominal,
                 format!(
-                    "the nominal value {} of '{}' is outside its bounds [{lower}, {upper}]",
-                    param.nominal, param.name
+                    "the nominal value {} of '{}' is outside its bounds [{}, {}]",
+                    short(param.nominal),
+                    param.name,
+                    short(lower),
+                    short(upper)
                 ),
             ));
         }
@@ -582,10 +685,17 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
             .collect(),
         parameters: table.iter().map(|p| p.name.to_string()).collect(),
         lets: &dynamics.lets,
+        physical: table
+            .iter()
+            .filter(|p| p.role == Role::Physical)
+            .map(|p| p.name.to_string())
+            .collect(),
+        direct: true,
         identified: Vec::new(),
         resolved: HashMap::new(),
         allow_states: false,
         inner: None,
+        depth: 0,
     };
     // Section 0: bounds and task.
     let mut task_outputs = Vec::new();
@@ -626,6 +736,14 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
                     format!("more than {MAX_PARAMETERS} identified parameters"),
                 ));
             }
+            if defs.get_ref().is_empty() {
+                return Err(src.at(
+                    defs,
+                    "[identify] is empty: name the combinations the exact learner estimates, \
+                     or leave [identify] out to identify the physical parameters",
+                ));
+            }
+            names.direct = false;
             for (name, def) in defs.get_ref() {
                 check_name(&src, &Spanned::new(def.span(), name.clone()), &mut seen)?;
                 theta.push((name.clone(), translate(&src, def, &mut graph, &mut names)?));
@@ -643,6 +761,21 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
     // Section 1: the dynamics.
     names.allow_states = true;
     let (form, values) = dynamics_values(&src, &raw, n, r, &mut graph, &mut names)?;
+    // Every definition is checked, used or not.
+    for (name, def) in &dynamics.lets {
+        if !matches!(names.resolved.get(name), Some(Let::Done(_))) {
+            let spanned = Spanned::new(def.span(), Expr::Text(name.clone()));
+            translate(&src, &spanned, &mut graph, &mut names)?;
+        }
+    }
+    // Before differentiating: the values alone may not fit.
+    let roots: Vec<Id> = values.iter().flatten().flatten().copied().collect();
+    if graph.reached(&roots) + roots.len() > MAX_INSTRUCTIONS {
+        return Err(src.at(
+            &raw.dynamics,
+            format!("the compiled model needs more tape instructions than the {MAX_INSTRUCTIONS} there are"),
+        ));
+    }
     let inputs = n + table.len() + theta.len();
     let layout = Layout {
         form,
@@ -667,6 +800,17 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
         (0..n as u16).collect(),
         ((n + table.len()) as u16..inputs as u16).collect(),
     ];
+    if layout.outputs() > mintime_core::limits::MAX_OUTPUTS {
+        return Err(src.at(
+            &raw.dynamics,
+            format!(
+                "the compiled model needs {} tape outputs (values and derivatives); the tape holds {}: \
+                 identify fewer parameters",
+                layout.outputs(),
+                mintime_core::limits::MAX_OUTPUTS
+            ),
+        ));
+    }
     let mut sections = vec![task_outputs];
     for (level, vars) in variables.iter().enumerate() {
         let blocks = layout.dynamics(level + 1);
@@ -680,23 +824,33 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
                         } else {
                             graph.derivative(id, var)
                         };
-                        outs.push((blocks[b].at(k, i, j) as u16, value));
+                        // Outputs start zero and only stores change them:
+                        // a zero entry (most derivatives) costs nothing.
+                        if graph.constant(value) != Some(0.0) {
+                            outs.push((blocks[b].at(k, i, j) as u16, value));
+                        }
                     }
                 }
             }
         }
         sections.push(outs);
     }
-    let tape =
-        graph::emit(&graph, inputs as u16, layout.outputs() as u16, &sections).map_err(|e| {
-            src.at(
-                &raw.dynamics,
-                format!(
-                    "the compiled model needs more {} than the {} there are",
-                    e.what, e.limit
-                ),
-            )
-        })?;
+    let tape = graph::emit(
+        &graph,
+        inputs as u16,
+        layout.outputs() as u16,
+        &sections,
+        (1u64 << n) - 1,
+    )
+    .map_err(|e| {
+        src.at(
+            &raw.dynamics,
+            format!(
+                "the compiled model needs more {} than the {} there are",
+                e.what, e.limit
+            ),
+        )
+    })?;
     let compiled = Compiled::new(tape, form, (n, r), (table.len(), theta.len()))
         .map_err(|e| src.at(&raw.dynamics, format!("the compiled model is refused: {e}")))?;
     let guess = guess_schedule(&src, &task.guess, r)?;
@@ -713,6 +867,50 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
             }
         })
         .collect();
+    // Section 0 at the nominal values, each located (the core's check
+    // below names no expression).
+    let point: Vec<f64> = std::iter::repeat_n(0.0, n)
+        .chain(table.iter().map(|p| p.nominal))
+        .chain(std::iter::repeat_n(0.0, theta.len()))
+        .collect();
+    for (j, input) in raw.inputs.get_ref().iter().enumerate() {
+        let (lo, hi) = (
+            graph.value(lower_ids[j], &point),
+            graph.value(upper_ids[j], &point),
+        );
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            let at = match &input.min {
+                Some(min) if hi.is_finite() => min,
+                _ => &input.max,
+            };
+            return Err(src.at(
+                at,
+                format!(
+                    "the bounds of input '{}' are [{}, {}] at the nominal values; they must be finite, min < max",
+                    input.name.get_ref(),
+                    short(lo),
+                    short(hi)
+                ),
+            ));
+        }
+    }
+    let mut located = Vec::new();
+    for (list, ids, what) in [(&task.x0, &x0, "x0"), (&task.xf, &xf, "xf")] {
+        for (i, (e, &id)) in list.get_ref().iter().zip(ids).enumerate() {
+            located.push((e, id, format!("{what}[{i}]")));
+        }
+    }
+    if let Some(defs) = &raw.identify {
+        for (e, (name, id)) in defs.get_ref().values().zip(&theta) {
+            located.push((e, *id, format!("'{name}'")));
+        }
+    }
+    for (e, id, what) in located {
+        let v = graph.value(id, &point);
+        if !v.is_finite() {
+            return Err(src.at(e, format!("{what} is {} at the nominal values", short(v))));
+        }
+    }
     let entry = CompiledEntry {
         name: intern(raw.name.get_ref()),
         summary: intern(&raw.summary),
@@ -885,9 +1083,35 @@ fn check_mass_matrix(
             if (upper - lower).abs() > 1e-12 * (1.0 + upper.abs()) {
                 return Err(src.at(
                     &rows.get_ref()[a][b],
-                    format!("M is not symmetric: M[{a}][{b}] = {lower} but M[{b}][{a}] = {upper} at the nominal x0"),
+                    format!("M is not symmetric: M[{a}][{b}] = {} but M[{b}][{a}] = {} at the nominal x0", short(lower), short(upper)),
                 ));
             }
+        }
+    }
+    // Positive definite: the core's Cholesky factorisation, its criterion.
+    let value = |a: usize, b: usize| graph.value(m[a.max(b)][a.min(b)], &inputs);
+    let mut l = vec![vec![0.0; m.len()]; m.len()];
+    for j in 0..m.len() {
+        let mut d = value(j, j);
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if !(d.is_finite() && d > 1e-12 * value(j, j).abs()) {
+            return Err(src.at(
+                rows,
+                format!(
+                    "M is not positive definite at the nominal x0 (its pivot {j} is {})",
+                    short(d)
+                ),
+            ));
+        }
+        l[j][j] = d.sqrt();
+        for i in j + 1..m.len() {
+            let mut s = value(i, j);
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s / l[j][j];
         }
     }
     Ok(())
@@ -952,10 +1176,19 @@ fn plant_mismatch(
                 ),
             ));
         };
+        if p.role != Role::Physical {
+            return Err(src.at(
+                plant,
+                format!("[learn] plant: {name} is a {} parameter; the plant differs from the model in physical ones", match p.role { Role::Bound => "bound", _ => "task" }),
+            ));
+        }
         if !value.is_finite() || !p.admits(value) {
             return Err(src.at(
                 plant,
-                format!("[learn] plant: {name} = {value} is outside its bounds"),
+                format!(
+                    "[learn] plant: {name} = {} is outside its bounds",
+                    short(value)
+                ),
             ));
         }
         out.push((p.name, value));

@@ -15,9 +15,11 @@
 //!   not positive definite at a state is [`Error::IndefiniteMassMatrix`].
 //!
 //! The tape's inputs are the state, every parameter of the table (in
-//! table order) and the identified values; its section 0 gives the input bounds and the task
-//! from the parameters, sections 1–3 the dynamics, with the state
-//! derivatives, with the parameter derivatives. [`Layout`] says where each
+//! table order) and the identified values. Its section 0 gives the input
+//! bounds and the task from the parameters; section 1 what of the dynamics
+//! does not depend on the state (run once when the parameters are loaded,
+//! its values kept in their registers); sections 2–4 the dynamics, with
+//! the state derivatives, with the parameter derivatives. [`Layout`] says where each
 //! output is, for the compiler and for this module alike.
 //!
 //! The identified parameters `θ` are tape inputs of their own, after the
@@ -33,13 +35,12 @@ use heapless::Vec;
 use nalgebra::{SMatrix, SVector};
 
 use crate::learn::Identifiable;
-use crate::limits::{MAX_OUTPUTS, MAX_PARAMETERS, MAX_STATES};
+use crate::limits::{MAX_PARAMETERS, MAX_STATES};
 
-/// Most inputs of a tape: the states, the table, the identified values.
-const MAX_INPUTS_OF_TAPE: usize = MAX_STATES + 2 * MAX_PARAMETERS;
 use crate::model::ControlAffine;
-use crate::tape::Tape;
+use crate::tape::{Tape, Workspace};
 use crate::{Error, Real};
+use core::cell::{RefCell, RefMut};
 
 /// The `P` at which compiled models are identified.
 pub const IDENTIFIED: usize = MAX_PARAMETERS;
@@ -170,7 +171,7 @@ pub struct Compiled {
 impl Compiled {
     /// Checks the pieces against each other: the tape's inputs are the
     /// states, the table's parameters and the identified ones, its outputs
-    /// the [`Layout`]'s, it has the four sections, a mechanical model has
+    /// the [`Layout`]'s, it has the five sections, a mechanical model has
     /// an even number of states.
     pub fn new(
         tape: Tape,
@@ -209,7 +210,7 @@ impl Compiled {
         };
         if tape.inputs() != states + parameters + identified
             || tape.outputs() != layout.outputs()
-            || tape.sections() != 4
+            || tape.sections() != 5
         {
             return Err(Error::InvalidSettings {
                 reason: "the tape does not fit the model's dimensions",
@@ -282,11 +283,10 @@ impl Compiled {
                 reason: "wrong number of parameter values for the model",
             });
         }
-        let mut inputs = [T::zero(); MAX_INPUTS_OF_TAPE];
-        inputs[n..n + values.len()].copy_from_slice(values);
-        let mut out = [T::zero(); MAX_OUTPUTS];
-        self.tape
-            .run((0, 0), &inputs[..self.tape.inputs()], &mut out, "the task")?;
+        let mut ws = Workspace::new();
+        self.tape.load(&mut ws, n, values)?;
+        self.tape.run((0, 0), &mut ws, "the task")?;
+        let out = ws.outputs();
         let blocks = self.layout().task();
         fn take<T: Copy, const C: usize>(out: &[T], b: &Block) -> Vec<T, C> {
             let mut v = Vec::new();
@@ -297,11 +297,11 @@ impl Compiled {
         }
         let _ = r;
         Ok((
-            take(&out, &blocks[0]),
-            take(&out, &blocks[1]),
-            take(&out, &blocks[2]),
-            take(&out, &blocks[3]),
-            take(&out, &blocks[4]),
+            take(out, &blocks[0]),
+            take(out, &blocks[1]),
+            take(out, &blocks[2]),
+            take(out, &blocks[3]),
+            take(out, &blocks[4]),
         ))
     }
 }
@@ -314,11 +314,12 @@ pub struct CompiledModel<'a, T: Real, const N: usize, const R: usize> {
     theta: Vec<T, MAX_PARAMETERS>,
     lower: SVector<T, R>,
     upper: SVector<T, R>,
-}
-
-/// The outputs of one evaluation.
-struct Outputs<T> {
-    out: [T; MAX_OUTPUTS],
+    /// The dynamics' output blocks per level (values, state and parameter
+    /// derivatives), from the layout once.
+    blocks: [[Block; 3]; 3],
+    /// The tape's registers, the parameters and identified values loaded
+    /// once, and its outputs: no clearing per evaluation.
+    ws: RefCell<Workspace<T>>,
 }
 
 impl<'a, T: Real, const N: usize, const R: usize> CompiledModel<'a, T, N, R> {
@@ -332,6 +333,7 @@ impl<'a, T: Real, const N: usize, const R: usize> CompiledModel<'a, T, N, R> {
             });
         }
         let (lo, hi, _, _, theta) = compiled.task(values)?;
+        let layout = compiled.layout();
         let model = Self {
             compiled,
             values: Vec::from_slice(values).map_err(|_| Error::Capacity {
@@ -341,8 +343,11 @@ impl<'a, T: Real, const N: usize, const R: usize> CompiledModel<'a, T, N, R> {
             theta,
             lower: SVector::from_column_slice(&lo),
             upper: SVector::from_column_slice(&hi),
+            blocks: [layout.dynamics(1), layout.dynamics(2), layout.dynamics(3)],
+            ws: RefCell::new(Workspace::new()),
         };
         crate::model::validate_bounds(&(model.lower, model.upper))?;
+        model.load_parameters()?;
         Ok(model)
     }
 
@@ -351,22 +356,23 @@ impl<'a, T: Real, const N: usize, const R: usize> CompiledModel<'a, T, N, R> {
         self.compiled
     }
 
-    fn eval(&self, x: &SVector<T, N>, level: usize) -> Result<Outputs<T>, Error> {
-        let (np, ni) = (self.values.len(), self.theta.len());
-        let mut inputs = [T::zero(); MAX_INPUTS_OF_TAPE];
-        inputs[..N].copy_from_slice(x.as_slice());
-        inputs[N..N + np].copy_from_slice(&self.values);
-        inputs[N + np..N + np + ni].copy_from_slice(&self.theta);
-        let mut out = Outputs {
-            out: [T::zero(); MAX_OUTPUTS],
-        };
-        self.compiled.tape.run(
-            (1, level),
-            &inputs[..N + np + ni],
-            &mut out.out,
-            "the model's dynamics",
-        )?;
-        Ok(out)
+    /// Loads the parameters and identified values into the workspace.
+    fn load_parameters(&self) -> Result<(), Error> {
+        let mut ws = self.ws.borrow_mut();
+        let tape = &self.compiled.tape;
+        tape.load(&mut ws, N, &self.values)?;
+        tape.load(&mut ws, N + self.values.len(), &self.theta)?;
+        tape.run((1, 1), &mut ws, "the model's parameter terms")
+    }
+
+    /// Runs the dynamics up to `level` at `x`.
+    fn eval(&self, x: &SVector<T, N>, level: usize) -> Result<RefMut<'_, Workspace<T>>, Error> {
+        let mut ws = self.ws.borrow_mut();
+        self.compiled.tape.load(&mut ws, 0, x.as_slice())?;
+        self.compiled
+            .tape
+            .run((2, level + 1), &mut ws, "the model's dynamics")?;
+        Ok(ws)
     }
 
     /// `ẋ` from one evaluation and, for `level` 2 or 3, its derivative
@@ -374,14 +380,15 @@ impl<'a, T: Real, const N: usize, const R: usize> CompiledModel<'a, T, N, R> {
     /// parameters), column `k` into `d(k)`.
     fn rates(
         &self,
-        o: &Outputs<T>,
+        ws: &Workspace<T>,
         (x, u): (&SVector<T, N>, &SVector<T, R>),
         level: usize,
         mut d: impl FnMut(usize, &SVector<T, N>),
     ) -> Result<SVector<T, N>, Error> {
+        let o = ws.outputs();
         let layout = self.compiled.layout();
-        let value = layout.dynamics(1);
-        let deriv = layout.dynamics(level.max(2));
+        let value = self.blocks[0];
+        let deriv = self.blocks[level.clamp(2, 3) - 1];
         let vars = match level {
             2 => N,
             3 => layout.identified,
@@ -391,12 +398,12 @@ impl<'a, T: Real, const N: usize, const R: usize> CompiledModel<'a, T, N, R> {
             Form::Affine => {
                 let (f, g) = (value[0], value[1]);
                 let rate = SVector::<T, N>::from_fn(|i, _| {
-                    (0..R).fold(o.out[f.at(0, i, 0)], |s, j| s + o.out[g.at(0, i, j)] * u[j])
+                    (0..R).fold(o[f.at(0, i, 0)], |s, j| s + o[g.at(0, i, j)] * u[j])
                 });
                 for k in 0..vars {
                     let col = SVector::<T, N>::from_fn(|i, _| {
-                        (0..R).fold(o.out[deriv[0].at(k, i, 0)], |s, j| {
-                            s + o.out[deriv[1].at(k, i, j)] * u[j]
+                        (0..R).fold(o[deriv[0].at(k, i, 0)], |s, j| {
+                            s + o[deriv[1].at(k, i, j)] * u[j]
                         })
                     });
                     d(k, &col);
@@ -405,12 +412,12 @@ impl<'a, T: Real, const N: usize, const R: usize> CompiledModel<'a, T, N, R> {
             }
             Form::Mechanical => {
                 let n = N / 2;
-                let chol = Cholesky::new(n, |a, b| o.out[value[0].at(0, a, b)])?;
+                let chol = Cholesky::new(n, |a, b| o[value[0].at(0, a, b)])?;
                 // q̈ = M⁻¹ (B u − h)
                 let mut acc = [T::zero(); MAX_STATES / 2];
                 for (a, v) in acc.iter_mut().enumerate().take(n) {
-                    *v = (0..R).fold(-o.out[value[1].at(0, a, 0)], |s, j| {
-                        s + o.out[value[2].at(0, a, j)] * u[j]
+                    *v = (0..R).fold(-o[value[1].at(0, a, 0)], |s, j| {
+                        s + o[value[2].at(0, a, j)] * u[j]
                     });
                 }
                 chol.solve(n, &mut acc);
@@ -419,12 +426,12 @@ impl<'a, T: Real, const N: usize, const R: usize> CompiledModel<'a, T, N, R> {
                 for k in 0..vars {
                     let mut rhs = [T::zero(); MAX_STATES / 2];
                     for (a, v) in rhs.iter_mut().enumerate().take(n) {
-                        let mut s = -o.out[deriv[1].at(k, a, 0)];
+                        let mut s = -o[deriv[1].at(k, a, 0)];
                         for j in 0..R {
-                            s += o.out[deriv[2].at(k, a, j)] * u[j];
+                            s += o[deriv[2].at(k, a, j)] * u[j];
                         }
                         for (b, qb) in acc.iter().enumerate().take(n) {
-                            s -= o.out[deriv[0].at(k, a, b)] * *qb;
+                            s -= o[deriv[0].at(k, a, b)] * *qb;
                         }
                         *v = s;
                     }
@@ -511,25 +518,26 @@ impl<T: Real, const N: usize, const R: usize> ControlAffine<T, N, R>
     }
 
     fn input_matrix(&self, x: &SVector<T, N>) -> Result<SMatrix<T, N, R>, Error> {
-        let o = self.eval(x, 1)?;
+        let ws = self.eval(x, 1)?;
+        let o = ws.outputs();
         let layout = self.compiled.layout();
-        let value = layout.dynamics(1);
+        let value = self.blocks[0];
         let mut g = SMatrix::<T, N, R>::zeros();
         match layout.form {
             Form::Affine => {
                 for j in 0..R {
                     for i in 0..N {
-                        g[(i, j)] = o.out[value[1].at(0, i, j)];
+                        g[(i, j)] = o[value[1].at(0, i, j)];
                     }
                 }
             }
             Form::Mechanical => {
                 let n = N / 2;
-                let chol = Cholesky::new(n, |a, b| o.out[value[0].at(0, a, b)])?;
+                let chol = Cholesky::new(n, |a, b| o[value[0].at(0, a, b)])?;
                 for j in 0..R {
                     let mut col = [T::zero(); MAX_STATES / 2];
                     for (a, v) in col.iter_mut().enumerate().take(n) {
-                        *v = o.out[value[2].at(0, a, j)];
+                        *v = o[value[2].at(0, a, j)];
                     }
                     chol.solve(n, &mut col);
                     for a in 0..n {
@@ -587,6 +595,7 @@ impl<const N: usize, const R: usize> Identifiable<N, R, IDENTIFIED>
         }
         let mut model = self.clone();
         model.theta.copy_from_slice(used);
+        model.load_parameters()?;
         Ok(model)
     }
 
