@@ -402,15 +402,17 @@ mod tests {
             Instruction::new(Op::Store, 1, 2, 0),
         ];
         let tape = Tape::new(&program, &[2.5], &[6, 8], 2, 4, 2).unwrap();
-        let mut out = [0.0f64; 2];
-        tape.run((0, 1), &[0.3, -1.5], &mut out, "test").unwrap();
-        assert_eq!(out[0], libm::sin(0.3) * 2.5 + 2.25);
+        let mut ws = Workspace::<f64>::new();
+        tape.load(&mut ws, 0, &[0.3, -1.5]).unwrap();
+        tape.run((0, 1), &mut ws, "test").unwrap();
+        let out = ws.outputs();
+        assert_eq!(out[0], libm::sincos(0.3).0 * 2.5 + 2.25);
         assert_eq!(out[1], libm::atan2(0.3, -1.5));
-        let mut out32 = [0.0f32; 2];
-        tape.run((0, 0), &[0.3f32, -1.5], &mut out32, "test")
-            .unwrap();
-        assert!((f64::from(out32[0]) - out[0]).abs() < 1e-6);
-        assert_eq!(out32[1], 0.0, "section 1 was not run");
+        let mut ws32 = Workspace::<f32>::new();
+        tape.load(&mut ws32, 0, &[0.3f32, -1.5]).unwrap();
+        tape.run((0, 0), &mut ws32, "test").unwrap();
+        assert!((f64::from(ws32.outputs()[0]) - out[0]).abs() < 1e-6);
+        assert_eq!(ws32.outputs()[1], 0.0, "section 1 was not run");
     }
 
     #[test]
