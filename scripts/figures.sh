@@ -20,7 +20,7 @@
 # against. Progress and the run time go to stderr.
 set -euo pipefail
 
-BLOCKS=(table1 noise models solver bench suite)
+BLOCKS=(table1 noise models files solver bench suite)
 
 usage() {
     cat <<EOF
@@ -401,6 +401,47 @@ for m in models:
     print(f"| `{name}` | {mismatch} | {ex['trials']} | {pct(ex['percent_error'])} "
           f"| {e2(ex['terminal_error'])} | {pa['trials']} | {pct(pa['percent_error'])} "
           f"| {pa['optimality']} |")
+EOF
+}
+
+# The models that exist only as files: the verified solve of the model, and
+# the exact learner on the file's default experiment against the plant's own
+# optimum.
+block_files() {
+    local date load0 file name
+    date=$(now)
+    load0=$(load1)
+    for file in models/furuta.toml models/two-mass-drive.toml models/van-der-pol.toml; do
+        name=$(basename "$file" .toml)
+        "$BIN" solve --model-file "$file" --json >"$tmp/files-$name-solve.json"
+        "$BIN" learn --model-file "$file" --learner exact --json >"$tmp/files-$name-learn.json"
+    done
+    stamp files '`mintime solve --model-file F --json`, `mintime learn --model-file F --learner exact --json`' "$date" "$load0"
+    python3 - "$tmp" <<'EOF'
+import json, os, sys
+folder = sys.argv[1]
+MINUS = "\u2212"
+
+def e2(x):
+    if x == 0:
+        return "0"
+    m, e = f"{abs(x):.1e}".split("e")
+    return (MINUS if x < 0 else "") + f"{m}e{int(e)}"
+
+print()
+print("| file | model: tf* (s) | intervals | Pontryagin | plant's optimum (s) | exact: trials "
+      "| exact: tf vs the plant's optimum | exact: terminal error |")
+print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+for name in ("furuta", "two-mass-drive", "van-der-pol"):
+    solve = json.load(open(os.path.join(folder, f"files-{name}-solve.json")))
+    learn = json.load(open(os.path.join(folder, f"files-{name}-learn.json")))
+    if not solve["pmp"]["verified"]:
+        sys.exit(f"figures.sh: models/{name}.toml: the solve is not verified")
+    if not learn["converged"]:
+        sys.exit(f"figures.sh: models/{name}.toml: the exact learner did not converge")
+    print(f"| `models/{name}.toml` | {solve['tf']:.6f} | {len(solve['intervals'])} | verified "
+          f"| {learn['true_tf']:.6f} | {learn['trials']} | {e2(learn['percent_error'])} % "
+          f"| {e2(learn['terminal_error'])} |")
 EOF
 }
 

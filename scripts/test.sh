@@ -50,9 +50,9 @@ section_figures() {
     local copy
     copy=$(mktemp)
     cp README.md "$copy"
-    bash scripts/figures.sh --only noise,models --write "$copy"
+    bash scripts/figures.sh --only noise,models,files --write "$copy"
     if ! diff <(grep -v '^\*`scripts/figures.sh' README.md) <(grep -v '^\*`scripts/figures.sh' "$copy"); then
-        echo "test.sh: README's noise or models table differs from a new measurement: bash scripts/figures.sh --only noise,models --write README.md" >&2
+        echo "test.sh: README's noise, models or files table differs from a new measurement: bash scripts/figures.sh --only noise,models,files --write README.md" >&2
         rm -f "$copy"
         return 1
     fi
