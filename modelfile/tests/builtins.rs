@@ -5,91 +5,23 @@
 
 use std::path::PathBuf;
 
-use mintime_core::learn::{Identifiable, LearnSettings};
-use mintime_core::limits::SAMPLES;
-use mintime_core::registry::{self, AnyModel, LearnerKind, Visitor, MODELS};
-use mintime_core::solver::Settings;
+use mintime_core::learn::Identifiable;
+use mintime_core::registry::{self, AnyModel, Visitor, MODELS};
 use nalgebra::SVector;
 
-fn file(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../models")
-        .join(format!("{name}.toml"))
-}
+mod common;
+use common::{file, learn, solve};
 
-fn solve(model: &dyn AnyModel) -> (f64, Vec<Vec<f64>>, bool) {
-    let values = model.values_with(&[]).unwrap();
-    let (x0, xf) = model.task(&values).unwrap();
-    let solved = model
-        .solve_verified(
-            &values,
-            &x0,
-            &xf,
-            &model.guess(&values).unwrap(),
-            &Settings::default(),
-        )
-        .unwrap();
-    let s = solved.schedule;
-    let lists = (0..s.inputs()).map(|j| s.signed(j).collect()).collect();
-    (s.tf(), lists, solved.verified)
-}
-
-/// Exact learning on the default experiment's plant: (trials, tf).
-fn learn(model: &dyn AnyModel) -> (usize, f64, bool) {
-    let learner = LearnerKind::Exact;
-    let values = model.values_with(&[]).unwrap();
-    let plant = model.plant_values().unwrap();
-    let (x0, xf) = model.task(&values).unwrap();
-    let settings = LearnSettings::default();
-    let boundary = (x0.as_slice(), xf.as_slice());
-    let guess = model.guess(&values).unwrap();
-    let mut state = model
-        .learn_start(learner, &values, boundary, &guess, &settings)
-        .unwrap();
-    let (mut times, mut states) = (vec![0.0; SAMPLES], vec![0.0; SAMPLES * x0.len()]);
-    for trial in 0..30 {
-        let schedule = model
-            .learn_next(learner, &values, boundary, &settings, &state)
-            .unwrap();
-        let n = model
-            .simulate(
-                &plant,
-                &x0,
-                &schedule,
-                (0.01, 0.0, 1),
-                trial,
-                &mut times,
-                &mut states,
-            )
-            .unwrap();
-        let outcome = model
-            .learn_record(
-                learner,
-                &values,
-                boundary,
-                &settings,
-                &mut state,
-                &times[..n],
-                &states[..n * x0.len()],
-            )
-            .unwrap();
-        if outcome.converged {
-            break;
-        }
-    }
-    (
-        state.trial,
-        state.schedule.normalized().tf(),
-        state.converged,
-    )
+fn solve_nominal(model: &dyn AnyModel) -> (f64, Vec<Vec<f64>>, bool) {
+    solve(model, &model.values_with(&[]).unwrap())
 }
 
 #[test]
 fn every_builtin_as_a_file_solves_as_the_compiled_one() {
     for builtin in MODELS {
         let loaded = mintime_modelfile::load(&file(builtin.name())).unwrap();
-        let (tf_b, lists_b, verified_b) = solve(*builtin);
-        let (tf_f, lists_f, verified_f) = solve(loaded);
+        let (tf_b, lists_b, verified_b) = solve_nominal(*builtin);
+        let (tf_f, lists_f, verified_f) = solve_nominal(loaded);
         let name = builtin.name();
         assert!(
             verified_b && verified_f,
@@ -114,8 +46,10 @@ fn every_builtin_as_a_file_solves_as_the_compiled_one() {
 fn every_builtin_as_a_file_learns_as_the_compiled_one() {
     for builtin in MODELS {
         let loaded = mintime_modelfile::load(&file(builtin.name())).unwrap();
-        let (trials_b, tf_b, conv_b) = learn(*builtin);
-        let (trials_f, tf_f, conv_f) = learn(loaded);
+        let b = learn(*builtin);
+        let f = learn(loaded);
+        let (trials_b, tf_b, conv_b) = (b.trials, b.tf, b.converged);
+        let (trials_f, tf_f, conv_f) = (f.trials, f.tf, f.converged);
         let name = builtin.name();
         println!("{name}: exact learner {trials_b} trials, tf {tf_b:.12} (compiled); {trials_f} trials, tf {tf_f:.12} (file)");
         assert!(conv_b && conv_f, "{name}: converged {conv_b} {conv_f}");

@@ -8,13 +8,13 @@
 //!
 //! `cargo test -p mintime-modelfile --release --test new_models -- --nocapture`
 
-use std::path::PathBuf;
 use std::time::Instant;
 
-use mintime_core::learn::LearnSettings;
-use mintime_core::limits::SAMPLES;
-use mintime_core::registry::{AnyModel, LearnerKind};
-use mintime_core::solver::Settings;
+mod common;
+use std::path::PathBuf;
+
+use common::{learn, load, solve};
+use mintime_core::registry::AnyModel;
 
 /// The files, as `models/NAME.toml`.
 const NEW_MODELS: &[&str] = &["furuta", "two-mass-drive", "van-der-pol"];
@@ -25,100 +25,6 @@ const MAX_TRIALS: usize = 10;
 const TF_TOLERANCE: f64 = 5e-4;
 /// The last trial's measured `‖x_m(tf) − xf‖∞`.
 const TERMINAL_TOLERANCE: f64 = 1e-9;
-
-fn file(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../models")
-        .join(format!("{name}.toml"))
-}
-
-fn load(name: &str) -> &'static dyn AnyModel {
-    match mintime_modelfile::load(&file(name)) {
-        Ok(entry) => entry,
-        Err(e) => panic!("{e}"),
-    }
-}
-
-/// The verified solve at `values` from the file's guess: (tf, the signed
-/// intervals per input, verified).
-fn solve(model: &dyn AnyModel, values: &[f64]) -> (f64, Vec<Vec<f64>>, bool) {
-    let (x0, xf) = model.task(values).unwrap();
-    let solved = model
-        .solve_verified(
-            values,
-            &x0,
-            &xf,
-            &model.guess(values).unwrap(),
-            &Settings::default(),
-        )
-        .unwrap();
-    let s = solved.schedule;
-    let lists = (0..s.inputs()).map(|j| s.signed(j).collect()).collect();
-    (s.tf(), lists, solved.verified)
-}
-
-/// What the exact learner did on the default experiment.
-struct Learned {
-    trials: usize,
-    tf: f64,
-    converged: bool,
-    /// The last trial's measured terminal error (∞-norm).
-    terminal_error: f64,
-}
-
-/// Exact learning on the default experiment's plant, from the file's
-/// guess, at most 30 trials.
-fn learn(model: &dyn AnyModel) -> Learned {
-    let learner = LearnerKind::Exact;
-    let values = model.values_with(&[]).unwrap();
-    let plant = model.plant_values().unwrap();
-    let (x0, xf) = model.task(&values).unwrap();
-    let settings = LearnSettings::default();
-    let boundary = (x0.as_slice(), xf.as_slice());
-    let guess = model.guess(&values).unwrap();
-    let mut state = model
-        .learn_start(learner, &values, boundary, &guess, &settings)
-        .unwrap();
-    let (mut times, mut states) = (vec![0.0; SAMPLES], vec![0.0; SAMPLES * x0.len()]);
-    let mut terminal_error = f64::INFINITY;
-    for trial in 0..30 {
-        let schedule = model
-            .learn_next(learner, &values, boundary, &settings, &state)
-            .unwrap();
-        let n = model
-            .simulate(
-                &plant,
-                &x0,
-                &schedule,
-                (0.01, 0.0, 1),
-                trial,
-                &mut times,
-                &mut states,
-            )
-            .unwrap();
-        let outcome = model
-            .learn_record(
-                learner,
-                &values,
-                boundary,
-                &settings,
-                &mut state,
-                &times[..n],
-                &states[..n * x0.len()],
-            )
-            .unwrap();
-        terminal_error = outcome.terminal_error;
-        if outcome.converged {
-            break;
-        }
-    }
-    Learned {
-        trials: state.trial,
-        tf: state.schedule.normalized().tf(),
-        converged: state.converged,
-        terminal_error,
-    }
-}
 
 fn count(lists: &[Vec<f64>]) -> usize {
     lists.iter().map(Vec::len).sum()
