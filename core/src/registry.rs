@@ -4,7 +4,7 @@
 //!
 //! A model is one file: it implements [`Family`] (its table and its
 //! constructor from the table's values) and
-//! [`Identifiable`](crate::learn::Identifiable) (the parameters the exact
+//! [`Identifiable`] (the parameters the exact
 //! learner estimates), and gets one line in the
 //! `registry!` list below, which makes both [`MODELS`] and [`visit`].
 //! Front ends never name a model type: they look a model up by name

@@ -1,5 +1,5 @@
 //! A model compiled from a model file: eq. (1) evaluated by a
-//! [`Tape`](crate::tape::Tape), with exact derivatives (compiled into the
+//! [`Tape`], with exact derivatives (compiled into the
 //! tape by symbolic differentiation on the host).
 //!
 //! Two forms:
