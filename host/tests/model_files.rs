@@ -107,7 +107,7 @@ fn a_plant_file_gives_the_plant_its_own_structure() {
     )
     .replace(
         "[identify]",
-        "[[parameter]]\nname = \"bf\"\nunit = \"N m s\"\nnominal = 0.01\n\n[identify]",
+        "[[parameter]]\nname = \"bf\"\nunit = \"N m s\"\nnominal = 0.01\n\n[identify]\nbf = \"bf\"",
     );
     assert!(text.contains("bf*dtheta2"));
     let dir = std::env::temp_dir().join(format!("mintime-plant-file-{}", std::process::id()));
