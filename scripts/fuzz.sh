@@ -11,7 +11,7 @@
 #   scripts/fuzz.sh --build                 # only build
 #
 # Targets (default: all): frame service cli_parsers ffi_calls fmi_calls
-# fmi3_calls.
+# fmi3_calls model_file.
 #
 # Environment:
 #   MINTIME_FUZZ_TARGET_DIR  cargo target dir (default: fuzz/target)
@@ -34,7 +34,7 @@ repo=$PWD
 # shellcheck source=scripts/lib.sh
 . scripts/lib.sh
 
-ALL_TARGETS=(frame service cli_parsers ffi_calls fmi_calls fmi3_calls)
+ALL_TARGETS=(frame service cli_parsers ffi_calls fmi_calls fmi3_calls model_file)
 CARGO_FUZZ_VERSION=0.13.2
 TOOLS=${MINTIME_TOOLS:-$HOME/.cache/mintime/tools}
 export CARGO_TARGET_DIR=${MINTIME_FUZZ_TARGET_DIR:-$repo/fuzz/target}
@@ -131,6 +131,8 @@ run() {
     fi
     local extra=()
     [ "$t" = frame ] && extra+=(-max_len=4200)
+    # Model files: the format's words, and room for files past the seeds.
+    [ "$t" = model_file ] && extra+=(-dict=fuzz/model_file.dict -max_len=16384)
     # shellcheck disable=SC2206
     extra+=(${FUZZ_ARGS:-})
     header "fuzz: $t (${limit[*]})"

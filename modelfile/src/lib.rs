@@ -386,7 +386,7 @@ impl Scope for Names<'_> {
                 return Err(format!(
                     "the physical parameter '{name}' enters the dynamics directly, but [identify] \
                      names what the exact learner estimates: use the combinations it defines \
-                     (or add {name} = \"{name}\" to it)"
+                     (or identify it on its own: {name} = \"{name}\")"
                 ));
             }
         }
@@ -745,7 +745,11 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
             }
             names.direct = false;
             for (name, def) in defs.get_ref() {
-                check_name(&src, &Spanned::new(def.span(), name.clone()), &mut seen)?;
+                // A physical parameter may be identified under its own name
+                // (`bf = "bf"`): in the dynamics the estimate stands for it.
+                if !names.physical.contains(name) {
+                    check_name(&src, &Spanned::new(def.span(), name.clone()), &mut seen)?;
+                }
                 theta.push((name.clone(), translate(&src, def, &mut graph, &mut names)?));
             }
         }
@@ -911,6 +915,16 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
             return Err(src.at(e, format!("{what} is {} at the nominal values", short(v))));
         }
     }
+    // The nominal model must stand (bounds, task, the mass matrix at x0),
+    // checked before its parts are kept for the process.
+    let nominal: Vec<f64> = table.iter().map(|p| p.nominal).collect();
+    let refused = |e| src.at(&raw.task, format!("the nominal model is refused: {e}"));
+    let (_, _, x0_value, xf_value, _) = compiled.task(&nominal).map_err(refused)?;
+    mintime_core::error::check_state(&x0_value, "initial state").map_err(refused)?;
+    mintime_core::error::check_state(&xf_value, "target state").map_err(refused)?;
+    if let Form::Mechanical = form {
+        check_mass_matrix(&src, &raw, &graph, &values[0], &compiled, &nominal)?;
+    }
     let entry = CompiledEntry {
         name: intern(raw.name.get_ref()),
         summary: intern(&raw.summary),
@@ -920,15 +934,12 @@ fn compile(text: &str, file: &str) -> Result<CompiledEntry, Error> {
         guess,
         compiled: Box::leak(Box::new(compiled)),
     };
-    // The nominal model must stand: bounds, task, the mass matrix at x0.
-    let nominal: Vec<f64> = entry.parameters.iter().map(|p| p.nominal).collect();
+    // The same through the entry (what every front end calls): it holds
+    // once the checks above do.
     entry
         .check(&nominal)
         .and_then(|()| entry.task(&nominal).map(|_| ()))
-        .map_err(|e| src.at(&raw.task, format!("the nominal model is refused: {e}")))?;
-    if let Form::Mechanical = form {
-        check_mass_matrix(&src, &raw, &graph, &values[0], &entry, &nominal)?;
-    }
+        .map_err(refused)?;
     Ok(entry)
 }
 
@@ -1066,11 +1077,10 @@ fn check_mass_matrix(
     raw: &RawFile,
     graph: &Graph,
     m: &Matrix,
-    entry: &CompiledEntry,
+    compiled: &Compiled,
     nominal: &[f64],
 ) -> Result<(), Error> {
-    let (_, _, x0, _, theta) = entry
-        .compiled
+    let (_, _, x0, _, theta) = compiled
         .task(nominal)
         .map_err(|e| src.at(&raw.task, format!("the nominal task is refused: {e}")))?;
     let inputs: Vec<f64> = x0.iter().chain(nominal).chain(&theta).copied().collect();
