@@ -188,6 +188,22 @@ impl Experiment {
     }
 }
 
+/// Refuses a plant whose states or inputs are not the model's.
+pub fn same_dimensions(model: &dyn AnyModel, plant: &dyn AnyModel) -> Result<(), CliError> {
+    if (plant.states().len(), plant.inputs()) == (model.states().len(), model.inputs()) {
+        return Ok(());
+    }
+    Err(CliError::Usage(format!(
+        "the plant {} has {} states and {} inputs; the model {} has {} and {}",
+        plant.name(),
+        plant.states().len(),
+        plant.inputs(),
+        model.name(),
+        model.states().len(),
+        model.inputs()
+    )))
+}
+
 /// Why a saved experiment cannot resume as `now` because one of its model
 /// files changed (the same path, another content hash), if it is so.
 fn changed_file(saved: &Experiment, now: &Experiment) -> Option<String> {
@@ -642,17 +658,7 @@ pub fn run_session(
     let n_states = plant.states();
     let core = || CliError::core("starting the learner");
     let plant_model = experiment.plant_model()?;
-    if (plant_model.states().len(), plant_model.inputs()) != (n_states, model.inputs()) {
-        return Err(CliError::Usage(format!(
-            "the plant {} has {} states and {} inputs; the model {} has {} and {}",
-            plant_model.name(),
-            plant_model.states().len(),
-            plant_model.inputs(),
-            model.name(),
-            n_states,
-            model.inputs()
-        )));
-    }
+    same_dimensions(model, plant_model)?;
     model
         .check(&experiment.model_params)
         .map_err(CliError::usage("the model's parameters"))?;
@@ -669,12 +675,13 @@ pub fn run_session(
         Some(path) => load_state(path)?,
         None => None,
     };
+    if let Some(why) = saved
+        .as_ref()
+        .and_then(|s| changed_file(&s.experiment, experiment))
+    {
+        return Err(CliError::Usage(why));
+    }
     let (mut history, mut failures, mut state) = match saved {
-        Some(s) if changed_file(&s.experiment, experiment).is_some() => {
-            return Err(CliError::Usage(
-                changed_file(&s.experiment, experiment).unwrap_or_default(),
-            ))
-        }
         Some(s) if s.experiment != *experiment => {
             return Err(CliError::Usage(format!(
                 "{} belongs to another experiment; remove it or choose another --state",

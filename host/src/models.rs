@@ -243,9 +243,9 @@ pub struct FileRef {
 /// Loads a model file (a usage error, exit 2, names its file, line and
 /// column), and the reference a state file records.
 pub fn load_file(path: &std::path::Path) -> Result<(&'static dyn AnyModel, FileRef), CliError> {
-    let text = read_model_file(path)?;
-    let entry = mintime_modelfile::from_text(&text, &path.display().to_string())
-        .map_err(|e| CliError::Usage(e.to_string()))?;
+    let usage = |e: mintime_modelfile::Error| CliError::Usage(e.to_string());
+    let text = mintime_modelfile::read(path).map_err(usage)?;
+    let entry = mintime_modelfile::from_text(&text, &path.display().to_string()).map_err(usage)?;
     Ok((
         entry,
         FileRef {
@@ -253,29 +253,6 @@ pub fn load_file(path: &std::path::Path) -> Result<(&'static dyn AnyModel, FileR
             hash: format!("{:016x}", mintime_modelfile::content_hash(&text)),
         },
     ))
-}
-
-/// A model file's text, its size checked before it is read.
-fn read_model_file(path: &std::path::Path) -> Result<String, CliError> {
-    let refuse = |m: String| CliError::Usage(format!("{}:1:1: {m}", path.display()));
-    let meta = std::fs::metadata(path).map_err(|e| refuse(format!("cannot read: {e}")))?;
-    if !meta.is_file() {
-        return Err(refuse("not a regular file".into()));
-    }
-    if meta.len() > mintime_modelfile::MAX_FILE {
-        return Err(refuse(format!(
-            "the file is {} bytes; a model file is at most {}",
-            meta.len(),
-            mintime_modelfile::MAX_FILE
-        )));
-    }
-    let bytes = std::fs::read(path).map_err(|e| refuse(format!("cannot read: {e}")))?;
-    String::from_utf8(bytes).map_err(|e| {
-        refuse(format!(
-            "not UTF-8 text (invalid byte at offset {})",
-            e.utf8_error().valid_up_to()
-        ))
-    })
 }
 
 /// The model `--model NAME` or `--model-file PATH` names.

@@ -78,6 +78,13 @@ pub fn suggest<'a>(name: &str, known: impl Iterator<Item = &'a str>) -> String {
 /// Loads a model file: its size checked first, then parsed and compiled.
 /// The same content loaded twice gives the same entry.
 pub fn load(path: &Path) -> Result<&'static CompiledEntry, Error> {
+    from_text(&read(path)?, &path.display().to_string())
+}
+
+/// A model file's text: its size checked before it is read, a byte that
+/// is not UTF-8 located. What [`load`] compiles; front ends that also hash
+/// the text ([`content_hash`]) read it here.
+pub fn read(path: &Path) -> Result<String, Error> {
     let file = path.display().to_string();
     let at_start = |message: String| Error {
         file: file.clone(),
@@ -86,6 +93,10 @@ pub fn load(path: &Path) -> Result<&'static CompiledEntry, Error> {
         message,
     };
     let meta = std::fs::metadata(path).map_err(|e| at_start(format!("cannot read: {e}")))?;
+    // A device or a FIFO might never end; a directory is no file.
+    if !meta.is_file() {
+        return Err(at_start("not a regular file".into()));
+    }
     if meta.len() > MAX_FILE {
         return Err(at_start(format!(
             "the file is {} bytes; a model file is at most {MAX_FILE}",
@@ -109,7 +120,7 @@ pub fn load(path: &Path) -> Result<&'static CompiledEntry, Error> {
             ),
         )
     })?;
-    from_text(&text, &file)
+    Ok(text)
 }
 
 /// Compiles a model file's text (`file` names it in errors). The entry

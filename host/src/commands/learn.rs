@@ -69,17 +69,8 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
     let plant = match &args.plant_file {
         Some(path) => {
             let (p, file) = crate::models::load_file(path)?;
-            if (p.states().len(), p.inputs()) != (model.states().len(), model.inputs()) {
-                return Err(CliError::Usage(format!(
-                    "--plant-file {}: the plant has {} states and {} inputs; the model {} has {} and {}",
-                    path.display(),
-                    p.states().len(),
-                    p.inputs(),
-                    model.name(),
-                    model.states().len(),
-                    model.inputs()
-                )));
-            }
+            crate::learning::same_dimensions(model, p)
+                .map_err(|e| CliError::Usage(format!("--plant-file {}: {e}", path.display())))?;
             e.plant_file = Some(file);
             e.plant_params = p
                 .values_with(&[])
