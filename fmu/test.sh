@@ -75,6 +75,8 @@ header "build and pack"
 TARGET_DIR=$(cargo metadata --format-version 1 --no-deps | "$PY" -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')
 export FMU_DIR="${FMU_DIR:-$TARGET_DIR/fmu}"
 cargo run --release -q -p mintime-fmu --bin pack -- --out-dir "$FMU_DIR"
+# A model file's FMUs: the same binaries, the file in resources/model.toml.
+cargo run --release -q -p mintime-fmu --bin pack -- --model-file models/two-mass-drive.toml --out-dir "$FMU_DIR/files"
 rm -f "$FMU_DIR/test-report.jsonl"
 
 WORK=$(mktemp -d)
@@ -177,7 +179,7 @@ mintime() {
 optimal=$(mintime solve --param m1=1.4 --param m2=1.4 --json |
     "$PY" -c 'import json, sys; print(" ".join(repr(x) for x in json.load(sys.stdin)["intervals"]))')
 # shellcheck disable=SC2086 # one argument per interval
-both optimal optimal Acrobot 1.4 1.4 $optimal
+both optimal optimal Acrobot m1=1.4 m2=1.4 $optimal
 "$PY" - "$MASTER/optimal.linux" <<'EOF'
 import math, sys
 x = {k: float.fromhex(v) for k, v in (l.split() for l in open(sys.argv[1]))}
@@ -187,7 +189,7 @@ assert error < 1e-9, error
 EOF
 # Learning through both FMUs: the exact learner to convergence, its tf that
 # of `mintime learn --learner exact`; the paper learner's first 30 trials.
-both exact learn Acrobot BangBangLearner exact 10 1.4 1.4
+both exact learn Acrobot BangBangLearner exact 10 m1=1.4 m2=1.4
 reference=$(mintime learn --learner exact --json | "$PY" -c 'import json, sys; print(repr(json.load(sys.stdin)["learned_tf"]))')
 "$PY" - "$MASTER/exact.linux" "$reference" <<'EOF'
 import sys
@@ -196,20 +198,20 @@ learned = float.fromhex(last.split("learned tf ")[1].split()[0])
 print(f"exact learner through the FMUs: tf {learned!r}; mintime learn --learner exact: {sys.argv[2]}")
 assert learned == float(sys.argv[2]), (learned, sys.argv[2])
 EOF
-both paper learn Acrobot BangBangLearner paper 30 1.4 1.4
+both paper learn Acrobot BangBangLearner paper 30 m1=1.4 m2=1.4
 # FMI 3.0 (tests/c/master3.c) on the same DLLs' fmi3 functions: stepping
 # to the instants it prints what the FMI 2.0 master printed, to the bit; on
 # a fixed grid (early return, event mode) it converges alike.
 # shellcheck disable=SC2086 # one argument per interval
-BIN=master3 both optimal3 optimal fmi3/Acrobot 1.4 1.4 $optimal
-BIN=master3 both exact3 learn fmi3/Acrobot fmi3/BangBangLearner exact 10 1.4 1.4
-BIN=master3 both paper3 learn fmi3/Acrobot fmi3/BangBangLearner paper 30 1.4 1.4
+BIN=master3 both optimal3 optimal fmi3/Acrobot m1=1.4 m2=1.4 $optimal
+BIN=master3 both exact3 learn fmi3/Acrobot fmi3/BangBangLearner exact 10 m1=1.4 m2=1.4
+BIN=master3 both paper3 learn fmi3/Acrobot fmi3/BangBangLearner paper 30 m1=1.4 m2=1.4
 for run in optimal exact paper; do
     cmp "$MASTER/$run.linux" "$MASTER/${run}3.linux" ||
         { echo "FMI 3.0 $run differs from FMI 2.0" >&2; diff "$MASTER/$run.linux" "$MASTER/${run}3.linux" >&2; exit 1; }
 done
 echo "FMI 3.0 master: optimal, exact and paper outputs identical to the FMI 2.0 master's"
-BIN=master3 both grid3 learn fmi3/Acrobot fmi3/BangBangLearner exact 10 1.4 1.4 0.0618034
+BIN=master3 both grid3 learn fmi3/Acrobot fmi3/BangBangLearner exact 10 m1=1.4 m2=1.4 0.0618034
 "$PY" - "$MASTER/grid3.linux" "$reference" <<'EOF'
 import sys
 last = open(sys.argv[1]).read().splitlines()[-1]
@@ -219,8 +221,32 @@ print(f"FMI 3.0 on a 0.0618034 s grid (early return, event mode): tf {learned!r}
 assert "converged after 3 trials" in last and abs(learned / ref - 1) < 1e-12, last
 EOF
 
+# A model file's FMUs (models/two-mass-drive.toml, its plant J2 = 2.6):
+# the Linux binary and the Windows DLL under wine compile the file from the
+# resource location (a file: URI, FMI 2.0; a path, FMI 3.0) and learn as
+# `mintime learn --model-file`, to the bit.
+for id in TwoMassDrive TwoMassDriveLearner; do
+    for v in "" fmi3/; do
+        "$PY" -c 'import sys, zipfile; zipfile.ZipFile(sys.argv[1]).extractall(sys.argv[2])' \
+            "$FMU_DIR/files/$v$id.fmu" "$MASTER/files/$v$id"
+    done
+done
+both file learn files/TwoMassDrive files/TwoMassDriveLearner exact 10 J2=2.6
+BIN=master3 both file3 learn files/fmi3/TwoMassDrive files/fmi3/TwoMassDriveLearner exact 10 J2=2.6
+cmp "$MASTER/file.linux" "$MASTER/file3.linux"
+file_reference=$(mintime learn --model-file models/two-mass-drive.toml --learner exact --json |
+    "$PY" -c 'import json, sys; print(repr(json.load(sys.stdin)["learned_tf"]))')
+"$PY" - "$MASTER/file.linux" "$file_reference" <<'EOF'
+import sys
+last = open(sys.argv[1]).read().splitlines()[-1]
+learned = float.fromhex(last.split("learned tf ")[1].split()[0])
+print(f"two-mass-drive from its file through the FMUs (FMI 2.0 and 3.0, Linux and wine): tf {learned!r}; "
+      f"mintime learn --model-file: {sys.argv[2]}")
+assert learned == float(sys.argv[2]), (learned, sys.argv[2])
+EOF
+
 header "fmpy validate"
-for fmu in "$FMU_DIR"/*.fmu "$FMU_DIR"/fmi3/*.fmu; do
+for fmu in "$FMU_DIR"/*.fmu "$FMU_DIR"/fmi3/*.fmu "$FMU_DIR"/files/*.fmu "$FMU_DIR"/files/fmi3/*.fmu; do
     printf '%s: ' "${fmu#"$FMU_DIR"/}"
     "$PY" -m fmpy validate "$fmu"
 done

@@ -193,6 +193,14 @@ pub trait AnyModel: Sync {
     }
 }
 
+/// A model by its name (front ends keep `&dyn AnyModel` in their own
+/// `Debug` types).
+impl core::fmt::Debug for dyn AnyModel + '_ {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_tuple("AnyModel").field(&self.name()).finish()
+    }
+}
+
 /// The [`AnyModel`] of a [`Family`] at its dimensions.
 pub struct Entry<M, const N: usize, const R: usize, const P: usize>(
     core::marker::PhantomData<fn() -> M>,

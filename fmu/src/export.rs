@@ -191,13 +191,14 @@ pub fn get_version() -> *const c_char {
 /// `fmi2Instantiate`.
 ///
 /// # Safety
-/// FMI 2.0 arguments: `name` and `guid` NULL or NUL-terminated strings,
-/// `functions` NULL or a valid callback struct, all valid for the call.
+/// FMI 2.0 arguments: `name`, `guid` and `resource_location` NULL or
+/// NUL-terminated strings, `functions` NULL or a valid callback struct, all
+/// valid for the call.
 pub unsafe fn instantiate<M: Model>(
     name: fmi2String,
     fmu_type: fmi2Type,
     guid: fmi2String,
-    _resource_location: fmi2String,
+    resource_location: fmi2String,
     functions: *const fmi2CallbackFunctions,
     _visible: fmi2Boolean,
     logging_on: fmi2Boolean,
@@ -222,11 +223,16 @@ pub unsafe fn instantiate<M: Model>(
         // NUL-terminated strings valid for the call; the instance copies
         // the name and only compares the GUID.
         let (name, guid) = unsafe { (CStr::from_ptr(name), CStr::from_ptr(guid)) };
+        // SAFETY: NULL (none) or, by this function's contract, a
+        // NUL-terminated string valid for the call, read only here.
+        let resources =
+            (!resource_location.is_null()).then(|| unsafe { CStr::from_ptr(resource_location) });
         let logger = crate::instance::Logger::new(callbacks, name, boolean(logging_on));
         match Instance::<M>::instantiate(
             name,
             fmu_type == fmi2CoSimulation,
             guid,
+            resources,
             logger,
             crate::model::Standard::Fmi2,
             crate::instance::Modes::default(),

@@ -119,7 +119,8 @@ pub fn get_version() -> *const c_char {
 /// variables is refused.
 ///
 /// # Safety
-/// FMI 3.0 arguments: `name`, `token` NULL or NUL-terminated strings, the
+/// FMI 3.0 arguments: `name`, `token`, `resource_path` NULL or
+/// NUL-terminated strings, the
 /// intermediate-variable array NULL or `n_required` elements, `log` NULL or
 /// the importer's callback, all valid for the call (`log` and `env` for the
 /// instance's life).
@@ -127,7 +128,7 @@ pub fn get_version() -> *const c_char {
 pub unsafe fn instantiate_co_simulation<M: Model>(
     name: fmi3String,
     token: fmi3String,
-    _resource_path: fmi3String,
+    resource_path: fmi3String,
     _visible: fmi3Boolean,
     logging_on: fmi3Boolean,
     event_mode_used: fmi3Boolean,
@@ -159,12 +160,24 @@ pub unsafe fn instantiate_co_simulation<M: Model>(
         // NUL-terminated strings valid for the call; the instance copies
         // the name and only compares the token.
         let (name, token) = unsafe { (CStr::from_ptr(name), CStr::from_ptr(token)) };
+        // SAFETY: NULL (none) or, by this function's contract, a
+        // NUL-terminated string valid for the call, read only here.
+        let resources =
+            (!resource_path.is_null()).then(|| unsafe { CStr::from_ptr(resource_path) });
         let logger = Logger::new3(log, env, name, logging_on);
         let modes = Modes {
             event_mode: event_mode_used,
             early_return: early_return_allowed,
         };
-        match Instance::<M>::instantiate(name, true, token, logger, Standard::Fmi3, modes) {
+        match Instance::<M>::instantiate(
+            name,
+            true,
+            token,
+            resources,
+            logger,
+            Standard::Fmi3,
+            modes,
+        ) {
             Some(instance) => Box::into_raw(instance).cast::<c_void>(),
             None => core::ptr::null_mut(),
         }

@@ -340,22 +340,40 @@ fn fnv64(text: &str) -> u64 {
 impl<M: Model> Instance<M> {
     /// `fmi2Instantiate` / `fmi3InstantiateCoSimulation`: co-simulation
     /// only, and the GUID (instantiation token) must be one of this
-    /// binary's FMUs ([`Model::variants`]) of that FMI version: it selects
-    /// which. Refusals are logged through `logger` and return `None`.
+    /// binary's FMUs ([`Model::variants`]) of that FMI version, or of the
+    /// model file in the FMU's resources (`resources`, the importer's
+    /// resource location; [`Model::variants_of`]): it selects which.
+    /// Refusals are logged through `logger` and return `None`.
     pub fn instantiate(
         name: &CStr,
         co_simulation: bool,
         token: &CStr,
+        resources: Option<&CStr>,
         logger: Logger,
         standard: Standard,
         modes: Modes,
     ) -> Option<Box<Self>> {
-        let variants = M::variants();
+        let mut variants = M::variants();
         let wanted = token.to_string_lossy();
         let (f, what) = match standard {
             Standard::Fmi2 => ("fmi2Instantiate", "GUID"),
             Standard::Fmi3 => ("fmi3InstantiateCoSimulation", "instantiationToken"),
         };
+        let mut from_file = false;
+        // A built-in's GUID needs no file: the resources are read only
+        // when no built-in matches.
+        if !variants.iter().any(|v| v.token(standard) == wanted) {
+            match Self::file_variants(resources, standard) {
+                Ok(found) => {
+                    from_file = !found.is_empty();
+                    variants.extend(found);
+                }
+                Err(message) => {
+                    logger.error(&format!("{f}: {message}"));
+                    return None;
+                }
+            }
+        }
         let Some(info) = variants
             .iter()
             .find(|v| v.token(standard) == wanted)
@@ -365,8 +383,13 @@ impl<M: Model> Instance<M> {
                 .iter()
                 .map(|v| format!("{} {}", v.identifier, v.token(standard)))
                 .collect();
+            let why = if from_file {
+                "the model file in the FMU's resources changed after packing, or"
+            } else {
+                ""
+            };
             logger.error(&format!(
-                "{f}: {what} {wanted} does not match this binary's (modelDescription.xml of another build or FMI version?): {}",
+                "{f}: {what} {wanted} does not match this binary's ({why} modelDescription.xml of another build or FMI version?): {}",
                 ours.join(", ")
             ));
             return None;
@@ -400,6 +423,30 @@ impl<M: Model> Instance<M> {
             start_time: 0.0,
             time: 0.0,
         }))
+    }
+
+    /// The FMUs of the model file in the resource folder `resources`
+    /// names (none without a location or a file there).
+    fn file_variants(
+        resources: Option<&CStr>,
+        standard: Standard,
+    ) -> Result<Vec<ModelInfo>, String> {
+        let Some(location) = resources else {
+            return Ok(Vec::new());
+        };
+        let location = location
+            .to_str()
+            .map_err(|_| "the resource location is not UTF-8".to_string())?;
+        let Some(folder) = crate::resources::directory(location, standard)? else {
+            return Ok(Vec::new());
+        };
+        let Some((model, text)) = crate::resources::model_file(&folder)? else {
+            return Ok(Vec::new());
+        };
+        Ok(M::variants_of(model)
+            .into_iter()
+            .map(|v| v.with_model_file(text.clone()))
+            .collect())
     }
 
     /// `fmi2…` / `fmi3…` + `function`: a function's name in this

@@ -604,7 +604,8 @@ pub fn info_named(model: &'static dyn AnyModel, identifier: String) -> ModelInfo
             model.name(),
             model.summary()
         ),
-        model: Some(model.name()),
+        model: Some(model),
+        model_file: None,
         table,
         can_get_and_set_state: true,
         can_serialize_state: true,
@@ -1301,7 +1302,6 @@ impl LearnerFmu {
     fn build(info: &ModelInfo, values: &Values, start_time: f64) -> Result<(Self, usize), String> {
         let model = info
             .model
-            .and_then(registry::find)
             .ok_or_else(|| format!("{} is not a registry model's FMU", info.identifier))?;
         let (_, l) = table(model);
         let params = reals(values, l.params, l.n_params);
@@ -1407,6 +1407,11 @@ impl Model for LearnerFmu {
         let mut all: Vec<ModelInfo> = MODELS.iter().map(|m| info(*m)).collect();
         all.push(Self::info());
         all
+    }
+
+    /// The model file's learner (`<Model>Learner`).
+    fn variants_of(model: &'static dyn AnyModel) -> Vec<ModelInfo> {
+        vec![info(model)]
     }
 
     fn initialize(

@@ -57,6 +57,7 @@ pub mod learner;
 pub mod model;
 pub mod pack;
 pub mod plant;
+pub mod resources;
 pub mod tables;
 pub mod variables;
 pub mod view;

@@ -5,6 +5,10 @@
 //! get and set, FMU state handling and the panic boundary are not its
 //! concern.
 
+use std::sync::Arc;
+
+use mintime_core::registry::AnyModel;
+
 use crate::instance::Logger;
 use crate::variables::{Table, Values};
 
@@ -65,16 +69,22 @@ pub struct DefaultExperiment {
 /// generic plant and learner implement one per registry model, told apart
 /// by the GUID the importer passes to `fmi2Instantiate` (each FMU's
 /// `modelDescription.xml` carries its own), which selects the variant and
-/// with it [`ModelInfo::model`].
+/// with it [`ModelInfo::model`]. A model file's FMUs carry the file in
+/// their resources (`resources/model.toml`, [`ModelInfo::model_file`]):
+/// the binary compiles it when instantiated ([`Model::variants_of`]), and
+/// its GUID covers the file's text, so an edited file is refused.
 #[derive(Clone, Debug)]
 pub struct ModelInfo {
     /// `modelIdentifier` (and the binary's name inside the FMU).
     pub identifier: String,
     /// One-line description.
     pub description: String,
-    /// The registry model this FMU is an instance of
-    /// ([`mintime_core::registry::find`]), if any.
-    pub model: Option<&'static str>,
+    /// The registry model this FMU is an instance of (a built-in,
+    /// [`mintime_core::registry::find`], or a model file's), if any.
+    pub model: Option<&'static dyn AnyModel>,
+    /// The model file the FMU packs as `resources/model.toml`, for a
+    /// model that is not built in.
+    pub model_file: Option<Arc<str>>,
     /// The variables.
     pub table: Table,
     /// `canGetAndSetFMUstate`.
@@ -95,17 +105,24 @@ impl ModelInfo {
         self.token(Standard::Fmi2)
     }
 
+    /// The same FMU for the model file `text` (packed in its resources).
+    pub fn with_model_file(mut self, text: Arc<str>) -> Self {
+        self.model_file = Some(text);
+        self
+    }
+
     /// The GUID (FMI 2.0) or `instantiationToken` (FMI 3.0): a 128-bit
     /// FNV-1a hash of the identifier, the registry model, the crate
-    /// version, the canonical variable table, the capabilities and (for
-    /// 3.0) the version, so that it changes whenever the interface does,
-    /// the binary and the XML always agree, and every variant and version
-    /// of a binary has its own.
+    /// version, the canonical variable table, the capabilities, (for 3.0)
+    /// the version and (for a model file) the file's text, so that it
+    /// changes whenever the interface or the model does, the binary and
+    /// the XML always agree, and every variant and version of a binary has
+    /// its own.
     pub fn token(&self, standard: Standard) -> String {
         let text = format!(
-            "{}\n{}\n{}\n{}{}{}{}",
+            "{}\n{}\n{}\n{}{}{}{}{}",
             self.identifier,
-            self.model.unwrap_or(""),
+            self.model.map_or("", |m| m.name()),
             env!("CARGO_PKG_VERSION"),
             self.table.canonical(),
             self.can_get_and_set_state,
@@ -114,7 +131,14 @@ impl ModelInfo {
                 // The 2.0 text as it always was: its GUIDs keep their form.
                 Standard::Fmi2 => String::new(),
                 Standard::Fmi3 => format!("\nfmi3 {}", self.has_events),
-            }
+            },
+            // Built-ins keep the text (and the GUIDs) they always had.
+            self.model_file
+                .as_deref()
+                .map_or(String::new(), |text| format!(
+                    "\nmodel file {:016x}",
+                    mintime_modelfile::content_hash(text)
+                )),
         );
         let mut h: u128 = 0x6c62_272e_07bb_0142_62b8_2175_6295_c58d;
         for b in text.bytes() {
@@ -167,6 +191,14 @@ pub trait Model: Clone + Sized {
     /// passes; GUIDs must differ.
     fn variants() -> Vec<ModelInfo> {
         vec![Self::info()]
+    }
+
+    /// The FMUs this binary implements for `model`, a model file's
+    /// (compiled from the FMU's `resources/model.toml` when instantiated;
+    /// [`ModelInfo::model_file`] is set by the caller). By default none: a
+    /// binary of built-in models only.
+    fn variants_of(_model: &'static dyn AnyModel) -> Vec<ModelInfo> {
+        Vec::new()
     }
 
     /// `fmi2ExitInitializationMode` (and outputs read during initialization

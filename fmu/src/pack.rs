@@ -133,8 +133,9 @@ pub struct Binary {
 /// The Rust target the Windows DLLs are cross-compiled for (mingw-w64).
 pub const WINDOWS_TARGET: &str = "x86_64-pc-windows-gnu";
 
-/// The entries of an FMU: the description, one binary per platform, and a
-/// short documentation page.
+/// The entries of an FMU: the description, one binary per platform, a
+/// model file's FMU its file (`resources/model.toml`), and a short
+/// documentation page.
 pub fn fmu_entries(
     info: &ModelInfo,
     standard: Standard,
@@ -163,6 +164,12 @@ pub fn fmu_entries(
         entries.push((
             format!("binaries/{platform}/{}.{extension}", info.identifier),
             bytes.clone(),
+        ));
+    }
+    if let Some(text) = &info.model_file {
+        entries.push((
+            format!("resources/{}", crate::resources::MODEL_FILE),
+            text.as_bytes().to_vec(),
         ));
     }
     entries.push(("documentation/index.html".into(), doc.into_bytes()));

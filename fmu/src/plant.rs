@@ -111,7 +111,8 @@ pub fn info(model: &'static dyn AnyModel) -> ModelInfo {
             model.name(),
             model.summary()
         ),
-        model: Some(model.name()),
+        model: Some(model),
+        model_file: None,
         table,
         can_get_and_set_state: true,
         can_serialize_state: true,
@@ -198,7 +199,6 @@ pub struct PlantFmu {
 
 fn registry_model(info: &ModelInfo) -> Result<&'static dyn AnyModel, String> {
     info.model
-        .and_then(registry::find)
         .ok_or_else(|| format!("{} is not a registry model's FMU", info.identifier))
 }
 
@@ -235,6 +235,11 @@ impl Model for PlantFmu {
     /// One per registry model, in registry order.
     fn variants() -> Vec<ModelInfo> {
         MODELS.iter().map(|m| info(*m)).collect()
+    }
+
+    /// The model file's plant (`<Model>`).
+    fn variants_of(model: &'static dyn AnyModel) -> Vec<ModelInfo> {
+        vec![info(model)]
     }
 
     fn initialize(

@@ -202,11 +202,21 @@ pub fn input_units(model: &dyn AnyModel) -> Vec<(Option<&'static str>, Option<&'
 pub fn add_parameters(table: &mut Table, model: &dyn AnyModel, prefix: &str) -> u32 {
     let first = table.variables().len() as u32;
     for p in model.parameters() {
+        let unit = fmi_unit(p.unit);
+        // A unit the FMUs do not define (a model file's own) stays readable.
+        let unit_text = match unit {
+            None if !p.unit.trim().is_empty() => format!(" [{}]", p.unit.trim()),
+            _ => String::new(),
+        };
         table.parameter(
             p.name,
             p.nominal,
-            fmi_unit(p.unit),
-            format!("{prefix}{}{}", upper_first(p.description), bounds_text(p)),
+            unit,
+            format!(
+                "{prefix}{}{unit_text}{}",
+                upper_first(p.description),
+                bounds_text(p)
+            ),
         );
     }
     first

@@ -11,7 +11,16 @@
 //!
 //! ```text
 //! cargo run -p mintime-fmu --release --bin pack [-- --out-dir DIR] [--debug] [--no-build] [--no-windows]
+//! cargo run -p mintime-fmu --release --bin pack -- --model-file PATH [--out-dir DIR] …
 //! ```
+//!
+//! With `--model-file PATH` (a model file, `docs/model-files.md`) it packs
+//! that model's plant and learner FMUs alone (`<Model>.fmu`,
+//! `<Model>Learner.fmu`, the name in CamelCase, and the same in `fmi3/`),
+//! from the same two binaries, with the file as `resources/model.toml`:
+//! the binary compiles it when instantiated, and the GUID covers its text.
+//! A file that does not load is refused here, with its file, line and
+//! column, before anything is built. `--out` is `--out-dir`.
 //!
 //! Builds the `cdylib` examples `plant_fmu` and `learner_fmu` (release
 //! unless `--debug`) with the cargo that runs this program, for this
@@ -26,9 +35,10 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, Stdio};
+use std::sync::Arc;
 
 use mintime_fmu::learner::LearnerFmu;
-use mintime_fmu::model::{Model, Standard};
+use mintime_fmu::model::{Model, ModelInfo, Standard};
 use mintime_fmu::pack::{library_extension, native, write_fmu, Binary, WINDOWS_TARGET};
 use mintime_fmu::plant::PlantFmu;
 
@@ -36,6 +46,7 @@ const EXAMPLES: [&str; 2] = ["plant_fmu", "learner_fmu"];
 
 struct Options {
     out_dir: Option<PathBuf>,
+    model_file: Option<PathBuf>,
     release: bool,
     build: bool,
     windows: bool,
@@ -44,6 +55,7 @@ struct Options {
 fn parse() -> Result<Options, String> {
     let mut o = Options {
         out_dir: None,
+        model_file: None,
         release: true,
         build: true,
         windows: true,
@@ -51,14 +63,19 @@ fn parse() -> Result<Options, String> {
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
-            "--out-dir" => {
+            "--out-dir" | "--out" => {
                 o.out_dir = Some(args.next().ok_or("--out-dir needs a directory")?.into())
+            }
+            "--model-file" => {
+                o.model_file = Some(args.next().ok_or("--model-file needs a path")?.into())
             }
             "--debug" => o.release = false,
             "--no-build" => o.build = false,
             "--no-windows" => o.windows = false,
             "-h" | "--help" => {
-                println!("usage: pack [--out-dir DIR] [--debug] [--no-build] [--no-windows]");
+                println!(
+                    "usage: pack [--model-file PATH] [--out-dir DIR] [--debug] [--no-build] [--no-windows]"
+                );
                 std::process::exit(0);
             }
             other => return Err(format!("unknown argument {other}")),
@@ -198,8 +215,33 @@ fn binaries(o: &Options, target: &Path) -> Result<Vec<Vec<Binary>>, String> {
     Ok(all)
 }
 
+/// The FMUs to pack, per binary (plant, learner): every built-in's, or the
+/// model file's.
+fn variants(model_file: Option<&Path>) -> Result<[Vec<ModelInfo>; 2], String> {
+    let Some(path) = model_file else {
+        return Ok([PlantFmu::variants(), LearnerFmu::variants()]);
+    };
+    let text: Arc<str> = mintime_modelfile::read(path)
+        .map_err(|e| e.to_string())?
+        .into();
+    let model = mintime_modelfile::from_text(&text, &path.display().to_string())
+        .map_err(|e| e.to_string())?;
+    let of = |infos: Vec<ModelInfo>| -> Vec<ModelInfo> {
+        infos
+            .into_iter()
+            .map(|i| i.with_model_file(text.clone()))
+            .collect()
+    };
+    Ok([
+        of(PlantFmu::variants_of(model)),
+        of(LearnerFmu::variants_of(model)),
+    ])
+}
+
 fn run() -> Result<(), String> {
     let o = parse()?;
+    // A bad file is refused before the build.
+    let variants = variants(o.model_file.as_deref())?;
     let target = target_directory()?;
     let libraries = binaries(&o, &target)?;
     let out_dir = o.out_dir.unwrap_or_else(|| target.join("fmu"));
@@ -208,16 +250,18 @@ fn run() -> Result<(), String> {
         (Standard::Fmi3, out_dir.join("fmi3")),
     ] {
         std::fs::create_dir_all(&dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
-        pack(standard, &dir, &libraries)?;
+        pack(standard, &dir, &variants, &libraries)?;
     }
     Ok(())
 }
 
-fn pack(standard: Standard, dir: &Path, libraries: &[Vec<Binary>]) -> Result<(), String> {
-    for (infos, library) in [PlantFmu::variants(), LearnerFmu::variants()]
-        .iter()
-        .zip(libraries)
-    {
+fn pack(
+    standard: Standard,
+    dir: &Path,
+    variants: &[Vec<ModelInfo>; 2],
+    libraries: &[Vec<Binary>],
+) -> Result<(), String> {
+    for (infos, library) in variants.iter().zip(libraries) {
         for info in infos {
             let path = dir.join(format!("{}.fmu", info.identifier));
             write_fmu(info, standard, library, &path)
@@ -225,7 +269,7 @@ fn pack(standard: Standard, dir: &Path, libraries: &[Vec<Binary>]) -> Result<(),
             println!(
                 "{} {} {} ({})",
                 path.display(),
-                info.model.unwrap_or("-"),
+                info.model.map_or("-", |m| m.name()),
                 info.token(standard),
                 library
                     .iter()

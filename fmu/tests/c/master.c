@@ -6,12 +6,19 @@
  * fmu/test.sh builds it natively and with mingw-w64, runs the Windows build
  * under wine on the Windows DLLs, and compares the two outputs bit for bit.
  *
- *   master optimal PLANT_DIR M1 M2 INTERVAL...
- *       runs the signed schedule on the plant (m1, m2 set), stepping to
- *       every switching instant; prints the final time and state (%a).
- *   master learn PLANT_DIR LEARNER_DIR paper|exact TRIALS M1 M2
- *       the learning loop of fmu/README.md ("The master's protocol"), one
- *       line per trial; exit status 0 when it converged.
+ *   master optimal PLANT_DIR [NAME=VALUE...] INTERVAL...
+ *       runs the signed schedule on the plant (its parameters NAME set),
+ *       stepping to every switching instant; prints the final time and
+ *       state (%a).
+ *   master learn PLANT_DIR LEARNER_DIR paper|exact TRIALS [NAME=VALUE...]
+ *       the learning loop of fmu/README.md ("The master's protocol") on the
+ *       plant with its parameters NAME set, one line per trial; exit status
+ *       0 when it converged.
+ *
+ * Any model's FMUs (the identified parameters theta[] are counted in the
+ * learner's description); the resource location passed to fmi2Instantiate
+ * is the FMU's resources folder as a file: URI (a model file's FMUs carry
+ * the file there).
  *
  * Exit status: 0 success, 1 a failed FMI call or no convergence, 2 usage.
  */
@@ -73,6 +80,15 @@ static size_t names_of(const fmu *f, const char *causality, char names[][64], si
     return n;
 }
 
+/* The number of scalar variables named PREFIX[i] (the elements of an array). */
+static size_t elements(const fmu *f, const char *prefix) {
+    char key[96];
+    snprintf(key, sizeof key, "<ScalarVariable name=\"%s[", prefix);
+    size_t n = 0;
+    for (const char *p = strstr(f->xml, key); p; p = strstr(p + 1, key)) n++;
+    return n;
+}
+
 static fmu load(const char *dir, const char *instance) {
     fmu f;
     memset(&f, 0, sizeof f);
@@ -101,7 +117,9 @@ static fmu load(const char *dir, const char *instance) {
     f.get_boolean = (fmi2GetBooleanTYPE *)must(f.lib, "fmi2GetBoolean");
     f.do_step = (fmi2DoStepTYPE *)must(f.lib, "fmi2DoStep");
     static const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-    f.c = f.instantiate(instance, fmi2CoSimulation, f.guid, "", &callbacks, fmi2False, fmi2False);
+    char resources[8192];
+    resource_location(dir, 1, resources, sizeof resources);
+    f.c = f.instantiate(instance, fmi2CoSimulation, f.guid, resources, &callbacks, fmi2False, fmi2False);
     if (!f.c) fail("fmi2Instantiate of %s refused", f.identifier);
     return f;
 }
@@ -151,18 +169,26 @@ static void initialize(fmu *f) {
     ok(f->exit_initialization(f->c), "fmi2ExitInitializationMode");
 }
 
+static void set_params(fmu *f, const param *params, size_t n) {
+    for (size_t i = 0; i < n; i++) set1(f, params[i].name, params[i].value);
+}
+
 static int optimal(int argc, char **argv) {
-    if (argc < 6) return 2;
+    if (argc < 4) return 2;
+    param params[MAX_PARAMS];
+    char *intervals[CAPACITY];
+    size_t n_params, n_intervals;
+    split_args(argc, argv, 3, params, &n_params, intervals, &n_intervals, CAPACITY);
+    if (n_intervals == 0) return 2;
     fmu plant = load(argv[2], "plant");
     start(&plant);
-    set1(&plant, "m1", atof(argv[3]));
-    set1(&plant, "m2", atof(argv[4]));
+    set_params(&plant, params, n_params);
     initialize(&plant);
     char states[MAX_STATES][64];
     size_t n = names_of(&plant, "output", states, MAX_STATES);
     double u_max = get1(&plant, "u_max"), t = 0.0;
-    for (int k = 5; k < argc; k++) {
-        double d = atof(argv[k]);
+    for (size_t k = 0; k < n_intervals; k++) {
+        double d = atof(intervals[k]);
         set1(&plant, "u", d > 0 ? u_max : -u_max);
         ok(plant.do_step(plant.c, t, fabs(d), fmi2True), "fmi2DoStep");
         t += fabs(d);
@@ -175,16 +201,21 @@ static int optimal(int argc, char **argv) {
 }
 
 static int learn(int argc, char **argv) {
-    if (argc != 8) return 2;
+    if (argc < 6) return 2;
+    param params[MAX_PARAMS];
+    char *rest[1];
+    size_t n_params, n_rest;
+    split_args(argc, argv, 6, params, &n_params, rest, &n_rest, 0);
     fmu plant = load(argv[2], "plant");
     fmu learner = load(argv[3], "learner");
     int kind = strcmp(argv[4], "exact") == 0 ? 1 : strcmp(argv[4], "paper") == 0 ? 0 : -1;
     int trials = atoi(argv[5]);
     if (kind < 0 || trials <= 0) return 2;
-    double m1 = atof(argv[6]), m2 = atof(argv[7]);
     char states[MAX_STATES][64], name[64];
     size_t n = names_of(&plant, "output", states, MAX_STATES);
-    double schedule[CAPACITY], theta[THETA];
+    size_t n_theta = elements(&learner, "theta");
+    if (n_theta > MAX_THETA) fail("%s: %zu theta[] elements, at most %d", learner.identifier, n_theta, MAX_THETA);
+    double schedule[CAPACITY], theta[MAX_THETA];
     int n_intervals = 0, trial = 0, estimates = 0, carried = 0;
     for (int c = 0; c < trials; c++) {
         if (c > 0) {
@@ -193,8 +224,7 @@ static int learn(int argc, char **argv) {
         }
         start(&plant);
         start(&learner);
-        set1(&plant, "m1", m1);
-        set1(&plant, "m2", m2);
+        set_params(&plant, params, n_params);
         seti(&learner, "learner", kind);
         seti(&learner, "trial", trial);
         seti(&learner, "estimates", estimates);
@@ -205,8 +235,8 @@ static int learn(int argc, char **argv) {
                 set1(&learner, name, schedule[i]);
             }
             seti(&learner, "n_intervals", n_intervals);
-            for (int i = 0; i < THETA; i++) {
-                snprintf(name, sizeof name, "theta[%d]", i);
+            for (size_t i = 0; i < n_theta; i++) {
+                snprintf(name, sizeof name, "theta[%zu]", i);
                 set1(&learner, name, theta[i]);
             }
         }
@@ -230,8 +260,8 @@ static int learn(int argc, char **argv) {
             snprintf(name, sizeof name, "next_schedule[%d]", i);
             schedule[i] = get1(&learner, name);
         }
-        for (int i = 0; i < THETA; i++) {
-            snprintf(name, sizeof name, "next_theta[%d]", i);
+        for (size_t i = 0; i < n_theta; i++) {
+            snprintf(name, sizeof name, "next_theta[%zu]", i);
             theta[i] = get1(&learner, name);
         }
         n_intervals = geti(&learner, "next_n_intervals");

@@ -8,18 +8,24 @@
  * outputs agree bit for bit (and, without GRID, with master.c's on the FMI
  * 2.0 FMUs).
  *
- *   master3 optimal PLANT_DIR M1 M2 INTERVAL...
- *       runs the signed schedule on the plant (m1, m2 set), stepping to
- *       every switching instant; prints the final time and state (%a).
- *   master3 learn PLANT_DIR LEARNER_DIR paper|exact TRIALS M1 M2 [GRID]
- *       the learning loop of fmu/README.md ("The master's protocol"), one
- *       line per trial; exit status 0 when it converged. Without GRID it
+ *   master3 optimal PLANT_DIR [NAME=VALUE...] INTERVAL...
+ *       runs the signed schedule on the plant (its parameters NAME set),
+ *       stepping to every switching instant; prints the final time and
+ *       state (%a).
+ *   master3 learn PLANT_DIR LEARNER_DIR paper|exact TRIALS [NAME=VALUE...] [GRID]
+ *       the learning loop of fmu/README.md ("The master's protocol") on the
+ *       plant with its parameters NAME set, one line per trial; exit status
+ *       0 when it converged. Without GRID it
  *       steps to min(next_sample_time, next_switch_time), as master.c does;
  *       with GRID (> 0) it steps on the fixed grid k*GRID, the learner
  *       instantiated with earlyReturnAllowed and eventModeUsed: the learner
  *       steps first and returns early at its switching and sample instants,
  *       the plant follows to the learner's lastSuccessfulTime, and the
  *       measurement at an event is set in event mode.
+ *
+ * Any model's FMUs (the size of theta is the learner's <Dimension>); the
+ * resourcePath passed to fmi3InstantiateCoSimulation is the FMU's resources
+ * folder (a model file's FMUs carry the file there).
  *
  * Exit status: 0 success, 1 a failed FMI call or no convergence, 2 usage.
  */
@@ -99,6 +105,23 @@ static size_t names_of(const fmu *f, const char *causality, char names[][64], si
     return n;
 }
 
+/* The number of elements of the array variable `name` (its <Dimension
+ * start="N"/>; 1 for a scalar). */
+static size_t elements(const fmu *f, const char *name) {
+    char key[96];
+    snprintf(key, sizeof key, " name=\"%s\" ", name);
+    const char *p = strstr(f->vars, key);
+    if (!p || p > f->vars_end) fail("%s has no variable %s", f->identifier, name);
+    const char *end = strchr(p, '>');
+    if (!end || end[-1] == '/') return 1;
+    const char *dim = strstr(end, "<Dimension ");
+    const char *close = strstr(end, "</");
+    if (!dim || (close && dim > close)) return 1;
+    char v[32];
+    attribute(dim, "start", v, sizeof v);
+    return (size_t)strtoul(v, NULL, 10);
+}
+
 #define BIND(field, function) f.field = (function##TYPE *)must(f.lib, #function)
 
 /* `events`: instantiate with eventModeUsed and earlyReturnAllowed. */
@@ -134,7 +157,9 @@ static fmu load(const char *dir, const char *instance, int events) {
     BIND(set_int32, fmi3SetInt32);
     BIND(get_boolean, fmi3GetBoolean);
     BIND(do_step, fmi3DoStep);
-    f.c = f.instantiate(instance, f.token, NULL, fmi3False, fmi3False, events ? fmi3True : fmi3False,
+    char resources[4200];
+    resource_location(dir, 0, resources, sizeof resources);
+    f.c = f.instantiate(instance, f.token, resources, fmi3False, fmi3False, events ? fmi3True : fmi3False,
                         events ? fmi3True : fmi3False, NULL, 0, (fmi3InstanceEnvironment)instance, logger, NULL);
     if (!f.c) fail("fmi3InstantiateCoSimulation of %s refused", f.identifier);
     return f;
@@ -212,17 +237,25 @@ static int step(fmu *f, double t, double h, double *last, const char *what) {
     return event != fmi3False;
 }
 
+static void set_params(fmu *f, const param *params, size_t n) {
+    for (size_t i = 0; i < n; i++) set1(f, params[i].name, params[i].value);
+}
+
 static int optimal(int argc, char **argv) {
-    if (argc < 6) return 2;
+    if (argc < 4) return 2;
+    param params[MAX_PARAMS];
+    char *intervals[CAPACITY];
+    size_t n_params, n_intervals;
+    split_args(argc, argv, 3, params, &n_params, intervals, &n_intervals, CAPACITY);
+    if (n_intervals == 0) return 2;
     fmu plant = load(argv[2], "plant", 0);
-    set1(&plant, "m1", atof(argv[3]));
-    set1(&plant, "m2", atof(argv[4]));
+    set_params(&plant, params, n_params);
     initialize(&plant);
     char states[MAX_STATES][64];
     size_t n = names_of(&plant, "output", states, MAX_STATES);
     double u_max = get1(&plant, "u_max"), t = 0.0;
-    for (int k = 5; k < argc; k++) {
-        double d = atof(argv[k]);
+    for (size_t k = 0; k < n_intervals; k++) {
+        double d = atof(intervals[k]);
         set1(&plant, "u", d > 0 ? u_max : -u_max);
         step(&plant, t, fabs(d), NULL, "fmi3DoStep");
         t += fabs(d);
@@ -240,27 +273,31 @@ static void measure(fmu *plant, fmu *learner, char states[][64], size_t n) {
 }
 
 static int learn(int argc, char **argv) {
-    if (argc != 8 && argc != 9) return 2;
-    double grid = argc == 9 ? atof(argv[8]) : 0.0;
-    if (argc == 9 && !(grid > 0.0 && isfinite(grid))) return 2;
+    if (argc < 6) return 2;
+    param params[MAX_PARAMS];
+    char *rest[1];
+    size_t n_params, n_rest;
+    split_args(argc, argv, 6, params, &n_params, rest, &n_rest, 1);
+    double grid = n_rest == 1 ? atof(rest[0]) : 0.0;
+    if (n_rest == 1 && !(grid > 0.0 && isfinite(grid))) return 2;
     int events = grid > 0.0;
     int kind = strcmp(argv[4], "exact") == 0 ? 1 : strcmp(argv[4], "paper") == 0 ? 0 : -1;
     int trials = atoi(argv[5]);
     if (kind < 0 || trials <= 0) return 2;
     fmu plant = load(argv[2], "plant", 0);
     fmu learner = load(argv[3], "learner", events);
-    double m1 = atof(argv[6]), m2 = atof(argv[7]);
     char states[MAX_STATES][64];
     size_t n = names_of(&plant, "output", states, MAX_STATES);
-    double schedule[CAPACITY], theta[THETA];
+    size_t n_theta = elements(&learner, "theta");
+    if (n_theta > MAX_THETA) fail("%s: %zu theta elements, at most %d", learner.identifier, n_theta, MAX_THETA);
+    double schedule[CAPACITY], theta[MAX_THETA];
     int n_intervals = 0, trial = 0, estimates = 0, carried = 0;
     for (int c = 0; c < trials; c++) {
         if (c > 0) {
             ok(plant.reset(plant.c), "fmi3Reset");
             ok(learner.reset(learner.c), "fmi3Reset");
         }
-        set1(&plant, "m1", m1);
-        set1(&plant, "m2", m2);
+        set_params(&plant, params, n_params);
         seti(&learner, "learner", kind);
         seti(&learner, "trial", trial);
         seti(&learner, "estimates", estimates);
@@ -268,7 +305,7 @@ static int learn(int argc, char **argv) {
         if (carried) {
             setn(&learner, "schedule", schedule, CAPACITY);
             seti(&learner, "n_intervals", n_intervals);
-            setn(&learner, "theta", theta, THETA);
+            setn(&learner, "theta", theta, n_theta);
         }
         initialize(&plant);
         initialize(&learner);
@@ -299,7 +336,7 @@ static int learn(int argc, char **argv) {
         printf("trial %d tf %a terminal_error %a status %d next_tf %a\n", c, get1(&learner, "tf"),
                get1(&learner, "terminal_error"), status, next_tf);
         getn(&learner, "next_schedule", schedule, CAPACITY);
-        getn(&learner, "next_theta", theta, THETA);
+        getn(&learner, "next_theta", theta, n_theta);
         n_intervals = geti(&learner, "next_n_intervals");
         trial = geti(&learner, "next_trial");
         estimates = geti(&learner, "next_estimates");
