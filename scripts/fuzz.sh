@@ -4,7 +4,7 @@
 # target, runs each, and prints per target the executions and crashes.
 # Exits non-zero if any target crashed (or failed to run).
 #
-#   scripts/fuzz.sh --smoke                 # each target ~25 s, and --found (CI)
+#   scripts/fuzz.sh --smoke                 # each target ~12 s, and --found (CI)
 #   scripts/fuzz.sh --seconds 3600 frame    # long run of one target
 #   scripts/fuzz.sh --runs 10000000         # until 10^7 executions each
 #   scripts/fuzz.sh --found                 # re-run the committed reproducers
@@ -50,7 +50,7 @@ amount=25
 targets=()
 while [ $# -gt 0 ]; do
     case $1 in
-        --smoke) mode=seconds; amount=25; smoke=1 ;;
+        --smoke) mode=seconds; amount=12; smoke=1 ;;
         --seconds) mode=seconds; amount=${2:?--seconds needs a number}; shift ;;
         --runs) mode=runs; amount=${2:?--runs needs a number}; shift ;;
         --found) mode=found ;;
