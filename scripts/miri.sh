@@ -67,6 +67,10 @@ SKIP_CORE=(
     learn::noise::tests::the_noise_level_is_recovered_and_a_smooth_trajectory_has_none
     # 500 samples, 21 passes of the medians' bisection over them.
     learn::noise::tests::a_fast_stretch_of_the_trajectory_does_not_hide_the_noise
+    # 82 s and 46 s under Miri (2026-12-24, 2 shared cores): whole
+    # integrations of the rotation and a resumed run, safe arithmetic only.
+    integrate::tests::both_pairs_match_closed_form_rotation_and_its_transition_matrix
+    integrate::tests::a_resumed_integrator_continues_bit_for_bit
 )
 SKIP_BOARD=(
     # Property tests with fixed case counts (300 to 2000 cases each).
@@ -80,6 +84,10 @@ SKIP_BOARD=(
     realtime::tests::the_samples_tell_a_moved_switch
     service::tests::a_whole_trial_with_retransmissions_and_stale_frames
     service::tests::a_realtime_board_answers_run_when_the_trial_ends
+    # 121 s and 23 s under Miri: every single and double bit error of the
+    # CRC over a frame (safe table arithmetic), and 3000 JSON-like texts.
+    crc::tests::every_single_and_double_bit_error_is_detected
+    protocol::tests::fuzz::decoders_never_panic_on_json_like_text
 )
 
 setup() {
