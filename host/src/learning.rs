@@ -449,19 +449,25 @@ pub struct LearnReport {
     pub schedule: Vec<Vec<f64>>,
     /// Its final time.
     pub learned_tf: f64,
-    /// The plant's true minimum time (model-based solve on its own model).
-    pub true_tf: f64,
-    /// `100 (learned − true) / true`.
-    pub percent_error: f64,
+    /// The plant's true minimum time (model-based solve on its own model);
+    /// `null` when that solve fails (see `warnings`): the learned result
+    /// stands without it.
+    pub true_tf: Option<f64>,
+    /// `100 (learned − true) / true` (`null` without `true_tf`).
+    pub percent_error: Option<f64>,
     /// `‖x_m(tf) − xf‖∞` of the last recorded trial (the norm of
     /// `history[].terminal_error` and of the convergence test).
     pub terminal_error: f64,
     /// `‖x_m(tf) − xf‖₁` of the last recorded trial (Table 1's norm).
     pub terminal_error_l1: f64,
-    /// `‖x(tf) − xf‖₁` of the model's own optimum applied to the plant.
-    pub model_based_terminal_error_l1: f64,
-    /// The model's own minimum time.
-    pub model_tf: f64,
+    /// `‖x(tf) − xf‖₁` of the model's own optimum applied to the plant
+    /// (`null` without `model_tf`).
+    pub model_based_terminal_error_l1: Option<f64>,
+    /// The model's own minimum time (`null` when its solve fails).
+    pub model_tf: Option<f64>,
+    /// What the report could not give, and why (a reference solve that
+    /// failed); the CLI prints each as a `warning:` line.
+    pub warnings: Vec<String>,
     /// Wall time of this run (s).
     pub wall_time_s: f64,
     /// The identified parameters (exact learner; the model's identifiable
@@ -469,6 +475,37 @@ pub struct LearnReport {
     pub identified: Vec<f64>,
     /// Per-trial history.
     pub history: Vec<TrialOutcome>,
+}
+
+/// `‖x(tf) − xf‖₁` of `schedule` run on the plant from its `x0`.
+fn terminal_error_l1(
+    plant: &dyn AnyModel,
+    values: &[f64],
+    schedule: &Sched,
+    period: f64,
+) -> Result<f64, CliError> {
+    let (x0, xf) = plant
+        .task(values)
+        .map_err(CliError::core("the plant's task"))?;
+    let n_states = x0.len();
+    let mut sample_times = vec![0.0; SAMPLES];
+    let mut sample_states = vec![0.0; SAMPLES * n_states];
+    let n = plant
+        .simulate(
+            values,
+            &x0,
+            schedule,
+            (period, 0.0, 0),
+            0,
+            &mut sample_times,
+            &mut sample_states,
+        )
+        .map_err(CliError::core("running the model-based schedule"))?;
+    Ok(sample_states[(n - 1) * n_states..n * n_states]
+        .iter()
+        .zip(&xf)
+        .map(|(x, f)| (x - f).abs())
+        .sum())
 }
 
 /// The verified optimum of the registered model with `values` from the
@@ -655,7 +692,6 @@ pub fn run_session(
             plant.states()
         )));
     }
-    let n_states = plant.states();
     let core = || CliError::core("starting the learner");
     let plant_model = experiment.plant_model()?;
     same_dimensions(model, plant_model)?;
@@ -799,31 +835,28 @@ pub fn run_session(
     let learned = model
         .learn_next(kind, values, boundary, &settings, &state)
         .map_err(CliError::core("the learned schedule"))?;
-    let true_schedule = optimum(plant_model, &experiment.plant_params, &initial, "plant")?;
-    let model_schedule = optimum(model, values, &initial, "model")?;
-    let (plant_x0, plant_xf) = plant_model
-        .task(&experiment.plant_params)
-        .map_err(CliError::core("the plant's task"))?;
-    let mut sample_times = vec![0.0; SAMPLES];
-    let mut sample_states = vec![0.0; SAMPLES * n_states];
-    let n = plant_model
-        .simulate(
+    // The references (Table 1's other rows) are solves of their own: one
+    // that fails leaves its rows empty, with a warning, and the learned
+    // result stands.
+    let mut warnings = Vec::new();
+    let mut reference = |model: &dyn AnyModel, values: &[f64], what: &str| {
+        optimum(model, values, &initial, what)
+            .map_err(|e| warnings.push(format!("{e}: its reference rows are empty")))
+            .ok()
+    };
+    let true_schedule = reference(plant_model, &experiment.plant_params, "plant");
+    let model_schedule = reference(model, values, "model");
+    let model_based_terminal_error_l1 = match &model_schedule {
+        Some(schedule) => Some(terminal_error_l1(
+            plant_model,
             &experiment.plant_params,
-            &plant_x0,
-            &model_schedule,
-            (experiment.period, 0.0, 0),
-            0,
-            &mut sample_times,
-            &mut sample_states,
-        )
-        .map_err(CliError::core("running the model-based schedule"))?;
-    let model_based_terminal_error_l1 = sample_states[(n - 1) * n_states..n * n_states]
-        .iter()
-        .zip(&plant_xf)
-        .map(|(x, f)| (x - f).abs())
-        .sum();
+            schedule,
+            experiment.period,
+        )?),
+        None => None,
+    };
     let last = history.last();
-    let true_tf = true_schedule.tf();
+    let true_tf = true_schedule.as_ref().map(Sched::tf);
     Ok(LearnReport {
         model: model.name().into(),
         learner: experiment.learner.as_str(),
@@ -839,11 +872,12 @@ pub fn run_session(
             .collect(),
         learned_tf: learned.tf(),
         true_tf,
-        percent_error: 100.0 * (learned.tf() - true_tf) / true_tf,
+        percent_error: true_tf.map(|t| 100.0 * (learned.tf() - t) / t),
         terminal_error: last.map_or(f64::NAN, |o| o.terminal_error),
         terminal_error_l1: last.map_or(f64::NAN, |o| o.terminal_error_l1),
         model_based_terminal_error_l1,
-        model_tf: model_schedule.tf(),
+        model_tf: model_schedule.as_ref().map(Sched::tf),
+        warnings,
         wall_time_s: started.elapsed().as_secs_f64(),
         // A compiled model is identified at a fixed width; its own count
         // is the layout's.

@@ -70,6 +70,40 @@ fn paper_and_exact_learners_on_the_command_line() {
     assert!(exact["terminal_error"].as_f64().unwrap() <= 1e-6);
 }
 
+/// A plant whose own reference solve fails (cart-pole at `u_max = 0.5`:
+/// the search stalls): the 20 trials' result is reported with its
+/// reference rows `null` and a warning, not thrown away (issue 27, 2).
+#[test]
+fn a_failed_reference_solve_keeps_the_learned_result() {
+    let out = Command::new(env!("CARGO_BIN_EXE_mintime"))
+        .args([
+            "learn",
+            "--model",
+            "cart-pole",
+            "--plant-param",
+            "u_max=0.5",
+            "--trials",
+            "20",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{out:?}");
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["trials"], 20);
+    assert!(report["learned_tf"].as_f64().unwrap() > 0.0);
+    assert_eq!(
+        intervals(&report).len(),
+        report["schedule"][0].as_array().unwrap().len()
+    );
+    assert!(report["true_tf"].is_null() && report["percent_error"].is_null());
+    assert!(report["model_tf"].is_number());
+    let warning = "the solve on the plant did not converge (stalled): its reference rows are empty";
+    assert_eq!(report["warnings"], serde_json::json!([warning]));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains(&format!("warning: {warning}")), "{stderr}");
+}
+
 /// Kill -9 in the middle of a run, start it again: same final schedule as
 /// an uninterrupted run, to 1e-12.
 #[test]

@@ -39,13 +39,14 @@ fn the_exact_learner_converges_on_the_real_time_board() {
     let mut plant = virtual_plant(&experiment);
     let report =
         run_session_on::<_, 4>(&experiment, &mut plant, &options(10), &mut |_| {}).unwrap();
+    let true_tf = report.true_tf.expect("the plant's optimum");
     println!(
-        "virtual board: {} trials, terminal error {:.3e}, tf {:.9} vs {:.9}",
-        report.trials, report.terminal_error, report.learned_tf, report.true_tf
+        "virtual board: {} trials, terminal error {:.3e}, tf {:.9} vs {true_tf:.9}",
+        report.trials, report.terminal_error, report.learned_tf
     );
     assert!(report.converged && report.trials <= 10, "{report:?}");
     assert!(report.terminal_error <= 1e-4);
-    assert!((report.learned_tf - report.true_tf).abs() <= 1e-5);
+    assert!((report.learned_tf - true_tf).abs() <= 1e-5);
 }
 
 #[test]

@@ -299,13 +299,16 @@ pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
     if let Some(e) = io_error {
         return Err(CliError::Io(e));
     }
+    for warning in &report.warnings {
+        eprintln!("warning: {warning}");
+    }
     let mut figures = Vec::new();
     if let Some(dir) = &args.plot {
         figures.extend(super::plot::learning_figures_with(
             &report.history,
             dir,
             &super::plot::LearningReferences {
-                true_tf: Some(report.true_tf),
+                true_tf: report.true_tf,
                 terminal_tol: Some(experiment.terminal_tol),
             },
         )?);
@@ -433,6 +436,11 @@ fn board_summary(
     })
 }
 
+/// A reference figure, or `-` where its solve failed (`warnings`).
+fn or_dash(value: Option<f64>, show: impl Fn(f64) -> String) -> String {
+    value.map_or_else(|| "-".into(), show)
+}
+
 /// Table 1 side by side with ours.
 pub fn human_table(r: &LearnReport) -> String {
     let mut s = String::new();
@@ -495,7 +503,7 @@ pub fn human_table(r: &LearnReport) -> String {
         s.push_str(&format!("{:<58} {:>12}\n", r.model, "mintime"));
         s.push_str(&row(
             "true minimum time of the plant (s)",
-            format!("{:.6}", r.true_tf),
+            or_dash(r.true_tf, |t| format!("{t:.6}")),
         ));
         s.push_str(&row(
             "learned minimum time (s)",
@@ -503,11 +511,11 @@ pub fn human_table(r: &LearnReport) -> String {
         ));
         s.push_str(&row(
             "error of the learned time (%)",
-            format!("{:.4}", r.percent_error),
+            or_dash(r.percent_error, |e| format!("{e:.4}")),
         ));
         s.push_str(&row(
             "model-based schedule on the plant, terminal error (1-norm)",
-            compact(r.model_based_terminal_error_l1),
+            or_dash(r.model_based_terminal_error_l1, compact),
         ));
         s.push_str(&row(
             "learned schedule on the plant, terminal error (1-norm)",
@@ -524,7 +532,7 @@ pub fn human_table(r: &LearnReport) -> String {
     s.push_str(&row(
         "true minimum time of the actual plant (s)",
         format!("{:.4}", paper_table::TRUE_TF),
-        format!("{:.6}", r.true_tf),
+        or_dash(r.true_tf, |t| format!("{t:.6}")),
     ));
     s.push_str(&row(
         "learned minimum time (s)",
@@ -534,12 +542,12 @@ pub fn human_table(r: &LearnReport) -> String {
     s.push_str(&row(
         "error of the learned time (%)",
         format!("{:.4}", paper_table::PERCENT_ERROR),
-        format!("{:.4}", r.percent_error),
+        or_dash(r.percent_error, |e| format!("{e:.4}")),
     ));
     s.push_str(&row(
         "model-based schedule on the plant, terminal error (1-norm)",
         format!("~{}", paper_table::MODEL_BASED_TERMINAL_ERROR),
-        compact(r.model_based_terminal_error_l1),
+        or_dash(r.model_based_terminal_error_l1, compact),
     ));
     s.push_str(&row(
         "learned schedule on the plant, terminal error (1-norm)",
