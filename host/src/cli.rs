@@ -44,8 +44,10 @@ pub struct PlotArgs {
     /// Signed intervals to plot (`LIST` or `LIST;LIST`).
     #[arg(long, value_parser = parse_lists, allow_hyphen_values = true, conflicts_with = "state")]
     pub schedule: Option<SignedLists>,
-    /// A learning state file: plots its learning curve and learned schedule.
-    #[arg(long, value_name = "FILE")]
+    /// A learning state file: plots its learning curve and learned schedule,
+    /// on the plant the state records (so no `--model`, `--model-file` or
+    /// `--param` with it).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["model", "model_file", "params"])]
     pub state: Option<std::path::PathBuf>,
     /// Output directory.
     #[arg(long, value_name = "DIR", default_value = "plots")]

@@ -380,6 +380,56 @@ fn learn_and_plot_write_the_papers_figures() {
     let _ = std::fs::remove_file(&state);
 }
 
+/// `plot --state` draws the state's own plant (issue 27, item 5): a
+/// cart-pole state gets the cart-pole's schedule figures, not only the
+/// learning curves, and a `--model` beside `--state` is refused instead of
+/// being drawn in its place.
+#[test]
+fn plot_state_draws_the_states_own_model() {
+    let dir = temp("plots-cart-pole");
+    let _ = std::fs::remove_dir_all(&dir);
+    let state = temp("plot-state-cart-pole");
+    let (dir_arg, state_arg) = (dir.to_str().unwrap(), state.to_str().unwrap());
+    let learned = mintime(&[
+        "learn",
+        "--model",
+        "cart-pole",
+        "--learner",
+        "exact",
+        "--state",
+        state_arg,
+        "--json",
+    ]);
+    let listed = mintime(&["plot", "--state", state_arg, "--out", dir_arg, "--json"]);
+    let files = listed["files"].as_array().unwrap();
+    for stem in ["learning_tf", "states", "inputs", "fig2_switching_function"] {
+        assert!(
+            files
+                .iter()
+                .any(|f| f.as_str().unwrap().ends_with(&format!("/{stem}.svg"))),
+            "{stem} in {files:?}"
+        );
+    }
+    // The cart-pole's four states along its learned schedule.
+    let states = std::fs::read_to_string(dir.join("states.svg")).unwrap();
+    assert_eq!(states.matches(r#"class="series""#).count(), 4);
+    assert_eq!(
+        states.matches(r#"<line class="switch""#).count(),
+        intervals(&learned).len() - 1
+    );
+    for extra in [["--model", "pendubot"], ["--param", "m1=1.2"]] {
+        let out = Command::new(env!("CARGO_BIN_EXE_mintime"))
+            .args(["plot", "--state", state_arg, "--out", dir_arg])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{extra:?}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains("cannot be used with"));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_file(&state);
+}
+
 /// The perturbation variant's round lives in the saved state: a run
 /// stopped in the middle of a round resumes inside it and ends, bit for
 /// bit, where an uninterrupted run does (before, the round restarted).

@@ -407,13 +407,27 @@ pub fn run(args: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
             &args.out,
             &LearningReferences::of(&state.experiment),
         )?);
-        if state.experiment.model == "acrobot" {
-            let inst = crate::learning::acrobot_instance(state.experiment.acrobot_plant()?)?;
-            let learned = state.learner.schedule.normalized();
-            written.extend(schedule_figures::<_, 4, 1>(
-                &inst, &learned, &settings, &args.out, true,
-            )?);
-        }
+        // The learned schedule on the plant the state learned on, whatever
+        // its model.
+        let model = state.experiment.plant_model()?;
+        let plant = models::Loaded {
+            model,
+            values: models::with_changes(
+                model,
+                &state.experiment.plant_params,
+                &[],
+                "the state's plant",
+            )?,
+        };
+        written.extend(models::visit(
+            &plant,
+            ScheduleFigures {
+                schedule: &state.learner.schedule.normalized(),
+                settings: &settings,
+                dir: &args.out,
+                acrobot: plant.name() == "acrobot",
+            },
+        )??);
     } else {
         let lists = args
             .schedule
