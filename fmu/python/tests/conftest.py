@@ -107,6 +107,14 @@ def _cargo(*args: str, timeout: float = 1800) -> subprocess.CompletedProcess:
     )
 
 
+def cargo_json(*args: str) -> dict | list:
+    """The JSON that ``cargo run -q --release ARGS`` prints; a failed run
+    fails the test with its stderr."""
+    run = _cargo(*args)
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout)
+
+
 _REFERENCE: dict[str, dict] = {}
 
 

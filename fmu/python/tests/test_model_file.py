@@ -8,8 +8,6 @@ FMUs learn as the FMI 2.0 ones."""
 
 from __future__ import annotations
 
-import json
-import subprocess
 import zipfile
 
 import pytest
@@ -17,21 +15,13 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 import learn
-from conftest import ROOT, fmu_dir, write_report
+from conftest import ROOT, cargo_json, fmu_dir, write_report
 
 MODEL_FILE = ROOT / "models" / "two-mass-drive.toml"
 
 
 def _mintime(*args: str) -> dict:
-    run = subprocess.run(
-        ["cargo", "run", "-q", "--release", "-p", "mintime-host", "--", *args],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=1800,
-    )
-    assert run.returncode == 0, run.stderr
-    return json.loads(run.stdout)
+    return cargo_json("-p", "mintime-host", "--", *args)
 
 
 @pytest.fixture(scope="module")

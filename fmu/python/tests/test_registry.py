@@ -14,15 +14,13 @@ registry's erased interface), so nothing here names a model's variables."""
 
 from __future__ import annotations
 
-import json
-import subprocess
 
 import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 import learn
-from conftest import ROOT, fmu_dir, write_report
+from conftest import cargo_json, fmu_dir, write_report
 
 # The exact learner's learned tf on the default experiment, as
 # core/tests/registry.rs measures it (the plant's own optimum to 0.05 %).
@@ -30,15 +28,7 @@ CORE_TF = {"cart-pole": 4.702404520324862, "two-link-arm": 2.0207161152092343}
 
 
 def _example(*args: str) -> dict | list:
-    run = subprocess.run(
-        ["cargo", "run", "-q", "--release", "-p", "mintime-fmu", "--example", "registry", "--", *args],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=1800,
-    )
-    assert run.returncode == 0, run.stderr
-    return json.loads(run.stdout)
+    return cargo_json("-p", "mintime-fmu", "--example", "registry", "--", *args)
 
 
 @pytest.fixture(scope="session")
