@@ -293,8 +293,11 @@ pub struct Snapshot<M> {
     time: f64,
 }
 
-/// Magic of a serialized FMU state.
-const MAGIC: &[u8; 8] = b"MTFMUST1";
+/// Magic of a serialized FMU state (format 2: with its CRC-32 at the end).
+const MAGIC: &[u8; 8] = b"MTFMUST2";
+
+/// Magic of format 1, which had no checksum: refused by name.
+const MAGIC_1: &[u8; 8] = b"MTFMUST1";
 
 /// How an FMI 3.0 importer instantiated the FMU.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -1162,16 +1165,42 @@ impl<M: Model> Instance<M> {
             }
             None => out.push(0),
         }
+        // A flipped bit anywhere is caught before any field is believed.
+        let crc = crc32fast::hash(&out);
+        out.extend_from_slice(&crc.to_le_bytes());
         out
     }
 
     /// `fmi2DeSerializeFMUstate`: a snapshot from bytes written by
     /// [`Self::serialize`] of this FMU (any instance, any process).
+    ///
+    /// Refused, with the reason: another format or FMU, a checksum that
+    /// does not match (a flipped bit), and any value this FMU could not
+    /// have held (a non-finite or backward time, and what the model's own
+    /// [`Model::deserialize`] refuses).
     pub fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot<M>, String> {
-        let mut r = Reader::new(bytes);
-        if r.take(8)? != MAGIC {
-            return Err("not a serialized state of a mintime FMU".into());
+        match bytes.get(..8) {
+            Some(m) if m == MAGIC => {}
+            Some(m) if m == MAGIC_1 => {
+                return Err(
+                    "a serialized state of an older mintime FMU (format 1, without \
+                            a checksum): serialize it again with this FMU"
+                        .into(),
+                )
+            }
+            _ => return Err("not a serialized state of a mintime FMU".into()),
         }
+        let Some((body, crc)) = bytes.split_last_chunk::<4>() else {
+            return Err("truncated serialized state".into());
+        };
+        let (stored, computed) = (u32::from_le_bytes(*crc), crc32fast::hash(body));
+        if stored != computed {
+            return Err(format!(
+                "the serialized state is corrupt: its CRC-32 is {stored:08x}, its bytes give {computed:08x}"
+            ));
+        }
+        let mut r = Reader::new(body);
+        r.take(8)?;
         let n = r.u32()? as usize;
         if r.take(n)? != self.guid.as_bytes() {
             return Err(format!(
@@ -1183,6 +1212,11 @@ impl<M: Model> Instance<M> {
         let dirty = r.u8()? != 0;
         let start_time = f64::from_bits(r.u64()?);
         let time = f64::from_bits(r.u64()?);
+        if !(start_time.is_finite() && time.is_finite() && time >= start_time) {
+            return Err(format!(
+                "the serialized times are not finite and ordered (start {start_time}, time {time})"
+            ));
+        }
         let count = r.u32()? as usize;
         let table = self.info.table.variables();
         if count != table.len() {

@@ -1505,8 +1505,13 @@ impl Model for LearnerFmu {
         if !r.done() {
             return Err("trailing bytes after the learner's serialized state".into());
         }
-        if times.iter().any(|t| !t.is_finite()) {
-            return Err("a serialized sample time is not finite".into());
+        if times.iter().any(|t| !t.is_finite()) || times.windows(2).any(|w| w[1] < w[0]) {
+            return Err(
+                "a serialized sample time is not finite, or earlier than the one before".into(),
+            );
+        }
+        if states.iter().any(|x| !x.is_finite()) {
+            return Err("a serialized sample state is not finite".into());
         }
         fmu.cursor = cursor;
         fmu.missed = missed;

@@ -312,6 +312,18 @@ impl Model for PlantFmu {
                 "the serialized carried step {carried_step} is not finite and non-negative"
             ));
         }
+        // Every value a plant holds (time, states, inputs, parameters) is
+        // finite; the parameters are checked again by `build`.
+        let table = info.table.variables();
+        if let Some((var, v)) = table.iter().zip(&values.0).find_map(|(var, v)| match v {
+            Value::Real(x) if !x.is_finite() => Some((var, *x)),
+            _ => None,
+        }) {
+            return Err(format!(
+                "the serialized value of {} is {v}: a plant's values are finite",
+                var.name
+            ));
+        }
         Ok(Self {
             carried_step,
             ..Self::build(info, values)?

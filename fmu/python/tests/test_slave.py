@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import struct
+import zlib
 
 import pytest
 from fmpy.fmi1 import FMICallException
@@ -13,6 +14,19 @@ from fmpy.fmi2 import FMU2Slave, fmi2Error, fmi2LastSuccessfulTime, fmi2Terminat
 import learn
 
 STATES = learn.STATES
+
+
+def unseal(data: bytes) -> bytes:
+    """A serialized FMU state without its CRC-32 (the last 4 bytes)."""
+    (crc,) = struct.unpack("<I", data[-4:])
+    assert crc == zlib.crc32(data[:-4])
+    return data[:-4]
+
+
+def seal(body: bytes) -> bytes:
+    """``body`` with its CRC-32 appended: a patched state that the
+    checksum passes, so that the value checks behind it are reached."""
+    return body + struct.pack("<I", zlib.crc32(body))
 
 
 def start_plant(fmu: learn.Fmu, name: str, **params) -> FMU2Slave:
@@ -118,7 +132,8 @@ def test_the_carried_step_is_part_of_the_serialized_state(acrobot, log):
     drive(acrobot, s, 0.0, 1.0)
     data = s.serializeFMUstate(s.getFMUstate())
     reference = drive(acrobot, s, 1.0, 2.0)
-    (carried,) = struct.unpack("<d", data[-8:])
+    body = unseal(data)
+    (carried,) = struct.unpack("<d", body[-8:])
     assert 0.0 < carried < 1.0
 
     def continue_from(blob):
@@ -133,14 +148,14 @@ def test_the_carried_step_is_part_of_the_serialized_state(acrobot, log):
             other.freeInstance()
 
     assert continue_from(data) == reference
-    afresh = continue_from(data[:-8] + struct.pack("<d", 0.0))
+    afresh = continue_from(seal(body[:-8] + struct.pack("<d", 0.0)))
     assert afresh != reference
     worst = max(abs(float.fromhex(a) - float.fromhex(b))
                 for ra, rb in zip(afresh, reference) for a, b in zip(ra, rb))
     assert worst < 1e-9
     for bad in (-1e-3, math.nan, math.inf):
         with pytest.raises(FMICallException):
-            s.deSerializeFMUstate(data[:-8] + struct.pack("<d", bad))
+            s.deSerializeFMUstate(seal(body[:-8] + struct.pack("<d", bad)))
     assert any("carried step" in m for m in log.messages("carried"))
     s.terminate()
     s.freeInstance()
@@ -200,9 +215,10 @@ def test_corrupt_serialized_states_are_refused(acrobot, learner, log):
     ls.enterInitializationMode()
     ls.exitInitializationMode()
     data = ls.serializeFMUstate(ls.getFMUstate())
-    cursor_at = len(data) - (4 + 4 + 1 + 4)  # no samples yet, no update
-    huge = data[:cursor_at] + struct.pack("<II", 10**6, 0) + data[cursor_at + 8:]
-    lying = data[:-4] + struct.pack("<I", 5)  # 5 samples claimed, none there
+    body = unseal(data)
+    cursor_at = len(body) - (4 + 4 + 1 + 4)  # no samples yet, no update
+    huge = seal(body[:cursor_at] + struct.pack("<II", 10**6, 0) + body[cursor_at + 8:])
+    lying = seal(body[:-4] + struct.pack("<I", 5))  # 5 samples claimed, none there
     for bad in (data[:-1], data + b"\0", huge, lying):
         with pytest.raises(FMICallException):
             ls.deSerializeFMUstate(bad)
