@@ -149,6 +149,11 @@ impl<const K: usize> Schedule<K> {
         if self.arcs.is_empty() || self.inputs == 0 {
             return Err(Error::EmptySchedule);
         }
+        if self.arcs.iter().any(|arc| arc.input >= self.inputs) {
+            return Err(Error::InvalidSchedule {
+                reason: "an interval's input is past the schedule's inputs",
+            });
+        }
         for j in 0..self.inputs {
             if self.arcs_of(j).is_empty() {
                 return Err(Error::EmptySchedule);

@@ -349,8 +349,18 @@ pub fn load_state(path: &Path) -> Result<Option<SavedState>, CliError> {
     if text.len() as u64 > MAX_STATE_BYTES {
         return Err(too_big());
     }
-    let state: SavedState = serde_json::from_str(&text)
-        .map_err(|e| CliError::Usage(format!("{} is not a learning state: {e}", path.display())))?;
+    let not_a_state = |e: &dyn std::fmt::Display| {
+        CliError::Usage(format!("{} is not a learning state: {e}", path.display()))
+    };
+    let mut json = serde_json::Deserializer::from_str(&text);
+    let state: SavedState = serde_path_to_error::deserialize(&mut json).map_err(|e| {
+        // The field's path first (`learner.schedule.arcs[0].duration: …`).
+        match e.path().to_string() {
+            at if at == "." => not_a_state(e.inner()),
+            at => not_a_state(&format!("{at}: {}", e.inner())),
+        }
+    })?;
+    json.end().map_err(|e| not_a_state(&e))?;
     if state.version != STATE_VERSION {
         return Err(CliError::Usage(format!(
             "{} has state version {}, expected {STATE_VERSION}",
@@ -359,6 +369,130 @@ pub fn load_state(path: &Path) -> Result<Option<SavedState>, CliError> {
         )));
     }
     Ok(Some(state))
+}
+
+impl SavedState {
+    /// The state checked as a whole (issue 27, item 4): what JSON's types
+    /// let through but no run writes. The error names the field. The
+    /// flags are not believed: `converged` must be what the last trial
+    /// says, and that trial must have met the test it claims. `model` is
+    /// the experiment's.
+    pub fn consistent(&self, path: &Path, model: &dyn AnyModel) -> Result<(), CliError> {
+        self.consistent_with(model).map_err(|e| {
+            CliError::Usage(format!(
+                "{} is not a consistent learning state: {e}",
+                path.display()
+            ))
+        })
+    }
+
+    fn consistent_with(&self, model: &dyn AnyModel) -> Result<(), String> {
+        let learner = &self.learner;
+        let schedule = &learner.schedule;
+        schedule
+            .validate()
+            .map_err(|e| format!("learner.schedule: {e}"))?;
+        if schedule.inputs() != model.inputs() {
+            return Err(format!(
+                "learner.schedule.inputs is {}, model {} has {} input(s)",
+                schedule.inputs(),
+                model.name(),
+                model.inputs()
+            ));
+        }
+        if learner.trial != self.history.len() {
+            return Err(format!(
+                "learner.trial is {}, history holds {} trials",
+                learner.trial,
+                self.history.len()
+            ));
+        }
+        if learner.estimates > learner.trial {
+            return Err(format!(
+                "learner.estimates is {}, more than the {} trials",
+                learner.estimates, learner.trial
+            ));
+        }
+        let finite = |what: &str, values: &[f64]| match values.iter().position(|v| !v.is_finite()) {
+            Some(k) => Err(format!("{what}[{k}] is not finite")),
+            None => Ok(()),
+        };
+        finite("learner.parameters", &learner.parameters)?;
+        finite("learner.bias", &learner.bias)?;
+        if !learner.bias.is_empty() && learner.bias.len() != model.states().len() {
+            return Err(format!(
+                "learner.bias has {} entries, model {} has {} states",
+                learner.bias.len(),
+                model.name(),
+                model.states().len()
+            ));
+        }
+        for (k, outcome) in self.history.iter().enumerate() {
+            let at = |field: &str| format!("history[{k}].{field}");
+            if outcome.trial != k {
+                return Err(format!(
+                    "{} is {}, expected {k}",
+                    at("trial"),
+                    outcome.trial
+                ));
+            }
+            for (field, v) in [
+                ("tf", outcome.tf),
+                ("terminal_error", outcome.terminal_error),
+                ("terminal_error_l1", outcome.terminal_error_l1),
+                ("step", outcome.step),
+            ] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(format!("{} is {v}, not finite and non-negative", at(field)));
+                }
+            }
+            if outcome.tf == 0.0 || outcome.intervals == 0 {
+                return Err(format!("{}: a trial of no time or no interval", at("tf")));
+            }
+            // Converged is the terminal test met, or the noise-aware stop
+            // (which carries its test).
+            if outcome.converged
+                && outcome.terminal_error > self.experiment.terminal_tol
+                && outcome.noise_test.is_none()
+            {
+                return Err(format!(
+                    "{} is true, but its terminal error {:e} is above the tolerance {:e} and it has no noise test",
+                    at("converged"),
+                    outcome.terminal_error,
+                    self.experiment.terminal_tol
+                ));
+            }
+        }
+        let last = self.history.last();
+        if learner.converged != last.is_some_and(|o| o.converged) {
+            return Err(format!(
+                "learner.converged is {}, the last trial in history says {}",
+                learner.converged,
+                last.is_some_and(|o| o.converged)
+            ));
+        }
+        if let Some(o) = last {
+            if learner.optimality != o.optimality {
+                return Err(format!(
+                    "learner.optimality is {}, the last trial in history says {}",
+                    learner.optimality.as_str(),
+                    o.optimality.as_str()
+                ));
+            }
+        }
+        if let Some((k, f)) = self
+            .failures
+            .iter()
+            .enumerate()
+            .find(|(_, f)| f.trial > learner.trial)
+        {
+            return Err(format!(
+                "failures[{k}].trial is {}, past the {} trials recorded",
+                f.trial, learner.trial
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// Where a stopped session's work is: the state file and how to resume,
@@ -728,6 +862,9 @@ pub fn run_session(
             )))
         }
         Some(s) => {
+            if let Some(path) = &options.state {
+                s.consistent(path, model)?;
+            }
             observer(&Event::Resumed(s.learner.trial));
             // A saved state is checked by the first record; its schedule
             // must be one the learner can run now.

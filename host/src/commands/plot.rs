@@ -402,6 +402,7 @@ pub fn run(args: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
     if let Some(path) = &args.state {
         let state = load_state(path)?
             .ok_or_else(|| CliError::Usage(format!("no state file at {}", path.display())))?;
+        state.consistent(path, state.experiment.registered()?)?;
         written.extend(learning_figures_with(
             &state.history,
             &args.out,
