@@ -93,9 +93,13 @@ impl Instruction {
 
 /// A checked program: build it with [`Tape::new`], which refuses every
 /// index out of range, so that evaluation cannot go wrong.
+///
+/// `I` is its capacity of instructions: core's [`MAX_INSTRUCTIONS`] by
+/// default; a smaller store (a board's, whose RAM holds one model) takes
+/// the same serialised tapes up to its own capacity.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Tape {
-    instructions: Vec<Instruction, MAX_INSTRUCTIONS>,
+pub struct Tape<const I: usize = MAX_INSTRUCTIONS> {
+    instructions: Vec<Instruction, I>,
     constants: Vec<f64, MAX_CONSTANTS>,
     /// End (exclusive) of each section; section `k` starts where `k − 1`
     /// ends.
@@ -127,8 +131,29 @@ impl Tape {
         registers: u16,
         outputs: u16,
     ) -> Result<Self, Error> {
-        if instructions.len() > MAX_INSTRUCTIONS {
-            return Err(capacity("tape instructions", MAX_INSTRUCTIONS));
+        Self::build(
+            instructions,
+            constants,
+            sections,
+            inputs,
+            registers,
+            outputs,
+        )
+    }
+}
+
+impl<const I: usize> Tape<I> {
+    /// [`Tape::new`] at capacity `I`.
+    fn build(
+        instructions: &[Instruction],
+        constants: &[f64],
+        sections: &[u16],
+        inputs: u16,
+        registers: u16,
+        outputs: u16,
+    ) -> Result<Self, Error> {
+        if instructions.len() > I {
+            return Err(capacity("tape instructions", I));
         }
         if constants.len() > MAX_CONSTANTS {
             return Err(capacity("tape constants", MAX_CONSTANTS));
@@ -183,7 +208,7 @@ impl Tape {
         let copy = |what, cap| capacity(what, cap);
         Ok(Self {
             instructions: Vec::from_slice(instructions)
-                .map_err(|_| copy("tape instructions", MAX_INSTRUCTIONS))?,
+                .map_err(|_| copy("tape instructions", I))?,
             constants: Vec::from_slice(constants)
                 .map_err(|_| copy("tape constants", MAX_CONSTANTS))?,
             sections: Vec::from_slice(sections).map_err(|_| copy("tape sections", MAX_SECTIONS))?,
@@ -196,7 +221,7 @@ impl Tape {
     /// Re-checks a tape that arrived as data (deserialised: a file, an FMU
     /// resource, a frame).
     pub fn checked(self) -> Result<Self, Error> {
-        Self::new(
+        Self::build(
             &self.instructions,
             &self.constants,
             &self.sections,

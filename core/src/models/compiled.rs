@@ -35,7 +35,7 @@ use heapless::Vec;
 use nalgebra::{SMatrix, SVector};
 
 use crate::learn::Identifiable;
-use crate::limits::{MAX_PARAMETERS, MAX_STATES};
+use crate::limits::{MAX_INSTRUCTIONS, MAX_PARAMETERS, MAX_STATES};
 
 use crate::model::ControlAffine;
 use crate::tape::{Tape, Workspace};
@@ -155,10 +155,11 @@ impl Layout {
 }
 
 /// A compiled model: plain data (it serialises), checked once by
-/// [`Compiled::new`].
+/// [`Compiled::new`]. `I` is its tape's capacity of instructions
+/// ([`Tape`]); the serialised form does not depend on it.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Compiled {
-    tape: Tape,
+pub struct Compiled<const I: usize = MAX_INSTRUCTIONS> {
+    tape: Tape<I>,
     form: Form,
     states: u8,
     inputs: u8,
@@ -168,13 +169,13 @@ pub struct Compiled {
     identified: u8,
 }
 
-impl Compiled {
+impl<const I: usize> Compiled<I> {
     /// Checks the pieces against each other: the tape's inputs are the
     /// states, the table's parameters and the identified ones, its outputs
     /// the [`Layout`]'s, it has the five sections, a mechanical model has
     /// an even number of states.
     pub fn new(
-        tape: Tape,
+        tape: Tape<I>,
         form: Form,
         (states, inputs): (usize, usize),
         (parameters, identified): (usize, usize),
@@ -258,7 +259,7 @@ impl Compiled {
     }
 
     /// The tape.
-    pub fn tape(&self) -> &Tape {
+    pub fn tape(&self) -> &Tape<I> {
         &self.tape
     }
 
@@ -306,10 +307,17 @@ impl Compiled {
     }
 }
 
-/// A [`Compiled`] model with parameter values, at its dimensions.
+/// A [`Compiled`] model (of capacity `I`) with parameter values, at its
+/// dimensions.
 #[derive(Clone, Debug)]
-pub struct CompiledModel<'a, T: Real, const N: usize, const R: usize> {
-    compiled: &'a Compiled,
+pub struct CompiledModel<
+    'a,
+    T: Real,
+    const N: usize,
+    const R: usize,
+    const I: usize = MAX_INSTRUCTIONS,
+> {
+    compiled: &'a Compiled<I>,
     values: Vec<T, MAX_PARAMETERS>,
     theta: Vec<T, MAX_PARAMETERS>,
     lower: SVector<T, R>,
@@ -322,11 +330,11 @@ pub struct CompiledModel<'a, T: Real, const N: usize, const R: usize> {
     ws: RefCell<Workspace<T>>,
 }
 
-impl<'a, T: Real, const N: usize, const R: usize> CompiledModel<'a, T, N, R> {
+impl<'a, T: Real, const N: usize, const R: usize, const I: usize> CompiledModel<'a, T, N, R, I> {
     /// The model with these parameter values (every value of the table,
     /// in order; the caller has checked them against the table). The input
     /// bounds are evaluated here and checked (`u_min < u_max`, finite).
-    pub fn new(compiled: &'a Compiled, values: &[T]) -> Result<Self, Error> {
+    pub fn new(compiled: &'a Compiled<I>, values: &[T]) -> Result<Self, Error> {
         if compiled.dimensions() != (N, R) {
             return Err(Error::InvalidSettings {
                 reason: "the compiled model has other dimensions",
@@ -352,7 +360,7 @@ impl<'a, T: Real, const N: usize, const R: usize> CompiledModel<'a, T, N, R> {
     }
 
     /// The compiled model.
-    pub fn compiled(&self) -> &'a Compiled {
+    pub fn compiled(&self) -> &'a Compiled<I> {
         self.compiled
     }
 
@@ -509,8 +517,8 @@ impl<T: Real> Cholesky<T> {
     }
 }
 
-impl<T: Real, const N: usize, const R: usize> ControlAffine<T, N, R>
-    for CompiledModel<'_, T, N, R>
+impl<T: Real, const N: usize, const R: usize, const I: usize> ControlAffine<T, N, R>
+    for CompiledModel<'_, T, N, R, I>
 {
     fn drift(&self, x: &SVector<T, N>) -> Result<SVector<T, N>, Error> {
         let o = self.eval(x, 1)?;
