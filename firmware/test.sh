@@ -20,8 +20,10 @@
 #      tcp:127.0.0.1:PORT` for LINK_TRIALS trials against the same QEMU;
 #   7. `mintime learn --plant qemu --learner exact`: converged in at most 10
 #      trials, board-measured terminal error <= 1e-4, learned tf within
-#      1e-5 s of the f64 plant's optimum, 0 missed deadlines; then a
-#      real-time (sleep=on) trial lasting tf of wall time.
+#      1e-5 s of the f64 plant's optimum, 0 missed deadlines; the same for
+#      a model file's plant (`--model-file models/van-der-pol.toml`, sent
+#      to the board compiled; terminal error <= 1e-5); then a real-time
+#      (sleep=on) trial lasting tf of wall time.
 #
 #   bash firmware/test.sh
 #
@@ -68,12 +70,16 @@ fw_cargo clippy --release -p mintime-golden -p mintime-golden-host --all-targets
 fw_cargo build --release --bins
 if command -v arm-none-eabi-size >/dev/null 2>&1; then
     arm-none-eabi-size "$OUT/mintime-firmware" "$OUT/selftest"
-    # Goals (issue #11): flash (text + data) <= 128 KiB, static RAM
-    # (data + bss) <= 96 KiB; the 4096-sample buffer is 4096 x 4 f32.
+    # Goals: flash (text + data) <= 192 KiB, static RAM (data + bss) <=
+    # 96 KiB (issue #11); the 4096-sample buffer is 4096 x 4 f32. Flash
+    # was 128 KiB for the acrobot-only image (116,944 bytes); the image
+    # that runs a model file's compiled model (issue #22: the tape
+    # evaluator at 1 to 4 states, libm's f32 functions, postcard and the
+    # model frames) takes 169,196 (firmware/README.md).
     arm-none-eabi-size "$OUT/mintime-firmware" | awk 'NR == 2 {
         printf "sizes: flash %d bytes (text %d + data %d), static RAM %d bytes (data + bss), of which the sample buffer 65536\n",
             $1 + $2, $1, $2, $2 + $3
-        if ($1 + $2 > 131072 || $2 + $3 > 98304) { print "firmware/test.sh: size goals exceeded" > "/dev/stderr"; exit 1 }
+        if ($1 + $2 > 196608 || $2 + $3 > 98304) { print "firmware/test.sh: size goals exceeded" > "/dev/stderr"; exit 1 }
     }'
 fi
 
@@ -161,6 +167,29 @@ print(f"qemu exact learner: converged={q['converged']} after {q['trials']} trial
       f"{b['tick_instructions_max']} instructions in the busiest 1 ms tick")
 assert q["converged"] and q["trials"] <= 10, "not converged in 10 trials"
 assert q["terminal_error_l1"] <= 1e-4, "terminal error (1-norm) above 1e-4"
+assert abs(q["learned_tf"] - q["true_tf"]) <= 1e-5, "learned tf more than 1e-5 s from the optimum"
+assert b["deadline_misses"] == 0, "missed deadlines"
+assert b["tick_instructions_max"] <= 5000, "tick budget exceeded"
+PY
+header "a model file's plant on the board: mintime learn --plant qemu --model-file models/van-der-pol.toml"
+# The compiled model goes to the board in the session's set-up frames
+# (ModelBegin, ModelChunk, ModelEnd: protocol 3); the board runs it in f32
+# on the same real-time tasks.
+t0=$(date +%s.%N)
+timeout 120 "$MINTIME" learn --plant "qemu:$OUT/mintime-firmware" --model-file "$ROOT/models/van-der-pol.toml" \
+    --learner exact --trials 10 --json >"$LOGS/qemu-van-der-pol.json"
+t1=$(date +%s.%N)
+python3 - "$LOGS/qemu-van-der-pol.json" "$t0" "$t1" <<'PY'
+import json, sys
+q = json.load(open(sys.argv[1])); wall = float(sys.argv[3]) - float(sys.argv[2])
+b = q["board"]
+print(f"qemu van-der-pol (model file), exact learner: converged={q['converged']} after {q['trials']} trials; "
+      f"terminal error (1-norm) {q['terminal_error_l1']:.3e}; learned tf {q['learned_tf']:.9f} vs f64 optimum "
+      f"{q['true_tf']:.9f}; board: {b['deadline_misses']} missed deadlines, switching error "
+      f"{b['max_switch_error_s']:.3e} s, {b['tick_instructions_max']} instructions in the busiest 1 ms tick; {wall:.1f} s")
+assert q["model"] == "van-der-pol"
+assert q["converged"] and q["trials"] <= 10, "not converged in 10 trials"
+assert q["terminal_error_l1"] <= 1e-5, "terminal error (1-norm) above 1e-5"
 assert abs(q["learned_tf"] - q["true_tf"]) <= 1e-5, "learned tf more than 1e-5 s from the optimum"
 assert b["deadline_misses"] == 0, "missed deadlines"
 assert b["tick_instructions_max"] <= 5000, "tick budget exceeded"

@@ -13,6 +13,8 @@
 //!   mock link uses (the host's `SimulatedPlant` itself) and the firmware's
 //!   real-time tasks in a zero-latency discrete-event loop
 //!   ([`plants::VirtualPlant`], for tests and golden vectors);
+//! - [`model`]: the `f32` model a real-time plant runs, the acrobot or a
+//!   compiled model (a model file's tape, sent by the host);
 //! - [`protocol`]: the messages and their checks;
 //! - [`frame`]: the line framing with sequence numbers and CRC-32
 //!   ([`crc`]);
@@ -56,20 +58,27 @@
 //!
 //! | request | response | |
 //! | --- | --- | --- |
-//! | `{"Hello":{"version":2,"session":N}}` | `{"Hello":{"version":2,"session":N,"capacities":{…}}}` | opens a session (`states`, `inputs`, `max_intervals`, `max_samples`, `max_frame`, `max_chunk`, `clock_hz`) |
-//! | `{"SetPlantParams":{"params":[…],"x0":[…],"period":P,"noise":S,"seed":N}}` | `"Ack"` | sets a simulated plant up |
+//! | `{"Hello":{"version":3,"session":N}}` | `{"Hello":{"version":3,"session":N,"capacities":{…}}}` | opens a session (`states`, `inputs`, `max_intervals`, `max_samples`, `max_frame`, `max_chunk`, `max_model_bytes`, `clock_hz`) |
+//! | `{"ModelBegin":{"bytes":B,"crc":C}}` | `"Ack"` | starts a compiled model's transfer: `B` bytes (at most `max_model_bytes`), CRC-32 `C` |
+//! | `{"ModelChunk":{"offset":O,"hex":"…"}}` | `"Ack"` | bytes `O ..` of it, in order, at most 768 per chunk, as hexadecimal |
+//! | `"ModelEnd"` | `"Ack"` | checked whole (size, CRC, postcard decoding, the tape's checks, the board's dimensions): the board's compiled model from now on |
+//! | `{"SetPlantParams":{"model":M,"params":[…],"x0":[…],"period":P,"noise":S,"seed":N}}` | `"Ack"` | sets a simulated plant up: `M` is `{"Builtin":"acrobot"}` or `{"Compiled":{"crc":C}}` (the model the board holds) |
 //! | `{"LoadSchedule":{"id":I,"arcs":[[input,±1,duration],…]}}` | `"Ack"` | validated whole before it is kept |
 //! | `{"Run":{"id":I,"trial":C}}` | `{"TrialDone":{"run":I,"trial":C,"samples":M,"tf":T,"terminal":[t,[x…]],"timing":{…}}}` | runs schedule `I`; answered when the trial has ended, `tf` later |
 //! | `{"RequestSamples":{"run":I,"start":A,"count":B}}` | `{"TrajectorySamples":{"run":I,"start":A,"total":M,"samples":[[t,[x…]],…]}}` | at most `max_chunk` per answer |
 //! | `"Abort"` | `"Ack"` | unloads: safe input |
 //!
-//! Any request may instead be answered by `{"Nack":{"reason":R}}` (refused:
-//! `NoSession`, `Version`, `BadState`, `InvalidParams`, `InvalidSchedule`,
-//! `Capacity`, `WrongId`, `Range`, `Malformed`) or, once accepted, by
+//! Any request may instead be answered by `{"Nack":{"reason":R,"detail":D}}`
+//! (refused: `NoSession`, `Version`, `BadState`, `InvalidParams`,
+//! `InvalidSchedule`, `Capacity`, `WrongId`, `Range`, `Malformed`,
+//! `ModelChunk`, `ModelHash`, `InvalidModel`; `D` says what failed, in
+//! printable ASCII, and is left out when empty) or, once accepted, by
 //! `{"Error":{"code":E}}` (it failed on the board). A line that fails the
 //! frame checks is answered by `Nack Corrupt` with sequence number 0.
 //!
-//! A trial, seen from the host: `Hello`, `SetPlantParams`, `LoadSchedule`
+//! A trial, seen from the host: `Hello`, for a model file's plant
+//! `ModelBegin`, `ModelChunk`… and `ModelEnd` (once per session), then
+//! `SetPlantParams`, `LoadSchedule`
 //! (id `I`), `Run` (id `I`), then `RequestSamples` chunk by chunk until all
 //! `M` samples are in. The schedule id ties the samples to the schedule: a
 //! board runs only the loaded id, and every sample answer names its run. A
@@ -82,6 +91,7 @@
 
 pub mod crc;
 pub mod frame;
+pub mod model;
 pub mod plants;
 pub mod protocol;
 pub mod realtime;

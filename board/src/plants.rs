@@ -12,6 +12,10 @@
 //!   loop. The host's tests and the golden vectors run it; the firmware
 //!   runs the same tasks on its timers.
 //!
+//! Both take their model from the set-up ([`PlantSetup::model`]): the
+//! exact plant its built-in `M` by name; the virtual plant the acrobot or
+//! the compiled model the host sent ([`crate::model`]), in `f32`.
+//!
 //! A trial is started ([`BoardPlant::start`]) and then polled
 //! ([`BoardPlant::poll`]): a simulation finishes at once, a real-time board
 //! `tf` seconds later. A physical board implements [`BoardPlant`] over its
@@ -20,7 +24,8 @@
 
 use nalgebra::SVector;
 
-use crate::protocol::{PlantSetup, Sample, Timing};
+use crate::model::{HeldModel, RealtimeModel, ACROBOT};
+use crate::protocol::{PlantModel, PlantSetup, Sample, Timing, MAX_PARAMS};
 use crate::realtime::{run_virtual, Clock, Sampler, SwitchPlan};
 use mintime_core::learn::{Measurement, Plant, SimulatedPlant};
 use mintime_core::models::{Acrobot, AcrobotParams};
@@ -55,6 +60,19 @@ pub trait BoardPlant {
     fn configure(&mut self, setup: &PlantSetup) -> Result<(), Error>;
     /// Whether [`Self::configure`] has succeeded.
     fn configured(&self) -> bool;
+    /// The largest compiled model (bytes) the plant takes; `0` (the
+    /// default): built-in models only.
+    fn max_model_bytes(&self) -> usize {
+        0
+    }
+    /// Takes a checked compiled model in place of the one it held; the
+    /// plant set-up is gone (it belonged to the old model). On an error
+    /// (the model does not fit the plant) nothing changed.
+    fn hold_model(&mut self, _model: HeldModel) -> Result<(), Error> {
+        Err(Error::InvalidSettings {
+            reason: "this board runs built-in models only",
+        })
+    }
     /// Whether `schedule` can be executed (checked when it is loaded, so a
     /// refused load keeps nothing): by default, a valid schedule.
     fn check<const K: usize>(&self, schedule: &Schedule<K>) -> Result<(), Error> {
@@ -72,12 +90,24 @@ pub trait BoardPlant {
     fn abort(&mut self);
 }
 
-/// A model a simulated board can build from [`PlantSetup::params`].
+/// A built-in model a simulated board can build from [`PlantSetup::params`].
 pub trait BoardModel<T: Real, const N: usize, const R: usize>:
     ControlAffine<T, N, R> + Sized
 {
+    /// Its registry name, which [`PlantSetup::model`] must give.
+    const NAME: &'static str;
     /// Builds and validates the model from its parameter list.
     fn from_params(params: &[f64]) -> Result<Self, Error>;
+}
+
+/// Refuses a set-up for another model than the built-in `name`.
+fn builtin_named(setup: &PlantSetup, name: &str) -> Result<(), Error> {
+    match &setup.model {
+        PlantModel::Builtin(n) if n.as_str() == name => Ok(()),
+        _ => Err(Error::InvalidSettings {
+            reason: "the set-up names another model than the board's plant",
+        }),
+    }
 }
 
 /// The acrobot's parameters from a list in the order of
@@ -111,6 +141,7 @@ pub fn acrobot_param_list(p: &AcrobotParams) -> [f64; 10] {
 }
 
 impl<T: Real> BoardModel<T, 4, 1> for Acrobot<T> {
+    const NAME: &'static str = ACROBOT;
     fn from_params(params: &[f64]) -> Result<Self, Error> {
         Acrobot::new(acrobot_params(params)?)
     }
@@ -169,6 +200,7 @@ where
     }
 
     fn configure(&mut self, setup: &PlantSetup) -> Result<(), Error> {
+        builtin_named(setup, M::NAME)?;
         let model = M::from_params(&setup.params)?;
         let x0 = state_of::<f64, N>(&setup.x0)?;
         self.plant = Some(SimulatedPlant::new(
@@ -217,55 +249,119 @@ where
     }
 }
 
+/// The model a real-time board was set up with, as the set-up gave it
+/// (rebuilt for each trial by [`RealtimeSetup::model`], against the
+/// compiled model the board holds).
+#[derive(Clone, Debug, PartialEq)]
+struct Configured<const R: usize> {
+    model: PlantModel,
+    params: heapless::Vec<f64, MAX_PARAMS>,
+    /// The model's own states (the rest of the board's are padding).
+    states: usize,
+    bounds: ([f32; R], [f32; R]),
+}
+
 /// What a real-time board is set up with: its timer clock, and from the
-/// host's [`PlantSetup`] the model (`f32`), the initial state and the
-/// sample period in counts. [`VirtualPlant`] and the firmware's plant keep
-/// one each.
+/// host's [`PlantSetup`] the model (`f32`, [`RealtimeModel`]), the initial
+/// state and the sample period in counts. [`VirtualPlant`] and the
+/// firmware's plant keep one each, beside the compiled model they hold.
 #[derive(Clone, Debug)]
-pub struct RealtimeSetup<M, const N: usize, const R: usize> {
+pub struct RealtimeSetup<const N: usize, const R: usize> {
     clock: Clock,
-    model: Option<M>,
+    configured: Option<Configured<R>>,
     x0: [f32; N],
     period: f64,
     period_counts: u32,
 }
 
-impl<M, const N: usize, const R: usize> RealtimeSetup<M, N, R>
-where
-    M: BoardModel<f32, N, R>,
-{
+impl<const N: usize, const R: usize> RealtimeSetup<N, R> {
     /// Not set up yet, on `clock`.
     pub fn new(clock: Clock) -> Self {
         Self {
             clock,
-            model: None,
+            configured: None,
             x0: [0.0; N],
             period: 0.0,
             period_counts: 0,
         }
     }
 
+    /// Builds the model `setup` names: the acrobot, or `held` (which
+    /// must be the compiled model the set-up names by its CRC).
+    fn build<'a>(
+        model: &PlantModel,
+        params: &[f64],
+        held: Option<&'a HeldModel>,
+    ) -> Result<RealtimeModel<'a, N, R>, Error> {
+        match model {
+            PlantModel::Builtin(name) if name.as_str() == ACROBOT => RealtimeModel::acrobot(params),
+            PlantModel::Builtin(_) => Err(Error::InvalidSettings {
+                reason: "the board carries the acrobot as its one built-in; send other models compiled",
+            }),
+            PlantModel::Compiled { crc } => match held {
+                Some(h) if h.crc == *crc => RealtimeModel::compiled(h, params),
+                Some(_) => Err(Error::InvalidSettings {
+                    reason: "the board holds another compiled model than the set-up names (its CRC differs)",
+                }),
+                None => Err(Error::InvalidSettings {
+                    reason: "the set-up names a compiled model, and the board holds none: send it first",
+                }),
+            },
+        }
+    }
+
     /// Takes `setup` after checking it whole (nothing changes on an
-    /// error): the model, the initial state, a period of whole counts of
-    /// at least the control tick, no noise.
-    pub fn configure(&mut self, setup: &PlantSetup) -> Result<(), Error> {
-        let model = M::from_params(&setup.params)?;
-        let x0 = state_of::<f32, N>(&setup.x0)?;
+    /// error): the model (against `held`, the compiled model the board
+    /// holds), the initial state (the model's states, its rates at `x0`
+    /// finite), a period of whole counts of at least the control tick, no
+    /// noise.
+    pub fn configure(&mut self, setup: &PlantSetup, held: Option<&HeldModel>) -> Result<(), Error> {
+        let model = Self::build(&setup.model, &setup.params, held)?;
+        let states = model.states();
+        if setup.x0.len() != states {
+            return Err(Error::InvalidSettings {
+                reason: "the initial state has the wrong number of entries",
+            });
+        }
+        mintime_core::error::check_finite(&setup.x0, "plant initial state")?;
+        let x0: SVector<f32, N> =
+            SVector::from_fn(|i, _| setup.x0.get(i).map_or(0.0, |&v| v as f32));
+        let (lower, upper) = model.input_bounds();
+        // A model that cannot be evaluated at its initial state (a mass
+        // matrix that is not positive definite, a non-finite rate) is
+        // refused here, not in the middle of a trial.
+        let rate = model.dynamics(&x0, &lower)?;
+        if !rate.iter().all(|v| v.is_finite()) || !x0.iter().all(|v| v.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "plant rates at the initial state (f32)",
+            });
+        }
         if setup.noise != 0.0 {
             return Err(Error::InvalidSettings {
                 reason: "the board measures without simulated noise: noise must be 0",
             });
         }
-        self.period_counts = self.clock.period_counts(setup.period)?;
-        self.model = Some(model);
+        let period_counts = self.clock.period_counts(setup.period)?;
+        self.period_counts = period_counts;
+        self.configured = Some(Configured {
+            model: setup.model.clone(),
+            params: setup.params.clone(),
+            states,
+            bounds: (lower.into(), upper.into()),
+        });
         self.x0 = x0.into();
         self.period = setup.period;
         Ok(())
     }
 
+    /// Forgets the set-up (the compiled model it named was replaced).
+    pub fn clear(&mut self) {
+        self.configured = None;
+    }
+
     /// Whether [`Self::configure`] has succeeded.
     pub fn configured(&self) -> bool {
-        self.model.is_some()
+        self.configured.is_some()
     }
 
     /// The timer clock.
@@ -273,12 +369,22 @@ where
         self.clock
     }
 
-    /// The model, once set up.
-    pub fn model(&self) -> Option<&M> {
-        self.model.as_ref()
+    /// The model, once set up, against `held` (the compiled model the
+    /// board holds, unchanged since the set-up).
+    pub fn model<'a>(&self, held: Option<&'a HeldModel>) -> Result<RealtimeModel<'a, N, R>, Error> {
+        let c = self.configured.as_ref().ok_or(Error::InvalidSettings {
+            reason: "the plant is not set up",
+        })?;
+        Self::build(&c.model, &c.params, held)
     }
 
-    /// The initial state of every trial.
+    /// The model's own number of states (what a sample carries); `N`
+    /// before the set-up.
+    pub fn states(&self) -> usize {
+        self.configured.as_ref().map_or(N, |c| c.states)
+    }
+
+    /// The initial state of every trial (padded with zeros to `N`).
     pub fn x0(&self) -> [f32; N] {
         self.x0
     }
@@ -299,11 +405,10 @@ where
         &self,
         schedule: &Schedule<L>,
     ) -> Result<SwitchPlan<R, K>, Error> {
-        let model = self.model.as_ref().ok_or(Error::InvalidSettings {
+        let c = self.configured.as_ref().ok_or(Error::InvalidSettings {
             reason: "the plant is not set up",
         })?;
-        let (lower, upper) = model.input_bounds();
-        SwitchPlan::compile(schedule, lower.into(), upper.into(), &self.clock)
+        SwitchPlan::compile(schedule, c.bounds.0, c.bounds.1, &self.clock)
     }
 
     /// [`BoardPlant::check`] of a real-time board: the plan compiles (or,
@@ -321,25 +426,26 @@ where
 }
 
 /// The firmware's real-time tasks in a zero-latency discrete-event loop
-/// ([`run_virtual`]): model `M` in `f32`, `K` intervals, `S` samples, a
-/// timer clock of `hz`. Samples are timestamped at their scheduled
-/// instants, `j · period` and `tf`. No measurement noise.
+/// ([`run_virtual`]): the set-up's model in `f32` ([`RealtimeModel`]: the
+/// acrobot or a compiled model of up to `N` states and `R` inputs), `K`
+/// intervals, `S` samples, a timer clock of `hz`. Samples are timestamped
+/// at their scheduled instants, `j · period` and `tf`. No measurement
+/// noise.
 #[derive(Clone, Debug)]
-pub struct VirtualPlant<M, const N: usize, const R: usize, const K: usize, const S: usize> {
-    setup: RealtimeSetup<M, N, R>,
+pub struct VirtualPlant<const N: usize, const R: usize, const K: usize, const S: usize> {
+    setup: RealtimeSetup<N, R>,
+    held: Option<HeldModel>,
     sampler: Sampler<N, S>,
     tf: f64,
     finished: Option<Result<TrialReport, Error>>,
 }
 
-impl<M, const N: usize, const R: usize, const K: usize, const S: usize> VirtualPlant<M, N, R, K, S>
-where
-    M: BoardModel<f32, N, R> + Clone,
-{
+impl<const N: usize, const R: usize, const K: usize, const S: usize> VirtualPlant<N, R, K, S> {
     /// A plant on a timer of `hz`, waiting for its [`PlantSetup`].
     pub fn new(hz: u32) -> Result<Self, Error> {
         Ok(Self {
             setup: RealtimeSetup::new(Clock::new(hz)?),
+            held: None,
             sampler: Sampler::new(),
             tf: 0.0,
             finished: None,
@@ -347,10 +453,8 @@ where
     }
 }
 
-impl<M, const N: usize, const R: usize, const K: usize, const S: usize> BoardPlant
-    for VirtualPlant<M, N, R, K, S>
-where
-    M: BoardModel<f32, N, R> + Clone,
+impl<const N: usize, const R: usize, const K: usize, const S: usize> BoardPlant
+    for VirtualPlant<N, R, K, S>
 {
     fn states(&self) -> usize {
         N
@@ -369,7 +473,7 @@ where
     }
 
     fn configure(&mut self, setup: &PlantSetup) -> Result<(), Error> {
-        self.setup.configure(setup)?;
+        self.setup.configure(setup, self.held.as_ref())?;
         self.sampler.clear();
         self.finished = None;
         Ok(())
@@ -377,6 +481,18 @@ where
 
     fn configured(&self) -> bool {
         self.setup.configured()
+    }
+
+    fn max_model_bytes(&self) -> usize {
+        crate::protocol::MAX_MODEL_BYTES
+    }
+
+    fn hold_model(&mut self, model: HeldModel) -> Result<(), Error> {
+        model.fits(N, R)?;
+        self.abort();
+        self.setup.clear();
+        self.held = Some(model);
+        Ok(())
     }
 
     fn check<const L: usize>(&self, schedule: &Schedule<L>) -> Result<(), Error> {
@@ -387,9 +503,7 @@ where
         self.sampler.clear();
         self.finished = None;
         let plan = self.setup.plan::<K, L>(schedule)?;
-        let model = self.setup.model().cloned().ok_or(Error::InvalidSettings {
-            reason: "the plant is not set up",
-        })?;
+        let model = self.setup.model(self.held.as_ref())?;
         self.tf = plan.tf();
         let period = self.setup.period_counts();
         self.sampler.arm(period, plan.end())?;
@@ -416,7 +530,12 @@ where
     }
 
     fn sample(&self, index: usize) -> Option<Sample> {
-        sample_of(&self.sampler, index, self.setup.period(), self.tf)
+        sample_of(
+            &self.sampler,
+            index,
+            (self.setup.period(), self.tf),
+            self.setup.states(),
+        )
     }
 
     fn abort(&mut self) {
@@ -426,12 +545,13 @@ where
 }
 
 /// Sample `index` of a finished `sampler`: `(j · period, x)`, the last at
-/// `tf`.
+/// `tf`, with the model's first `states` components (the rest is the
+/// board's padding).
 pub fn sample_of<const N: usize, const S: usize>(
     sampler: &Sampler<N, S>,
     index: usize,
-    period: f64,
-    tf: f64,
+    (period, tf): (f64, f64),
+    model_states: usize,
 ) -> Option<Sample> {
     if !sampler.done() {
         return None;
@@ -444,7 +564,7 @@ pub fn sample_of<const N: usize, const S: usize>(
         index as f64 * period
     };
     let mut s = Sample::new(t, &[]);
-    for v in x {
+    for v in x.iter().take(model_states) {
         let _ = s.1.push(*v as f64);
     }
     Some(s)
@@ -458,6 +578,7 @@ mod tests {
 
     fn setup(period: f64, noise: f64) -> PlantSetup {
         PlantSetup {
+            model: PlantModel::builtin(ACROBOT).unwrap(),
             params: Vec::from_slice(&acrobot_param_list(&AcrobotParams::paper_plant())).unwrap(),
             x0: Vec::from_slice(&[0.0; 4]).unwrap(),
             period,
@@ -506,7 +627,7 @@ mod tests {
         exact.configure(&setup(0.01, 0.0)).unwrap();
         exact.start(0, &schedule).unwrap();
         let n = exact.poll().unwrap().unwrap().samples;
-        let mut board = VirtualPlant::<Acrobot<f32>, 4, 1, 32, 1024>::new(25_000_000).unwrap();
+        let mut board = VirtualPlant::<4, 1, 32, 1024>::new(25_000_000).unwrap();
         assert!(board.configure(&setup(0.01, 1e-3)).is_err(), "noise");
         assert!(
             board.configure(&setup(0.01 + 1e-9, 0.0)).is_err(),

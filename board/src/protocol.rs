@@ -8,19 +8,75 @@
 //! any other an object with one key (`{"Run":{"id":3,"trial":0}}`). Unknown
 //! fields are refused.
 //!
+//! # Protocol 3: the plant's model in the set-up
+//!
+//! [`PlantSetup::model`] says which model the plant is: a built-in by its
+//! registry name ([`PlantModel::Builtin`], `{"Builtin":"acrobot"}`), or the
+//! compiled model the board holds ([`PlantModel::Compiled`], named by its
+//! CRC so that a board holding another one refuses the set-up). A compiled
+//! model ([`mintime_core::models::compiled::Compiled`], a model file's
+//! checked tape) reaches the board before the set-up, in three steps that
+//! are checked like every other frame:
+//!
+//! 1. [`Request::ModelBegin`] declares its size and CRC-32; a size of 0 or
+//!    above the board's [`Capacities::max_model_bytes`] (at most
+//!    [`MAX_MODEL_BYTES`]) is refused before anything is stored;
+//! 2. [`Request::ModelChunk`]s carry it in order, at most
+//!    [`MODEL_CHUNK_BYTES`] bytes each as lowercase hexadecimal (a frame is
+//!    printable ASCII); a chunk at another offset than the bytes received
+//!    so far, past the declared size, or not hexadecimal is refused and
+//!    abandons the transfer;
+//! 3. [`Request::ModelEnd`]: the bytes must be whole and match the CRC,
+//!    decode (postcard) into a `Compiled` with no byte left over, pass
+//!    [`Compiled::checked`](mintime_core::models::compiled::Compiled::checked)
+//!    (every index in range, no write to an input, finite constants, the
+//!    dimensions the tape's), and fit the board (states and inputs).
+//!
+//! Only then does the board replace the compiled model it held (and forget
+//! its plant set-up and schedule, which belonged to the old one); any
+//! refusal ([`NackReason::Capacity`], [`NackReason::ModelChunk`],
+//! [`NackReason::ModelHash`], [`NackReason::InvalidModel`], with a
+//! [`Response::Nack`] `detail` saying what failed) leaves the previous
+//! model, set-up and schedule as they were.
+//!
+//! The tape is encoded with postcard (serde's compact binary: varint
+//! indices, little-endian `f64`): an instruction takes 4 to 7 bytes where
+//! its JSON would take about 35, so a model file's tape stays within a few
+//! frames, and the decoder works in place on the board's buffer, with no
+//! heap. Every number it decodes is re-checked by `Compiled::checked`.
+//!
 //! Decoding ([`decode_request`], [`decode_response`]) refuses JSON nested
 //! deeper than [`MAX_DEPTH`] before parsing (bounded recursion on a small
 //! stack), bytes after the value, and every non-finite number:
 //! serde-json-core reads `null` as NaN and `1e999` as infinity, so every
 //! `f64` of a decoded message is checked with `is_finite`.
 
-use heapless::Vec;
+use heapless::{String, Vec};
 use serde::{Deserialize, Serialize};
 
 use super::frame::WireError;
 
 /// Protocol version; a board refuses a `Hello` of another version.
-pub const VERSION: u16 = 2;
+pub const VERSION: u16 = 3;
+/// The largest compiled model (postcard bytes) any board takes: the
+/// service's transfer buffer. The shipped model files' compiled models
+/// take 88 (double-integrator) to 528 bytes (two-link-arm); the largest tape core allows would take about 30 KiB and
+/// is refused.
+pub const MAX_MODEL_BYTES: usize = 4 * 1024;
+/// Most instructions of a compiled model a board holds (core's
+/// [`mintime_core::limits::MAX_INSTRUCTIONS`] would take 32 KiB of a
+/// board's RAM for the one model it holds; the shipped model files' tapes
+/// have 14 to 118 instructions).
+pub const MAX_MODEL_INSTRUCTIONS: usize = 1024;
+const _: () = assert!(MAX_MODEL_INSTRUCTIONS <= mintime_core::limits::MAX_INSTRUCTIONS);
+/// Most bytes of a compiled model one [`Request::ModelChunk`] carries (as
+/// twice as many hexadecimal digits, so that the frame stays under
+/// [`super::frame::MAX_FRAME`]).
+pub const MODEL_CHUNK_BYTES: usize = 768;
+/// Longest registry name a [`PlantModel::Builtin`] carries.
+pub const MAX_MODEL_NAME: usize = 32;
+/// Longest [`Response::Nack`] `detail` (printable ASCII).
+pub const MAX_DETAIL: usize = 120;
 /// Most states a sample carries: core's.
 pub const MAX_STATES: usize = mintime_core::limits::MAX_STATES;
 /// Most plant parameters [`PlantSetup`] carries: core's.
@@ -57,12 +113,35 @@ impl Sample {
     }
 }
 
+/// Which model a board's plant is.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PlantModel {
+    /// A built-in model by its registry name (`"acrobot"`).
+    Builtin(String<MAX_MODEL_NAME>),
+    /// The compiled model the board holds (sent by
+    /// [`Request::ModelBegin`] … [`Request::ModelEnd`]), named by the
+    /// CRC-32 of its bytes.
+    Compiled {
+        /// The CRC-32 the model was sent with.
+        crc: u32,
+    },
+}
+
+impl PlantModel {
+    /// A built-in by name (`None`: longer than [`MAX_MODEL_NAME`]).
+    pub fn builtin(name: &str) -> Option<Self> {
+        String::try_from(name).ok().map(PlantModel::Builtin)
+    }
+}
+
 /// What a simulated board's plant is (a physical board ignores
 /// `params`, `noise` and `seed`, and checks the rest).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSetup {
-    /// The model's parameters in the model's order (the acrobot:
+    /// The plant's model.
+    pub model: PlantModel,
+    /// The model's parameters in the model's table order (the acrobot:
     /// `m1 m2 l1 l2 lc1 lc2 i1 i2 g u_max`).
     pub params: Vec<f64, MAX_PARAMS>,
     /// The initial state of every trial.
@@ -129,6 +208,29 @@ pub enum Request<const K: usize> {
     },
     /// Stops a running schedule and unloads it (safe input); `Ack`.
     Abort,
+    /// Starts the transfer of a compiled model of `bytes` bytes whose
+    /// CRC-32 is `crc` (any transfer under way is dropped); `Ack`, or
+    /// `Nack Capacity` when `bytes` is 0 or above the board's
+    /// [`Capacities::max_model_bytes`].
+    ModelBegin {
+        /// Its size (postcard bytes).
+        bytes: u32,
+        /// The CRC-32 of those bytes.
+        crc: u32,
+    },
+    /// Bytes `offset .. offset + hex.len() / 2` of the model under
+    /// transfer; `Ack`, or `Nack ModelChunk` (another offset than the
+    /// bytes received so far, past the declared size, not hexadecimal:
+    /// the transfer is dropped) or `Nack BadState` (no transfer).
+    ModelChunk {
+        /// Where these bytes go.
+        offset: u32,
+        /// The bytes, two lowercase hexadecimal digits each.
+        hex: String<{ 2 * MODEL_CHUNK_BYTES }>,
+    },
+    /// Ends the transfer: the model is checked whole and replaces the
+    /// board's (see the module docs); `Ack`, or a `Nack` with a detail.
+    ModelEnd,
 }
 
 /// A board's sizes, sent in its `Hello`.
@@ -147,6 +249,8 @@ pub struct Capacities {
     pub max_frame: u16,
     /// Most samples per `TrajectorySamples`.
     pub max_chunk: u8,
+    /// The largest compiled model it takes (bytes; `0`: built-ins only).
+    pub max_model_bytes: u32,
     /// The board's timer clock (Hz): it executes every switching instant
     /// at the nearest count, no two closer than
     /// [`crate::realtime::MIN_SEPARATION_S`], and samples every whole
@@ -204,6 +308,14 @@ pub enum NackReason {
     WrongId,
     /// The sample range is outside the run's samples.
     Range,
+    /// A model chunk at the wrong offset, past the declared size, not
+    /// hexadecimal, or a transfer ended before its last byte.
+    ModelChunk,
+    /// The compiled model's bytes do not match the declared CRC-32.
+    ModelHash,
+    /// The compiled model does not decode, fails its checks, or the
+    /// set-up's values do not fit it.
+    InvalidModel,
 }
 
 /// Why an accepted request failed on the board.
@@ -257,6 +369,11 @@ pub enum Response {
     Nack {
         /// Why.
         reason: NackReason,
+        /// What failed, when the reason alone does not say (printable
+        /// ASCII, at most [`MAX_DETAIL`] characters); an empty one is not
+        /// sent, so a `Nack` without one reads as in protocol 2.
+        #[serde(default, skip_serializing_if = "no_detail")]
+        detail: String<MAX_DETAIL>,
     },
     /// The trial ran.
     TrialDone {
@@ -289,6 +406,136 @@ pub enum Response {
         /// Why.
         code: ErrorCode,
     },
+}
+
+/// Whether a `Nack`'s detail is empty (then it is not sent).
+fn no_detail(detail: &String<MAX_DETAIL>) -> bool {
+    detail.is_empty()
+}
+
+impl Response {
+    /// A `Nack` with no detail.
+    pub fn nack(reason: NackReason) -> Self {
+        Response::Nack {
+            reason,
+            detail: String::new(),
+        }
+    }
+
+    /// A `Nack` whose detail is `what` formatted: characters outside
+    /// printable ASCII become `?`, `"` and `\` become `'` and `/`, and it
+    /// is cut at [`MAX_DETAIL`].
+    pub fn nack_with(reason: NackReason, what: impl core::fmt::Display) -> Self {
+        Response::Nack {
+            reason,
+            detail: detail(what),
+        }
+    }
+}
+
+/// `what` as a [`Response::Nack`] detail (see [`Response::nack_with`]).
+pub fn detail(what: impl core::fmt::Display) -> String<MAX_DETAIL> {
+    struct Ascii(String<MAX_DETAIL>);
+    impl core::fmt::Write for Ascii {
+        fn write_str(&mut self, s: &str) -> core::fmt::Result {
+            for c in s.chars() {
+                // No JSON escapes: the board's decoder reads strings in
+                // place, without unescaping.
+                let c = match c {
+                    '"' => '\'',
+                    '\\' => '/',
+                    ' '..='~' => c,
+                    _ => '?',
+                };
+                if self.0.push(c).is_err() {
+                    return Err(core::fmt::Error);
+                }
+            }
+            Ok(())
+        }
+    }
+    let mut out = Ascii(String::new());
+    // A detail that fills the buffer is cut there.
+    let _ = core::fmt::write(&mut out, format_args!("{what}"));
+    out.0
+}
+
+/// Appends the bytes `hex` spells (two lowercase or uppercase digits
+/// each) to `out`; `Err` on an odd length or a non-digit, with `out` left
+/// at what it held.
+pub fn decode_hex(hex: &[u8], out: &mut [u8]) -> Result<usize, &'static str> {
+    if hex.len() % 2 != 0 {
+        return Err("an odd number of hexadecimal digits");
+    }
+    let n = hex.len() / 2;
+    if n > out.len() {
+        return Err("more bytes than the buffer holds");
+    }
+    fn digit(b: u8) -> Option<u8> {
+        match b {
+            b'0'..=b'9' => Some(b - b'0'),
+            b'a'..=b'f' => Some(b - b'a' + 10),
+            b'A'..=b'F' => Some(b - b'A' + 10),
+            _ => None,
+        }
+    }
+    for (i, pair) in hex.chunks_exact(2).enumerate() {
+        match (digit(pair[0]), digit(pair[1])) {
+            (Some(h), Some(l)) => out[i] = h << 4 | l,
+            _ => return Err("a character that is not a hexadecimal digit"),
+        }
+    }
+    Ok(n)
+}
+
+/// `bytes` as lowercase hexadecimal (at most [`MODEL_CHUNK_BYTES`] of
+/// them: a [`Request::ModelChunk`]'s `hex`; the rest is dropped).
+pub fn encode_hex(bytes: &[u8]) -> String<{ 2 * MODEL_CHUNK_BYTES }> {
+    const DIGITS: &[u8; 16] = b"0123456789abcdef";
+    let mut out = String::new();
+    for &b in bytes.iter().take(MODEL_CHUNK_BYTES) {
+        let _ = out.push(DIGITS[(b >> 4) as usize] as char);
+        let _ = out.push(DIGITS[(b & 15) as usize] as char);
+    }
+    out
+}
+
+/// A compiled model's bytes as the board takes them (postcard), written
+/// into `out`; [`WireError::BufferTooSmall`] when they exceed it (give it
+/// [`MAX_MODEL_BYTES`] for any board).
+pub fn encode_model<'a>(
+    compiled: &mintime_core::models::compiled::Compiled,
+    out: &'a mut [u8],
+) -> Result<&'a [u8], WireError> {
+    postcard::to_slice(compiled, out)
+        .map(|b| &*b)
+        .map_err(|_| WireError::BufferTooSmall)
+}
+
+/// The CRC-32 a [`Request::ModelBegin`] declares for `bytes`.
+pub fn model_crc(bytes: &[u8]) -> u32 {
+    let mut c = super::crc::Crc32::new();
+    c.update(bytes);
+    c.finish()
+}
+
+/// The requests that send a compiled model's `bytes` to a board, in order:
+/// `ModelBegin`, one `ModelChunk` per [`MODEL_CHUNK_BYTES`], `ModelEnd`.
+pub fn model_requests<const K: usize>(bytes: &[u8]) -> impl Iterator<Item = Request<K>> + '_ {
+    let begin = Request::ModelBegin {
+        bytes: bytes.len().min(u32::MAX as usize) as u32,
+        crc: model_crc(bytes),
+    };
+    let chunks = bytes
+        .chunks(MODEL_CHUNK_BYTES)
+        .enumerate()
+        .map(|(i, chunk)| Request::ModelChunk {
+            offset: (i * MODEL_CHUNK_BYTES) as u32,
+            hex: encode_hex(chunk),
+        });
+    core::iter::once(begin)
+        .chain(chunks)
+        .chain(core::iter::once(Request::ModelEnd))
 }
 
 fn all_finite(values: &[f64]) -> bool {
@@ -440,6 +687,7 @@ mod tests {
                 session: u32::MAX,
             },
             Req::SetPlantParams(PlantSetup {
+                model: PlantModel::builtin("acrobot").unwrap(),
                 params: vec(&[1.4, 1.4, 1.0, 1.0, 0.5, 0.0, 1.0 / 6.0, 0.5, 9.81, 3.0]),
                 x0: vec(&[0.0, -0.0, 1e-300, 5e-324]),
                 period: 0.01,
@@ -454,6 +702,24 @@ mod tests {
                 count: 8,
             },
             Req::Abort,
+            Req::SetPlantParams(PlantSetup {
+                model: PlantModel::Compiled { crc: u32::MAX },
+                params: vec(&[-1e300; MAX_PARAMS]),
+                x0: vec(&[-1.2345678901234567e-100; MAX_STATES]),
+                period: 0.01,
+                noise: 0.0,
+                seed: u64::MAX,
+            }),
+            Req::ModelBegin {
+                bytes: MAX_MODEL_BYTES as u32,
+                crc: 0xdead_beef,
+            },
+            // The longest chunk there is: it must fit a frame.
+            Req::ModelChunk {
+                offset: u32::MAX,
+                hex: encode_hex(&[0xa5; MODEL_CHUNK_BYTES]),
+            },
+            Req::ModelEnd,
         ];
         for r in &requests {
             assert_eq!(&round_trip_request(r), r);
@@ -470,13 +736,18 @@ mod tests {
                     max_samples: 4096,
                     max_frame: MAX_FRAME as u16,
                     max_chunk: MAX_CHUNK as u8,
+                    max_model_bytes: MAX_MODEL_BYTES as u32,
                     clock_hz: 25_000_000,
                 },
             },
             Response::Ack,
-            Response::Nack {
-                reason: NackReason::InvalidSchedule,
-            },
+            Response::nack(NackReason::InvalidSchedule),
+            // The longest detail there is, of every character a detail
+            // may hold.
+            Response::nack_with(
+                NackReason::InvalidModel,
+                format_args!("{}\"\\\u{3b8}", [" !~az09{}[]:,"; 20].concat()),
+            ),
             Response::TrialDone {
                 run: 7,
                 trial: 3,
@@ -570,8 +841,37 @@ mod tests {
             Err(WireError::TooDeep)
         );
         assert_eq!(decode_request::<32>(br#""Abort""#), Ok(Req::Abort));
+        // A chunk longer than its capacity is not a request.
+        let long = std::format!(
+            r#"{{"ModelChunk":{{"offset":0,"hex":"{}"}}}}"#,
+            "ab".repeat(MODEL_CHUNK_BYTES + 1)
+        );
+        assert_eq!(decode_request::<32>(long.as_bytes()), Err(WireError::Json));
         // Brackets inside strings do not count.
         assert!(check_depth(br#"["[[[[[[[[[[[[[[\"[[[[[[["]"#).is_ok());
+    }
+
+    #[test]
+    fn hex_round_trips_and_refuses_what_is_not_hex() {
+        let bytes: std::vec::Vec<u8> = (0..=255).collect();
+        let hex = encode_hex(&bytes);
+        assert_eq!(hex.len(), 512);
+        let mut out = [0u8; 256];
+        assert_eq!(decode_hex(hex.as_bytes(), &mut out), Ok(256));
+        assert_eq!(&out[..], &bytes[..]);
+        assert_eq!(decode_hex(b"0A", &mut out), Ok(1));
+        assert_eq!(out[0], 10);
+        assert!(decode_hex(b"abc", &mut out).is_err(), "odd");
+        assert!(decode_hex(b"0g", &mut out).is_err(), "not a digit");
+        assert!(decode_hex(b"0011", &mut out[..1]).is_err(), "too long");
+    }
+
+    #[test]
+    fn details_are_printable_ascii_without_escapes_and_bounded() {
+        let d = detail("θ \"x\" \\ \n ok");
+        assert_eq!(d.as_str(), "? 'x' / ? ok");
+        let long = detail(format_args!("{}", "x".repeat(1000)));
+        assert_eq!(long.len(), MAX_DETAIL);
     }
 
     mod fuzz {
@@ -591,6 +891,7 @@ mod tests {
                     session: 9,
                 },
                 Req::SetPlantParams(PlantSetup {
+                    model: PlantModel::builtin("acrobot").unwrap(),
                     params: vec(&[1.4, 1.0]),
                     x0: vec(&[0.0; 4]),
                     period: 0.01,
@@ -626,9 +927,7 @@ mod tests {
                     total: 3,
                     samples: Vec::from_slice(&[s.clone(), s]).unwrap(),
                 },
-                Response::Nack {
-                    reason: NackReason::Range,
-                },
+                Response::nack_with(NackReason::Range, "start 9 past 3"),
             ];
             for r in &resps {
                 let n = serde_json_core::to_slice(r, &mut buf).unwrap();

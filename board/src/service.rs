@@ -25,15 +25,24 @@
 //!   real-time board). Meanwhile a retransmitted `Run` gets no answer (the
 //!   answer is coming), `Abort` or a new session stops the trial, and any
 //!   other request is refused with `Nack BadState`.
+//! - A compiled model arrives in `ModelBegin`, `ModelChunk`s and
+//!   `ModelEnd` ([`crate::protocol`]'s module docs): the bytes gather in
+//!   the service's buffer of [`MAX_MODEL_BYTES`] (the declared size is
+//!   checked against the plant's [`BoardPlant::max_model_bytes`] before
+//!   any is stored), and only a model that passed every check reaches the
+//!   plant ([`BoardPlant::hold_model`]). A new session drops a transfer
+//!   under way, not the model the plant holds.
 
 use heapless::Vec;
 
 use super::frame::{Decoder, MAX_FRAME};
 use super::plants::BoardPlant;
 use super::protocol::{
-    decode_request, encode_response, Capacities, ErrorCode, NackReason, PlantSetup, Request,
-    Response, MAX_CHUNK, VERSION,
+    decode_hex, decode_request, encode_response, Capacities, ErrorCode, NackReason, PlantSetup,
+    Request, Response, MAX_CHUNK, MAX_MODEL_BYTES, MAX_MODEL_INSTRUCTIONS, VERSION,
 };
+use crate::crc::Crc32;
+use crate::model::{BoardCompiled, HeldModel};
 use crate::plants::TrialReport;
 use mintime_core::schedule::{Arc, Schedule};
 use mintime_core::{Error, Level};
@@ -64,6 +73,16 @@ struct RunInfo {
     samples: u32,
 }
 
+/// A compiled model on its way in: its declared size and CRC, and the
+/// bytes received so far (in order) in a buffer of [`MAX_MODEL_BYTES`].
+#[derive(Clone, Debug)]
+struct Transfer {
+    /// `(bytes, crc)` of the `ModelBegin` under way; `None`: none is.
+    declared: Option<(usize, u32)>,
+    received: usize,
+    buffer: [u8; MAX_MODEL_BYTES],
+}
+
 /// The request-to-response state machine over plant `P`, for schedules of
 /// up to `K` intervals.
 #[derive(Clone, Debug)]
@@ -76,11 +95,12 @@ pub struct Service<P, const K: usize> {
     done: Option<RunInfo>,
     /// The trial under way: its `Run`'s sequence number, id and trial.
     running: Option<(u32, u32, u32)>,
+    transfer: Transfer,
     stats: ServiceStats,
 }
 
 fn nack(reason: NackReason) -> Response {
-    Response::Nack { reason }
+    Response::nack(reason)
 }
 
 impl<P: BoardPlant, const K: usize> Service<P, K> {
@@ -94,6 +114,11 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
             loaded: None,
             done: None,
             running: None,
+            transfer: Transfer {
+                declared: None,
+                received: 0,
+                buffer: [0; MAX_MODEL_BYTES],
+            },
             stats: ServiceStats::default(),
         }
     }
@@ -117,8 +142,15 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
             max_samples: self.plant.max_samples().min(u32::MAX as usize) as u32,
             max_frame: MAX_FRAME as u16,
             max_chunk: MAX_CHUNK as u8,
+            max_model_bytes: self.max_model_bytes() as u32,
             clock_hz: self.plant.clock_hz(),
         }
+    }
+
+    /// The largest compiled model the board takes: the plant's, within
+    /// the transfer buffer.
+    fn max_model_bytes(&self) -> usize {
+        self.plant.max_model_bytes().min(MAX_MODEL_BYTES)
     }
 
     /// Whether a trial is under way.
@@ -158,6 +190,7 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
                 self.loaded = None;
                 self.done = None;
                 self.running = None;
+                self.transfer.declared = None;
                 self.plant.abort();
                 self.stats.sessions += 1;
                 self.stats.handled += 1;
@@ -226,7 +259,129 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
                 self.plant.abort();
                 Response::Ack
             }
+            Request::ModelBegin { bytes, crc } => self.model_begin(bytes, crc),
+            Request::ModelChunk { offset, hex } => self.model_chunk(offset, hex.as_bytes()),
+            Request::ModelEnd => self.model_end(),
         })
+    }
+
+    fn model_begin(&mut self, bytes: u32, crc: u32) -> Response {
+        self.transfer.declared = None;
+        let limit = self.max_model_bytes();
+        let bytes = bytes as usize;
+        if bytes == 0 || bytes > limit {
+            return Response::nack_with(
+                NackReason::Capacity,
+                format_args!("a compiled model of {bytes} bytes; this board takes 1 to {limit}"),
+            );
+        }
+        self.transfer.declared = Some((bytes, crc));
+        self.transfer.received = 0;
+        Response::Ack
+    }
+
+    fn model_chunk(&mut self, offset: u32, hex: &[u8]) -> Response {
+        let Some((bytes, crc)) = self.transfer.declared else {
+            return Response::nack_with(NackReason::BadState, "ModelChunk without ModelBegin");
+        };
+        let at = self.transfer.received;
+        // Any refused chunk drops the transfer: the host begins again.
+        self.transfer.declared = None;
+        if offset as usize != at {
+            return Response::nack_with(
+                NackReason::ModelChunk,
+                format_args!("a chunk at offset {offset}; the next byte is {at}"),
+            );
+        }
+        let len = hex.len() / 2;
+        if hex.is_empty() || at + len > bytes {
+            return Response::nack_with(
+                NackReason::ModelChunk,
+                format_args!(
+                    "a chunk of {len} bytes at {at} does not fit the declared {bytes} bytes"
+                ),
+            );
+        }
+        match decode_hex(hex, &mut self.transfer.buffer[at..bytes]) {
+            Ok(n) => {
+                self.transfer.received = at + n;
+                self.transfer.declared = Some((bytes, crc));
+                Response::Ack
+            }
+            Err(why) => Response::nack_with(NackReason::ModelChunk, format_args!("chunk: {why}")),
+        }
+    }
+
+    /// Checks the transferred model whole and hands it to the plant; on
+    /// any refusal the plant keeps its model, set-up and schedule.
+    fn model_end(&mut self) -> Response {
+        let Some((bytes, crc)) = self.transfer.declared.take() else {
+            return Response::nack_with(NackReason::BadState, "ModelEnd without ModelBegin");
+        };
+        let received = self.transfer.received;
+        if received != bytes {
+            return Response::nack_with(
+                NackReason::ModelChunk,
+                format_args!("the transfer ended after {received} of {bytes} bytes"),
+            );
+        }
+        let data = &self.transfer.buffer[..bytes];
+        let mut c = Crc32::new();
+        c.update(data);
+        let got = c.finish();
+        if got != crc {
+            return Response::nack_with(
+                NackReason::ModelHash,
+                format_args!("the model's CRC-32 is {got:08x}; ModelBegin declared {crc:08x}"),
+            );
+        }
+        // The instruction count leads the bytes (the tape's first field, a
+        // varint): a model over the board's store is refused by name, not
+        // as a decoding error.
+        match postcard::take_from_bytes::<u64>(data) {
+            Ok((n, _)) if n > MAX_MODEL_INSTRUCTIONS as u64 => {
+                return Response::nack_with(
+                    NackReason::Capacity,
+                    format_args!(
+                        "a compiled model of {n} instructions; this board holds at most {MAX_MODEL_INSTRUCTIONS}"
+                    ),
+                )
+            }
+            _ => {}
+        }
+        let compiled = match postcard::take_from_bytes::<BoardCompiled>(data) {
+            Ok((compiled, [])) => compiled,
+            Ok((_, rest)) => {
+                return Response::nack_with(
+                    NackReason::InvalidModel,
+                    format_args!("{} bytes after the compiled model", rest.len()),
+                )
+            }
+            Err(e) => {
+                return Response::nack_with(
+                    NackReason::InvalidModel,
+                    format_args!("the bytes are not a compiled model: {e}"),
+                )
+            }
+        };
+        let compiled = match compiled.checked() {
+            Ok(c) => c,
+            Err(e) => {
+                return Response::nack_with(
+                    NackReason::InvalidModel,
+                    format_args!("the compiled model fails its checks: {e}"),
+                )
+            }
+        };
+        match self.plant.hold_model(HeldModel { compiled, crc }) {
+            Ok(()) => {
+                self.loaded = None;
+                self.done = None;
+                Response::Ack
+            }
+            Err(e @ Error::Capacity { .. }) => Response::nack_with(NackReason::Capacity, e),
+            Err(e) => Response::nack_with(NackReason::InvalidModel, e),
+        }
     }
 
     fn configure(&mut self, setup: &PlantSetup) -> Response {
@@ -235,7 +390,7 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
                 self.done = None;
                 Response::Ack
             }
-            Err(_) => nack(NackReason::InvalidParams),
+            Err(e) => Response::nack_with(NackReason::InvalidParams, e),
         }
     }
 
@@ -479,12 +634,23 @@ mod tests {
 
     fn setup() -> PlantSetup {
         PlantSetup {
+            model: crate::protocol::PlantModel::builtin("acrobot").unwrap(),
             params: Vec::from_slice(&acrobot_param_list(&AcrobotParams::paper_plant())).unwrap(),
             x0: Vec::from_slice(&[0.0; 4]).unwrap(),
             period: 0.01,
             noise: 0.0,
             seed: 1,
         }
+    }
+
+    /// The reasons of `Nack`s (and `None` for the rest), by sequence number.
+    fn reasons(out: &[(u32, Response)]) -> std::vec::Vec<(u32, NackReason)> {
+        out.iter()
+            .map(|(seq, r)| match r {
+                Response::Nack { reason, .. } => (*seq, *reason),
+                r => panic!("not a Nack: {r:?}"),
+            })
+            .collect()
     }
 
     fn arcs(signed: &[f64]) -> Vec<WireArc, 32> {
@@ -528,8 +694,8 @@ mod tests {
         let mut bad = setup();
         bad.params[0] = -1.0;
         assert_eq!(
-            ask(&mut b, 12, Request::SetPlantParams(bad)),
-            [(12, nack(NackReason::InvalidParams))]
+            reasons(&ask(&mut b, 12, Request::SetPlantParams(bad))),
+            [(12, NackReason::InvalidParams)]
         );
         assert_eq!(
             ask(&mut b, 13, Request::SetPlantParams(setup())),
@@ -721,7 +887,7 @@ mod tests {
     #[test]
     fn a_realtime_board_answers_run_when_the_trial_ends() {
         use crate::plants::VirtualPlant;
-        type V = VirtualPlant<Acrobot<f32>, 4, 1, 32, 1024>;
+        type V = VirtualPlant<4, 1, 32, 1024>;
         let mut b = Board::<Slow<V>, 32>::new(Slow {
             plant: V::new(25_000_000).unwrap(),
             polls: 0,
@@ -749,7 +915,7 @@ mod tests {
         let mut off_grid = setup();
         off_grid.period = 0.01 + 1e-9;
         send(&mut b, &mut w, 2, Request::SetPlantParams(off_grid));
-        assert_eq!(w.out[1], (2, nack(NackReason::InvalidParams)));
+        assert_eq!(reasons(&w.out[1..2]), [(2, NackReason::InvalidParams)]);
         send(&mut b, &mut w, 3, Request::SetPlantParams(setup()));
         // Switches 5 µs apart are refused when the trial would start.
         send(

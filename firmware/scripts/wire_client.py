@@ -92,7 +92,7 @@ def main():
     cases = [
         ("garbage text", b"hello board\n"),
         ("binary garbage", bytes(range(256)).replace(b"\n", b"") + b"\n"),
-        ("truncated frame", frame(3, {"Hello": {"version": 2, "session": 5}})[:-8] + b"\n"),
+        ("truncated frame", frame(3, {"Hello": {"version": 3, "session": 5}})[:-8] + b"\n"),
         ("oversized line", b"9" * 5000 + b"\n"),
         ("bad CRC", b"4 00000000 \"Abort\"\n"),
         ("non-ASCII", b"5 12345678 {\"\xc3\xa9\":1}\n"),
@@ -114,7 +114,7 @@ def main():
     check(got == [(8, MALFORMED)], "a null (NaN) number is nacked Malformed", got)
     # A burst of garbage in one write, then a valid frame right behind it.
     burst = b"".join(bytes([(i * 37 + 11) % 256]) if i % 50 else b"\n" for i in range(1, 3001))
-    b.send(burst + b"\n" + frame(20, {"Hello": {"version": 2, "session": 4242}}))
+    b.send(burst + b"\n" + frame(20, {"Hello": {"version": 3, "session": 4242}}))
     got = b.lines(200, timeout=3)
     hello = [g for g in got if g[0] == 20]
     check(
@@ -124,26 +124,49 @@ def main():
         got[-3:],
     )
 
+    # Compiled-model frames (protocol 3) the board refuses, each with a
+    # typed reason and a detail saying why; the session goes on.
+    nacks = [
+        ("an oversize model", {"ModelBegin": {"bytes": 1 << 20, "crc": 0}}, "Capacity", "bytes"),
+        ("a chunk without ModelBegin", {"ModelChunk": {"offset": 0, "hex": "00"}}, "BadState", "ModelBegin"),
+        ("an empty model", {"ModelBegin": {"bytes": 0, "crc": 0}}, "Capacity", "bytes"),
+    ]
+    for seq, (what, request, reason, word) in enumerate(nacks, start=30):
+        b.send(frame(seq, request))
+        got = b.lines(1)
+        nack = got[0][1].get("Nack", {}) if got and isinstance(got[0][1], dict) else {}
+        check(got and got[0][0] == seq and nack.get("reason") == reason and word in nack.get("detail", ""),
+              f"{what} is nacked {reason} with a detail", got)
+    b.send(frame(33, {"ModelBegin": {"bytes": 4, "crc": zlib.crc32(b"\x01\x02\x03\x04")}}))
+    b.send(frame(34, {"ModelChunk": {"offset": 0, "hex": "01020304"}}))
+    b.send(frame(35, "ModelEnd"))
+    got = b.lines(3)
+    end = got[2][1].get("Nack", {}) if len(got) == 3 and isinstance(got[2][1], dict) else {}
+    check([g[1] for g in got[:2]] == ["Ack", "Ack"] and end.get("reason") == "InvalidModel"
+          and "not a compiled model" in end.get("detail", ""),
+          "4 bytes with a matching CRC that are no compiled model: InvalidModel", got)
+
     # A whole trial.
     t0 = time.time()
-    setup = {"params": PARAMS, "x0": [0.0] * 4, "period": 0.01, "noise": 0.0, "seed": 1}
-    b.send(frame(21, {"SetPlantParams": setup}))
+    setup = {"model": {"Builtin": "acrobot"}, "params": PARAMS, "x0": [0.0] * 4, "period": 0.01,
+             "noise": 0.0, "seed": 1}
+    b.send(frame(41, {"SetPlantParams": setup}))
     got = b.lines(1)
-    check(got == [(21, "Ack")], "SetPlantParams acked", got)
+    check(got == [(41, "Ack")], "SetPlantParams acked", got)
     learned = [-0.3697, 0.9805, -1.0187, 1.0428, -1.0806, 1.2033, -1.3276, 0.5700]
     arcs = [[0, 1 if v > 0 else -1, abs(v)] for v in learned]
-    b.send(frame(22, {"LoadSchedule": {"id": 3, "arcs": arcs}}))
+    b.send(frame(42, {"LoadSchedule": {"id": 3, "arcs": arcs}}))
     got = b.lines(1)
-    check(got == [(22, "Ack")], "LoadSchedule acked", got)
-    b.send(frame(23, {"Run": {"id": 3, "trial": 0}}))
+    check(got == [(42, "Ack")], "LoadSchedule acked", got)
+    b.send(frame(43, {"Run": {"id": 3, "trial": 0}}))
     got = b.lines(1)
     done = got[0][1].get("TrialDone") if got and isinstance(got[0][1], dict) else None
     check(done is not None and done["samples"] == 761, "Run answered TrialDone, 761 samples", got)
     t_run = time.time() - t0
     # Retransmission: answered from memory.
-    b.send(frame(23, {"Run": {"id": 3, "trial": 0}}))
+    b.send(frame(43, {"Run": {"id": 3, "trial": 0}}))
     check(b.lines(1) == got, "a retransmitted Run gets the kept answer")
-    seq, start, last = 24, 0, None
+    seq, start, last = 44, 0, None
     total = done["samples"] if done else 0
     while start < total:
         b.send(frame(seq, {"RequestSamples": {"run": 3, "start": start, "count": 8}}))
@@ -158,7 +181,7 @@ def main():
     t_all = time.time() - t0
     check(done is not None and start == total and last == done["terminal"],
           "all samples fetched; the last is TrialDone's terminal")
-    print(f"bench wire trial: run {t_run:.3f} s, whole trial with {seq - 24} chunks {t_all:.3f} s")
+    print(f"bench wire trial: run {t_run:.3f} s, whole trial with {seq - 44} chunks {t_all:.3f} s")
 
     def fetch(seq, total):
         out = []

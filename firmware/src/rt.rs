@@ -23,16 +23,18 @@
 //! busy time; a task whose timer expired again before it finished counts
 //! a missed deadline.
 
-use core::sync::atomic::{AtomicU32, AtomicU8, Ordering};
+use core::mem::MaybeUninit;
+use core::sync::atomic::{AtomicBool, AtomicU32, AtomicU8, Ordering};
 
 use cortex_m::peripheral::{scb::SystemHandler, syst::SystClkSource, NVIC, SCB, SYST};
-use mintime_board::plants::{sample_of, RealtimeSetup};
-use mintime_board::protocol::{PlantSetup, Sample, Timing};
+use mintime_board::model::{HeldModel, RealtimeModel};
+use mintime_board::plants::{acrobot_param_list, sample_of, RealtimeSetup};
+use mintime_board::protocol::{PlantSetup, Sample, Timing, MAX_MODEL_BYTES};
 use mintime_board::realtime::{
     Actuator, Clock, EventQueue, Executor, Next, Sampler, SimActuator, SimPlant, CONTROL_TICK_S,
 };
 use mintime_board::{BoardPlant, TrialReport};
-use mintime_core::models::{Acrobot, AcrobotParams};
+use mintime_core::models::AcrobotParams;
 use mintime_core::{Error, Schedule};
 
 use crate::hw::{self, Irq, CLOCK_HZ, TIMER0, TIMER1};
@@ -45,8 +47,10 @@ const DONE: u8 = 2;
 /// Where the trial is (see the module docs).
 pub static PHASE: AtomicU8 = AtomicU8::new(IDLE);
 
-/// The board's plant model.
-pub type Model = Acrobot<f32>;
+/// The board's plant model: the acrobot, or the compiled model the host
+/// sent, which [`RtPlant`] holds (hence `'static`: see
+/// [`RtPlant::hold_model`]).
+pub type Model = RealtimeModel<'static, 4, 1>;
 
 /// The switch task's state.
 pub struct SwitchState {
@@ -65,7 +69,6 @@ pub struct SwitchState {
 /// The sample, plant and end tasks' state.
 pub struct SampleState {
     sampler: Sampler<4, SAMPLES>,
-    plant: Option<SimPlant<'static, Model, 4, 1>>,
     t0: u32,
     tick: u32,
     /// Busy counts of these tasks in the current tick.
@@ -92,7 +95,6 @@ pub static SWITCH: Static<SwitchState> = Static::new(SwitchState {
 /// Owned by the sample, plant and end tasks while a trial runs.
 pub static SAMPLE: Static<SampleState> = Static::new(SampleState {
     sampler: Sampler::new(),
-    plant: None,
     t0: 0,
     tick: 0,
     window: 0,
@@ -107,6 +109,29 @@ pub static SAMPLE: Static<SampleState> = Static::new(SampleState {
 /// `None` is not all-zero bytes, which would put the 64 KiB sampler into
 /// `.data` (flash and a copy at boot) instead of `.bss`.
 static TRIAL_ERROR: Static<Option<Error>> = Static::new(None);
+
+/// The simulated plant, owned with [`SAMPLE`]. Apart from it, and
+/// uninitialised until [`RtPlant::take`] writes it ([`PLANT_READY`]), for
+/// the same reason as [`TRIAL_ERROR`]: an `Option` of it has a `None` that
+/// is not all-zero bytes.
+static PLANT: Static<MaybeUninit<SimPlant<'static, Model, 4, 1>>> =
+    Static::new(MaybeUninit::uninit());
+/// Whether [`PLANT`] has been written.
+static PLANT_READY: AtomicBool = AtomicBool::new(false);
+
+/// The simulated plant, once [`RtPlant::take`] has made it.
+///
+/// # Safety
+/// The caller owns [`SAMPLE`] (and so the plant), and holds no other
+/// reference to it.
+unsafe fn plant() -> Option<&'static mut SimPlant<'static, Model, 4, 1>> {
+    if PLANT_READY.load(Ordering::Acquire) {
+        // SAFETY: written before `PLANT_READY` was set; owned by the caller.
+        Some(unsafe { PLANT.get().assume_init_mut() })
+    } else {
+        None
+    }
+}
 
 /// Records the first failure of a trial.
 fn set_error(s: &mut SampleState, e: Error) {
@@ -223,7 +248,8 @@ pub unsafe extern "C" fn sample_task() {
         return;
     }
     sample_priority(|s| {
-        let Some(plant) = s.plant.as_mut() else {
+        // SAFETY: this task owns `SAMPLE`, and with it the plant.
+        let Some(plant) = (unsafe { plant() }) else {
             return;
         };
         // The terminal sample is the end task's; a sample not yet due (the
@@ -257,7 +283,8 @@ fn SysTick() {
         s.window_max = s.window_max.max(window);
         s.window = 0;
         s.window_switch = switch_now;
-        let Some(plant) = s.plant.as_mut() else {
+        // SAFETY: this task owns `SAMPLE`, and with it the plant.
+        let Some(plant) = (unsafe { plant() }) else {
             return;
         };
         // The last tick boundary that is not in the future (the plant
@@ -286,7 +313,8 @@ pub unsafe extern "C" fn end_task() {
     }
     sample_priority(|s| {
         if !s.failed {
-            if let Some(plant) = s.plant.as_mut() {
+            // SAFETY: this task owns `SAMPLE`, and with it the plant.
+            if let Some(plant) = unsafe { plant() } {
                 // Samples still due before tf were missed.
                 let mut result = Ok(());
                 while result.is_ok() && !s.sampler.done() && s.sampler.due() != Some(s.end) {
@@ -360,11 +388,23 @@ pub fn init(nvic: &mut NVIC, scb: &mut SCB) {
     }
 }
 
-/// The board's plant: the simulated acrobot driven by the real-time tasks
-/// on the AN386's timers. One per image ([`RtPlant::take`]).
+/// The board's plant: the simulated acrobot, or a model file's compiled
+/// model, driven by the real-time tasks on the AN386's timers. One per
+/// image ([`RtPlant::take`]), in the board's static.
 pub struct RtPlant {
-    setup: RealtimeSetup<Model, 4, 1>,
+    setup: RealtimeSetup<4, 1>,
+    /// The compiled model the host sent, if any. The plant task's model
+    /// borrows it while a trial runs; it is replaced only by
+    /// [`BoardPlant::hold_model`], with the trial stopped and the plant's
+    /// model no longer borrowing it.
+    held: Option<HeldModel>,
     tf: f64,
+}
+
+/// The acrobot of the paper's plant: what the plant task's model is
+/// before the first trial and whenever the held model is replaced.
+fn idle_model() -> Result<Model, Error> {
+    RealtimeModel::acrobot(&acrobot_param_list(&AcrobotParams::paper_plant()))
 }
 
 impl RtPlant {
@@ -377,15 +417,16 @@ impl RtPlant {
         let clock = Clock::new(CLOCK_HZ).ok()?;
         // SAFETY: `TAKEN` makes this the only split; no trial runs yet.
         let (producer, consumer) = unsafe { EVENTS.get() }.split();
-        let nominal = Model::new(AcrobotParams::paper_plant()).ok()?;
-        let plant = SimPlant::new(nominal, clock, [0.0; 4], [0.0], consumer).ok()?;
+        let plant = SimPlant::new(idle_model().ok()?, clock, [0.0; 4], [0.0], consumer).ok()?;
         // SAFETY: no trial runs yet: the protocol side owns the statics.
         unsafe {
             SWITCH.get().actuator = Some(SimActuator::new(producer));
-            SAMPLE.get().plant = Some(plant);
+            PLANT.get().write(plant);
+            PLANT_READY.store(true, Ordering::Release);
         }
         Some(Self {
             setup: RealtimeSetup::new(clock),
+            held: None,
             tf: 0.0,
         })
     }
@@ -420,11 +461,31 @@ impl BoardPlant for RtPlant {
                 reason: "a trial is running",
             });
         }
-        self.setup.configure(setup)
+        self.setup.configure(setup, self.held.as_ref())
     }
 
     fn configured(&self) -> bool {
         self.setup.configured()
+    }
+
+    fn max_model_bytes(&self) -> usize {
+        MAX_MODEL_BYTES
+    }
+
+    fn hold_model(&mut self, model: HeldModel) -> Result<(), Error> {
+        model.fits(4, 1)?;
+        self.abort();
+        let idle = idle_model()?;
+        // SAFETY: `abort` stopped the trial: the protocol task (this one)
+        // owns the statics, the plant with them.
+        if let Some(plant) = unsafe { plant() } {
+            // The plant task's model stops borrowing the held model
+            // before it is replaced.
+            plant.set_model(idle);
+        }
+        self.setup.clear();
+        self.held = Some(model);
+        Ok(())
     }
 
     fn check<const K: usize>(&self, schedule: &Schedule<K>) -> Result<(), Error> {
@@ -434,9 +495,15 @@ impl BoardPlant for RtPlant {
     fn start<const K: usize>(&mut self, _trial: u32, schedule: &Schedule<K>) -> Result<(), Error> {
         self.stop();
         let plan = self.setup.plan::<INTERVALS, K>(schedule)?;
-        let model = self.setup.model().copied().ok_or(Error::InvalidSettings {
-            reason: "the plant is not set up",
-        })?;
+        // SAFETY: the held model is in the board's static (this plant's
+        // field), so it outlives every trial; it is replaced only by
+        // `hold_model`, which first stops the trial and takes the model
+        // away from the plant task.
+        let held: Option<&'static HeldModel> = self
+            .held
+            .as_ref()
+            .map(|h| unsafe { &*(h as *const HeldModel) });
+        let model = self.setup.model(held)?;
         let clock = self.setup.clock();
         let tick = clock.counts(CONTROL_TICK_S)?;
         // SAFETY: `stop` left the phase IDLE with every trial timer off:
@@ -444,7 +511,8 @@ impl BoardPlant for RtPlant {
         let (sw, sa) = unsafe { (SWITCH.get(), SAMPLE.get()) };
         sa.sampler.arm(self.setup.period_counts(), plan.end())?;
         self.tf = plan.tf();
-        let Some(plant) = sa.plant.as_mut() else {
+        // SAFETY: as for `sa`.
+        let Some(plant) = (unsafe { plant() }) else {
             return Err(Error::InvalidSettings {
                 reason: "the simulated plant is missing",
             });
@@ -538,7 +606,12 @@ impl BoardPlant for RtPlant {
         }
         // SAFETY: no trial runs: the protocol task owns the statics.
         let sa = unsafe { SAMPLE.get() };
-        sample_of(&sa.sampler, index, self.setup.period(), self.tf)
+        sample_of(
+            &sa.sampler,
+            index,
+            (self.setup.period(), self.tf),
+            self.setup.states(),
+        )
     }
 
     fn abort(&mut self) {

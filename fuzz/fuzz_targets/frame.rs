@@ -25,9 +25,9 @@ use arbitrary::{Arbitrary, Unstructured};
 use libfuzzer_sys::fuzz_target;
 use mintime_board::frame::{encode, parse_line, Decoder, WireError, MAX_FRAME};
 use mintime_board::protocol::{
-    decode_request, decode_response, encode_request, encode_response, Capacities, ErrorCode,
-    NackReason, PlantSetup, Request, Response, Sample, Timing, WireArc, MAX_CHUNK, MAX_PARAMS,
-    MAX_STATES,
+    decode_request, decode_response, detail, encode_hex, encode_request, encode_response,
+    Capacities, ErrorCode, NackReason, PlantModel, PlantSetup, Request, Response, Sample, Timing,
+    WireArc, MAX_CHUNK, MAX_PARAMS, MAX_STATES, MODEL_CHUNK_BYTES,
 };
 
 const K: usize = 32;
@@ -194,12 +194,19 @@ fn sample(u: &mut Unstructured) -> arbitrary::Result<Sample> {
 }
 
 fn request(u: &mut Unstructured) -> arbitrary::Result<Request<K>> {
-    Ok(match u.int_in_range(0u8..=5)? {
+    Ok(match u.int_in_range(0u8..=8)? {
         0 => Request::Hello {
             version: u.arbitrary()?,
             session: u.arbitrary()?,
         },
         1 => Request::SetPlantParams(PlantSetup {
+            model: if u.arbitrary()? {
+                PlantModel::builtin("acrobot").expect("a short name")
+            } else {
+                PlantModel::Compiled {
+                    crc: u.arbitrary()?,
+                }
+            },
             params: floats::<MAX_PARAMS>(u)?,
             x0: floats::<MAX_STATES>(u)?,
             period: float(u)?,
@@ -226,6 +233,19 @@ fn request(u: &mut Unstructured) -> arbitrary::Result<Request<K>> {
             start: u.arbitrary()?,
             count: u.arbitrary()?,
         },
+        5 => Request::ModelBegin {
+            bytes: u.arbitrary()?,
+            crc: u.arbitrary()?,
+        },
+        6 => {
+            let n = u.int_in_range(0..=MODEL_CHUNK_BYTES)?;
+            let bytes = u.bytes(n)?;
+            Request::ModelChunk {
+                offset: u.arbitrary()?,
+                hex: encode_hex(bytes),
+            }
+        }
+        7 => Request::ModelEnd,
         _ => Request::Abort,
     })
 }
@@ -242,6 +262,7 @@ fn response(u: &mut Unstructured) -> arbitrary::Result<Response> {
                 max_samples: u.arbitrary()?,
                 max_frame: u.arbitrary()?,
                 max_chunk: u.arbitrary()?,
+                max_model_bytes: u.arbitrary()?,
                 clock_hz: u.arbitrary()?,
             },
         },
@@ -258,7 +279,11 @@ fn response(u: &mut Unstructured) -> arbitrary::Result<Response> {
                 NackReason::Capacity,
                 NackReason::WrongId,
                 NackReason::Range,
+                NackReason::ModelChunk,
+                NackReason::ModelHash,
+                NackReason::InvalidModel,
             ])?,
+            detail: detail(<&str>::arbitrary(u)?),
         },
         3 => Response::TrialDone {
             run: u.arbitrary()?,

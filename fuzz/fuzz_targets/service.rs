@@ -30,8 +30,8 @@ use libfuzzer_sys::fuzz_target;
 use mintime_board::frame::{parse_line, MAX_FRAME};
 use mintime_board::plants::{acrobot_param_list, BoardPlant, ExactPlant, VirtualPlant};
 use mintime_board::protocol::{
-    decode_response, encode_request, NackReason, PlantSetup, Request, Response, Sample, WireArc,
-    MAX_CHUNK, VERSION,
+    decode_response, encode_hex, encode_request, model_crc, NackReason, PlantModel, PlantSetup,
+    Request, Response, Sample, WireArc, MAX_CHUNK, VERSION,
 };
 use mintime_board::service::{Board, BoardIo};
 use mintime_core::models::acrobot::PAPER_LEARNED;
@@ -40,7 +40,7 @@ use mintime_core::models::{Acrobot, AcrobotParams};
 const K: usize = 32;
 const S: usize = 1024;
 type Exact = ExactPlant<Acrobot<f64>, 4, 1, S>;
-type Virtual = VirtualPlant<Acrobot<f32>, 4, 1, K, S>;
+type Virtual = VirtualPlant<4, 1, K, S>;
 
 const MAX_OPS: usize = 40;
 const MAX_RUNS: usize = 3;
@@ -120,6 +120,11 @@ enum Req {
     Run { id: u8, trial: u32 },
     Samples { run: u8, start: u16, count: u16 },
     Abort,
+    /// A compiled model's transfer (protocol 3): `ModelBegin` of `bytes`
+    /// bytes, the CRC of `data` when `crc_of_data`.
+    ModelBegin { bytes: u16, crc_of_data: bool, data: Vec<u8> },
+    ModelChunk { offset: u16, data: Vec<u8> },
+    ModelEnd,
 }
 
 /// A whole trial as the host runs it (each request at the next sequence
@@ -181,6 +186,7 @@ fn setup(s: &Setup) -> PlantSetup {
         X0::Raw(v) => v.clone(),
     };
     PlantSetup {
+        model: PlantModel::builtin("acrobot").expect("a short name"),
         params: params.into_iter().take(16).collect(),
         x0: x0.into_iter().take(8).collect(),
         period: period(&s.period),
@@ -237,6 +243,19 @@ fn request(r: &Req) -> Request<K> {
             count: *count,
         },
         Req::Abort => Request::Abort,
+        Req::ModelBegin {
+            bytes,
+            crc_of_data,
+            data,
+        } => Request::ModelBegin {
+            bytes: *bytes as u32,
+            crc: if *crc_of_data { model_crc(data) } else { 0 },
+        },
+        Req::ModelChunk { offset, data } => Request::ModelChunk {
+            offset: *offset as u32,
+            hex: encode_hex(data),
+        },
+        Req::ModelEnd => Request::ModelEnd,
     }
 }
 
@@ -278,7 +297,7 @@ struct Model {
 
 fn nack(r: &Response) -> Option<NackReason> {
     match r {
-        Response::Nack { reason } => Some(*reason),
+        Response::Nack { reason, .. } => Some(*reason),
         _ => None,
     }
 }
@@ -575,6 +594,33 @@ fn check(
             "{r:?}"
         ),
         (Request::Abort, Response::Ack) => m.done = None,
+        // A model that passed every check replaces the board's: the
+        // schedule and the trial go with the old one.
+        (Request::ModelEnd, Response::Ack) => m.done = None,
+        (Request::ModelBegin { .. } | Request::ModelChunk { .. }, Response::Ack) => {}
+        (Request::ModelBegin { .. }, _) => {
+            assert_eq!(reason, Some(NackReason::Capacity), "{r:?}")
+        }
+        (Request::ModelChunk { .. }, _) => assert!(
+            matches!(
+                reason,
+                Some(NackReason::BadState | NackReason::ModelChunk)
+            ),
+            "{r:?}"
+        ),
+        (Request::ModelEnd, _) => assert!(
+            matches!(
+                reason,
+                Some(
+                    NackReason::BadState
+                        | NackReason::ModelChunk
+                        | NackReason::ModelHash
+                        | NackReason::InvalidModel
+                        | NackReason::Capacity
+                )
+            ),
+            "{r:?}"
+        ),
         _ => panic!("{request:?} answered by {r:?}"),
     }
 }

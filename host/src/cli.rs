@@ -149,7 +149,9 @@ pub struct LearnArgs {
     #[arg(long, value_name = "DIR")]
     pub plot: Option<std::path::PathBuf>,
     /// Where trials run: `sim` (in-process simulation), `mock` (a simulated
-    /// board over an in-process byte link, see `--faults`),
+    /// board over an in-process byte link, see `--faults`; the built-in
+    /// acrobot in f64), `virtual` (the firmware's real-time tasks over the
+    /// same link: the acrobot or a model file's plant in f32),
     /// `serial:PATH[,BAUD]` (a board on a serial port, 115200 baud by
     /// default), `tcp:HOST:PORT` (an emulated board listening) or
     /// `qemu[:IMAGE]` (starts the firmware under qemu-system-arm with its

@@ -102,7 +102,7 @@ fn default_terminal_tol() -> f64 {
 }
 
 /// The terminal tolerance the firmware's board measures to (`--plant
-/// qemu`): its plant runs in `f32`, whose rounding leaves a floor of a few
+/// qemu`, and `virtual`, which runs its tasks): its plant runs in `f32`, whose rounding leaves a floor of a few
 /// `1e-6` on the acrobot's terminal state (`firmware/README.md`).
 pub const BOARD_TERMINAL_TOL: f64 = 1e-5;
 
@@ -174,14 +174,15 @@ impl Experiment {
         Sched::from_signed_inputs(&refs).map_err(CliError::usage("the initial schedule"))
     }
 
-    /// The plant's parameters as an acrobot's (the boards run the acrobot
-    /// only).
+    /// The plant's parameters as an acrobot's (the boards' one built-in;
+    /// any other plant reaches a board as a model file's compiled model).
     pub fn acrobot_plant(&self) -> Result<AcrobotParams, CliError> {
         if self.model != "acrobot" || self.model_file.is_some() || self.plant_file.is_some() {
             return Err(CliError::Usage(format!(
-                "the boards (--plant mock, serial, tcp, qemu) run the acrobot only; \
-                 model {} learns on --plant sim",
-                self.model
+                "the boards (--plant mock, virtual, serial, tcp, qemu) carry the acrobot as their \
+                 one built-in; model {} runs on a board from its model file \
+                 (--model-file models/{}.toml; not on mock), or learns on --plant sim",
+                self.model, self.model
             )));
         }
         acrobot_params(&self.plant_params)

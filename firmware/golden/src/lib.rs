@@ -37,7 +37,7 @@ use nalgebra::{SVector, Vector1};
 pub const TRIAL_SAMPLES: usize = 1024;
 
 /// The plant of the golden trial.
-pub type GoldenPlant = VirtualPlant<Acrobot<f32>, 4, 1, 32, TRIAL_SAMPLES>;
+pub type GoldenPlant = VirtualPlant<4, 1, 32, TRIAL_SAMPLES>;
 
 /// The board's timer clock (Hz).
 pub const CLOCK_HZ: u32 = 25_000_000;
@@ -74,6 +74,9 @@ pub fn setup(period: f64) -> PlantSetup {
         let _ = x0.push(0.0);
     }
     PlantSetup {
+        model: mintime_board::protocol::PlantModel::Builtin(
+            heapless::String::try_from(mintime_board::model::ACROBOT).unwrap_or_default(),
+        ),
         params,
         x0,
         period,

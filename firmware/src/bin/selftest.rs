@@ -59,11 +59,7 @@ impl BoardIo for Capture {
         };
         match parse_line(line).map(|f| (f.seq, decode_response(f.payload))) {
             Ok((seq, Ok(r))) => {
-                if seq == 0
-                    && r == (Response::Nack {
-                        reason: NackReason::Corrupt,
-                    })
-                {
+                if seq == 0 && r == (Response::nack(NackReason::Corrupt)) {
                     self.corrupt_nacks += 1;
                 } else {
                     self.other += 1;
@@ -197,7 +193,8 @@ fn decoder_checks(t: &mut Checks, board: &mut FirmwareBoard) {
             Some((
                 5,
                 Response::Nack {
-                    reason: NackReason::Malformed
+                    reason: NackReason::Malformed,
+                    ..
                 }
             ))
         ),
@@ -212,7 +209,8 @@ fn decoder_checks(t: &mut Checks, board: &mut FirmwareBoard) {
             Some((
                 6,
                 Response::Nack {
-                    reason: NackReason::Malformed
+                    reason: NackReason::Malformed,
+                    ..
                 }
             ))
         ),
@@ -271,7 +269,8 @@ fn trial_checks(t: &mut Checks, board: &mut FirmwareBoard) -> usize {
             Some((
                 _,
                 Response::Nack {
-                    reason: NackReason::InvalidParams
+                    reason: NackReason::InvalidParams,
+                    ..
                 }
             ))
         ),
@@ -309,7 +308,8 @@ fn trial_checks(t: &mut Checks, board: &mut FirmwareBoard) -> usize {
                 Some((
                     _,
                     Response::Nack {
-                        reason: NackReason::InvalidSchedule
+                        reason: NackReason::InvalidSchedule,
+                        ..
                     }
                 ))
             ),

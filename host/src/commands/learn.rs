@@ -101,7 +101,9 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
     e.period = args.period;
     e.plant_kind = args.plant.to_string();
     e.terminal_tol = args.terminal_tol.unwrap_or(match args.plant {
-        crate::link::PlantSpec::Qemu { .. } => crate::learning::BOARD_TERMINAL_TOL,
+        crate::link::PlantSpec::Qemu { .. } | crate::link::PlantSpec::Virtual => {
+            crate::learning::BOARD_TERMINAL_TOL
+        }
         _ => e.terminal_tol,
     });
     // Every setting comes from a flag: a refusal is a usage error.

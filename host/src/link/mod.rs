@@ -40,7 +40,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use mintime_board::plants::acrobot_param_list;
+use mintime_board::protocol::{
+    encode_model, model_crc, PlantModel, MAX_MODEL_BYTES, MAX_MODEL_INSTRUCTIONS,
+};
 use mintime_board::{Board, BoardIo, BoardPlant, PlantSetup};
+use mintime_core::limits::MAX_STATES;
 use mintime_core::models::{acrobot, Acrobot};
 
 use crate::error::CliError;
@@ -158,6 +162,9 @@ pub enum PlantSpec {
     Sim,
     /// The in-process mock board over a byte pipe (see `--faults`).
     Mock,
+    /// The in-process virtual board ([`VirtualBoard`]: the firmware's
+    /// real-time tasks, the plant in `f32`) over the same byte pipe.
+    Virtual,
     /// A board on a serial port.
     Serial {
         /// The device, e.g. `/dev/ttyACM0`.
@@ -373,6 +380,7 @@ impl FromStr for PlantSpec {
         match t {
             "sim" => return Ok(PlantSpec::Sim),
             "mock" => return Ok(PlantSpec::Mock),
+            "virtual" => return Ok(PlantSpec::Virtual),
             _ => {}
         }
         if let Some(rest) = t.strip_prefix("serial:") {
@@ -418,7 +426,7 @@ impl FromStr for PlantSpec {
             }
         }
         Err(format!(
-            "unknown plant '{t}' (expected sim, mock, serial:PATH[,BAUD], tcp:HOST:PORT, qemu[:IMAGE] or qemu-realtime[:IMAGE])"
+            "unknown plant '{t}' (expected sim, mock, virtual, serial:PATH[,BAUD], tcp:HOST:PORT, qemu[:IMAGE] or qemu-realtime[:IMAGE])"
         ))
     }
 }
@@ -428,6 +436,7 @@ impl fmt::Display for PlantSpec {
         match self {
             PlantSpec::Sim => write!(f, "sim"),
             PlantSpec::Mock => write!(f, "mock"),
+            PlantSpec::Virtual => write!(f, "virtual"),
             PlantSpec::Serial { path, baud } => write!(f, "serial:{path},{baud}"),
             PlantSpec::Tcp { addr } => write!(f, "tcp:{addr}"),
             PlantSpec::Qemu { image, realtime } => {
@@ -540,9 +549,62 @@ impl fmt::Display for Faults {
     }
 }
 
-/// The [`PlantSetup`] a board needs for the experiment's plant (an
-/// acrobot: the boards' plant).
+/// What a board is told of the experiment's plant: its [`PlantSetup`]
+/// and, for a model file's plant, the compiled model to send before it
+/// (postcard bytes, [`encode_model`]; the set-up names them by their
+/// CRC-32). Any other plant is the built-in acrobot, the boards' one
+/// built-in.
+pub fn board_plant(experiment: &Experiment) -> Result<(PlantSetup, Option<Vec<u8>>), CliError> {
+    let plant = experiment.plant_model()?;
+    let Some(compiled) = plant.compiled() else {
+        return Ok((acrobot_setup(experiment)?, None));
+    };
+    let too_large = |what: String| {
+        CliError::Usage(format!(
+            "the model {} is too large for a board: {what}",
+            plant.name()
+        ))
+    };
+    let instructions = compiled.tape().len();
+    if instructions > MAX_MODEL_INSTRUCTIONS {
+        return Err(too_large(format!(
+            "{instructions} tape instructions, a board holds at most {MAX_MODEL_INSTRUCTIONS}"
+        )));
+    }
+    let mut buf = vec![0u8; MAX_MODEL_BYTES];
+    let bytes = encode_model(compiled, &mut buf)
+        .map_err(|_| {
+            too_large(format!(
+                "its compiled form exceeds the {MAX_MODEL_BYTES} bytes a board takes"
+            ))
+        })?
+        .to_vec();
+    let (x0, _) = plant
+        .task(&experiment.plant_params)
+        .map_err(CliError::core("the plant's task"))?;
+    let setup = PlantSetup {
+        model: PlantModel::Compiled {
+            crc: model_crc(&bytes),
+        },
+        params: heapless::Vec::from_slice(&experiment.plant_params)
+            .map_err(|_| CliError::Usage("too many plant parameters for a board".into()))?,
+        x0: heapless::Vec::from_slice(&x0)
+            .map_err(|_| CliError::Usage("too many plant states for a board".into()))?,
+        period: experiment.period,
+        noise: experiment.noise,
+        seed: experiment.seed,
+    };
+    Ok((setup, Some(bytes)))
+}
+
+/// The [`PlantSetup`] a board needs for the experiment's plant
+/// ([`board_plant`], without the compiled model it may need first).
 pub fn plant_setup(experiment: &Experiment) -> Result<PlantSetup, CliError> {
+    Ok(board_plant(experiment)?.0)
+}
+
+/// The set-up of the built-in acrobot.
+fn acrobot_setup(experiment: &Experiment) -> Result<PlantSetup, CliError> {
     let mut params = heapless::Vec::new();
     for v in acrobot_param_list(&experiment.acrobot_plant()?) {
         let _ = params.push(v); // 10 ≤ MAX_PARAMS
@@ -552,11 +614,70 @@ pub fn plant_setup(experiment: &Experiment) -> Result<PlantSetup, CliError> {
         let _ = x0.push(*v);
     }
     Ok(PlantSetup {
+        model: PlantModel::builtin("acrobot").expect("a short name"),
         params,
         x0,
         period: experiment.period,
         noise: experiment.noise,
         seed: experiment.seed,
+    })
+}
+
+/// The board of `--plant virtual`: the firmware's real-time tasks
+/// ([`mintime_board::VirtualPlant`]: the executor on 25 MHz counts, the
+/// sampler, the plant in `f32`) in a zero-latency loop, for models of up
+/// to [`MAX_STATES`] states and `R` inputs.
+pub type VirtualBoard<const R: usize> =
+    Board<mintime_board::VirtualPlant<MAX_STATES, R, CAPACITY, SAMPLES>, CAPACITY>;
+
+/// The timer clock of [`VirtualBoard`]: the firmware's (the AN386's 25 MHz).
+pub const VIRTUAL_CLOCK_HZ: u32 = 25_000_000;
+
+/// A boxed [`VirtualBoard`] for models of `inputs` inputs.
+pub fn virtual_board(inputs: usize) -> Result<Box<dyn ByteBoard>, CliError> {
+    fn boxed<const R: usize>() -> Result<Box<dyn ByteBoard>, CliError> {
+        let plant = mintime_board::VirtualPlant::new(VIRTUAL_CLOCK_HZ)
+            .map_err(CliError::core("the virtual board"))?;
+        Ok(Box::new(VirtualBoard::<R>::new(plant)))
+    }
+    match inputs {
+        1 => boxed::<1>(),
+        2 => boxed::<2>(),
+        _ => Err(CliError::Usage(format!(
+            "the virtual board runs models of 1 or 2 inputs, not {inputs}"
+        ))),
+    }
+}
+
+/// `plant` as a [`crate::learning::TrialPlant`] measuring `states` states.
+fn measured<P>(plant: P, states: usize) -> Result<Box<dyn crate::learning::TrialPlant>, CliError>
+where
+    P: mintime_core::learn::Plant<1, CAPACITY, SAMPLES>
+        + mintime_core::learn::Plant<2, CAPACITY, SAMPLES>
+        + mintime_core::learn::Plant<3, CAPACITY, SAMPLES>
+        + mintime_core::learn::Plant<4, CAPACITY, SAMPLES>
+        + mintime_core::learn::Plant<5, CAPACITY, SAMPLES>
+        + mintime_core::learn::Plant<6, CAPACITY, SAMPLES>
+        + mintime_core::learn::Plant<7, CAPACITY, SAMPLES>
+        + mintime_core::learn::Plant<8, CAPACITY, SAMPLES>
+        + 'static,
+{
+    use crate::learning::Measured;
+    const _: () = assert!(MAX_STATES == 8, "one arm per number of states");
+    Ok(match states {
+        1 => Box::new(Measured::<_, 1>::new(plant)),
+        2 => Box::new(Measured::<_, 2>::new(plant)),
+        3 => Box::new(Measured::<_, 3>::new(plant)),
+        4 => Box::new(Measured::<_, 4>::new(plant)),
+        5 => Box::new(Measured::<_, 5>::new(plant)),
+        6 => Box::new(Measured::<_, 6>::new(plant)),
+        7 => Box::new(Measured::<_, 7>::new(plant)),
+        8 => Box::new(Measured::<_, 8>::new(plant)),
+        n => {
+            return Err(CliError::Usage(format!(
+                "a board measures 1 to {MAX_STATES} states, not {n}"
+            )))
+        }
     })
 }
 
@@ -580,9 +701,9 @@ pub fn build_plant(
     experiment: &Experiment,
     progress: Option<plant::Progress>,
 ) -> Result<BuiltPlant, CliError> {
-    if faults.any() && *spec != PlantSpec::Mock {
+    if faults.any() && !matches!(spec, PlantSpec::Mock | PlantSpec::Virtual) {
         return Err(CliError::Usage(
-            "--faults applies to --plant mock only".into(),
+            "--faults applies to --plant mock and virtual only".into(),
         ));
     }
     if *spec == PlantSpec::Sim {
@@ -593,21 +714,33 @@ pub fn build_plant(
             timing: None,
         });
     }
-    let setup = plant_setup(experiment)?;
+    let (setup, model) = board_plant(experiment)?;
+    if model.is_some() && *spec == PlantSpec::Mock {
+        return Err(CliError::Usage(
+            "--plant mock runs the built-in acrobot (in f64); a model file's plant runs on \
+             --plant virtual, serial, tcp or qemu (in f32)"
+                .into(),
+        ));
+    }
+    let states = experiment.plant_model()?.states().len();
     let link_error = |what: &str, e: io::Error| CliError::State(format!("{what}: {e}"));
     let mut progress = progress;
-    let mut boxed = |mut plant: LinkPlant<Box<dyn Link>>| {
+    let mut boxed = |plant: LinkPlant<Box<dyn Link>>| -> Result<BuiltPlant, CliError> {
+        let mut plant = match &model {
+            Some(bytes) => plant.with_model(bytes.clone()),
+            None => plant,
+        };
         if let Some(p) = progress.take() {
             plant.on_progress(p);
         }
         let stats = Some(plant.stats_handle());
         let timing = Some(plant.timing_handle());
-        BuiltPlant {
-            plant: Box::new(crate::learning::Measured::<_, 4>::new(plant)),
+        Ok(BuiltPlant {
+            plant: measured(plant, states)?,
             stats,
             qemu: None,
             timing,
-        }
+        })
     };
     Ok(match spec {
         PlantSpec::Sim => unreachable!("built above"),
@@ -615,17 +748,24 @@ pub fn build_plant(
             let options = LinkOptions::mock();
             let link = MockLink::spawn(acrobot_board(), *faults, experiment.seed, &options)
                 .map_err(|e| link_error("starting the mock board", e))?;
-            boxed(LinkPlant::new(Box::new(link), setup, options))
+            boxed(LinkPlant::new(Box::new(link), setup, options))?
+        }
+        PlantSpec::Virtual => {
+            let options = LinkOptions::mock();
+            let board = virtual_board(experiment.plant_model()?.inputs())?;
+            let link = MockLink::spawn(board, *faults, experiment.seed, &options)
+                .map_err(|e| link_error("starting the virtual board", e))?;
+            boxed(LinkPlant::new(Box::new(link), setup, options))?
         }
         PlantSpec::Serial { path, baud } => {
             let link = SerialLink::open(path, *baud)
                 .map_err(|e| link_error(&format!("opening {path}"), e))?;
-            boxed(LinkPlant::new(Box::new(link), setup, LinkOptions::serial()))
+            boxed(LinkPlant::new(Box::new(link), setup, LinkOptions::serial()))?
         }
         PlantSpec::Tcp { addr } => {
             let link = TcpLink::connect(addr)
                 .map_err(|e| link_error(&format!("connecting to {addr}"), e))?;
-            boxed(LinkPlant::new(Box::new(link), setup, LinkOptions::serial()))
+            boxed(LinkPlant::new(Box::new(link), setup, LinkOptions::serial()))?
         }
         PlantSpec::Qemu { image, realtime } => {
             let image = resolve_firmware(image.as_deref())
@@ -651,7 +791,7 @@ pub fn build_plant(
                         .map_or(String::new(), |d| format!(" ({d})"))
                 ))
             })?;
-            let mut built = boxed(LinkPlant::new(Box::new(link), setup, LinkOptions::serial()));
+            let mut built = boxed(LinkPlant::new(Box::new(link), setup, LinkOptions::serial()))?;
             built.qemu = Some(qemu);
             built
         }

@@ -5,7 +5,9 @@
 //! 1. unless a session is open: reconnect a broken link, send `\n` (the
 //!    board drops any partial line), discard what is waiting, `Hello` with
 //!    a fresh session nonce (the board's capacities must fit: states,
-//!    inputs, intervals, frame length) and `SetPlantParams`;
+//!    inputs, intervals, frame length), for a model file's plant its
+//!    compiled model (`ModelBegin`, `ModelChunk`s, `ModelEnd`: protocol 3),
+//!    and `SetPlantParams`;
 //! 2. `LoadSchedule` under a fresh id (refused → the trial fails at once:
 //!    the schedule would be refused again);
 //! 3. `Run` (its timeout grows with the schedule's final time), answered by
@@ -31,8 +33,8 @@ use std::time::{Duration, Instant, SystemTime};
 
 use mintime_board::frame::{Decoder, MAX_FRAME};
 use mintime_board::protocol::{
-    decode_response, encode_request, Capacities, ErrorCode, NackReason, PlantSetup, Request,
-    Response, Timing, WireArc, VERSION,
+    decode_response, encode_request, model_requests, Capacities, ErrorCode, NackReason, PlantSetup,
+    Request, Response, Timing, WireArc, VERSION,
 };
 use mintime_board::realtime::{check_instants, Clock};
 use mintime_core::learn::plant::SplitMix64;
@@ -150,6 +152,9 @@ enum Fail {
     Noisy,
     /// The board refused a request for good.
     Refused(NackReason),
+    /// The board refused the plant's set-up or its compiled model for
+    /// good, saying why: the request and the board's detail.
+    RefusedBecause(NackReason, &'static str, String),
     /// The board failed to run.
     Board(ErrorCode),
     /// The board lost our session or state (it restarted): start over.
@@ -169,7 +174,11 @@ impl Fail {
     fn is_final(&self) -> bool {
         matches!(
             self,
-            Fail::Refused(_) | Fail::Board(_) | Fail::Limit(_) | Fail::Unreachable(_)
+            Fail::Refused(_)
+                | Fail::RefusedBecause(..)
+                | Fail::Board(_)
+                | Fail::Limit(_)
+                | Fail::Unreachable(_)
         )
     }
 
@@ -198,6 +207,10 @@ impl Fail {
             Fail::Refused(NackReason::InvalidParams) => "link: the board refused the plant setup",
             Fail::Refused(NackReason::Version) => "link: the board speaks another protocol version",
             Fail::Refused(_) => "link: the board refused a request",
+            Fail::RefusedBecause(NackReason::InvalidParams, ..) => {
+                "link: the board refused the plant setup"
+            }
+            Fail::RefusedBecause(..) => "link: the board refused the compiled model",
             Fail::Board(_) => "link: the trial failed on the board",
             Fail::Desync(r) | Fail::Protocol(r) => r,
             Fail::Limit(_) => "link: the board cannot execute the trial",
@@ -208,6 +221,9 @@ impl Fail {
         match self {
             Fail::Io(e) => format!("{}: {e}", self.reason()),
             Fail::Refused(r) => format!("{} ({r:?})", self.reason()),
+            Fail::RefusedBecause(r, request, detail) => {
+                format!("{} ({r:?} to {request}: {detail})", self.reason())
+            }
             Fail::Board(c) => format!("{} ({c:?})", self.reason()),
             Fail::Silent(r) => format!("{} (to {r})", self.reason()),
             Fail::Garbage { request, bytes } => {
@@ -231,6 +247,9 @@ fn kind<const K: usize>(r: &Request<K>) -> &'static str {
         Request::Run { .. } => "Run",
         Request::RequestSamples { .. } => "RequestSamples",
         Request::Abort => "Abort",
+        Request::ModelBegin { .. } => "ModelBegin",
+        Request::ModelChunk { .. } => "ModelChunk",
+        Request::ModelEnd => "ModelEnd",
     }
 }
 
@@ -253,6 +272,8 @@ enum Wait {
 pub struct LinkPlant<L: Link> {
     link: L,
     setup: PlantSetup,
+    /// The compiled model the set-up names, as sent (postcard bytes).
+    model: Option<Vec<u8>>,
     options: LinkOptions,
     decoder: Box<Decoder<MAX_FRAME>>,
     /// Received bytes not yet decoded (after an answer mid-buffer).
@@ -287,6 +308,7 @@ impl<L: Link> LinkPlant<L> {
         Self {
             link,
             setup,
+            model: None,
             options,
             decoder: Box::new(Decoder::new()),
             backlog: Vec::new(),
@@ -304,6 +326,13 @@ impl<L: Link> LinkPlant<L> {
             exchange_bytes: 0,
             progress: None,
         }
+    }
+
+    /// Sends `bytes`, a compiled model ([`mintime_board::protocol::encode_model`]),
+    /// on every session before the set-up, which must name it.
+    pub fn with_model(mut self, bytes: Vec<u8>) -> Self {
+        self.model = Some(bytes);
+        self
     }
 
     /// Reports each exchange that has waited
@@ -393,6 +422,7 @@ impl<L: Link> LinkPlant<L> {
                             Ok(r) if frame.seq == seq => Some(Wait::Answer(Box::new(r))),
                             Ok(Response::Nack {
                                 reason: NackReason::Corrupt,
+                                ..
                             }) => {
                                 self.count(|s| s.corrupt_nacks += 1);
                                 Some(Wait::Corrupt)
@@ -560,10 +590,12 @@ impl<L: Link> LinkPlant<L> {
                 }
                 capacities
             }
-            Response::Nack { reason } => return Err(Fail::Refused(reason)),
+            Response::Nack { reason, .. } => return Err(Fail::Refused(reason)),
             _ => return Err(Fail::Protocol("link: unexpected answer to Hello")),
         };
-        if caps.states as usize != N
+        // A board runs a model of at most its states (protocol 3), and
+        // reports the model's.
+        if (caps.states as usize) < N
             || caps.inputs as usize != inputs
             || (caps.max_intervals as usize) < intervals
             || caps.max_chunk == 0
@@ -584,12 +616,47 @@ impl<L: Link> LinkPlant<L> {
             }
         }
         self.capacities = Some(caps);
+        if let Some(bytes) = self.model.take() {
+            let sent = self.send_model(&bytes, &caps);
+            self.model = Some(bytes);
+            sent?;
+        }
         let setup = Request::<1>::SetPlantParams(self.setup.clone());
         match self.transact(&setup, self.options.timeout)?.0 {
             Response::Ack => Ok(()),
-            Response::Nack { reason } => Err(Fail::Refused(reason)),
+            Response::Nack { reason, detail } => Err(Fail::RefusedBecause(
+                reason,
+                "SetPlantParams",
+                detail.as_str().into(),
+            )),
             _ => Err(Fail::Protocol("link: unexpected answer to SetPlantParams")),
         }
+    }
+
+    /// Sends the compiled model: `ModelBegin`, its chunks, `ModelEnd`,
+    /// each answered by `Ack`; refused at once (before any byte goes) when
+    /// it exceeds the board's `max_model_bytes`.
+    fn send_model(&mut self, bytes: &[u8], caps: &Capacities) -> Result<(), Fail> {
+        if bytes.len() > caps.max_model_bytes as usize {
+            return Err(Fail::Limit(Error::Capacity {
+                what: "compiled model bytes (the board's max_model_bytes; 0: built-in models only)",
+                capacity: caps.max_model_bytes as usize,
+            }));
+        }
+        for request in model_requests::<1>(bytes) {
+            match self.transact(&request, self.options.timeout)?.0 {
+                Response::Ack => {}
+                Response::Nack { reason, detail } => {
+                    return Err(Fail::RefusedBecause(
+                        reason,
+                        kind(&request),
+                        detail.as_str().into(),
+                    ))
+                }
+                _ => return Err(Fail::Protocol("link: unexpected answer to a model request")),
+            }
+        }
+        Ok(())
     }
 
     fn attempt<const N: usize, const K: usize, const S: usize>(
@@ -632,7 +699,7 @@ impl<L: Link> LinkPlant<L> {
             .0
         {
             Response::Ack => {}
-            Response::Nack { reason } => return Err(desync(reason)),
+            Response::Nack { reason, .. } => return Err(desync(reason)),
             _ => return Err(Fail::Protocol("link: unexpected answer to LoadSchedule")),
         }
         let trial_no = u32::try_from(trial).map_err(|_| Fail::Protocol("link: trial number"))?;
@@ -664,7 +731,7 @@ impl<L: Link> LinkPlant<L> {
                     .push(timing);
                 (samples as usize, terminal)
             }
-            Response::Nack { reason } => return Err(desync(reason)),
+            Response::Nack { reason, .. } => return Err(desync(reason)),
             Response::Error { code } => return Err(Fail::Board(code)),
             _ => return Err(Fail::Protocol("link: unexpected answer to Run")),
         };
@@ -707,7 +774,7 @@ impl<L: Link> LinkPlant<L> {
                 {
                     samples
                 }
-                Response::Nack { reason } => return Err(desync(reason)),
+                Response::Nack { reason, .. } => return Err(desync(reason)),
                 _ => return Err(Fail::Protocol("link: unexpected answer to RequestSamples")),
             };
             for s in &samples {
@@ -773,6 +840,12 @@ impl<L: Link, const N: usize, const K: usize, const S: usize> Plant<N, K, S> for
         }
         match last {
             Fail::Limit(e) => Err(e),
+            // The board refused the set-up or the compiled model for good,
+            // saying why: the run cannot go on, and its message carries
+            // the board's reason (leaked once: it ends the session).
+            fail @ Fail::RefusedBecause(..) => Err(Error::InvalidSettings {
+                reason: Box::leak(fail.detail().into_boxed_str()),
+            }),
             fail @ Fail::Unreachable(_) => Err(Error::Unreachable {
                 reason: fail.reason(),
             }),
