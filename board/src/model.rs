@@ -168,14 +168,14 @@ impl<'a, const N: usize, const R: usize> RealtimeModel<'a, N, R> {
             })?;
         }
         let at = match compiled.dimensions().0 {
-            1 => AtStates::S1(CompiledModel::new(compiled, &values)?),
-            2 => AtStates::S2(CompiledModel::new(compiled, &values)?),
-            3 => AtStates::S3(CompiledModel::new(compiled, &values)?),
-            4 => AtStates::S4(CompiledModel::new(compiled, &values)?),
-            5 => AtStates::S5(CompiledModel::new(compiled, &values)?),
-            6 => AtStates::S6(CompiledModel::new(compiled, &values)?),
-            7 => AtStates::S7(CompiledModel::new(compiled, &values)?),
-            8 => AtStates::S8(CompiledModel::new(compiled, &values)?),
+            1 => at_states::<1, R>(compiled, &values, AtStates::S1)?,
+            2 => at_states::<2, R>(compiled, &values, AtStates::S2)?,
+            3 => at_states::<3, R>(compiled, &values, AtStates::S3)?,
+            4 => at_states::<4, R>(compiled, &values, AtStates::S4)?,
+            5 => at_states::<5, R>(compiled, &values, AtStates::S5)?,
+            6 => at_states::<6, R>(compiled, &values, AtStates::S6)?,
+            7 => at_states::<7, R>(compiled, &values, AtStates::S7)?,
+            8 => at_states::<8, R>(compiled, &values, AtStates::S8)?,
             _ => {
                 return Err(Error::Capacity {
                     what: "compiled model states",
@@ -204,6 +204,18 @@ impl<'a, const N: usize, const R: usize> RealtimeModel<'a, N, R> {
             },
         }
     }
+}
+
+/// The compiled model at `S` states, as its [`AtStates`] variant `wrap`.
+/// Not inlined: each arm's model and workspace (5 KiB in `f32`) take
+/// stack only while it is built, not one slot per arm in the caller.
+#[inline(never)]
+fn at_states<'a, const S: usize, const R: usize>(
+    compiled: &'a BoardCompiled,
+    values: &[f32],
+    wrap: fn(Model<'a, S, R>) -> AtStates<'a, R>,
+) -> Result<AtStates<'a, R>, Error> {
+    Ok(wrap(CompiledModel::new(compiled, values)?))
 }
 
 /// The first `K` components of `x`.

@@ -280,6 +280,10 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
         Response::Ack
     }
 
+    // Not inlined: its large temporaries (a compiled model, a plant model
+    // and its workspace) take stack only while it runs, not in the frame
+    // of every request.
+    #[inline(never)]
     fn model_chunk(&mut self, offset: u32, hex: &[u8]) -> Response {
         let Some((bytes, crc)) = self.transfer.declared else {
             return Response::nack_with(NackReason::BadState, "ModelChunk without ModelBegin");
@@ -314,6 +318,10 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
 
     /// Checks the transferred model whole and hands it to the plant; on
     /// any refusal the plant keeps its model, set-up and schedule.
+    // Not inlined: its large temporaries (a compiled model, a plant model
+    // and its workspace) take stack only while it runs, not in the frame
+    // of every request.
+    #[inline(never)]
     fn model_end(&mut self) -> Response {
         let Some((bytes, crc)) = self.transfer.declared.take() else {
             return Response::nack_with(NackReason::BadState, "ModelEnd without ModelBegin");
@@ -384,6 +392,10 @@ impl<P: BoardPlant, const K: usize> Service<P, K> {
         }
     }
 
+    // Not inlined: its large temporaries (a compiled model, a plant model
+    // and its workspace) take stack only while it runs, not in the frame
+    // of every request.
+    #[inline(never)]
     fn configure(&mut self, setup: &PlantSetup) -> Response {
         match self.plant.configure(setup) {
             Ok(()) => {

@@ -393,12 +393,29 @@ pub fn init(nvic: &mut NVIC, scb: &mut SCB) {
 /// image ([`RtPlant::take`]), in the board's static.
 pub struct RtPlant {
     setup: RealtimeSetup<4, 1>,
-    /// The compiled model the host sent, if any. The plant task's model
-    /// borrows it while a trial runs; it is replaced only by
-    /// [`BoardPlant::hold_model`], with the trial stopped and the plant's
-    /// model no longer borrowing it.
-    held: Option<HeldModel>,
     tf: f64,
+}
+
+/// The compiled model the host sent, once [`HELD_READY`]: owned by the
+/// protocol task, borrowed by the plant task's model while a trial runs,
+/// replaced only by [`BoardPlant::hold_model`] (the trial stopped, the
+/// plant's model no longer borrowing it). A static of its own, not a field
+/// of [`RtPlant`]: the board is built on the stack at start-up, and this
+/// would be half of it.
+static HELD: Static<MaybeUninit<HeldModel>> = Static::new(MaybeUninit::uninit());
+/// Whether [`HELD`] holds a model.
+static HELD_READY: AtomicBool = AtomicBool::new(false);
+
+/// The compiled model the board holds, if any.
+fn held() -> Option<&'static HeldModel> {
+    if HELD_READY.load(Ordering::Acquire) {
+        // SAFETY: written before `HELD_READY` was set, and rewritten only
+        // by `hold_model` in the protocol task (the caller's, or the plant
+        // task's while a trial runs, during which nothing rewrites it).
+        Some(unsafe { HELD.get().assume_init_ref() })
+    } else {
+        None
+    }
 }
 
 /// The acrobot of the paper's plant: what the plant task's model is
@@ -426,7 +443,6 @@ impl RtPlant {
         }
         Some(Self {
             setup: RealtimeSetup::new(clock),
-            held: None,
             tf: 0.0,
         })
     }
@@ -461,7 +477,7 @@ impl BoardPlant for RtPlant {
                 reason: "a trial is running",
             });
         }
-        self.setup.configure(setup, self.held.as_ref())
+        self.setup.configure(setup, held())
     }
 
     fn configured(&self) -> bool {
@@ -484,7 +500,12 @@ impl BoardPlant for RtPlant {
             plant.set_model(idle);
         }
         self.setup.clear();
-        self.held = Some(model);
+        HELD_READY.store(false, Ordering::Release);
+        // SAFETY: the protocol task owns `HELD`, and nothing borrows it:
+        // the trial is stopped and the plant's model is the acrobot. The
+        // old model needs no drop (plain data).
+        unsafe { HELD.get().write(model) };
+        HELD_READY.store(true, Ordering::Release);
         Ok(())
     }
 
@@ -495,15 +516,7 @@ impl BoardPlant for RtPlant {
     fn start<const K: usize>(&mut self, _trial: u32, schedule: &Schedule<K>) -> Result<(), Error> {
         self.stop();
         let plan = self.setup.plan::<INTERVALS, K>(schedule)?;
-        // SAFETY: the held model is in the board's static (this plant's
-        // field), so it outlives every trial; it is replaced only by
-        // `hold_model`, which first stops the trial and takes the model
-        // away from the plant task.
-        let held: Option<&'static HeldModel> = self
-            .held
-            .as_ref()
-            .map(|h| unsafe { &*(h as *const HeldModel) });
-        let model = self.setup.model(held)?;
+        let model = self.setup.model(held())?;
         let clock = self.setup.clock();
         let tick = clock.counts(CONTROL_TICK_S)?;
         // SAFETY: `stop` left the phase IDLE with every trial timer off:
