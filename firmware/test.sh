@@ -75,7 +75,7 @@ if command -v arm-none-eabi-size >/dev/null 2>&1; then
     # was 128 KiB for the acrobot-only image (116,944 bytes); the image
     # that runs a model file's compiled model (issue #22: the tape
     # evaluator at 1 to 4 states, libm's f32 functions, postcard and the
-    # model frames) takes 169,196 (firmware/README.md).
+    # model frames) takes 170,332 (firmware/README.md).
     arm-none-eabi-size "$OUT/mintime-firmware" | awk 'NR == 2 {
         printf "sizes: flash %d bytes (text %d + data %d), static RAM %d bytes (data + bss), of which the sample buffer 65536\n",
             $1 + $2, $1, $2, $2 + $3
