@@ -4,7 +4,10 @@
 
 #[test]
 fn readme_examples_match_the_binary() {
+    // From the repository root, as a user types them (`--model-file
+    // models/…`).
+    std::env::set_current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).unwrap();
     trycmd::TestCases::new()
         .register_bin("mintime", trycmd::cargo::cargo_bin!("mintime"))
-        .case("../README.md");
+        .case("README.md");
 }
