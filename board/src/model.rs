@@ -102,6 +102,9 @@ pub struct RealtimeModel<'a, const N: usize, const R: usize> {
 }
 
 #[derive(Clone, Debug)]
+// No heap to box the large variant in: the model lives in place, and the
+// compiled one carries its tape workspace (5 KiB in `f32`).
+#[allow(clippy::large_enum_variant)]
 enum Inner<'a, const R: usize> {
     /// The acrobot (4 states, 1 input).
     Acrobot(Acrobot<f32>),

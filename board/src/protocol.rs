@@ -464,7 +464,7 @@ pub fn detail(what: impl core::fmt::Display) -> String<MAX_DETAIL> {
 /// each) to `out`; `Err` on an odd length or a non-digit, with `out` left
 /// at what it held.
 pub fn decode_hex(hex: &[u8], out: &mut [u8]) -> Result<usize, &'static str> {
-    if hex.len() % 2 != 0 {
+    if !hex.len().is_multiple_of(2) {
         return Err("an odd number of hexadecimal digits");
     }
     let n = hex.len() / 2;

@@ -382,6 +382,9 @@ fn to_bytes(c: &CompiledFields) -> std::vec::Vec<u8> {
     postcard::to_slice(c, &mut buf).unwrap().to_vec()
 }
 
+/// A change to a compiled model's fields.
+type Change<'a> = dyn Fn(&mut CompiledFields) + 'a;
+
 #[test]
 fn a_tape_that_fails_its_checks_is_refused_with_the_reason() {
     let model = file_model("van-der-pol");
@@ -391,7 +394,7 @@ fn a_tape_that_fails_its_checks_is_refused_with_the_reason() {
     assert_eq!(to_bytes(&fields()), bytes);
     let mut b = Bench::<4>::new();
     let last = fields().tape.instructions.len() - 1;
-    let cases: [(&str, &dyn Fn(&mut CompiledFields), &str); 5] = [
+    let cases: [(&str, &Change<'_>, &str); 5] = [
         (
             "a register out of range",
             &|c| c.tape.instructions[last].a = c.tape.registers + 3,
