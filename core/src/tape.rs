@@ -293,7 +293,8 @@ impl<const I: usize> Tape<I> {
     /// their values). Every register an instruction reads was written
     /// before by the same run or is an input (as [`Tape::new`] checks), so
     /// the workspace needs no clearing between runs. A non-finite result of
-    /// a store is [`Error::NonFinite`] naming `what`.
+    /// a store is [`Error::NonFinite`] naming `what` (found at the end of
+    /// the run: its outputs are then not to be used).
     pub fn run<T: Real>(
         &self,
         (first, last): (usize, usize),
@@ -314,48 +315,85 @@ impl<const I: usize> Tape<I> {
         let r = |k: u16| usize::from(k) & (MAX_REGISTERS - 1);
         let reg = &mut ws.registers;
         // sin and cos of one argument come from one `sincos` (the models'
-        // own trigonometry, `Real::sincos`); the last argument's pair is
-        // kept, keyed by its bits (sin −0 is −0).
-        let mut trig: Option<(u64, (T, T))> = None;
+        // own trigonometry, `Real::sincos`); the pairs of the last few
+        // arguments are kept, keyed by their bits (sin −0 is −0): a
+        // mechanical model's derivatives take the cosines of the angles
+        // whose sines its values took, many instructions later.
+        let mut trig = Trig::<T>::new();
+        // A store's non-finite value is found once after the loop rather
+        // than at every store: `a − a` is zero for a finite `a`, NaN for
+        // an infinite or NaN one, and the sum of those stays NaN.
+        let mut poison = T::zero();
         for i in &self.instructions[start..end] {
             let a = reg[r(i.a)];
-            let value = match i.op {
-                Op::Const => T::c(self.constants[usize::from(i.a)]),
-                Op::Add => a + reg[r(i.b)],
-                Op::Sub => a - reg[r(i.b)],
-                Op::Mul => a * reg[r(i.b)],
-                Op::Div => a / reg[r(i.b)],
-                Op::Neg => -a,
-                Op::PowI => powi(a, i.b as i16),
+            let dst = r(i.dst);
+            match i.op {
+                Op::Add => reg[dst] = a + reg[r(i.b)],
+                Op::Sub => reg[dst] = a - reg[r(i.b)],
+                Op::Mul => reg[dst] = a * reg[r(i.b)],
+                Op::Div => reg[dst] = a / reg[r(i.b)],
+                Op::Neg => reg[dst] = -a,
+                Op::Const => reg[dst] = T::c(self.constants[usize::from(i.a)]),
+                Op::PowI => reg[dst] = powi(a, i.b as i16),
                 Op::Store => {
-                    if !a.is_finite() {
-                        return Err(Error::NonFinite { what });
-                    }
+                    poison += a - a;
                     ws.outputs[usize::from(i.dst) & (OUTPUT_SLOTS - 1)] = a;
-                    continue;
                 }
-                Op::Sin | Op::Cos => {
-                    let key = a.to_f64().to_bits();
-                    let (sin, cos) = match trig {
-                        Some((k, pair)) if k == key => pair,
-                        _ => {
-                            let pair = a.sincos();
-                            trig = Some((key, pair));
-                            pair
-                        }
-                    };
-                    if i.op == Op::Sin {
-                        sin
-                    } else {
-                        cos
-                    }
-                }
-                Op::Pow | Op::Atan2 => T::elementary(i.op, a, reg[r(i.b)]),
-                op => T::elementary(op, a, a),
-            };
-            reg[r(i.dst)] = value;
+                Op::Sin => reg[dst] = trig.sincos(a).0,
+                Op::Cos => reg[dst] = trig.sincos(a).1,
+                Op::Pow | Op::Atan2 => reg[dst] = T::elementary(i.op, a, reg[r(i.b)]),
+                op => reg[dst] = T::elementary(op, a, a),
+            }
+        }
+        if poison != T::zero() {
+            return Err(Error::NonFinite { what });
         }
         Ok(())
+    }
+}
+
+/// Arguments whose `(sin, cos)` a run keeps: enough for the angles of a
+/// two- or three-link model and their sums.
+const TRIG_SLOTS: usize = 4;
+
+/// The `(sin, cos)` pairs of the last [`TRIG_SLOTS`] arguments of a run.
+struct Trig<T> {
+    keys: [u64; TRIG_SLOTS],
+    pairs: [(T, T); TRIG_SLOTS],
+    /// Slots filled (the first `filled`), and the next one to replace.
+    filled: usize,
+    next: usize,
+}
+
+impl<T: Real> Trig<T> {
+    fn new() -> Self {
+        Self {
+            keys: [0; TRIG_SLOTS],
+            pairs: [(T::zero(), T::zero()); TRIG_SLOTS],
+            filled: 0,
+            next: 0,
+        }
+    }
+
+    #[inline(always)]
+    fn sincos(&mut self, a: T) -> (T, T) {
+        let key = a.to_f64().to_bits();
+        for k in 0..self.filled.min(TRIG_SLOTS) {
+            if self.keys[k] == key {
+                return self.pairs[k];
+            }
+        }
+        self.miss(a, key)
+    }
+
+    #[inline(never)]
+    fn miss(&mut self, a: T, key: u64) -> (T, T) {
+        let pair = a.sincos();
+        self.keys[self.next] = key;
+        self.pairs[self.next] = pair;
+        self.filled = (self.filled + 1).min(TRIG_SLOTS);
+        self.next = (self.next + 1) % TRIG_SLOTS;
+        pair
     }
 }
 

@@ -34,6 +34,15 @@ pub trait Identifiable<const N: usize, const R: usize, const P: usize>:
     /// A model of the same family with other parameters (validated).
     fn with_parameters(&self, theta: &[f64; P]) -> Result<Self, Error>;
 
+    /// How many of the `P` entries are the model's own (the first ones):
+    /// a model identified at a wider `P` than it has (a compiled model, at
+    /// one `P` for every file) pads `θ` with entries it ignores, whose
+    /// columns of `∂f/∂θ` are zero. [`identify`] leaves them alone, so
+    /// that its cost follows the model's own count, not `P`.
+    fn identified(&self) -> usize {
+        P
+    }
+
     /// `(f, ∂f/∂x, ∂f/∂θ)` at `(x, u)`, where the model has `∂f/∂θ` in
     /// closed form. `None` (the default): [`identify`] differences the
     /// parameters instead, `P` extra predictions per window.
@@ -44,6 +53,27 @@ pub trait Identifiable<const N: usize, const R: usize, const P: usize>:
         _u: &SVector<f64, R>,
     ) -> Option<Result<(SVector<f64, N>, SMatrix<f64, N, N>, SMatrix<f64, N, P>), Error>> {
         None
+    }
+
+    /// [`Identifiable::parameter_sensitivity`], `∂f/∂x` into `jx` and
+    /// `∂f/∂θ` into `jp`, for the identification's inner loop. The default
+    /// copies; a model identified at a wider `P` than it has writes its
+    /// own columns only (the others of `jp` are left as they are) and
+    /// saves the copies of the padding.
+    fn parameter_sensitivity_into(
+        &self,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, R>,
+        jx: &mut SMatrix<f64, N, N>,
+        jp: &mut SMatrix<f64, N, P>,
+    ) -> Option<Result<SVector<f64, N>, Error>> {
+        self.parameter_sensitivity(x, u).map(|r| {
+            r.map(|(f, j, p)| {
+                *jx = j;
+                *jp = p;
+                f
+            })
+        })
     }
 }
 
@@ -121,37 +151,61 @@ where
     Ok(states[k + horizon] - x)
 }
 
-/// `(f, J S + ∂f/∂θ)`: the right side of the state and of its parameter
-/// sensitivity `S = ∂x/∂θ`.
+/// `f` and, into `ds`, `J S + ∂f/∂θ`: the right side of the state and of
+/// its parameter sensitivity `S = ∂x/∂θ`. Only the first `q` columns (the
+/// model's own parameters) are formed; the others of `ds` are left as they
+/// are (zero).
 fn sensitivity_stage<M, const N: usize, const R: usize, const P: usize>(
     model: &M,
-    x: &SVector<f64, N>,
-    s: &SMatrix<f64, N, P>,
+    (x, s): (&SVector<f64, N>, &SMatrix<f64, N, P>),
     u: &SVector<f64, R>,
-) -> Result<(SVector<f64, N>, SMatrix<f64, N, P>), Error>
+    q: usize,
+    ds: &mut SMatrix<f64, N, P>,
+) -> Result<SVector<f64, N>, Error>
 where
     M: Identifiable<N, R, P>,
 {
-    let (f, jx, jp) = model
-        .parameter_sensitivity(x, u)
+    let mut jx = SMatrix::<f64, N, N>::zeros();
+    let f = model
+        .parameter_sensitivity_into(x, u, &mut jx, ds)
         .unwrap_or(Err(Error::InvalidSettings {
             reason: "identification: the model's parameter sensitivity is not offered everywhere",
         }))?;
-    Ok((f, jx * s + jp))
+    for p in 0..q {
+        let column = jx * s.fixed_view::<N, 1>(0, p) + ds.fixed_view::<N, 1>(0, p);
+        ds.set_column(p, &column);
+    }
+    Ok(f)
 }
 
-/// The prediction residual of one window and its parameter Jacobian
-/// `∂r/∂θ = −∂φ_θ/∂θ`, by the same RK4 steps as [`residual`] carrying
-/// `S = ∂x/∂θ` (`Ṡ = J S + ∂f/∂θ`, differentiated stage by stage, so it is
-/// the exact derivative of the discrete prediction), for a model with a
-/// closed-form `∂f/∂θ`.
-#[allow(clippy::type_complexity)]
+/// `out = a + b c` in the first `q` columns (the others of `out` left
+/// as they are: zero).
+fn shifted<const N: usize, const P: usize>(
+    out: &mut SMatrix<f64, N, P>,
+    (a, b): (&SMatrix<f64, N, P>, &SMatrix<f64, N, P>),
+    c: f64,
+    q: usize,
+) {
+    for p in 0..q {
+        let column = a.fixed_view::<N, 1>(0, p) + b.fixed_view::<N, 1>(0, p) * c;
+        out.set_column(p, &column);
+    }
+}
+
+/// The prediction residual of one window and, into `jac`, its parameter
+/// Jacobian `∂r/∂θ = −∂φ_θ/∂θ` (the first `q` columns), by the same RK4
+/// steps as [`residual`] carrying `S = ∂x/∂θ` (`Ṡ = J S + ∂f/∂θ`,
+/// differentiated stage by stage, so it is the exact derivative of the
+/// discrete prediction), for a model with a closed-form `∂f/∂θ`. The
+/// matrices are worked on in place: at a wide `P`, copying them would cost
+/// more than the arithmetic.
 fn residual_and_jacobian<M, const N: usize, const R: usize, const P: usize, const S: usize>(
     model: &M,
     meas: &Measurement<N, S>,
     (k, u): &(usize, SVector<f64, R>),
-    horizon: usize,
-) -> Result<(SVector<f64, N>, SMatrix<f64, N, P>), Error>
+    (horizon, q): (usize, usize),
+    jac: &mut SMatrix<f64, N, P>,
+) -> Result<SVector<f64, N>, Error>
 where
     M: Identifiable<N, R, P>,
 {
@@ -159,21 +213,39 @@ where
     let states = meas.states();
     let mut x = states[*k];
     let mut sens = SMatrix::<f64, N, P>::zeros();
+    // The stages' Ṡ, and the S each is evaluated at.
+    let mut ds = [SMatrix::<f64, N, P>::zeros(); 4];
+    let mut at = SMatrix::<f64, N, P>::zeros();
     for j in 0..horizon {
         let h = (times[k + j + 1] - times[k + j]) * 0.5;
         for _ in 0..2 {
-            let (k1, s1) = sensitivity_stage(model, &x, &sens, u)?;
-            let (k2, s2) =
-                sensitivity_stage(model, &(x + k1 * (0.5 * h)), &(sens + s1 * (0.5 * h)), u)?;
-            let (k3, s3) =
-                sensitivity_stage(model, &(x + k2 * (0.5 * h)), &(sens + s2 * (0.5 * h)), u)?;
-            let (k4, s4) = sensitivity_stage(model, &(x + k3 * h), &(sens + s3 * h), u)?;
+            let [d1, d2, d3, d4] = &mut ds;
+            let k1 = sensitivity_stage(model, (&x, &sens), u, q, d1)?;
+            shifted(&mut at, (&sens, d1), 0.5 * h, q);
+            let k2 = sensitivity_stage(model, (&(x + k1 * (0.5 * h)), &at), u, q, d2)?;
+            shifted(&mut at, (&sens, d2), 0.5 * h, q);
+            let k3 = sensitivity_stage(model, (&(x + k2 * (0.5 * h)), &at), u, q, d3)?;
+            shifted(&mut at, (&sens, d3), h, q);
+            let k4 = sensitivity_stage(model, (&(x + k3 * h), &at), u, q, d4)?;
             x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
-            sens += (s1 + (s2 + s3) * 2.0 + s4) * (h / 6.0);
+            for p in 0..q {
+                let (s1, s2, s3, s4) = (
+                    d1.fixed_view::<N, 1>(0, p),
+                    d2.fixed_view::<N, 1>(0, p),
+                    d3.fixed_view::<N, 1>(0, p),
+                    d4.fixed_view::<N, 1>(0, p),
+                );
+                let step = (s1 + (s2 + s3) * 2.0 + s4) * (h / 6.0);
+                let column = sens.fixed_view::<N, 1>(0, p) + step;
+                sens.set_column(p, &column);
+            }
         }
         crate::error::check_finite(x.as_slice(), "integrated state")?;
     }
-    Ok((states[k + horizon] - x, -sens))
+    for p in 0..q {
+        jac.set_column(p, &-sens.fixed_view::<N, 1>(0, p));
+    }
+    Ok(states[k + horizon] - x)
 }
 
 /// `JᵀJ`, `Jᵀr` and the cost `Σ‖r‖²` over the windows.
@@ -192,16 +264,19 @@ impl<const K: usize> NormalEquations<K> {
         }
     }
 
-    /// Adds one window's residual `r` and its columns `∂r/∂θ_p`.
+    /// Adds one window's residual `r` and its columns `∂r/∂θ_p` (the
+    /// first `q`: the others are zero).
     fn add<const N: usize, const P: usize>(
         &mut self,
         r: &SVector<f64, N>,
-        cols: &[SVector<f64, N>; P],
+        cols: &SMatrix<f64, N, P>,
+        q: usize,
     ) {
-        for a in 0..P {
-            self.jtr[a] += cols[a].dot(r);
-            for b in 0..P {
-                self.jtj[(a, b)] += cols[a].dot(&cols[b]);
+        for a in 0..q {
+            let col = cols.fixed_view::<N, 1>(0, a);
+            self.jtr[a] += col.dot(r);
+            for b in 0..q {
+                self.jtj[(a, b)] += col.dot(&cols.fixed_view::<N, 1>(0, b));
             }
         }
         self.cost += r.norm_squared();
@@ -226,10 +301,11 @@ where
     M: Identifiable<N, R, P>,
 {
     let mut ne = NormalEquations::new();
+    let q = model.identified().min(P);
+    let mut jac = SMatrix::<f64, N, P>::zeros();
     for w in windows {
-        let (r, jac) = residual_and_jacobian(model, meas, w, horizon)?;
-        let cols: [SVector<f64, N>; P] = core::array::from_fn(|p| jac.column(p).into_owned());
-        ne.add(&r, &cols);
+        let r = residual_and_jacobian(model, meas, w, (horizon, q), &mut jac)?;
+        ne.add(&r, &jac, q);
     }
     Ok(ne)
 }
@@ -269,7 +345,9 @@ where
     let plan = Plan::<R, K>::new(&schedule.normalized())?;
     meas.validate(plan.tf)?;
     let wins = windows(&model.input_bounds(), &plan, meas, settings.horizon);
-    if wins.len() * N < P {
+    // The model's own parameters: the rest of θ is padding, left as it is.
+    let q = model.identified().min(P);
+    if wins.len() * N < q {
         return Err(Error::BadMeasurement {
             reason: "too few samples to identify the parameters",
         });
@@ -294,21 +372,22 @@ where
             None if analytic => analytic_normal_equations(&current, meas, &wins, settings.horizon)?,
             None => {
                 let mut perturbed: heapless::Vec<(M, f64), P> = heapless::Vec::new();
-                for p in 0..P {
+                for p in 0..q {
                     let step = 1e-7 * theta[p].abs().max(1e-3);
                     let mut tp = theta;
                     tp[p] += step;
                     let _ = perturbed.push((current.with_parameters(&tp)?, step));
-                    // exactly P
+                    // q ≤ P
                 }
                 let mut ne = NormalEquations::new();
                 for w in wins.iter() {
                     let r0 = residual(&current, meas, w, settings.horizon)?;
-                    let mut cols = [SVector::<f64, N>::zeros(); P];
+                    let mut cols = SMatrix::<f64, N, P>::zeros();
                     for (p, (m, step)) in perturbed.iter().enumerate() {
-                        cols[p] = (residual(m, meas, w, settings.horizon)? - r0) / *step;
+                        let col = (residual(m, meas, w, settings.horizon)? - r0) / *step;
+                        cols.set_column(p, &col);
                     }
-                    ne.add(&r0, &cols);
+                    ne.add(&r0, &cols, q);
                 }
                 ne
             }
@@ -318,26 +397,26 @@ where
         let mut improved = false;
         for _ in 0..20 {
             let mut damped = jtj;
-            for a in 0..P {
+            for a in 0..q {
                 damped[(a, a)] += damping * jtj[(a, a)].max(1e-300);
             }
-            let (vals, vecs) = symmetric_eigen(&damped, P);
-            let top = (0..P).map(|k| vals[k].abs()).fold(0.0, f64::max);
+            let (vals, vecs) = symmetric_eigen(&damped, q);
+            let top = (0..q).map(|k| vals[k].abs()).fold(0.0, f64::max);
             let mut delta = [0.0; P];
-            for k in 0..P {
+            for k in 0..q {
                 if vals[k] <= 1e-14 * top {
                     continue;
                 }
                 let mut vg = 0.0;
-                for a in 0..P {
+                for a in 0..q {
                     vg += vecs[(a, k)] * jtr[a];
                 }
-                for (a, d) in delta.iter_mut().enumerate() {
+                for (a, d) in delta.iter_mut().enumerate().take(q) {
                     *d -= vecs[(a, k)] * vg / vals[k];
                 }
             }
             let mut trial = theta;
-            for a in 0..P {
+            for a in 0..q {
                 trial[a] += delta[a];
             }
             let Ok(candidate) = current.with_parameters(&trial) else {
@@ -355,7 +434,7 @@ where
             match evaluated {
                 Ok((c, ne)) if c <= best => {
                     known = ne;
-                    let change = (0..P)
+                    let change = (0..q)
                         .map(|a| (delta[a] / theta[a].abs().max(1e-3)).abs())
                         .fold(0.0, f64::max);
                     // Converged when the parameters stop moving, or when
@@ -368,6 +447,11 @@ where
                     damping = (damping * 0.1).max(1e-12);
                     break;
                 }
+                // A candidate no worse than the best beyond the relative
+                // 1e-6 at which an accepted step counts as converged: the
+                // cost is at its rounding floor, where shorter steps (more
+                // damping) only draw more rounding.
+                Ok((c, _)) if c <= (1.0 + 1e-6) * best => break,
                 _ => damping *= 10.0,
             }
         }

@@ -325,6 +325,11 @@ pub struct CompiledModel<
     /// The dynamics' output blocks per level (values, state and parameter
     /// derivatives), from the layout once.
     blocks: [[Block; 3]; 3],
+    /// Per derivative level (states, parameters) and block, bit `k` set
+    /// when the tape stores some entry of the block's matrix for variable
+    /// `k`: the others are zero (`∂M/∂x_k` is zero but for the angles `M`
+    /// depends on), and the rates skip them.
+    stored: [[u32; 3]; 2],
     /// The tape's registers, the parameters and identified values loaded
     /// once, and its outputs: no clearing per evaluation.
     ws: RefCell<Workspace<T>>,
@@ -342,6 +347,24 @@ impl<'a, T: Real, const N: usize, const R: usize, const I: usize> CompiledModel<
         }
         let (lo, hi, _, _, theta) = compiled.task(values)?;
         let layout = compiled.layout();
+        let blocks = [layout.dynamics(1), layout.dynamics(2), layout.dynamics(3)];
+        let mut stored = [[0u32; 3]; 2];
+        let vars = [N, layout.identified];
+        for i in compiled.tape.instructions() {
+            if i.op != crate::tape::Op::Store {
+                continue;
+            }
+            let out = usize::from(i.dst);
+            for (level, masks) in stored.iter_mut().enumerate() {
+                for (b, mask) in blocks[level + 1].iter().zip(masks.iter_mut()) {
+                    let size = b.rows * b.cols;
+                    if size > 0 && out >= b.offset && out < b.offset + size * vars[level] {
+                        // vars ≤ MAX_PARAMETERS < 32 (checked in `Compiled::new`)
+                        *mask |= 1 << ((out - b.offset) / size);
+                    }
+                }
+            }
+        }
         let model = Self {
             compiled,
             values: Vec::from_slice(values).map_err(|_| Error::Capacity {
@@ -351,7 +374,8 @@ impl<'a, T: Real, const N: usize, const R: usize, const I: usize> CompiledModel<
             theta,
             lower: SVector::from_column_slice(&lo),
             upper: SVector::from_column_slice(&hi),
-            blocks: [layout.dynamics(1), layout.dynamics(2), layout.dynamics(3)],
+            blocks,
+            stored,
             ws: RefCell::new(Workspace::new()),
         };
         crate::model::validate_bounds(&(model.lower, model.upper))?;
@@ -383,38 +407,38 @@ impl<'a, T: Real, const N: usize, const R: usize, const I: usize> CompiledModel<
         Ok(ws)
     }
 
-    /// `ẋ` from one evaluation and, for `level` 2 or 3, its derivative
-    /// with respect to the level's variables (the states, the identified
-    /// parameters), column `k` into `d(k)`.
+    /// `ẋ` from one evaluation and, for `level` 2 or 3, its derivatives
+    /// with respect to the states (level 2) and also the identified
+    /// parameters (level 3): column `k` of level `l` into `d(l, k)`. One
+    /// factorisation of `M` serves them all.
     fn rates(
         &self,
         ws: &Workspace<T>,
         (x, u): (&SVector<T, N>, &SVector<T, R>),
         level: usize,
-        mut d: impl FnMut(usize, &SVector<T, N>),
+        mut d: impl FnMut(usize, usize, &SVector<T, N>),
     ) -> Result<SVector<T, N>, Error> {
         let o = ws.outputs();
         let layout = self.compiled.layout();
         let value = self.blocks[0];
-        let deriv = self.blocks[level.clamp(2, 3) - 1];
-        let vars = match level {
-            2 => N,
-            3 => layout.identified,
-            _ => 0,
-        };
+        let levels = 2..=level.min(3);
+        let vars = |l: usize| if l == 2 { N } else { layout.identified };
         match layout.form {
             Form::Affine => {
                 let (f, g) = (value[0], value[1]);
                 let rate = SVector::<T, N>::from_fn(|i, _| {
                     (0..R).fold(o[f.at(0, i, 0)], |s, j| s + o[g.at(0, i, j)] * u[j])
                 });
-                for k in 0..vars {
-                    let col = SVector::<T, N>::from_fn(|i, _| {
-                        (0..R).fold(o[deriv[0].at(k, i, 0)], |s, j| {
-                            s + o[deriv[1].at(k, i, j)] * u[j]
-                        })
-                    });
-                    d(k, &col);
+                for l in levels {
+                    let deriv = self.blocks[l - 1];
+                    for k in 0..vars(l) {
+                        let col = SVector::<T, N>::from_fn(|i, _| {
+                            (0..R).fold(o[deriv[0].at(k, i, 0)], |s, j| {
+                                s + o[deriv[1].at(k, i, j)] * u[j]
+                            })
+                        });
+                        d(l, k, &col);
+                    }
                 }
                 Ok(rate)
             }
@@ -431,32 +455,50 @@ impl<'a, T: Real, const N: usize, const R: usize, const I: usize> CompiledModel<
                 chol.solve(n, &mut acc);
                 let rate =
                     SVector::<T, N>::from_fn(|i, _| if i < n { x[n + i] } else { acc[i - n] });
-                for k in 0..vars {
-                    let mut rhs = [T::zero(); MAX_STATES / 2];
-                    for (a, v) in rhs.iter_mut().enumerate().take(n) {
-                        let mut s = -o[deriv[1].at(k, a, 0)];
-                        for j in 0..R {
-                            s += o[deriv[2].at(k, a, j)] * u[j];
-                        }
-                        for (b, qb) in acc.iter().enumerate().take(n) {
-                            s -= o[deriv[0].at(k, a, b)] * *qb;
-                        }
-                        *v = s;
-                    }
-                    chol.solve(n, &mut rhs);
-                    let col = SVector::<T, N>::from_fn(|i, _| {
-                        if i < n {
-                            // ∂q̇_i/∂x_k (zero for the parameters)
-                            if level == 2 && k == n + i {
-                                T::one()
-                            } else {
-                                T::zero()
+                for l in levels {
+                    let deriv = self.blocks[l - 1];
+                    let [m_k, h_k, b_k] = self.stored[l - 2];
+                    for k in 0..vars(l) {
+                        // ∂q̈/∂v = M⁻¹ (∂B/∂v u − ∂h/∂v − ∂M/∂v q̈), with
+                        // the terms the tape never stores left out (zero).
+                        let bit = 1u32 << k;
+                        let mut rhs = [T::zero(); MAX_STATES / 2];
+                        if (m_k | h_k | b_k) & bit != 0 {
+                            let (m, h, b) = (
+                                &o[deriv[0].at(k, 0, 0)..][..n * n],
+                                &o[deriv[1].at(k, 0, 0)..][..n],
+                                &o[deriv[2].at(k, 0, 0)..][..n * R],
+                            );
+                            for (a, v) in rhs.iter_mut().enumerate().take(n) {
+                                let mut s = if h_k & bit != 0 { -h[a] } else { -T::zero() };
+                                if b_k & bit != 0 {
+                                    for j in 0..R {
+                                        s += b[n * j + a] * u[j];
+                                    }
+                                }
+                                if m_k & bit != 0 {
+                                    for (c, qc) in acc.iter().enumerate().take(n) {
+                                        s -= m[n * c + a] * *qc;
+                                    }
+                                }
+                                *v = s;
                             }
-                        } else {
-                            rhs[i - n]
+                            chol.solve(n, &mut rhs);
                         }
-                    });
-                    d(k, &col);
+                        let col = SVector::<T, N>::from_fn(|i, _| {
+                            if i < n {
+                                // ∂q̇_i/∂x_k (zero for the parameters)
+                                if l == 2 && k == n + i {
+                                    T::one()
+                                } else {
+                                    T::zero()
+                                }
+                            } else {
+                                rhs[i - n]
+                            }
+                        });
+                        d(l, k, &col);
+                    }
                 }
                 Ok(rate)
             }
@@ -522,7 +564,7 @@ impl<T: Real, const N: usize, const R: usize, const I: usize> ControlAffine<T, N
 {
     fn drift(&self, x: &SVector<T, N>) -> Result<SVector<T, N>, Error> {
         let o = self.eval(x, 1)?;
-        self.rates(&o, (x, &SVector::zeros()), 1, |_, _| {})
+        self.rates(&o, (x, &SVector::zeros()), 1, |_, _, _| {})
     }
 
     fn input_matrix(&self, x: &SVector<T, N>) -> Result<SMatrix<T, N, R>, Error> {
@@ -567,7 +609,7 @@ impl<T: Real, const N: usize, const R: usize, const I: usize> ControlAffine<T, N
 
     fn dynamics(&self, x: &SVector<T, N>, u: &SVector<T, R>) -> Result<SVector<T, N>, Error> {
         let o = self.eval(x, 1)?;
-        self.rates(&o, (x, u), 1, |_, _| {})
+        self.rates(&o, (x, u), 1, |_, _, _| {})
     }
 
     fn dynamics_and_jacobian(
@@ -577,7 +619,7 @@ impl<T: Real, const N: usize, const R: usize, const I: usize> ControlAffine<T, N
     ) -> Result<(SVector<T, N>, SMatrix<T, N, N>), Error> {
         let mut jac = SMatrix::<T, N, N>::zeros();
         let o = self.eval(x, 2)?;
-        let rate = self.rates(&o, (x, u), 2, |k, col| jac.set_column(k, col))?;
+        let rate = self.rates(&o, (x, u), 2, |_, k, col| jac.set_column(k, col))?;
         Ok((rate, jac))
     }
 }
@@ -607,6 +649,11 @@ impl<const N: usize, const R: usize> Identifiable<N, R, IDENTIFIED>
         Ok(model)
     }
 
+    /// The file's own count: the identification skips the padding.
+    fn identified(&self) -> usize {
+        self.theta.len()
+    }
+
     fn parameter_sensitivity(
         &self,
         x: &SVector<f64, N>,
@@ -621,14 +668,30 @@ impl<const N: usize, const R: usize> Identifiable<N, R, IDENTIFIED>
             Error,
         >,
     > {
-        let run = || {
-            let o = self.eval(x, 3)?;
-            let mut jac = SMatrix::<f64, N, N>::zeros();
-            let rate = self.rates(&o, (x, u), 2, |k, col| jac.set_column(k, col))?;
-            let mut sens = SMatrix::<f64, N, IDENTIFIED>::zeros();
-            self.rates(&o, (x, u), 3, |k, col| sens.set_column(k, col))?;
-            Ok((rate, jac, sens))
+        let mut jac = SMatrix::<f64, N, N>::zeros();
+        let mut sens = SMatrix::<f64, N, IDENTIFIED>::zeros();
+        let rate = self.parameter_sensitivity_into(x, u, &mut jac, &mut sens)?;
+        Some(rate.map(|rate| (rate, jac, sens)))
+    }
+
+    /// Writes the model's own columns of `jp` only.
+    fn parameter_sensitivity_into(
+        &self,
+        x: &SVector<f64, N>,
+        u: &SVector<f64, R>,
+        jx: &mut SMatrix<f64, N, N>,
+        jp: &mut SMatrix<f64, N, IDENTIFIED>,
+    ) -> Option<Result<SVector<f64, N>, Error>> {
+        let o = match self.eval(x, 3) {
+            Ok(o) => o,
+            Err(e) => return Some(Err(e)),
         };
-        Some(run())
+        Some(self.rates(&o, (x, u), 3, |l, k, col| {
+            if l == 2 {
+                jx.set_column(k, col);
+            } else {
+                jp.set_column(k, col);
+            }
+        }))
     }
 }
