@@ -513,6 +513,62 @@ mod tests {
     }
 
     #[test]
+    fn kept_sines_and_cosines_are_their_own_arguments() {
+        // Five arguments for four slots, each sine taken long before its
+        // cosine, and one argument again after it was replaced.
+        let mut program = std::vec::Vec::new();
+        let args = [
+            (Op::Add, 0, 1),
+            (Op::Sub, 0, 1),
+            (Op::Mul, 0, 1),
+            (Op::Div, 0, 1),
+        ];
+        for (k, &(op, a, b)) in args.iter().enumerate() {
+            program.push(Instruction::new(op, 3 + k as u16, a, b));
+        }
+        let order = [0u16, 3, 4, 1, 5, 6];
+        let mut out = 0;
+        for &arg in order.iter().chain(order.iter()).chain(&[0, 3]) {
+            program.push(Instruction::new(Op::Sin, 7, arg, 0));
+            program.push(Instruction::new(Op::Store, out, 7, 0));
+            program.push(Instruction::new(Op::Cos, 7, arg, 0));
+            program.push(Instruction::new(Op::Store, out + 1, 7, 0));
+            out += 2;
+        }
+        let len = program.len() as u16;
+        let tape = Tape::new(&program, &[], &[len], 3, 8, out).unwrap();
+        let mut ws = Workspace::<f64>::new();
+        let x = [0.7, -1.3, 2.0];
+        tape.load(&mut ws, 0, &x).unwrap();
+        tape.run((0, 0), &mut ws, "test").unwrap();
+        let value = |arg: u16| match arg {
+            0..=2 => x[usize::from(arg)],
+            3 => x[0] + x[1],
+            4 => x[0] - x[1],
+            5 => x[0] * x[1],
+            _ => x[0] / x[1],
+        };
+        for (k, &arg) in order.iter().chain(order.iter()).chain(&[0, 3]).enumerate() {
+            let (sin, cos) = libm::sincos(value(arg));
+            assert_eq!(ws.outputs()[2 * k], sin, "sin of argument {arg}");
+            assert_eq!(ws.outputs()[2 * k + 1], cos, "cos of argument {arg}");
+        }
+        // A NaN argument is no kept argument: its sine is NaN, refused.
+        let nan = [
+            Instruction::new(Op::Sin, 1, 0, 0),
+            Instruction::new(Op::Log, 2, 0, 0),
+            Instruction::new(Op::Sin, 1, 2, 0),
+            Instruction::new(Op::Store, 0, 1, 0),
+        ];
+        let tape = Tape::new(&nan, &[], &[4], 1, 3, 1).unwrap();
+        tape.load(&mut ws, 0, &[-1.0]).unwrap();
+        assert_eq!(
+            tape.run((0, 0), &mut ws, "test"),
+            Err(Error::NonFinite { what: "test" })
+        );
+    }
+
+    #[test]
     fn integer_powers_are_exact() {
         assert_eq!(powi(3.0f64, 4), 81.0);
         assert_eq!(powi(2.0f64, -2), 0.25);
