@@ -483,7 +483,7 @@ impl<'a, T: Real, const N: usize, const R: usize, const I: usize> CompiledModel<
                                 }
                                 *v = s;
                             }
-                            chol.solve(n, &mut rhs);
+                            chol.solve_fast(n, &mut rhs);
                         }
                         let col = SVector::<T, N>::from_fn(|i, _| {
                             if i < n {
@@ -509,6 +509,11 @@ impl<'a, T: Real, const N: usize, const R: usize, const I: usize> CompiledModel<
 /// `M = L Lᵀ` of a small symmetric matrix (at most `MAX_STATES / 2`).
 struct Cholesky<T> {
     l: [[T; MAX_STATES / 2]; MAX_STATES / 2],
+    /// `1 / L_ii`, by which the derivatives' solves multiply (one per
+    /// state and parameter column: their chained divisions took a sixth of
+    /// an exact-learner update). `ẋ` itself and `G` divide, so that
+    /// trajectories round as the compiled models' do.
+    inverse: [T; MAX_STATES / 2],
 }
 
 // Index loops: the textbook recurrences, clearer than iterator chains.
@@ -516,6 +521,7 @@ struct Cholesky<T> {
 impl<T: Real> Cholesky<T> {
     fn new(n: usize, m: impl Fn(usize, usize) -> T) -> Result<Self, Error> {
         let mut l = [[T::zero(); MAX_STATES / 2]; MAX_STATES / 2];
+        let mut inverse = [T::zero(); MAX_STATES / 2];
         for j in 0..n {
             let mut d = m(j, j);
             for k in 0..j {
@@ -529,6 +535,7 @@ impl<T: Real> Cholesky<T> {
             }
             let d = d.sqrt();
             l[j][j] = d;
+            inverse[j] = T::one() / d;
             for i in j + 1..n {
                 let mut s = m(i, j);
                 for k in 0..j {
@@ -537,24 +544,35 @@ impl<T: Real> Cholesky<T> {
                 l[i][j] = s / d;
             }
         }
-        Ok(Self { l })
+        Ok(Self { l, inverse })
     }
 
     /// `v ← M⁻¹ v`.
     fn solve(&self, n: usize, v: &mut [T; MAX_STATES / 2]) {
+        self.substitute(n, v, |s, i| s / self.l[i][i]);
+    }
+
+    /// `v ← M⁻¹ v` within rounding, by multiplications (for derivatives).
+    fn solve_fast(&self, n: usize, v: &mut [T; MAX_STATES / 2]) {
+        self.substitute(n, v, |s, i| s * self.inverse[i]);
+    }
+
+    /// Forward and back substitution, `divide(s, i)` for `s / L_ii`.
+    #[inline(always)]
+    fn substitute(&self, n: usize, v: &mut [T; MAX_STATES / 2], divide: impl Fn(T, usize) -> T) {
         for i in 0..n {
             let mut s = v[i];
             for k in 0..i {
                 s -= self.l[i][k] * v[k];
             }
-            v[i] = s / self.l[i][i];
+            v[i] = divide(s, i);
         }
         for i in (0..n).rev() {
             let mut s = v[i];
             for k in i + 1..n {
                 s -= self.l[k][i] * v[k];
             }
-            v[i] = s / self.l[i][i];
+            v[i] = divide(s, i);
         }
     }
 }
