@@ -336,7 +336,9 @@ impl<const I: usize> Tape<I> {
                 Op::Const => reg[dst] = T::c(self.constants[usize::from(i.a)]),
                 Op::PowI => reg[dst] = powi(a, i.b as i16),
                 Op::Store => {
-                    poison += a - a;
+                    #[allow(clippy::eq_op)] // zero but for a non-finite `a`
+                    let zero_if_finite = a - a;
+                    poison += zero_if_finite;
                     ws.outputs[usize::from(i.dst) & (OUTPUT_SLOTS - 1)] = a;
                 }
                 Op::Sin => reg[dst] = trig.sincos(a).0,
