@@ -320,10 +320,11 @@ impl<const I: usize> Tape<I> {
         // mechanical model's derivatives take the cosines of the angles
         // whose sines its values took, many instructions later.
         let mut trig = Trig::<T>::new();
-        // A store's non-finite value is found once after the loop rather
-        // than at every store: `a − a` is zero for a finite `a`, NaN for
-        // an infinite or NaN one, and the sum of those stays NaN.
-        let mut poison = T::zero();
+        // A store's non-finite value is reported after the loop. A
+        // branch that is never taken costs less than summing `a − a` into
+        // one accumulator: that chain serialised every store through the
+        // stack slot the accumulator was spilled to.
+        let mut finite = true;
         for i in &self.instructions[start..end] {
             let a = reg[r(i.a)];
             let dst = r(i.dst);
@@ -336,9 +337,9 @@ impl<const I: usize> Tape<I> {
                 Op::Const => reg[dst] = T::c(self.constants[usize::from(i.a)]),
                 Op::PowI => reg[dst] = powi(a, i.b as i16),
                 Op::Store => {
-                    #[allow(clippy::eq_op)] // zero but for a non-finite `a`
-                    let zero_if_finite = a - a;
-                    poison += zero_if_finite;
+                    if !a.is_finite() {
+                        finite = false;
+                    }
                     ws.outputs[usize::from(i.dst) & (OUTPUT_SLOTS - 1)] = a;
                 }
                 Op::Sin => reg[dst] = trig.sincos(a).0,
@@ -347,7 +348,7 @@ impl<const I: usize> Tape<I> {
                 op => reg[dst] = T::elementary(op, a, a),
             }
         }
-        if poison != T::zero() {
+        if !finite {
             return Err(Error::NonFinite { what });
         }
         Ok(())
