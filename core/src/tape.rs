@@ -355,6 +355,61 @@ impl<const I: usize> Tape<I> {
     }
 }
 
+impl<const I: usize> Tape<I> {
+    /// [`Tape::run`] at `L` points at once: each instruction is applied to
+    /// every lane of `ws` before the next is decoded. The lanes' operations
+    /// are the scalar run's, one by one, so each lane's outputs are the
+    /// bits a run at its point gives; what is shared is the decoding and
+    /// the dispatch, and the lanes' independent chains keep the processor
+    /// busy where one point's chain of dependent instructions would make
+    /// it wait on every load of the register a store has just written.
+    pub fn run_lanes<T: Real, const L: usize>(
+        &self,
+        (first, last): (usize, usize),
+        ws: &mut Lanes<T, L>,
+        what: &'static str,
+    ) -> Result<(), Error> {
+        if first > last || last >= self.sections.len() {
+            return Err(invalid("tape: no such section"));
+        }
+        let start = if first == 0 {
+            0
+        } else {
+            usize::from(self.sections[first - 1])
+        };
+        let end = usize::from(self.sections[last]);
+        let r = |k: u16| usize::from(k) & (MAX_REGISTERS - 1);
+        let reg = &mut ws.registers;
+        let mut trig: [Trig<T>; L] = core::array::from_fn(|_| Trig::new());
+        let mut finite = true;
+        for i in &self.instructions[start..end] {
+            let a = reg[r(i.a)];
+            let b = reg[r(i.b)];
+            let dst = r(i.dst);
+            match i.op {
+                Op::Add => reg[dst] = each(a, b, |a, b| a + b),
+                Op::Sub => reg[dst] = each(a, b, |a, b| a - b),
+                Op::Mul => reg[dst] = each(a, b, |a, b| a * b),
+                Op::Div => reg[dst] = each(a, b, |a, b| a / b),
+                Op::Neg => reg[dst] = each(a, b, |a, _| -a),
+                Op::Const => reg[dst] = [T::c(self.constants[usize::from(i.a)]); L],
+                Op::PowI => reg[dst] = each(a, b, |a, _| powi(a, i.b as i16)),
+                Op::Store => {
+                    finite &= a.iter().all(|v| v.is_finite());
+                    ws.outputs[usize::from(i.dst) & (OUTPUT_SLOTS - 1)] = a;
+                }
+                Op::Sin => reg[dst] = core::array::from_fn(|l| trig[l].sincos(a[l]).0),
+                Op::Cos => reg[dst] = core::array::from_fn(|l| trig[l].sincos(a[l]).1),
+                op => reg[dst] = each(a, b, |a, b| T::elementary(op, a, b)),
+            }
+        }
+        if !finite {
+            return Err(Error::NonFinite { what });
+        }
+        Ok(())
+    }
+}
+
 /// Arguments whose `(sin, cos)` a run keeps: enough for the angles of a
 /// two- or three-link model and their sums.
 const TRIG_SLOTS: usize = 4;
@@ -434,6 +489,54 @@ impl<T: Real> Default for Workspace<T> {
     }
 }
 
+/// `f` lane by lane.
+#[inline(always)]
+fn each<T: Copy, const L: usize>(a: [T; L], b: [T; L], f: impl Fn(T, T) -> T) -> [T; L] {
+    core::array::from_fn(|l| f(a[l], b[l]))
+}
+
+/// The registers and outputs of [`Tape::run_lanes`]: those of `L`
+/// [`Workspace`]s, lane by lane in each register.
+#[derive(Clone, Debug)]
+pub struct Lanes<T, const L: usize> {
+    registers: [[T; L]; MAX_REGISTERS],
+    outputs: [[T; L]; OUTPUT_SLOTS],
+}
+
+impl<T: Real, const L: usize> Lanes<T, L> {
+    /// Every lane a copy of `ws` (its loaded parameters and outputs).
+    pub fn from_workspace(ws: &Workspace<T>) -> Self {
+        Self {
+            registers: core::array::from_fn(|k| [ws.registers[k]; L]),
+            outputs: core::array::from_fn(|k| [ws.outputs[k]; L]),
+        }
+    }
+
+    /// Loads `values` into lane `lane`'s input registers `first..` (as
+    /// [`Tape::load`]).
+    pub fn load<const I: usize>(
+        &mut self,
+        tape: &Tape<I>,
+        lane: usize,
+        first: usize,
+        values: &[T],
+    ) -> Result<(), Error> {
+        let end = first + values.len();
+        if end > tape.inputs() || lane >= L {
+            return Err(invalid("tape: more values than inputs"));
+        }
+        for (reg, &v) in self.registers[first..end].iter_mut().zip(values) {
+            reg[lane] = v;
+        }
+        Ok(())
+    }
+
+    /// Output `k` of lane `lane`.
+    pub fn output(&self, lane: usize, k: usize) -> T {
+        self.outputs[k][lane]
+    }
+}
+
 /// `x^n` by repeated squaring (exact for the small integer powers that
 /// model files use, and the same in `f64` and `f32`).
 pub fn powi<T: Real>(x: T, n: i16) -> T {
@@ -479,6 +582,72 @@ mod tests {
         tape.run((0, 0), &mut ws32, "test").unwrap();
         assert!((f64::from(ws32.outputs()[0]) - out[0]).abs() < 1e-6);
         assert_eq!(ws32.outputs()[1], 0.0, "section 1 was not run");
+    }
+
+    #[test]
+    fn lanes_give_each_point_the_bits_of_its_own_run() {
+        // Every operation, chained so that each reads the one before, on
+        // four points in both precisions (sin and cos of the same argument
+        // twice: the per-lane cache).
+        use Op::*;
+        let ops = [
+            Add, Sub, Mul, Div, Neg, PowI, Pow, Sin, Cos, Tan, Asin, Acos, Atan, Atan2, Sinh, Cosh,
+            Tanh, Exp, Log, Sqrt, Sin, Cos,
+        ];
+        let mut program = vec![Instruction::new(Const, 2, 0, 0)];
+        for (k, &op) in ops.iter().enumerate() {
+            let (dst, prev) = (3 + k as u16, 2 + k as u16);
+            let i = match op {
+                PowI => Instruction::new(op, dst, prev, 3),
+                // arguments kept in the functions' domains
+                Asin | Acos | Atan | Tanh | Sqrt | Log | Pow => {
+                    Instruction::new(op, dst, 1, prev.min(1))
+                }
+                _ => Instruction::new(op, dst, prev, 0),
+            };
+            program.push(i);
+            program.push(Instruction::new(Store, k as u16, dst, 0));
+        }
+        let outputs = ops.len() as u16;
+        let end = program.len() as u16;
+        let tape = Tape::new(&program, &[0.7], &[end], 2, 3 + outputs, outputs).unwrap();
+        let points = [[0.3, 0.25], [-1.1, 0.5], [2.0, 0.75], [0.6, 0.125]];
+        fn check<T: Real>(tape: &Tape, points: &[[T; 2]; 4]) {
+            let mut lanes = Lanes::<T, 4>::from_workspace(&Workspace::new());
+            for (l, p) in points.iter().enumerate() {
+                lanes.load(tape, l, 0, p).unwrap();
+            }
+            tape.run_lanes((0, 0), &mut lanes, "test").unwrap();
+            for (l, p) in points.iter().enumerate() {
+                let mut ws = Workspace::<T>::new();
+                tape.load(&mut ws, 0, p).unwrap();
+                tape.run((0, 0), &mut ws, "test").unwrap();
+                for k in 0..tape.outputs() {
+                    let (one, lane) = (ws.outputs()[k], lanes.output(l, k));
+                    assert_eq!(
+                        one.to_f64().to_bits(),
+                        lane.to_f64().to_bits(),
+                        "lane {l}, output {k}"
+                    );
+                }
+            }
+        }
+        check::<f64>(&tape, &points);
+        check::<f32>(&tape, &points.map(|p| p.map(|v| v as f32)));
+        // A non-finite store in any lane is an error of the whole run.
+        let log = [
+            Instruction::new(Log, 1, 0, 0),
+            Instruction::new(Store, 0, 1, 0),
+        ];
+        let tape = Tape::new(&log, &[], &[2], 1, 2, 1).unwrap();
+        let mut lanes = Lanes::<f64, 4>::from_workspace(&Workspace::new());
+        for (l, v) in [1.0, 2.0, 0.0, 3.0].iter().enumerate() {
+            lanes.load(&tape, l, 0, &[*v]).unwrap();
+        }
+        assert_eq!(
+            tape.run_lanes((0, 0), &mut lanes, "log"),
+            Err(Error::NonFinite { what: "log" })
+        );
     }
 
     #[test]

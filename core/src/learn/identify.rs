@@ -75,7 +75,65 @@ pub trait Identifiable<const N: usize, const R: usize, const P: usize>:
             })
         })
     }
+
+    /// Runs `work` with an evaluator of [`Identifiable::parameter_sensitivity_into`]
+    /// at [`LANES`] points at a time (the identification's windows are
+    /// independent, and it steps them in lockstep). The default evaluates
+    /// the points one by one; a model whose evaluation is an interpreted
+    /// program (a compiled model) decodes each instruction once for all of
+    /// them. Either gives each point's bits of the one-by-one evaluation.
+    fn batched<Out>(&self, work: impl FnOnce(&mut dyn Sensitivities<N, R, P>) -> Out) -> Out {
+        work(&mut OneByOne(self))
+    }
 }
+
+/// Points per call of a [`Sensitivities`] evaluator.
+pub const LANES: usize = 4;
+
+/// [`Identifiable::parameter_sensitivity_into`] at [`LANES`] points.
+pub trait Sensitivities<const N: usize, const R: usize, const P: usize> {
+    /// Evaluates at the first `active` points `(x[l], u[l])`, `∂f/∂x` into
+    /// `jx[l]` and `∂f/∂θ` into `jp[l]` (as `parameter_sensitivity_into`:
+    /// the model's own columns), and returns `f` at each; the other lanes'
+    /// values are unspecified. A model without `∂f/∂θ` is an error.
+    #[allow(clippy::type_complexity)]
+    fn evaluate(
+        &mut self,
+        points: (&[SVector<f64, N>; LANES], &[SVector<f64, R>; LANES]),
+        active: usize,
+        jx: &mut [SMatrix<f64, N, N>; LANES],
+        jp: &mut [SMatrix<f64, N, P>; LANES],
+    ) -> Result<[SVector<f64, N>; LANES], Error>;
+}
+
+/// The default evaluator: one point at a time.
+struct OneByOne<'m, M>(&'m M);
+
+impl<M, const N: usize, const R: usize, const P: usize> Sensitivities<N, R, P> for OneByOne<'_, M>
+where
+    M: Identifiable<N, R, P>,
+{
+    fn evaluate(
+        &mut self,
+        (x, u): (&[SVector<f64, N>; LANES], &[SVector<f64, R>; LANES]),
+        active: usize,
+        jx: &mut [SMatrix<f64, N, N>; LANES],
+        jp: &mut [SMatrix<f64, N, P>; LANES],
+    ) -> Result<[SVector<f64, N>; LANES], Error> {
+        let mut rates = [SVector::zeros(); LANES];
+        for l in 0..active.min(LANES) {
+            rates[l] = self
+                .0
+                .parameter_sensitivity_into(&x[l], &u[l], &mut jx[l], &mut jp[l])
+                .unwrap_or(Err(NO_SENSITIVITY))?;
+        }
+        Ok(rates)
+    }
+}
+
+const NO_SENSITIVITY: Error = Error::InvalidSettings {
+    reason: "identification: the model's parameter sensitivity is not offered everywhere",
+};
 
 /// Settings of the identification.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -151,32 +209,33 @@ where
     Ok(states[k + horizon] - x)
 }
 
-/// `f` and, into `ds`, `J S + ∂f/∂θ`: the right side of the state and of
-/// its parameter sensitivity `S = ∂x/∂θ`. Only the first `q` columns (the
-/// model's own parameters) are formed; the others of `ds` are left as they
-/// are (zero).
-fn sensitivity_stage<M, const N: usize, const R: usize, const P: usize>(
-    model: &M,
-    (x, s): (&SVector<f64, N>, &SMatrix<f64, N, P>),
-    u: &SVector<f64, R>,
-    q: usize,
-    ds: &mut SMatrix<f64, N, P>,
-) -> Result<SVector<f64, N>, Error>
-where
-    M: Identifiable<N, R, P>,
-{
-    let mut jx = SMatrix::<f64, N, N>::zeros();
-    let f = model
-        .parameter_sensitivity_into(x, u, &mut jx, ds)
-        .unwrap_or(Err(Error::InvalidSettings {
-            reason: "identification: the model's parameter sensitivity is not offered everywhere",
-        }))?;
-    for p in 0..q {
-        let column = jx * s.fixed_view::<N, 1>(0, p) + ds.fixed_view::<N, 1>(0, p);
-        ds.set_column(p, &column);
+/// `f` and, into `ds`, `J S + ∂f/∂θ` at each lane: the right side of the
+/// state and of its parameter sensitivity `S = ∂x/∂θ`. Only the first `q`
+/// columns (the model's own parameters) are formed; the others of `ds`
+/// are left as they are (zero).
+fn sensitivity_stage<const N: usize, const R: usize, const P: usize>(
+    eval: &mut dyn Sensitivities<N, R, P>,
+    (x, s, u): Lanes<'_, N, R, P>,
+    (q, active): (usize, usize),
+    ds: &mut [SMatrix<f64, N, P>; LANES],
+) -> Result<[SVector<f64, N>; LANES], Error> {
+    let mut jx = [SMatrix::<f64, N, N>::zeros(); LANES];
+    let f = eval.evaluate((x, u), active, &mut jx, ds)?;
+    for l in 0..active {
+        for p in 0..q {
+            let column = jx[l] * s[l].fixed_view::<N, 1>(0, p) + ds[l].fixed_view::<N, 1>(0, p);
+            ds[l].set_column(p, &column);
+        }
     }
     Ok(f)
 }
+
+/// The lanes' states, sensitivities and inputs.
+type Lanes<'a, const N: usize, const R: usize, const P: usize> = (
+    &'a [SVector<f64, N>; LANES],
+    &'a [SMatrix<f64, N, P>; LANES],
+    &'a [SVector<f64, R>; LANES],
+);
 
 /// `out = a + b c` in the first `q` columns (the others of `out` left
 /// as they are: zero).
@@ -192,60 +251,83 @@ fn shifted<const N: usize, const P: usize>(
     }
 }
 
-/// The prediction residual of one window and, into `jac`, its parameter
-/// Jacobian `∂r/∂θ = −∂φ_θ/∂θ` (the first `q` columns), by the same RK4
-/// steps as [`residual`] carrying `S = ∂x/∂θ` (`Ṡ = J S + ∂f/∂θ`,
-/// differentiated stage by stage, so it is the exact derivative of the
-/// discrete prediction), for a model with a closed-form `∂f/∂θ`. The
-/// matrices are worked on in place: at a wide `P`, copying them would cost
-/// more than the arithmetic.
-fn residual_and_jacobian<M, const N: usize, const R: usize, const P: usize, const S: usize>(
-    model: &M,
+/// The prediction residuals of up to [`LANES`] windows and, into `jac`,
+/// their parameter Jacobians `∂r/∂θ = −∂φ_θ/∂θ` (the first `q` columns),
+/// by the same RK4 steps as [`residual`] carrying `S = ∂x/∂θ` (`Ṡ = J S +
+/// ∂f/∂θ`, differentiated stage by stage, so it is the exact derivative of
+/// the discrete prediction), for a model with a closed-form `∂f/∂θ`. The
+/// windows are stepped in lockstep, one lane each, with each lane's
+/// arithmetic that of the window alone. The matrices are worked on in
+/// place: at a wide `P`, copying them would cost more than the arithmetic.
+fn residual_and_jacobian<const N: usize, const R: usize, const P: usize, const S: usize>(
+    eval: &mut dyn Sensitivities<N, R, P>,
     meas: &Measurement<N, S>,
-    (k, u): &(usize, SVector<f64, R>),
+    windows: &[(usize, SVector<f64, R>)],
     (horizon, q): (usize, usize),
-    jac: &mut SMatrix<f64, N, P>,
-) -> Result<SVector<f64, N>, Error>
-where
-    M: Identifiable<N, R, P>,
-{
+    jac: &mut [SMatrix<f64, N, P>; LANES],
+) -> Result<[SVector<f64, N>; LANES], Error> {
     let times = meas.times();
     let states = meas.states();
-    let mut x = states[*k];
-    let mut sens = SMatrix::<f64, N, P>::zeros();
+    let active = windows.len().min(LANES);
+    // Lanes past the windows repeat the first window: their values are
+    // never read, but they stay those of a real point.
+    let window = |l: usize| &windows[if l < active { l } else { 0 }];
+    let u: [SVector<f64, R>; LANES] = core::array::from_fn(|l| window(l).1);
+    let start: [usize; LANES] = core::array::from_fn(|l| window(l).0);
+    let mut x: [SVector<f64, N>; LANES] = core::array::from_fn(|l| states[start[l]]);
+    let mut sens = [SMatrix::<f64, N, P>::zeros(); LANES];
     // The stages' Ṡ, and the S each is evaluated at.
-    let mut ds = [SMatrix::<f64, N, P>::zeros(); 4];
-    let mut at = SMatrix::<f64, N, P>::zeros();
+    let mut ds = [[SMatrix::<f64, N, P>::zeros(); LANES]; 4];
+    let mut at = [SMatrix::<f64, N, P>::zeros(); LANES];
+    let stage = |x: &[SVector<f64, N>; LANES], k: &[SVector<f64, N>; LANES], c: &[f64; LANES]| {
+        core::array::from_fn(|l| x[l] + k[l] * c[l])
+    };
     for j in 0..horizon {
-        let h = (times[k + j + 1] - times[k + j]) * 0.5;
+        let h: [f64; LANES] =
+            core::array::from_fn(|l| (times[start[l] + j + 1] - times[start[l] + j]) * 0.5);
+        let half = h.map(|h| 0.5 * h);
         for _ in 0..2 {
             let [d1, d2, d3, d4] = &mut ds;
-            let k1 = sensitivity_stage(model, (&x, &sens), u, q, d1)?;
-            shifted(&mut at, (&sens, d1), 0.5 * h, q);
-            let k2 = sensitivity_stage(model, (&(x + k1 * (0.5 * h)), &at), u, q, d2)?;
-            shifted(&mut at, (&sens, d2), 0.5 * h, q);
-            let k3 = sensitivity_stage(model, (&(x + k2 * (0.5 * h)), &at), u, q, d3)?;
-            shifted(&mut at, (&sens, d3), h, q);
-            let k4 = sensitivity_stage(model, (&(x + k3 * h), &at), u, q, d4)?;
-            x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
-            for p in 0..q {
-                let (s1, s2, s3, s4) = (
-                    d1.fixed_view::<N, 1>(0, p),
-                    d2.fixed_view::<N, 1>(0, p),
-                    d3.fixed_view::<N, 1>(0, p),
-                    d4.fixed_view::<N, 1>(0, p),
-                );
-                let step = (s1 + (s2 + s3) * 2.0 + s4) * (h / 6.0);
-                let column = sens.fixed_view::<N, 1>(0, p) + step;
-                sens.set_column(p, &column);
+            let k1 = sensitivity_stage(eval, (&x, &sens, &u), (q, active), d1)?;
+            for l in 0..active {
+                shifted(&mut at[l], (&sens[l], &d1[l]), half[l], q);
+            }
+            let k2 = sensitivity_stage(eval, (&stage(&x, &k1, &half), &at, &u), (q, active), d2)?;
+            for l in 0..active {
+                shifted(&mut at[l], (&sens[l], &d2[l]), half[l], q);
+            }
+            let k3 = sensitivity_stage(eval, (&stage(&x, &k2, &half), &at, &u), (q, active), d3)?;
+            for l in 0..active {
+                shifted(&mut at[l], (&sens[l], &d3[l]), h[l], q);
+            }
+            let k4 = sensitivity_stage(eval, (&stage(&x, &k3, &h), &at, &u), (q, active), d4)?;
+            for l in 0..active {
+                x[l] += (k1[l] + (k2[l] + k3[l]) * 2.0 + k4[l]) * (h[l] / 6.0);
+                for p in 0..q {
+                    let (s1, s2, s3, s4) = (
+                        d1[l].fixed_view::<N, 1>(0, p),
+                        d2[l].fixed_view::<N, 1>(0, p),
+                        d3[l].fixed_view::<N, 1>(0, p),
+                        d4[l].fixed_view::<N, 1>(0, p),
+                    );
+                    let step = (s1 + (s2 + s3) * 2.0 + s4) * (h[l] / 6.0);
+                    let column = sens[l].fixed_view::<N, 1>(0, p) + step;
+                    sens[l].set_column(p, &column);
+                }
             }
         }
-        crate::error::check_finite(x.as_slice(), "integrated state")?;
+        for xl in &x[..active] {
+            crate::error::check_finite(xl.as_slice(), "integrated state")?;
+        }
     }
-    for p in 0..q {
-        jac.set_column(p, &-sens.fixed_view::<N, 1>(0, p));
+    let mut residuals = [SVector::zeros(); LANES];
+    for l in 0..active {
+        for p in 0..q {
+            jac[l].set_column(p, &-sens[l].fixed_view::<N, 1>(0, p));
+        }
+        residuals[l] = states[start[l] + horizon] - x[l];
     }
-    Ok(states[k + horizon] - x)
+    Ok(residuals)
 }
 
 /// `JᵀJ`, `Jᵀr` and the cost `Σ‖r‖²` over the windows.
@@ -300,14 +382,18 @@ fn analytic_normal_equations<
 where
     M: Identifiable<N, R, P>,
 {
-    let mut ne = NormalEquations::new();
     let q = model.identified().min(P);
-    let mut jac = SMatrix::<f64, N, P>::zeros();
-    for w in windows {
-        let r = residual_and_jacobian(model, meas, w, (horizon, q), &mut jac)?;
-        ne.add(&r, &jac, q);
-    }
-    Ok(ne)
+    model.batched(|eval| {
+        let mut ne = NormalEquations::new();
+        let mut jac = [SMatrix::<f64, N, P>::zeros(); LANES];
+        for batch in windows.chunks(LANES) {
+            let r = residual_and_jacobian(eval, meas, batch, (horizon, q), &mut jac)?;
+            for l in 0..batch.len() {
+                ne.add(&r[l], &jac[l], q);
+            }
+        }
+        Ok(ne)
+    })
 }
 
 fn cost<M, const N: usize, const R: usize, const S: usize>(
