@@ -87,6 +87,31 @@ fn learn_with_a_model_file_reaches_the_plants_optimum() {
     assert_eq!(r["identified"].as_array().unwrap().len(), 5);
 }
 
+/// The Furuta pendulum, a model that exists only as a file, learned as a
+/// user first types it (the default learner, the file's own experiment).
+#[test]
+fn learn_on_the_furuta_file_as_typed_lands_on_target() {
+    let out = run(&["learn", "--model-file", "models/furuta.toml"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("paper learner: converged after"),
+        "{stdout}"
+    );
+    let figure = |label: &str| -> f64 {
+        let line = stdout.lines().find(|l| l.starts_with(label)).expect(label);
+        line.split_whitespace().last().unwrap().parse().unwrap()
+    };
+    assert!((figure("true minimum time of the plant (s)") - 2.679094).abs() < 1e-6);
+    assert!(figure("learned schedule on the plant, terminal error (1-norm)") < 1e-6);
+    // The paper learner's time is feasible, not optimal: within 1 %.
+    assert!(figure("error of the learned time (%)").abs() < 1.0);
+}
+
 #[test]
 fn a_plant_file_gives_the_plant_its_own_structure() {
     // The acrobot plant with viscous friction at both joints: a structure

@@ -15,6 +15,12 @@
 //! offers `∂f/∂θ`, by forward differences otherwise. Starting each window from a
 //! measured state keeps the problem well conditioned where a simulation
 //! over the whole trial (7.5 s of a swinging double pendulum) would not be.
+//!
+//! The windows are independent, so they are stepped in lockstep,
+//! [`LANES`] at a time ([`Identifiable::batched`]): a compiled model
+//! evaluates its tape once for the four points, which hides the
+//! interpreter's latency behind independent work; each lane's arithmetic
+//! is its window's alone, so the result does not depend on the batching.
 
 use nalgebra::{SMatrix, SVector};
 
