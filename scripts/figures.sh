@@ -13,14 +13,15 @@
 #
 # Blocks: table1 (`mintime learn`, paper and exact learner), noise (both
 # learners under measurement noise), solver (`mintime solve`, Newton against
-# the paper's gains). With --write FILE only the blocks whose markers are in
+# the paper's gains), filespeed (the acrobot from its model file against the
+# compiled one, criterion). With --write FILE only the blocks whose markers are in
 # FILE are measured and replaced there; everything outside them is left
 # byte for byte. Nothing is hard-coded but the paper's own figures (its
 # learned time 7.5930 s and its 4-decimal optimum), which the tables compare
 # against. Progress and the run time go to stderr.
 set -euo pipefail
 
-BLOCKS=(table1 noise models files solver bench suite)
+BLOCKS=(table1 noise models files filespeed solver bench suite)
 
 usage() {
     cat <<EOF
@@ -442,6 +443,48 @@ for name in ("furuta", "two-mass-drive", "van-der-pol"):
     print(f"| `models/{name}.toml` | {solve['tf']:.6f} | {len(solve['intervals'])} | verified "
           f"| {learn['true_tf']:.6f} | {learn['trials']} | {e2(learn['percent_error'])} % "
           f"| {e2(learn['terminal_error'])} |")
+EOF
+}
+
+# The acrobot from models/acrobot.toml against the compiled acrobot
+# (modelfile/benches/file_vs_compiled.rs): FILESPEED_ROUNDS rounds of the
+# criterion bench, each timing the compiled model then the file; the table
+# gives the median over the rounds of each one's criterion median, and the
+# ratio's range over the rounds (a shared machine's load moves between them).
+FILESPEED_ROUNDS=${FILESPEED_ROUNDS:-3}
+block_filespeed() {
+    local date load0 round dir bench label
+    date=$(now)
+    load0=$(load1)
+    dir=${CARGO_TARGET_DIR:-target}/criterion/acrobot_file_vs_compiled
+    for round in $(seq 1 "$FILESPEED_ROUNDS"); do
+        cargo bench -p mintime-modelfile --bench file_vs_compiled >&2
+        for bench in default_cold_solve exact_learner_update; do
+            for label in compiled file; do
+                cp "$dir/${bench}_$label/new/estimates.json" "$tmp/filespeed-$round-$bench-$label.json"
+            done
+        done
+    done
+    stamp filespeed "\`cargo bench -p mintime-modelfile --bench file_vs_compiled\`, $FILESPEED_ROUNDS rounds" "$date" "$load0"
+    python3 - "$tmp" "$FILESPEED_ROUNDS" <<'EOF'
+import json, os, statistics, sys
+folder, rounds = sys.argv[1], int(sys.argv[2])
+
+def median_ms(r, bench, label):
+    d = json.load(open(os.path.join(folder, f"filespeed-{r}-{bench}-{label}.json")))
+    return d["median"]["point_estimate"] / 1e6
+
+print()
+print("| | compiled (ms) | file (ms) | file ÷ compiled | ÷ over the rounds |")
+print("| --- | --- | --- | --- | --- |")
+for bench, what in (("default_cold_solve", "default cold solve"),
+                    ("exact_learner_update", "one exact-learner update (identify, re-solve)")):
+    c = [median_ms(r, bench, "compiled") for r in range(1, rounds + 1)]
+    f = [median_ms(r, bench, "file") for r in range(1, rounds + 1)]
+    ratios = [b / a for a, b in zip(c, f)]
+    print(f"| {what} | {statistics.median(c):.2f} | {statistics.median(f):.2f} "
+          f"| {statistics.median(f) / statistics.median(c):.1f} "
+          f"| {min(ratios):.1f}–{max(ratios):.1f} |")
 EOF
 }
 

@@ -55,6 +55,12 @@ pub enum Error {
         /// The user's code.
         code: i32,
     },
+    /// A user-supplied model (C callback, say) returned a NaN or an
+    /// infinity.
+    ModelOutput {
+        /// Which of its outputs.
+        what: &'static str,
+    },
     /// Settings out of range.
     InvalidSettings {
         /// Which setting, and why.
@@ -107,6 +113,7 @@ impl fmt::Display for Error {
             Error::StepSizeUnderflow => write!(f, "integrator step size underflow"),
             Error::TooManySteps => write!(f, "integrator exceeded its step budget"),
             Error::Model { code } => write!(f, "the model reported failure (code {code})"),
+            Error::ModelOutput { what } => write!(f, "non-finite number in {what}"),
             Error::InvalidSettings { reason } => write!(f, "invalid settings: {reason}"),
             Error::BadMeasurement { reason } => write!(f, "unusable measurement: {reason}"),
             Error::Unreachable { reason } => write!(f, "plant unreachable: {reason}"),
@@ -114,6 +121,15 @@ impl fmt::Display for Error {
                 write!(f, "{what} has an entry beyond 1e9 in magnitude")
             }
         }
+    }
+}
+
+impl Error {
+    /// A user-supplied model's own failure ([`Error::Model`],
+    /// [`Error::ModelOutput`]): never a step or a candidate to reject and
+    /// try another, always reported to the caller.
+    pub fn is_model_failure(&self) -> bool {
+        matches!(self, Error::Model { .. } | Error::ModelOutput { .. })
     }
 }
 

@@ -124,7 +124,7 @@ pub(crate) const ALL_STATUSES: [mintime_status; 21] = [
 /// The status of a core error.
 pub(crate) fn status_of(error: &Error) -> mintime_status {
     match error {
-        Error::NonFinite { .. } => mintime_status::NonFinite,
+        Error::NonFinite { .. } | Error::ModelOutput { .. } => mintime_status::NonFinite,
         Error::Capacity { .. } => mintime_status::Capacity,
         Error::BadBounds { .. } => mintime_status::BadBounds,
         Error::EmptySchedule | Error::InvalidSchedule { .. } => mintime_status::InvalidSchedule,

@@ -29,7 +29,15 @@ impl Failure {
 
 impl From<Error> for Failure {
     fn from(error: Error) -> Self {
-        let mut failure = Self::new(status_of(&error), error.to_string());
+        let mut message = error.to_string();
+        if error.is_model_failure() {
+            // Which callback failed, and where (recorded where it was
+            // called; the core's error is `Copy` and holds no point).
+            if let Some(at) = crate::model::last_callback_failure() {
+                message = format!("{message}: {at}");
+            }
+        }
+        let mut failure = Self::new(status_of(&error), message);
         if let Error::Model { code } = error {
             failure.callback_code = Some(code);
         }
@@ -45,6 +53,7 @@ pub(crate) fn boundary(
     function: &'static str,
     body: impl FnOnce() -> Result<()>,
 ) -> mintime_status {
+    crate::model::last_callback_failure();
     let failure = match catch_unwind(AssertUnwindSafe(body)) {
         Ok(Ok(())) => return mintime_status::Ok,
         Ok(Err(failure)) => failure,

@@ -20,7 +20,11 @@
 //! message (the core's `Error::Model { code }`) and from
 //! [`crate::mintime_last_error_callback_code`]. Outputs are pre-filled with
 //! NaN, so an entry the callback forgot to write is caught as
-//! `MINTIME_STATUS_NON_FINITE`.
+//! `MINTIME_STATUS_NON_FINITE`. Either failure ends the call, in whatever
+//! step of it the callback ran (a learner's identification and Pontryagin
+//! check included: the core never takes a callback's failure for a step
+//! to reject), and the message names the callback and the point: "… the
+//! drift callback at x = [3.0, 0.0]".
 //!
 //! A parametric user plant's callbacks get `θ` (its `P` values) besides
 //! `x`; the optional `∂(f + G u)/∂θ` is row-major `N × P`
@@ -363,12 +367,52 @@ impl Model {
 #[derive(Clone, Debug)]
 pub(crate) struct CallbackModel<const N: usize, const R: usize>(pub UserPlant);
 
-fn code(rc: c_int) -> std::result::Result<(), Error> {
-    if rc == 0 {
-        Ok(())
-    } else {
-        Err(Error::Model { code: rc })
+thread_local! {
+    /// The last failed callback and the point it was called at, for the
+    /// message of the failure it becomes (taken by
+    /// [`last_callback_failure`]).
+    static CALLBACK_FAILURE: std::cell::RefCell<Option<String>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+/// Takes the description of the last callback failure on this thread.
+pub(crate) fn last_callback_failure() -> Option<String> {
+    CALLBACK_FAILURE.with(|f| f.borrow_mut().take())
+}
+
+fn failed_at(callback: &str, x: &[f64], u: Option<&[f64]>) {
+    let mut at = format!("the {callback} callback at x = {x:?}");
+    if let Some(u) = u {
+        at.push_str(&format!(", u = {u:?}"));
     }
+    CALLBACK_FAILURE.with(|f| *f.borrow_mut() = Some(at));
+}
+
+/// A callback's return code `rc` and its outputs `out`: `Error::Model` for
+/// a non-zero code, `Error::ModelOutput` for a NaN or an infinity (never a
+/// step to reject: the learners report both), recorded with the point.
+fn checked(
+    (rc, out): (c_int, &[f64]),
+    callback: &'static str,
+    x: &[f64],
+    u: Option<&[f64]>,
+) -> std::result::Result<(), Error> {
+    if rc != 0 {
+        failed_at(callback, x, u);
+        return Err(Error::Model { code: rc });
+    }
+    if out.iter().any(|v| !v.is_finite()) {
+        failed_at(callback, x, u);
+        return Err(Error::ModelOutput {
+            what: match callback {
+                "drift" => "the drift callback's output",
+                "input matrix" => "the input matrix callback's output",
+                "Jacobian" => "the Jacobian callback's output",
+                _ => "the parameter Jacobian callback's output",
+            },
+        });
+    }
+    Ok(())
 }
 
 impl<const N: usize, const R: usize> CallbackModel<N, R> {
@@ -390,9 +434,8 @@ impl<const N: usize, const R: usize> CallbackModel<N, R> {
                 drift(user, theta.as_ptr(), x_ptr, out_ptr)
             },
         };
-        code(rc)?;
         let out = &out[..N];
-        mintime_core::error::check_finite(out, "drift callback output")?;
+        checked((rc, out), "drift", x.as_slice(), None)?;
         Ok(SVector::from_column_slice(out))
     }
 
@@ -412,8 +455,7 @@ impl<const N: usize, const R: usize> CallbackModel<N, R> {
                 input_matrix(user, theta.as_ptr(), x_ptr, out_ptr)
             },
         };
-        code(rc)?;
-        mintime_core::error::check_finite(&out[..N * R], "input matrix callback output")?;
+        checked((rc, &out[..N * R]), "input matrix", x.as_slice(), None)?;
         Ok(SMatrix::from_fn(|i, j| out[i * R + j]))
     }
 
@@ -450,7 +492,7 @@ impl<const N: usize, const R: usize> CallbackModel<N, R> {
                 // SAFETY: `theta` holds PMAX ≥ P values, `x` N, `u` R;
                 // `out` holds MINTIME_MAX_STATES × PMAX ≥ N × P. The
                 // callback's contract is the user's.
-                code(unsafe {
+                let rc = unsafe {
                     callback(
                         self.0.user,
                         theta.as_ptr(),
@@ -458,11 +500,9 @@ impl<const N: usize, const R: usize> CallbackModel<N, R> {
                         u.as_ptr(),
                         out.as_mut_ptr(),
                     )
-                })?;
-                mintime_core::error::check_finite(
-                    &out[..N * p],
-                    "parameter Jacobian callback output",
-                )?;
+                };
+                let at = (x.as_slice(), Some(u.as_slice()));
+                checked((rc, &out[..N * p]), "parameter Jacobian", at.0, at.1)?;
                 for i in 0..N {
                     for k in 0..p {
                         jp[(i, k)] = out[i * p + k];
@@ -513,8 +553,12 @@ impl<const N: usize, const R: usize> ControlAffine<f64, N, R> for CallbackModel<
                 jacobian(user, self.0.theta.as_ptr(), x_ptr, u_ptr, out_ptr)
             },
         };
-        code(rc)?;
-        mintime_core::error::check_finite(&out[..N * N], "Jacobian callback output")?;
+        checked(
+            (rc, &out[..N * N]),
+            "Jacobian",
+            x.as_slice(),
+            Some(u.as_slice()),
+        )?;
         Ok(SMatrix::from_fn(|i, k| out[i * N + k]))
     }
 

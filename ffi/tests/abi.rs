@@ -1315,6 +1315,10 @@ fn messages_name_scalar_arguments_without_array_notation() {
 struct OscillatorUser {
     drift_code: Cell<c_int>,
     sensitivity_code: Cell<c_int>,
+    /// Above this `k` the drift returns `code_above` (NaN outputs when
+    /// that is 0) instead of succeeding.
+    fails_above: Cell<f64>,
+    code_above: Cell<c_int>,
 }
 
 impl OscillatorUser {
@@ -1322,6 +1326,8 @@ impl OscillatorUser {
         Self {
             drift_code: Cell::new(0),
             sensitivity_code: Cell::new(0),
+            fails_above: Cell::new(f64::INFINITY),
+            code_above: Cell::new(0),
         }
     }
 }
@@ -1336,7 +1342,16 @@ extern "C" fn osc_drift(
     // SAFETY: `user` is the test's `OscillatorUser`; `theta` holds P = 1,
     // `x` and `xdot` N = 2 values.
     unsafe {
-        let code = (*(user as *const OscillatorUser)).drift_code.get();
+        let user = &*(user as *const OscillatorUser);
+        let code = user.drift_code.get();
+        if *theta > user.fails_above.get() {
+            if user.code_above.get() != 0 {
+                return user.code_above.get();
+            }
+            *xdot = f64::NAN;
+            *xdot.add(1) = f64::NAN;
+            return 0;
+        }
         if code != 0 {
             return code;
         }
@@ -1505,8 +1520,24 @@ struct OscillatorRun {
 /// optimum.
 fn learn_oscillator(kind: mintime_learner_kind, analytic: bool, limit: usize) -> OscillatorRun {
     let (model_user, plant_user) = (OscillatorUser::new(), OscillatorUser::new());
-    let model = oscillator(&model_user, analytic);
-    let actual = oscillator(&plant_user, analytic);
+    learn_oscillator_with((&model_user, &plant_user), kind, analytic, limit)
+        .unwrap_or_else(|(status, trial, message)| panic!("trial {trial}: {status:?}: {message}"))
+        .unwrap_or_else(|| panic!("{kind:?} did not converge in {limit} trials"))
+}
+
+/// [`learn_oscillator`] with the model's and the plant's callbacks reading
+/// these users: the converged run, `None` after `limit` trials, or the
+/// status, trial and message of the first failed record (the learner's
+/// progress then checked unchanged by it).
+#[allow(clippy::type_complexity)]
+fn learn_oscillator_with(
+    (model_user, plant_user): (&OscillatorUser, &OscillatorUser),
+    kind: mintime_learner_kind,
+    analytic: bool,
+    limit: usize,
+) -> Result<Option<OscillatorRun>, (mintime_status, usize, String)> {
+    let model = oscillator(model_user, analytic);
+    let actual = oscillator(plant_user, analytic);
     let (x0, xf) = ([3.0, 0.0], [0.0, 0.0]);
     let mut times = vec![0.0; MINTIME_MAX_SAMPLES];
     let mut states = vec![0.0; 2 * MINTIME_MAX_SAMPLES];
@@ -1541,7 +1572,7 @@ fn learn_oscillator(kind: mintime_learner_kind, analytic: bool, limit: usize) ->
             7,
             &mut plant,
         ));
-        let mut run = None;
+        let (mut run, mut failed) = (None, None);
         for trial in 0..limit {
             let mut s = null_mut();
             ok(mintime_learner_next_schedule(learner, &mut s));
@@ -1557,14 +1588,26 @@ fn learn_oscillator(kind: mintime_learner_kind, analytic: bool, limit: usize) ->
             ));
             mintime_schedule_free(s);
             let mut outcome = std::mem::MaybeUninit::<mintime_trial_outcome>::uninit();
-            ok(mintime_learner_record(
+            let status = mintime_learner_record(
                 learner,
                 times.as_ptr(),
                 samples,
                 states.as_ptr(),
                 2 * samples,
                 outcome.as_mut_ptr(),
-            ));
+            );
+            if status != mintime_status::Ok {
+                let message = last_error();
+                let (mut trials, mut converged) = (usize::MAX, true);
+                ok(mintime_learner_progress(
+                    learner,
+                    &mut trials,
+                    &mut converged,
+                ));
+                assert_eq!((trials, converged), (trial, false), "{message}");
+                failed = Some((status, trial, message));
+                break;
+            }
             let outcome = outcome.assume_init();
             if outcome.converged {
                 run = Some(OscillatorRun {
@@ -1581,7 +1624,10 @@ fn learn_oscillator(kind: mintime_learner_kind, analytic: bool, limit: usize) ->
         mintime_schedule_free(initial);
         mintime_model_free(actual);
         mintime_model_free(model);
-        run.unwrap_or_else(|| panic!("{kind:?} did not converge in {limit} trials"))
+        match failed {
+            Some(failure) => Err(failure),
+            None => Ok(run),
+        }
     }
 }
 
@@ -1633,6 +1679,42 @@ fn the_exact_learner_reaches_a_parametric_user_oscillators_true_optimum() {
     // plant runs on the work stack too.
     let small = on_64_kib_stack(|| learn_oscillator(mintime_learner_kind::Exact, false, 10));
     assert!((small.tf - closed).abs() <= 1e-6 * closed, "{small:?}");
+}
+
+/// The reproduction: the model's drift callback fails for
+/// `k > 1.1` (code 77, or NaN outputs), the plant's `k` is 1.2, so the
+/// identification's steps towards it call the callback where it fails.
+/// The record that meets the failure returns its status, names the
+/// callback and the point, and leaves the learner as it was; before, every
+/// record returned OK and the learner never converged.
+#[test]
+fn a_callback_failing_inside_the_exact_learners_record_reaches_the_caller() {
+    for (code, status) in [
+        (77, mintime_status::ModelCallback),
+        (0, mintime_status::NonFinite),
+    ] {
+        let (model_user, plant_user) = (OscillatorUser::new(), OscillatorUser::new());
+        model_user.code_above.set(code);
+        model_user.fails_above.set(1.1);
+        plant_user.fails_above.set(f64::INFINITY);
+        let result = learn_oscillator_with(
+            (&model_user, &plant_user),
+            mintime_learner_kind::Exact,
+            true,
+            10,
+        );
+        let Err((got, trial, message)) = result else {
+            panic!("code {code}: no record failed: {result:?}");
+        };
+        println!("code {code}: trial {trial}: {got:?}: {message}");
+        assert_eq!(got, status, "{message}");
+        assert!(message.contains("the drift callback at x = ["), "{message}");
+        if code != 0 {
+            assert!(message.contains("code 77"), "{message}");
+        } else {
+            assert!(message.contains("the drift callback's output"), "{message}");
+        }
+    }
 }
 
 #[test]

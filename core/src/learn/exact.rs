@@ -116,22 +116,27 @@ where
         &self,
         problem: &Problem<'_, M, N>,
         schedule: &Schedule<K>,
-    ) -> Optimality {
-        let verified = check::<M, N, R, K>(
+    ) -> Result<Optimality, Error> {
+        let verified = match check::<M, N, R, K>(
             problem,
             schedule,
             &self.settings.solver,
             &PmpSettings::default(),
             &mut |_| {},
-        )
-        .is_ok_and(|report| report.verified);
-        if verified {
+        ) {
+            Ok(report) => report.verified,
+            // The user's model failed in the check: reported, not taken
+            // for a check that did not pass.
+            Err(e) if e.is_model_failure() => return Err(e),
+            Err(_) => false,
+        };
+        Ok(if verified {
             Optimality::Stationary
         } else if schedule.normalized().len() < N + R {
             Optimality::Collapsed
         } else {
             Optimality::Unknown
-        }
+        })
     }
 }
 
@@ -229,7 +234,7 @@ where
         let converged =
             (e_max <= self.settings.terminal_tol && step <= self.settings.step_tol) || noise_stop;
         let optimality = if converged {
-            self.optimality(&problem, &ran)
+            self.optimality(&problem, &ran)?
         } else if solution.schedule.len() < N + R {
             Optimality::Collapsed
         } else {

@@ -511,9 +511,13 @@ where
             for a in 0..q {
                 trial[a] += delta[a];
             }
-            let Ok(candidate) = current.with_parameters(&trial) else {
-                damping *= 10.0;
-                continue;
+            let candidate = match current.with_parameters(&trial) {
+                Ok(candidate) => candidate,
+                Err(e) if e.is_model_failure() => return Err(e),
+                Err(_) => {
+                    damping *= 10.0;
+                    continue;
+                }
             };
             // With an analytic J the candidate's normal equations come with
             // its cost, ready for the next iteration if it is accepted.
@@ -544,6 +548,8 @@ where
                 // cost is at its rounding floor, where shorter steps (more
                 // damping) only draw more rounding.
                 Ok((c, _)) if c <= (1.0 + 1e-6) * best => break,
+                // The user's model failing is no reason to shorten the step.
+                Err(e) if e.is_model_failure() => return Err(e),
                 _ => damping *= 10.0,
             }
         }

@@ -342,6 +342,8 @@ static void user_plants(void) {
     data.mode = DRIFT_FAILS;
     EXPECT_STATUS(mintime_solve(model, x0, xf, 2, initial, NULL, &sol), MINTIME_STATUS_MODEL_CALLBACK);
     EXPECT(last_error_has("code 7"));
+    /* The message names the callback and the point it failed at. */
+    EXPECT(last_error_has("the drift callback at x = ["));
     EXPECT_STATUS(mintime_last_error_callback_code(&code), MINTIME_STATUS_OK);
     EXPECT(code == 7);
     EXPECT_STATUS(mintime_last_error_callback_code(NULL), MINTIME_STATUS_NULL_ARGUMENT);
@@ -350,11 +352,12 @@ static void user_plants(void) {
     data.mode = JACOBIAN_FAILS;
     EXPECT_STATUS(mintime_solve(model, x0, xf, 2, initial, NULL, &sol), MINTIME_STATUS_MODEL_CALLBACK);
     EXPECT(last_error_has("code -3"));
+    EXPECT(last_error_has("the Jacobian callback at x = [") && last_error_has("], u = ["));
     EXPECT_STATUS(mintime_last_error_callback_code(&code), MINTIME_STATUS_OK);
     EXPECT(code == -3);
     data.mode = DRIFT_FORGETS;
     EXPECT_STATUS(mintime_solve(model, x0, xf, 2, initial, NULL, &sol), MINTIME_STATUS_NON_FINITE);
-    EXPECT(last_error_has("drift callback output"));
+    EXPECT(last_error_has("the drift callback's output") && last_error_has("at x = ["));
     /* A later failure of another kind has no code. */
     code = 12345;
     EXPECT_STATUS(mintime_last_error_callback_code(&code), MINTIME_STATUS_UNAVAILABLE);
