@@ -288,6 +288,19 @@ impl<const I: usize> Tape<I> {
         Ok(())
     }
 
+    /// The instructions of sections `first..=last`.
+    fn span(&self, first: usize, last: usize) -> Result<(usize, usize), Error> {
+        if first > last || last >= self.sections.len() {
+            return Err(invalid("tape: no such section"));
+        }
+        let start = if first == 0 {
+            0
+        } else {
+            usize::from(self.sections[first - 1])
+        };
+        Ok((start, usize::from(self.sections[last])))
+    }
+
     /// Runs sections `first..=last` on the inputs loaded into `ws`, writing
     /// the outputs their stores reach into `ws`'s outputs (the others keep
     /// their values). Every register an instruction reads was written
@@ -301,15 +314,7 @@ impl<const I: usize> Tape<I> {
         ws: &mut Workspace<T>,
         what: &'static str,
     ) -> Result<(), Error> {
-        if first > last || last >= self.sections.len() {
-            return Err(invalid("tape: no such section"));
-        }
-        let start = if first == 0 {
-            0
-        } else {
-            usize::from(self.sections[first - 1])
-        };
-        let end = usize::from(self.sections[last]);
+        let (start, end) = self.span(first, last)?;
         // Indices are below the capacities (checked in `new`); the masks
         // only let the compiler drop the bounds checks.
         let r = |k: u16| usize::from(k) & (MAX_REGISTERS - 1);
@@ -369,15 +374,7 @@ impl<const I: usize> Tape<I> {
         ws: &mut Lanes<T, L>,
         what: &'static str,
     ) -> Result<(), Error> {
-        if first > last || last >= self.sections.len() {
-            return Err(invalid("tape: no such section"));
-        }
-        let start = if first == 0 {
-            0
-        } else {
-            usize::from(self.sections[first - 1])
-        };
-        let end = usize::from(self.sections[last]);
+        let (start, end) = self.span(first, last)?;
         let r = |k: u16| usize::from(k) & (MAX_REGISTERS - 1);
         let reg = &mut ws.registers;
         let mut trig: [Trig<T>; L] = core::array::from_fn(|_| Trig::new());

@@ -3,8 +3,6 @@
 //! 1e-9 s), the same exact learning (trials, tf within 1e-9 %), and the
 //! files' exact derivatives against central differences.
 
-use std::path::PathBuf;
-
 use mintime_core::learn::Identifiable;
 use mintime_core::registry::{self, AnyModel, Visitor, MODELS};
 use nalgebra::SVector;
@@ -130,16 +128,10 @@ impl Visitor for Derivatives {
 
 #[test]
 fn every_shipped_file_has_exact_derivatives() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models");
-    let mut count = 0;
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "toml") {
-            let model = mintime_modelfile::load(&path).unwrap();
-            let values = model.values_with(&[]).unwrap();
-            registry::visit(model, &values, Derivatives).unwrap();
-            count += 1;
-        }
+    let files = common::shipped();
+    for (_, model) in &files {
+        let values = model.values_with(&[]).unwrap();
+        registry::visit(*model, &values, Derivatives).unwrap();
     }
-    assert!(count >= 8, "{count} files");
+    assert!(files.len() >= 11, "{} files", files.len());
 }

@@ -3,13 +3,13 @@
 //! arithmetic is that of its window alone, so the identified parameters
 //! and cost are the bits of the one-window-at-a-time evaluation.
 
-use std::path::PathBuf;
-
 use mintime_core::learn::identify::{identify, IdentifySettings};
 use mintime_core::learn::{Identifiable, Measurement, Plant, SimulatedPlant};
 use mintime_core::registry::{self, AnyModel, Visitor};
 use mintime_core::{ControlAffine, Error, Schedule};
 use nalgebra::{SMatrix, SVector};
+
+mod common;
 
 /// A model evaluated one point at a time: `batched` left at its default.
 #[derive(Clone)]
@@ -112,21 +112,15 @@ impl Visitor for Compare {
 
 #[test]
 fn identification_in_lanes_gives_the_bits_of_one_window_at_a_time() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models");
-    let mut files = 0;
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "toml") {
-            let model = mintime_modelfile::load(&path).unwrap();
-            let values = model.values_with(&[]).unwrap();
-            let moved = registry::visit(model, &values, Compare).unwrap();
-            assert!(
-                moved > 0,
-                "{}: the identification did not move",
-                path.display()
-            );
-            files += 1;
-        }
+    let files = common::shipped();
+    for (path, model) in &files {
+        let values = model.values_with(&[]).unwrap();
+        let moved = registry::visit(*model, &values, Compare).unwrap();
+        assert!(
+            moved > 0,
+            "{}: the identification did not move",
+            path.display()
+        );
     }
-    assert!(files >= 11, "{files} files");
+    assert!(files.len() >= 11, "{} files", files.len());
 }

@@ -18,6 +18,24 @@ pub fn file(name: &str) -> PathBuf {
         .join(format!("{name}.toml"))
 }
 
+/// Every shipped model file (`models/*.toml`), loaded, by name.
+pub fn shipped() -> Vec<(PathBuf, &'static dyn AnyModel)> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models");
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|entry| entry.unwrap().path())
+        .filter(|path| path.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    paths.sort();
+    paths
+        .into_iter()
+        .map(|path| match mintime_modelfile::load(&path) {
+            Ok(entry) => (path, entry as &dyn AnyModel),
+            Err(e) => panic!("{e}"),
+        })
+        .collect()
+}
+
 pub fn load(name: &str) -> &'static dyn AnyModel {
     match mintime_modelfile::load(&file(name)) {
         Ok(entry) => entry,
