@@ -1196,7 +1196,8 @@ impl<M: Model> Instance<M> {
         let (stored, computed) = (u32::from_le_bytes(*crc), crc32fast::hash(body));
         if stored != computed {
             return Err(format!(
-                "the serialized state is corrupt: its CRC-32 is {stored:08x}, its bytes give {computed:08x}"
+                "the serialized state is corrupt or truncated ({} bytes): its CRC-32 is {stored:08x}, its bytes give {computed:08x}",
+                bytes.len()
             ));
         }
         let mut r = Reader::new(body);
