@@ -70,9 +70,18 @@ pub trait Real: nalgebra::RealField + Copy {
     /// [`Real::sincos`]. Arithmetic operations give NaN here: the tape
     /// does them itself.
     fn elementary(op: tape::Op, a: Self, b: Self) -> Self;
+    /// How [`tape::Tape::run`] finds a non-finite store: by a branch that
+    /// is never taken (`f64`, the host's: summing `a − a` instead chains
+    /// the stores through the accumulator, which x86 spills to the stack),
+    /// or by summing `a − a` (`f32`, the board's: two instructions of the
+    /// Cortex-M4F's FPU, where the branch first moves `a` to an integer
+    /// register; 12 % more instructions in the busiest tick of a model
+    /// file's plant).
+    const FINITE_BY_BRANCH: bool;
 }
 
 impl Real for f64 {
+    const FINITE_BY_BRANCH: bool = true;
     #[inline]
     fn c(value: f64) -> Self {
         value
@@ -113,6 +122,7 @@ impl Real for f64 {
 }
 
 impl Real for f32 {
+    const FINITE_BY_BRANCH: bool = false;
     #[inline]
     fn c(value: f64) -> Self {
         value as f32

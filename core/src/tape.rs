@@ -325,11 +325,11 @@ impl<const I: usize> Tape<I> {
         // mechanical model's derivatives take the cosines of the angles
         // whose sines its values took, many instructions later.
         let mut trig = Trig::<T>::new();
-        // A store's non-finite value is reported after the loop. A
-        // branch that is never taken costs less than summing `a − a` into
-        // one accumulator: that chain serialised every store through the
-        // stack slot the accumulator was spilled to.
-        let mut finite = true;
+        // A store's non-finite value is reported after the loop, found as
+        // the target checks it faster (`Real::FINITE_BY_BRANCH`): `a − a`
+        // is zero for a finite `a`, NaN otherwise, and a sum of them stays
+        // NaN.
+        let (mut finite, mut poison) = (true, T::zero());
         for i in &self.instructions[start..end] {
             let a = reg[r(i.a)];
             let dst = r(i.dst);
@@ -342,8 +342,14 @@ impl<const I: usize> Tape<I> {
                 Op::Const => reg[dst] = T::c(self.constants[usize::from(i.a)]),
                 Op::PowI => reg[dst] = powi(a, i.b as i16),
                 Op::Store => {
-                    if !a.is_finite() {
-                        finite = false;
+                    if T::FINITE_BY_BRANCH {
+                        if !a.is_finite() {
+                            finite = false;
+                        }
+                    } else {
+                        #[allow(clippy::eq_op)] // zero but for a non-finite `a`
+                        let zero_if_finite = a - a;
+                        poison += zero_if_finite;
                     }
                     ws.outputs[usize::from(i.dst) & (OUTPUT_SLOTS - 1)] = a;
                 }
@@ -353,7 +359,7 @@ impl<const I: usize> Tape<I> {
                 op => reg[dst] = T::elementary(op, a, a),
             }
         }
-        if !finite {
+        if !finite || poison != T::zero() {
             return Err(Error::NonFinite { what });
         }
         Ok(())
@@ -393,7 +399,10 @@ impl<const I: usize> Tape<I> {
                 Op::PowI => reg[dst] = each(a, b, |a, _| powi(a, i.b as i16)),
                 Op::Store => {
                     finite &= a.iter().all(|v| v.is_finite());
-                    ws.outputs[usize::from(i.dst) & (OUTPUT_SLOTS - 1)] = a;
+                    let k = usize::from(i.dst) & (OUTPUT_SLOTS - 1);
+                    for (out, v) in ws.outputs.iter_mut().zip(a) {
+                        out[k] = v;
+                    }
                 }
                 Op::Sin => reg[dst] = core::array::from_fn(|l| trig[l].sincos(a[l]).0),
                 Op::Cos => reg[dst] = core::array::from_fn(|l| trig[l].sincos(a[l]).1),
@@ -493,11 +502,13 @@ fn each<T: Copy, const L: usize>(a: [T; L], b: [T; L], f: impl Fn(T, T) -> T) ->
 }
 
 /// The registers and outputs of [`Tape::run_lanes`]: those of `L`
-/// [`Workspace`]s, lane by lane in each register.
+/// [`Workspace`]s, the registers lane by lane in each register (what an
+/// instruction works on together), the outputs lane after lane (each
+/// lane's read as one slice, as a [`Workspace`]'s).
 #[derive(Clone, Debug)]
 pub struct Lanes<T, const L: usize> {
     registers: [[T; L]; MAX_REGISTERS],
-    outputs: [[T; L]; OUTPUT_SLOTS],
+    outputs: [[T; OUTPUT_SLOTS]; L],
 }
 
 impl<T: Real, const L: usize> Lanes<T, L> {
@@ -505,7 +516,7 @@ impl<T: Real, const L: usize> Lanes<T, L> {
     pub fn from_workspace(ws: &Workspace<T>) -> Self {
         Self {
             registers: core::array::from_fn(|k| [ws.registers[k]; L]),
-            outputs: core::array::from_fn(|k| [ws.outputs[k]; L]),
+            outputs: [ws.outputs; L],
         }
     }
 
@@ -528,9 +539,9 @@ impl<T: Real, const L: usize> Lanes<T, L> {
         Ok(())
     }
 
-    /// Output `k` of lane `lane`.
-    pub fn output(&self, lane: usize, k: usize) -> T {
-        self.outputs[k][lane]
+    /// The outputs of lane `lane` (as [`Workspace::outputs`]).
+    pub fn outputs(&self, lane: usize) -> &[T] {
+        &self.outputs[lane][..MAX_OUTPUTS]
     }
 }
 
@@ -620,7 +631,7 @@ mod tests {
                 tape.load(&mut ws, 0, p).unwrap();
                 tape.run((0, 0), &mut ws, "test").unwrap();
                 for k in 0..tape.outputs() {
-                    let (one, lane) = (ws.outputs()[k], lanes.output(l, k));
+                    let (one, lane) = (ws.outputs()[k], lanes.outputs(l)[k]);
                     assert_eq!(
                         one.to_f64().to_bits(),
                         lane.to_f64().to_bits(),
@@ -670,6 +681,17 @@ mod tests {
             tape.run((0, 0), &mut ws, "the drift"),
             Err(Error::NonFinite { what: "the drift" })
         );
+        // The same in f32, whose stores are checked by another path
+        // (`Real::FINITE_BY_BRANCH`): NaN and an infinity (ln 0).
+        for bad in [-1.0f32, 0.0] {
+            let mut ws = Workspace::<f32>::new();
+            tape.load(&mut ws, 0, &[bad]).unwrap();
+            assert_eq!(
+                tape.run((0, 0), &mut ws, "the drift"),
+                Err(Error::NonFinite { what: "the drift" }),
+                "{bad}"
+            );
+        }
         // A negative integer power reads no register with its exponent.
         let inverse = [
             Instruction::new(Op::PowI, 1, 0, (-2i16) as u16),

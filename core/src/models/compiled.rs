@@ -414,7 +414,7 @@ impl<'a, T: Real, const N: usize, const R: usize, const I: usize> CompiledModel<
     /// factorisation of `M` serves them all.
     fn rates(
         &self,
-        o: impl Fn(usize) -> T,
+        o: &[T],
         (x, u): (&SVector<T, N>, &SVector<T, R>),
         level: usize,
         mut d: impl FnMut(usize, usize, &SVector<T, N>),
@@ -427,14 +427,14 @@ impl<'a, T: Real, const N: usize, const R: usize, const I: usize> CompiledModel<
             Form::Affine => {
                 let (f, g) = (value[0], value[1]);
                 let rate = SVector::<T, N>::from_fn(|i, _| {
-                    (0..R).fold(o(f.at(0, i, 0)), |s, j| s + o(g.at(0, i, j)) * u[j])
+                    (0..R).fold(o[f.at(0, i, 0)], |s, j| s + o[g.at(0, i, j)] * u[j])
                 });
                 for l in levels {
                     let deriv = self.blocks[l - 1];
                     for k in 0..vars(l) {
                         let col = SVector::<T, N>::from_fn(|i, _| {
-                            (0..R).fold(o(deriv[0].at(k, i, 0)), |s, j| {
-                                s + o(deriv[1].at(k, i, j)) * u[j]
+                            (0..R).fold(o[deriv[0].at(k, i, 0)], |s, j| {
+                                s + o[deriv[1].at(k, i, j)] * u[j]
                             })
                         });
                         d(l, k, &col);
@@ -444,12 +444,12 @@ impl<'a, T: Real, const N: usize, const R: usize, const I: usize> CompiledModel<
             }
             Form::Mechanical => {
                 let n = N / 2;
-                let chol = Cholesky::new(n, |a, b| o(value[0].at(0, a, b)))?;
+                let chol = Cholesky::new(n, |a, b| o[value[0].at(0, a, b)])?;
                 // q̈ = M⁻¹ (B u − h)
                 let mut acc = [T::zero(); MAX_STATES / 2];
                 for (a, v) in acc.iter_mut().enumerate().take(n) {
-                    *v = (0..R).fold(-o(value[1].at(0, a, 0)), |s, j| {
-                        s + o(value[2].at(0, a, j)) * u[j]
+                    *v = (0..R).fold(-o[value[1].at(0, a, 0)], |s, j| {
+                        s + o[value[2].at(0, a, j)] * u[j]
                     });
                 }
                 chol.solve(n, &mut acc);
@@ -465,20 +465,20 @@ impl<'a, T: Real, const N: usize, const R: usize, const I: usize> CompiledModel<
                         let mut rhs = [T::zero(); MAX_STATES / 2];
                         if (m_k | h_k | b_k) & bit != 0 {
                             let (m, h, b) = (
-                                |e: usize| o(deriv[0].at(k, 0, 0) + e),
-                                |e: usize| o(deriv[1].at(k, 0, 0) + e),
-                                |e: usize| o(deriv[2].at(k, 0, 0) + e),
+                                &o[deriv[0].at(k, 0, 0)..][..n * n],
+                                &o[deriv[1].at(k, 0, 0)..][..n],
+                                &o[deriv[2].at(k, 0, 0)..][..n * R],
                             );
                             for (a, v) in rhs.iter_mut().enumerate().take(n) {
-                                let mut s = if h_k & bit != 0 { -h(a) } else { -T::zero() };
+                                let mut s = if h_k & bit != 0 { -h[a] } else { -T::zero() };
                                 if b_k & bit != 0 {
                                     for j in 0..R {
-                                        s += b(n * j + a) * u[j];
+                                        s += b[n * j + a] * u[j];
                                     }
                                 }
                                 if m_k & bit != 0 {
                                     for (c, qc) in acc.iter().enumerate().take(n) {
-                                        s -= m(n * c + a) * *qc;
+                                        s -= m[n * c + a] * *qc;
                                     }
                                 }
                                 *v = s;
@@ -582,7 +582,7 @@ impl<T: Real, const N: usize, const R: usize, const I: usize> ControlAffine<T, N
 {
     fn drift(&self, x: &SVector<T, N>) -> Result<SVector<T, N>, Error> {
         let o = self.eval(x, 1)?;
-        self.rates(|k| o.outputs()[k], (x, &SVector::zeros()), 1, |_, _, _| {})
+        self.rates(o.outputs(), (x, &SVector::zeros()), 1, |_, _, _| {})
     }
 
     fn input_matrix(&self, x: &SVector<T, N>) -> Result<SMatrix<T, N, R>, Error> {
@@ -627,7 +627,7 @@ impl<T: Real, const N: usize, const R: usize, const I: usize> ControlAffine<T, N
 
     fn dynamics(&self, x: &SVector<T, N>, u: &SVector<T, R>) -> Result<SVector<T, N>, Error> {
         let o = self.eval(x, 1)?;
-        self.rates(|k| o.outputs()[k], (x, u), 1, |_, _, _| {})
+        self.rates(o.outputs(), (x, u), 1, |_, _, _| {})
     }
 
     fn dynamics_and_jacobian(
@@ -637,12 +637,7 @@ impl<T: Real, const N: usize, const R: usize, const I: usize> ControlAffine<T, N
     ) -> Result<(SVector<T, N>, SMatrix<T, N, N>), Error> {
         let mut jac = SMatrix::<T, N, N>::zeros();
         let o = self.eval(x, 2)?;
-        let rate = self.rates(
-            |k| o.outputs()[k],
-            (x, u),
-            2,
-            |_, k, col| jac.set_column(k, col),
-        )?;
+        let rate = self.rates(o.outputs(), (x, u), 2, |_, k, col| jac.set_column(k, col))?;
         Ok((rate, jac))
     }
 }
@@ -718,18 +713,13 @@ impl<const N: usize, const R: usize> Identifiable<N, R, IDENTIFIED>
             Ok(o) => o,
             Err(e) => return Some(Err(e)),
         };
-        Some(self.rates(
-            |k| o.outputs()[k],
-            (x, u),
-            3,
-            |l, k, col| {
-                if l == 2 {
-                    jx.set_column(k, col);
-                } else {
-                    jp.set_column(k, col);
-                }
-            },
-        ))
+        Some(self.rates(o.outputs(), (x, u), 3, |l, k, col| {
+            if l == 2 {
+                jx.set_column(k, col);
+            } else {
+                jp.set_column(k, col);
+            }
+        }))
     }
 }
 
@@ -757,18 +747,15 @@ impl<const N: usize, const R: usize> Sensitivities<N, R, IDENTIFIED> for InLanes
         for l in 0..active.min(LANES) {
             let lanes = &self.lanes;
             let (jx, jp) = (&mut jx[l], &mut jp[l]);
-            rates[l] = self.model.rates(
-                |k| lanes.output(l, k),
-                (&x[l], &u[l]),
-                3,
-                |v, k, col| {
+            rates[l] = self
+                .model
+                .rates(lanes.outputs(l), (&x[l], &u[l]), 3, |v, k, col| {
                     if v == 2 {
                         jx.set_column(k, col);
                     } else {
                         jp.set_column(k, col);
                     }
-                },
-            )?;
+                })?;
         }
         Ok(rates)
     }
