@@ -324,7 +324,8 @@ impl<const I: usize> Tape<I> {
         // arguments are kept, keyed by their bits (sin −0 is −0): a
         // mechanical model's derivatives take the cosines of the angles
         // whose sines its values took, many instructions later.
-        let mut trig = Trig::<T>::new();
+        let trig = &mut ws.trig;
+        trig.clear();
         // A store's non-finite value is reported after the loop, found as
         // the target checks it faster (`Real::FINITE_BY_BRANCH`): `a − a`
         // is zero for a finite `a`, NaN otherwise, and a sum of them stays
@@ -420,7 +421,11 @@ impl<const I: usize> Tape<I> {
 /// two- or three-link model and their sums.
 const TRIG_SLOTS: usize = 4;
 
-/// The `(sin, cos)` pairs of the last [`TRIG_SLOTS`] arguments of a run.
+/// The `(sin, cos)` pairs of the last [`TRIG_SLOTS`] arguments of a run
+/// (kept in the workspace and cleared per run: a board's plant evaluates
+/// its tape many times per tick, and building the slots anew each time
+/// cost more than a model without trigonometry evaluates).
+#[derive(Clone, Debug)]
 struct Trig<T> {
     keys: [u64; TRIG_SLOTS],
     pairs: [(T, T); TRIG_SLOTS],
@@ -437,6 +442,12 @@ impl<T: Real> Trig<T> {
             filled: 0,
             next: 0,
         }
+    }
+
+    /// Forgets every kept pair.
+    fn clear(&mut self) {
+        self.filled = 0;
+        self.next = 0;
     }
 
     #[inline(always)]
@@ -472,6 +483,7 @@ const _: () = assert!(MAX_REGISTERS.is_power_of_two());
 pub struct Workspace<T> {
     registers: [T; MAX_REGISTERS],
     outputs: [T; OUTPUT_SLOTS],
+    trig: Trig<T>,
 }
 
 impl<T: Real> Workspace<T> {
@@ -480,6 +492,7 @@ impl<T: Real> Workspace<T> {
         Self {
             registers: [T::zero(); MAX_REGISTERS],
             outputs: [T::zero(); OUTPUT_SLOTS],
+            trig: Trig::new(),
         }
     }
 
