@@ -365,9 +365,7 @@ impl<const I: usize> Tape<I> {
         }
         Ok(())
     }
-}
 
-impl<const I: usize> Tape<I> {
     /// [`Tape::run`] at `L` points at once: each instruction is applied to
     /// every lane of `ws` before the next is decoded. The lanes' operations
     /// are the scalar run's, one by one, so each lane's outputs are the
@@ -384,7 +382,8 @@ impl<const I: usize> Tape<I> {
         let (start, end) = self.span(first, last)?;
         let r = |k: u16| usize::from(k) & (MAX_REGISTERS - 1);
         let reg = &mut ws.registers;
-        let mut trig: [Trig<T>; L] = core::array::from_fn(|_| Trig::new());
+        let trig = &mut ws.trig;
+        trig.iter_mut().for_each(Trig::clear);
         let mut finite = true;
         for i in &self.instructions[start..end] {
             let a = reg[r(i.a)];
@@ -522,6 +521,7 @@ fn each<T: Copy, const L: usize>(a: [T; L], b: [T; L], f: impl Fn(T, T) -> T) ->
 pub struct Lanes<T, const L: usize> {
     registers: [[T; L]; MAX_REGISTERS],
     outputs: [[T; OUTPUT_SLOTS]; L],
+    trig: [Trig<T>; L],
 }
 
 impl<T: Real, const L: usize> Lanes<T, L> {
@@ -530,6 +530,7 @@ impl<T: Real, const L: usize> Lanes<T, L> {
         Self {
             registers: core::array::from_fn(|k| [ws.registers[k]; L]),
             outputs: [ws.outputs; L],
+            trig: core::array::from_fn(|_| Trig::new()),
         }
     }
 

@@ -221,7 +221,7 @@ where
 /// are left as they are (zero).
 fn sensitivity_stage<const N: usize, const R: usize, const P: usize>(
     eval: &mut dyn Sensitivities<N, R, P>,
-    (x, s, u): Lanes<'_, N, R, P>,
+    (x, s, u): LaneInputs<'_, N, R, P>,
     (q, active): (usize, usize),
     ds: &mut [SMatrix<f64, N, P>; LANES],
 ) -> Result<[SVector<f64, N>; LANES], Error> {
@@ -237,7 +237,7 @@ fn sensitivity_stage<const N: usize, const R: usize, const P: usize>(
 }
 
 /// The lanes' states, sensitivities and inputs.
-type Lanes<'a, const N: usize, const R: usize, const P: usize> = (
+type LaneInputs<'a, const N: usize, const R: usize, const P: usize> = (
     &'a [SVector<f64, N>; LANES],
     &'a [SMatrix<f64, N, P>; LANES],
     &'a [SVector<f64, R>; LANES],
