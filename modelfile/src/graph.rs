@@ -7,7 +7,7 @@
 //! nothing; commutative operands are ordered, so that `a·b` and `b·a` are one
 //! node.
 
-use std::collections::{HashMap, HashSet};
+use foldhash::{HashMap, HashMapExt, HashSet, HashSetExt};
 
 use mintime_core::limits::{MAX_CONSTANTS, MAX_INSTRUCTIONS, MAX_REGISTERS};
 use mintime_core::tape::{Instruction, Op, Tape};
@@ -357,7 +357,7 @@ impl Graph {
     /// How many nodes other than inputs `roots` reach: what a tape computes
     /// for them.
     pub fn reached(&self, roots: &[Id]) -> usize {
-        let mut seen = std::collections::HashSet::new();
+        let mut seen = HashSet::new();
         let mut stack = roots.to_vec();
         while let Some(id) = stack.pop() {
             if seen.insert(id) {
