@@ -14,7 +14,7 @@
 //! Two passes, so that a syntax error is reported before any name is
 //! resolved (a name may pull in a definition, and its errors): a
 //! recursive-descent parser checks the whole text and writes it in postfix
-//! order ([`Step`]), then the steps are added to the graph from a stack, in
+//! order (`Step`), then the steps are added to the graph from a stack, in
 //! the order a recursive translation would add them. A hand-written parser,
 //! not a generated one: a 4 KB expression parses in microseconds, and a
 //! file of sixty of them loads well inside its budget (`tests/bad_files.rs`).
