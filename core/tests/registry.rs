@@ -14,7 +14,14 @@ use mintime_core::schedule::Schedule;
 use mintime_core::solver::{Settings, Status};
 
 struct Run {
+    /// The error that ended the run early (a trial the plant cannot run, a
+    /// record refused), if any.
+    failure: Option<String>,
     noise_passed: bool,
+    /// The χ² of the last trial's noise test.
+    chi2: Option<f64>,
+    /// The schedule that ran last (the converged one, once converged).
+    schedule: Schedule<CAPACITY>,
     trials: usize,
     converged: bool,
     tf: f64,
@@ -41,11 +48,13 @@ fn learn_with_noise(model: &dyn AnyModel, learner: LearnerKind, limit: usize, si
     let mut times = vec![0.0; SAMPLES];
     let mut states = vec![0.0; SAMPLES * x0.len()];
     let mut last = None;
+    let mut ran = guess.clone();
+    let mut failure = None;
     for trial in 0..limit {
         let schedule = model
             .learn_next(learner, &values, boundary, &settings, &state)
             .unwrap();
-        let n = model
+        let recorded = model
             .simulate(
                 &plant,
                 &x0,
@@ -55,26 +64,36 @@ fn learn_with_noise(model: &dyn AnyModel, learner: LearnerKind, limit: usize, si
                 &mut times,
                 &mut states,
             )
-            .unwrap();
-        let outcome = model
-            .learn_record(
-                learner,
-                &values,
-                boundary,
-                &settings,
-                &mut state,
-                &times[..n],
-                &states[..n * x0.len()],
-            )
-            .unwrap();
+            .and_then(|n| {
+                model.learn_record(
+                    learner,
+                    &values,
+                    boundary,
+                    &settings,
+                    &mut state,
+                    &times[..n],
+                    &states[..n * x0.len()],
+                )
+            });
+        let outcome = match recorded {
+            Ok(outcome) => outcome,
+            Err(e) => {
+                failure = Some(e.to_string());
+                break;
+            }
+        };
         last = Some(outcome);
+        ran = schedule;
         if outcome.converged {
             break;
         }
     }
-    let last = last.unwrap();
+    let last = last.unwrap_or_else(|| panic!("{}: no trial recorded: {failure:?}", model.name()));
     Run {
+        failure,
         noise_passed: last.noise_test.is_some_and(|t| t.passed),
+        chi2: last.noise_test.map(|t| t.chi2),
+        schedule: ran,
         trials: state.trial,
         converged: state.converged,
         tf: state.schedule.normalized().tf(),
@@ -320,4 +339,82 @@ fn every_models_jacobians_match_finite_differences() {
         let values = model.values_with(&[]).unwrap();
         mintime_core::registry::visit(*model, &values, Sensitivities).unwrap();
     }
+}
+
+/// `‖x(tf) − xf‖∞` of `schedule` re-run on the noise-free plant.
+fn noise_free_error(model: &dyn AnyModel, schedule: &Schedule<CAPACITY>) -> f64 {
+    let plant = model.plant_values().unwrap();
+    let values = model.values_with(&[]).unwrap();
+    let (x0, xf) = model.task(&values).unwrap();
+    let mut times = vec![0.0; SAMPLES];
+    let mut states = vec![0.0; SAMPLES * x0.len()];
+    let n = model
+        .simulate(
+            &plant,
+            &x0,
+            schedule,
+            (0.01, 0.0, 1),
+            0,
+            &mut times,
+            &mut states,
+        )
+        .unwrap();
+    let terminal = &states[(n - 1) * x0.len()..n * x0.len()];
+    terminal
+        .iter()
+        .zip(&xf)
+        .map(|(x, f)| (x - f).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Issue 27, item 1: under heavy noise "converged" means on target. On
+/// every model at σ = 0.1, 0.05 and 0.01 (of every sampled state), the
+/// exact learner either converges, and then its schedule re-run without
+/// noise lands within 3σ of the target (∞-norm) at a final time within
+/// 10 % of the plant's own optimum, or it says it did not (not converged
+/// within the trials, or the run's error). At σ = 0.01 every model
+/// converges within 0.5 % of its optimum. Before: the acrobot at σ = 0.1
+/// "converged" 44.6 % fast and 5.2 off target, the pendubot at 0.01
+/// 73.6 % slow (a slower extremal the first noisy trials led to).
+#[test]
+fn under_heavy_noise_the_exact_learner_converges_only_on_target() {
+    let limit = 120;
+    eprintln!(
+        "model                     σ      status          trials  tf error %   noise-free ‖e‖∞   χ²"
+    );
+    let mut wrong = Vec::new();
+    for (model, sigma) in MODELS
+        .iter()
+        .flat_map(|m| [0.1, 0.05, 0.01].map(|s| (m, s)))
+    {
+        let truth = true_tf(*model);
+        let run = learn_with_noise(*model, LearnerKind::Exact, limit, sigma);
+        let error = 100.0 * (run.tf - truth) / truth;
+        let missed = noise_free_error(*model, &run.schedule);
+        eprintln!(
+            "{:<24} {sigma:<6} {:<15} {:>6}  {error:>+10.3}   {missed:>15.3e}   {}",
+            model.name(),
+            match (&run.failure, run.converged) {
+                (Some(e), _) => format!("failed: {e}"),
+                (None, true) => "converged".into(),
+                (None, false) => "not converged".into(),
+            },
+            run.trials,
+            run.chi2.map_or("-".into(), |c| format!("{c:.1}")),
+        );
+        let on_target = missed <= 3.0 * sigma && error.abs() <= 10.0;
+        if run.converged && !on_target {
+            wrong.push(format!(
+                "{} σ {sigma}: converged {missed:.2e} off target, tf {error:+.2} %",
+                model.name()
+            ));
+        }
+        if sigma == 0.01 && !(run.converged && error.abs() <= 0.5) {
+            wrong.push(format!(
+                "{} σ {sigma}: not converged within {limit} trials, or tf {error:+.2} %",
+                model.name()
+            ));
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
 }

@@ -450,17 +450,46 @@ impl SavedState {
             if outcome.tf == 0.0 || outcome.intervals == 0 {
                 return Err(format!("{}: a trial of no time or no interval", at("tf")));
             }
-            // Converged is the terminal test met, or the noise-aware stop
-            // (which carries its test).
+            if let Some(t) = &outcome.noise_test {
+                if !(t.chi2.is_finite() && t.chi2 >= 0.0 && t.sigma.is_finite() && t.sigma >= 0.0)
+                    || t.passed != (t.dof > 0 && t.chi2 <= t.threshold)
+                    || (t.threshold - mintime_core::learn::noise::chi2_quantile_99(t.dof)).abs()
+                        > 1e-9 * t.threshold.abs()
+                {
+                    return Err(format!(
+                        "{} does not hold together (chi2 {}, threshold {}, dof {}, passed {})",
+                        at("noise_test"),
+                        t.chi2,
+                        t.threshold,
+                        t.dof,
+                        t.passed
+                    ));
+                }
+            }
+            // Converged is the terminal test met, or the noise-aware stop,
+            // whose χ² test must have passed (issue 27, item 1).
             if outcome.converged
                 && outcome.terminal_error > self.experiment.terminal_tol
-                && outcome.noise_test.is_none()
+                && !outcome.noise_test.is_some_and(|t| t.passed)
             {
                 return Err(format!(
-                    "{} is true, but its terminal error {:e} is above the tolerance {:e} and it has no noise test",
+                    "{} is true, but its terminal error {:e} is above the tolerance {:e} and it has no passed noise test",
                     at("converged"),
                     outcome.terminal_error,
                     self.experiment.terminal_tol
+                ));
+            }
+        }
+        if let Some(initial) = &learner.initial {
+            initial
+                .validate()
+                .map_err(|e| format!("learner.initial: {e}"))?;
+            if initial.inputs() != model.inputs() {
+                return Err(format!(
+                    "learner.initial.inputs is {}, model {} has {} input(s)",
+                    initial.inputs(),
+                    model.name(),
+                    model.inputs()
                 ));
             }
         }

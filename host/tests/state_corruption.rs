@@ -335,6 +335,39 @@ const MUTATIONS: &[Mutation] = &[
         "history[0].optimality",
     ),
     (
+        "converged flipped with a failing noise test forged in",
+        |v| {
+            let k = last(v);
+            set(v, "/learner/converged", json!(true));
+            set(v, &format!("/history/{k}/converged"), json!(true));
+            set(
+                v,
+                &format!("/history/{k}/noise_test"),
+                json!({"sigma": 0.1, "chi2": 5036.2, "threshold": 13.305726641457008, "dof": 4, "passed": false}),
+            );
+        },
+        "no passed noise test",
+    ),
+    (
+        "noise test flipped to passed",
+        |v| {
+            let k = last(v);
+            set(v, "/learner/converged", json!(true));
+            set(v, &format!("/history/{k}/converged"), json!(true));
+            set(
+                v,
+                &format!("/history/{k}/noise_test"),
+                json!({"sigma": 0.1, "chi2": 5036.2, "threshold": 13.305726641457008, "dof": 4, "passed": true}),
+            );
+        },
+        "noise_test does not hold together",
+    ),
+    (
+        "initial schedule of two inputs",
+        |v| set(v, "/learner/initial/inputs", json!(2)),
+        "learner.initial",
+    ),
+    (
         "noise test of another shape",
         |v| set(v, "/history/0/noise_test", json!({"bogus": 1})),
         "history[0].noise_test",

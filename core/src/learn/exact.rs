@@ -43,6 +43,11 @@ use crate::solver::{prepare, solve, Problem, Status};
 use crate::trajectory::{simulate, MeasuredStates, Plan};
 use crate::Error;
 
+/// How much faster (relative) a verified solve from the run's first
+/// schedule must be for a converged schedule to be taken for a slower
+/// extremal: well above the jitter of `tf` under noise (≈ 0.2 %).
+const FASTER: f64 = 0.01;
+
 /// The identify-and-re-solve learner: its configuration only (see
 /// [`Learner`]); the identified parameters, the bias and the working
 /// schedule are in the [`LearnerState`].
@@ -132,11 +137,55 @@ where
         };
         Ok(if verified {
             Optimality::Stationary
-        } else if schedule.normalized().len() < N + R {
+        } else {
+            self.unchecked(schedule)
+        })
+    }
+
+    /// A verified solve of `problem` from the run's first schedule, when
+    /// it is faster than `tf` by more than [`FASTER`] (prepared for the
+    /// next trial).
+    fn faster_from_the_start<const K: usize>(
+        &self,
+        problem: &Problem<'_, M, N>,
+        state: &LearnerState<K>,
+        tf: f64,
+    ) -> Result<Option<Schedule<K>>, Error> {
+        let Some(initial) = &state.initial else {
+            return Ok(None);
+        };
+        let cold = match solve_verified::<M, N, R, K>(
+            problem,
+            initial,
+            &self.settings.solver,
+            &PmpSettings::default(),
+            &mut |_| {},
+        ) {
+            Ok(cold) => cold,
+            Err(e) if e.is_model_failure() => return Err(e),
+            // No reference: nothing says the schedule is not the minimum.
+            Err(_) => return Ok(None),
+        };
+        let cold_tf = cold.solution.schedule.tf();
+        if cold.report.verified && cold_tf < tf * (1.0 - FASTER) {
+            Ok(Some(prepare(
+                &cold.solution.schedule,
+                &self.settings.solver,
+            )?))
+        } else {
+            Ok(None)
+        }
+    }
+
+    /// What a schedule not (or not successfully) checked is: collapsed
+    /// when it has no more intervals than terminal constraints, unknown
+    /// otherwise.
+    fn unchecked<const K: usize>(&self, schedule: &Schedule<K>) -> Optimality {
+        if schedule.normalized().len() < N + R {
             Optimality::Collapsed
         } else {
             Optimality::Unknown
-        })
+        }
     }
 }
 
@@ -170,8 +219,9 @@ where
         measurement.validate(ran.tf())?;
         let terminal = measurement.terminal();
         let (e_max, e_l1) = norms(&(terminal - self.xf));
-        let noise = noise_level::<N, R, K, S>(&Plan::new(&ran)?, measurement)
-            .map(|sigma| terminal_test(&(terminal - self.xf), &sigma));
+        let sigma = noise_level::<N, R, K, S>(&Plan::new(&ran)?, measurement);
+        measurement.check_trial(&self.x0, sigma.as_ref())?;
+        let noise = sigma.map(|sigma| terminal_test(&(terminal - self.xf), &sigma));
         // 1. Identify, warm-started at the current estimate; running mean.
         let current = self.identified(state)?;
         let (estimate, _) =
@@ -227,19 +277,42 @@ where
         let next = prepare(&solution.schedule, &self.settings.solver)?;
         let step = largest_change(&ran, &solution.schedule);
         let (record, terminal_is_noise) = state.noise.after(noise.as_ref(), ran.tf());
-        let noise_stop =
-            terminal_is_noise || (noise.is_some() && record.drift_is_noise(self.settings.step_tol));
-        // Once on target within the noise, the re-solve's change is the
-        // noise's: the step tolerance no longer applies.
-        let converged =
-            (e_max <= self.settings.terminal_tol && step <= self.settings.step_tol) || noise_stop;
-        let optimality = if converged {
-            self.optimality(&problem, &ran)?
-        } else if solution.schedule.len() < N + R {
-            Optimality::Collapsed
-        } else {
-            Optimality::Unknown
-        };
+        // On target within the terminal tolerance and no longer moving:
+        // the schedule that ran is the re-solve's within the step
+        // tolerance, and is checked. Under noise neither the step nor the
+        // terminal error settles (the bias is re-measured through the
+        // noise each trial): there converged is the χ² test passed on
+        // consecutive trials (on target within the noise) and the
+        // re-solve a verified extremal of the identified model (its
+        // optimum, not a stray schedule the noise led to). A final time
+        // that no longer drifts is not enough: under heavy noise the
+        // identification can settle for a while on a model whose optimum
+        // misses the target by far (issue 27, item 1).
+        let (converged, optimality) =
+            if e_max <= self.settings.terminal_tol && step <= self.settings.step_tol {
+                (true, self.optimality(&problem, &ran)?)
+            } else if noise.is_some() && terminal_is_noise {
+                let optimality = self.optimality(&problem, &solution.schedule)?;
+                (optimality != Optimality::Unknown, optimality)
+            } else {
+                (false, self.unchecked(&solution.schedule))
+            };
+        // A converged schedule must be the identified model's minimum: the
+        // bias makes the learner land, not choose among extremals, and a
+        // warm start keeps whichever the first trials led to (under noise
+        // the pendubot settled 74 % slower than its optimum). A verified
+        // solve from the run's first schedule that is faster goes on
+        // learning from there.
+        let (mut converged, mut optimality, mut next, mut record) =
+            (converged, optimality, next, record);
+        if converged {
+            if let Some(faster) = self.faster_from_the_start(&problem, state, ran.tf())? {
+                converged = false;
+                optimality = self.unchecked(&faster);
+                next = faster;
+                record.passed_in_a_row = 0;
+            }
+        }
         let outcome = TrialOutcome {
             trial: state.trial,
             tf: ran.tf(),

@@ -155,6 +155,12 @@ pub struct LearnerState<const K: usize> {
     /// The noise-aware stop's record of the recent trials.
     #[serde(default)]
     pub noise: NoiseRecord,
+    /// The schedule the run started from (prepared): the exact learner's
+    /// cold start when it checks that a converged schedule is its
+    /// identified model's minimum, not a slower extremal (`None` in states
+    /// saved before it was kept).
+    #[serde(default)]
+    pub initial: Option<Schedule<K>>,
 }
 
 impl<const K: usize> LearnerState<K> {
@@ -166,9 +172,11 @@ impl<const K: usize> LearnerState<K> {
         parameters: Vec<f64, MAX_PARAMETERS>,
     ) -> Result<Self, Error> {
         initial.validate()?;
+        let schedule = crate::solver::prepare(initial, &settings.solver)?;
         Ok(Self {
             trial: 0,
-            schedule: crate::solver::prepare(initial, &settings.solver)?,
+            initial: Some(schedule.clone()),
+            schedule,
             converged: false,
             optimality: Optimality::Unknown,
             parameters,
@@ -191,6 +199,14 @@ impl<const K: usize> LearnerState<K> {
         crate::error::check_state(x0.as_slice(), "initial state")?;
         crate::error::check_state(xf.as_slice(), "target state")?;
         self.schedule.validate()?;
+        if let Some(initial) = &self.initial {
+            initial.validate()?;
+            if initial.inputs() != R {
+                return Err(Error::InvalidSchedule {
+                    reason: "initial schedule and model have different numbers of inputs",
+                });
+            }
+        }
         if self.schedule.inputs() != R {
             return Err(Error::InvalidSchedule {
                 reason: "schedule and model have different numbers of inputs",
