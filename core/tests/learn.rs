@@ -253,6 +253,60 @@ fn a_bad_measurement_is_refused_and_changes_nothing() {
     let err = learner.record(&mut state, &short).unwrap_err();
     assert!(err.to_string().contains("final time"), "{err}");
     assert_eq!(state, before);
+    // Issue 27, item 8: a dead sensor (every sample zero, or frozen at
+    // x0), and a plant that started elsewhere (a sensor offset of 1e-3).
+    let rebuilt = |state_at: &dyn Fn(usize, &Vector4<f64>) -> Vector4<f64>| {
+        let mut out = M::new();
+        for (i, (t, x)) in m.times().iter().zip(m.states()).enumerate() {
+            out.push(*t, &state_at(i, x)).unwrap();
+        }
+        out
+    };
+    let x0 = acrobot::x0();
+    for (what, bad, expected) in [
+        (
+            "all zero",
+            rebuilt(&|_, _| Vector4::zeros()),
+            "dead or frozen sensor",
+        ),
+        ("frozen at x0", rebuilt(&|_, _| x0), "dead or frozen sensor"),
+        (
+            "offset",
+            rebuilt(&|_, x| x + Vector4::new(1e-3, 0.0, 0.0, 0.0)),
+            "not the trial's initial state",
+        ),
+    ] {
+        let err = learner.record(&mut state, &bad).unwrap_err();
+        assert!(err.to_string().contains(expected), "{what}: {err}");
+        let exact = ExactLearner::<_, 4, 1, 5>::new(
+            &model,
+            acrobot::x0(),
+            acrobot::xf(),
+            LearnSettings::default(),
+        )
+        .unwrap();
+        let mut exact_state = exact.start(&guess()).unwrap();
+        let err = exact.record(&mut exact_state, &bad).unwrap_err();
+        assert!(err.to_string().contains(expected), "exact, {what}: {err}");
+        assert_eq!(state, before);
+    }
+    // Under noise the first sample may be off by the noise, not by more.
+    let mut noisy = M::new();
+    plant(1e-3)
+        .run(0, &learner.next_schedule(&state), &mut noisy)
+        .unwrap();
+    assert!(learner.record(&mut state.clone(), &noisy).is_ok());
+    let shifted = {
+        let mut out = M::new();
+        for (t, x) in noisy.times().iter().zip(noisy.states()) {
+            out.push(*t, &(x + Vector4::new(0.0, 2e-2, 0.0, 0.0)))
+                .unwrap();
+        }
+        out
+    };
+    let err = learner.record(&mut state, &shifted).unwrap_err();
+    assert!(err.to_string().contains("initial state"), "{err}");
+    assert_eq!(state, before);
     // The good one is taken.
     assert!(learner.record(&mut state, &m).unwrap().updated);
     assert_eq!(state.trial, 1);

@@ -2362,3 +2362,112 @@ fn the_exact_learner_of_a_parametric_plant_runs_at_every_supported_dimension() {
         }
     }
 }
+
+/// Issue 27, item 8: a dead sensor (every sample zero, or frozen at x0) and
+/// a plant that started elsewhere are refused by both learners with
+/// `MINTIME_STATUS_BAD_MEASUREMENT` and a message, never taken (the paper
+/// learner used to report converged on trial 0).
+#[test]
+fn a_dead_sensor_or_a_wrong_start_is_a_bad_measurement() {
+    for kind in [mintime_learner_kind::Paper, mintime_learner_kind::Exact] {
+        let mut guess = [0.0; MINTIME_MAX_INTERVALS];
+        let mut n = 0;
+        let (mut model, mut initial, mut learner, mut plant) =
+            (null_mut(), null_mut(), null_mut(), null_mut());
+        let mut times = vec![0.0; MINTIME_MAX_SAMPLES];
+        let mut states = vec![0.0; 4 * MINTIME_MAX_SAMPLES];
+        // SAFETY: every pointer is a live local or a handle made here.
+        unsafe {
+            ok(mintime_model_new_acrobot(&mut model));
+            ok(mintime_acrobot_initial_guess(
+                guess.as_mut_ptr(),
+                guess.len(),
+                &mut n,
+            ));
+            ok(mintime_schedule_new(guess.as_ptr(), &n, 1, &mut initial));
+            ok(mintime_learner_new(
+                model,
+                X0.as_ptr(),
+                XF.as_ptr(),
+                4,
+                initial,
+                kind as u32,
+                null(),
+                &mut learner,
+            ));
+            ok(mintime_plant_new_simulated(
+                model,
+                X0.as_ptr(),
+                4,
+                0.01,
+                0.0,
+                11,
+                &mut plant,
+            ));
+            let mut s = null_mut();
+            ok(mintime_learner_next_schedule(learner, &mut s));
+            let mut samples = 0;
+            ok(mintime_plant_run(
+                plant,
+                0,
+                s,
+                times.as_mut_ptr(),
+                states.as_mut_ptr(),
+                times.len(),
+                &mut samples,
+            ));
+            mintime_schedule_free(s);
+            let measured = states[..4 * samples].to_vec();
+            let cases: [(&str, Vec<f64>, &str); 3] = [
+                (
+                    "every sample zero",
+                    vec![0.0; 4 * samples],
+                    "dead or frozen sensor",
+                ),
+                (
+                    "frozen at x0",
+                    X0.iter().copied().cycle().take(4 * samples).collect(),
+                    "dead or frozen sensor",
+                ),
+                (
+                    "started 0.1 rad off",
+                    measured
+                        .iter()
+                        .enumerate()
+                        .map(|(i, x)| if i % 4 == 1 { x + 0.1 } else { *x })
+                        .collect(),
+                    "not the trial's initial state",
+                ),
+            ];
+            for (what, bad, expected) in cases {
+                let mut outcome = std::mem::MaybeUninit::<mintime_trial_outcome>::uninit();
+                let status = mintime_learner_record(
+                    learner,
+                    times.as_ptr(),
+                    samples,
+                    bad.as_ptr(),
+                    4 * samples,
+                    outcome.as_mut_ptr(),
+                );
+                assert_eq!(status, mintime_status::BadMeasurement, "{kind:?}, {what}");
+                let message = last_error();
+                assert!(message.contains(expected), "{kind:?}, {what}: {message}");
+            }
+            // The learner is untouched: the good measurement is its trial 0.
+            let mut outcome = std::mem::MaybeUninit::<mintime_trial_outcome>::uninit();
+            ok(mintime_learner_record(
+                learner,
+                times.as_ptr(),
+                samples,
+                measured.as_ptr(),
+                4 * samples,
+                outcome.as_mut_ptr(),
+            ));
+            assert_eq!(outcome.assume_init().trial, 0);
+            mintime_plant_free(plant);
+            mintime_learner_free(learner);
+            mintime_schedule_free(initial);
+            mintime_model_free(model);
+        }
+    }
+}

@@ -128,6 +128,36 @@ impl<const N: usize, const S: usize> Measurement<N, S> {
         Ok(())
     }
 
+    /// Checks a valid measurement against the trial it claims to be
+    /// (issue 27, item 8): it must start at the trial's initial state `x0`,
+    /// within `FIRST_SAMPLE_SIGMAS` of the estimated noise `sigma` (per
+    /// state component, where there is noise) plus a `1e-6` relative
+    /// rounding allowance (a board measures in `f32`); and it must not be
+    /// constant, which no bang-bang trial is (its input is never zero):
+    /// a dead or frozen sensor.
+    pub fn check_trial(
+        &self,
+        x0: &SVector<f64, N>,
+        sigma: Option<&SVector<f64, N>>,
+    ) -> Result<(), Error> {
+        let first = self.states[0];
+        if self.states.iter().all(|x| *x == first) {
+            return Err(Error::BadMeasurement {
+                reason: "every sample is the same state: a dead or frozen sensor (a bang-bang trial always moves the plant)",
+            });
+        }
+        let off = (0..N).any(|i| {
+            let noise = sigma.map_or(0.0, |s| FIRST_SAMPLE_SIGMAS * s[i]);
+            (first[i] - x0[i]).abs() > 1e-6 * x0[i].abs().max(1.0) + noise
+        });
+        if off {
+            return Err(Error::BadMeasurement {
+                reason: "the first sample is not the trial's initial state x0 (beyond 6 noise deviations and 1e-6 relative): the plant did not start where the task says, or a sensor is offset or dead",
+            });
+        }
+        Ok(())
+    }
+
     /// Index `k` with `t_k ≤ t < t_{k+1}` (clamped to the ends).
     fn bracket(&self, t: f64) -> usize {
         let n = self.times.len();
@@ -137,6 +167,11 @@ impl<const N: usize, const S: usize> Measurement<N, S> {
         }
     }
 }
+
+/// How many estimated noise deviations the first sample may be off `x0`
+/// ([`Measurement::check_trial`]): a false refusal once in 5·10⁸ samples
+/// per state component.
+pub const FIRST_SAMPLE_SIGMAS: f64 = 6.0;
 
 impl<const N: usize, const S: usize> MeasuredStates<N> for Measurement<N, S> {
     /// Cubic (Catmull–Rom) interpolation between samples, linear in the

@@ -191,8 +191,9 @@ where
         measurement.validate(ran.tf())?;
         let terminal = measurement.terminal();
         let (e_max, e_l1) = norms(&(terminal - self.xf));
-        let noise = noise_level::<N, R, K, S>(&Plan::new(&ran)?, measurement)
-            .map(|sigma| terminal_test(&(terminal - self.xf), &sigma));
+        let sigma = noise_level::<N, R, K, S>(&Plan::new(&ran)?, measurement);
+        measurement.check_trial(&self.x0, sigma.as_ref())?;
+        let noise = sigma.map(|sigma| terminal_test(&(terminal - self.xf), &sigma));
         let mut outcome = TrialOutcome {
             trial: state.trial,
             tf: ran.tf(),

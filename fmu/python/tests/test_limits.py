@@ -49,11 +49,12 @@ def init(reals, integers):
     return ok, time.perf_counter() - t
 
 def trial(terminal):
-    # The learner alone: the plant "did not move", then x(tf) = terminal.
+    # The learner alone: the plant barely moved from x0 = 0 (a frozen
+    # sensor would be refused as one), then x(tf) = terminal.
     tf = s.getReal(fmu.vrs("tf"))[0]
     t = 0.0
     while True:
-        s.setReal(fmu.vrs(*learn.STATES), terminal if t >= tf else [0.0] * 4)
+        s.setReal(fmu.vrs(*learn.STATES), terminal if t >= tf else [0.0, 0.0, 0.0, 1e-9 * t])
         if s.getBoolean(fmu.vrs("trial_done"))[0]:
             break
         ns, nsw = s.getReal(fmu.vrs("next_sample_time", "next_switch_time"))
