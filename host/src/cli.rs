@@ -27,8 +27,9 @@ pub enum Command {
     Verify(ScheduleArgs),
     /// List the models and their parameters (with defaults).
     Models(ModelsArgs),
-    /// Learn the acrobot swing-up with the plant in the loop (eq. 12),
-    /// and print the paper's Table 1 beside ours.
+    /// Learn a model's minimum-time schedule with the plant in the loop
+    /// (eq. 12; by default the paper's acrobot swing-up), and print the
+    /// paper's Table 1 beside ours.
     Learn(LearnArgs),
     /// Write the paper's figures (switching function, joint angles, torque;
     /// learning curve from a state file) as SVG and PNG.
@@ -106,15 +107,20 @@ pub struct LearnArgs {
     /// Which learner.
     #[arg(long, value_enum, default_value_t = LearnerArg::Paper)]
     pub learner: LearnerArg,
-    /// Trials at most (resumed ones included).
-    #[arg(long, default_value_t = 3000)]
+    /// Trials at most (resumed ones included; at least 1).
+    #[arg(
+        long,
+        default_value_t = 3000,
+        allow_hyphen_values = true,
+        value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..)
+    )]
     pub trials: usize,
     /// Standard deviation of the measurement noise on every sampled state
     /// (≥ 0).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_non_negative)]
     pub noise: f64,
-    /// Seed of the measurement noise.
-    #[arg(long, default_value_t = 1)]
+    /// Seed of the measurement noise (0 … 2⁶⁴ − 1).
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true)]
     pub seed: u64,
     /// Sample period of the measurement (s); a trial holds at most 4096
     /// samples.
@@ -175,7 +181,7 @@ pub use crate::models::{Param, SignedLists};
 /// The `--initial` guess.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Initial {
-    /// The paper's 13-interval guess (acrobot only).
+    /// The model's default guess (the paper's 13-interval one for the acrobot).
     Paper,
     /// Explicit signed intervals.
     List(SignedLists),
@@ -261,7 +267,8 @@ pub struct SolveArgs {
     #[command(flatten)]
     #[allow(missing_docs)]
     pub model: ModelArgs,
-    /// Initial guess: `paper` (acrobot only) or signed durations such as
+    /// Initial guess: `paper` (the model's default guess: the paper's
+    /// 13-interval one for the acrobot) or signed durations such as
     /// `-0.3,0.6,-0.3`; for two inputs `LIST;LIST`.
     #[arg(
         long,

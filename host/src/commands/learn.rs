@@ -96,6 +96,13 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
             step: args.perturbation.unwrap_or(DEFAULT_PERTURBATION),
         },
     };
+    // Boards measure their own plant: noise is the simulated plant's.
+    if args.noise > 0.0 && !matches!(args.plant, crate::link::PlantSpec::Sim) {
+        return Err(CliError::Usage(format!(
+            "--noise {}: only the simulated plant (--plant sim) adds measurement noise; a board's samples are its own",
+            args.noise
+        )));
+    }
     e.noise = args.noise;
     e.seed = args.seed;
     e.period = args.period;
@@ -167,7 +174,7 @@ fn report_signals(
                 },
                 None => crate::learning::saved_where(None, run.load(Ordering::SeqCst)),
             };
-            eprintln!("\nmintime learn: interrupted by {name}; {where_}");
+            eprintln!("\nerror: interrupted by {name}; {where_}");
             std::process::exit(128 + signal);
         }
     });
