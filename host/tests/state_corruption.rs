@@ -422,7 +422,7 @@ fn every_altered_state_file_is_refused_naming_the_field() {
     let saved: Value = serde_json::from_str(&text).unwrap();
     assert_eq!(saved["learner"]["trial"], 2);
     assert_eq!(saved["learner"]["converged"], false);
-    assert!(MUTATIONS.len() >= 55, "{}", MUTATIONS.len());
+    assert!(MUTATIONS.len() >= 62, "{}", MUTATIONS.len());
     let altered = temp("altered.json");
     let plots = temp("plots");
     let mut failures = Vec::new();

@@ -38,8 +38,11 @@
 //!   noise when `|mean| ≤ 3.25 s/√W` (a two-sided t-test at 1 % with
 //!   `W − 1 = 9` degrees of freedom, `s` the sample standard deviation), or
 //!   when every change is below the step tolerance. The paper learner
-//!   needs both tests; the exact learner, whose step is the noise's once
-//!   on target, either.
+//!   stops when both pass. The exact learner stops on the χ² test alone
+//!   (its step is the noise's once on target), and only when its re-solve
+//!   is a verified extremal: a final time that no longer drifts is not
+//!   enough there, since under heavy noise its identification can settle
+//!   for a while on a model whose optimum misses the target by far.
 
 use nalgebra::SVector;
 
