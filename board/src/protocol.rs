@@ -339,7 +339,7 @@ impl ErrorCode {
     pub fn of(e: mintime_core::Error) -> Self {
         use mintime_core::Error as E;
         match e {
-            E::StepSizeUnderflow | E::TooManySteps => ErrorCode::Integrator,
+            E::StepSizeUnderflow | E::TooManySteps | E::WorkLimit { .. } => ErrorCode::Integrator,
             E::NonFinite { .. } => ErrorCode::NonFinite,
             E::Capacity { .. } => ErrorCode::SampleCapacity,
             E::Model { .. } | E::SingularMassMatrix => ErrorCode::Model,

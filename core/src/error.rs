@@ -50,6 +50,13 @@ pub enum Error {
     StepSizeUnderflow,
     /// The integrator took more steps than allowed on one interval.
     TooManySteps,
+    /// A solve spent its whole step budget (`solver::Settings::max_solve_steps`):
+    /// the dynamics are too fast for the task's time scale, or the
+    /// schedules it tried far too long, for a solve of bounded time.
+    WorkLimit {
+        /// The budget, in integrator steps over every pass.
+        steps: u64,
+    },
     /// A user-supplied model (C callback, say) reported a failure.
     Model {
         /// The user's code.
@@ -112,6 +119,10 @@ impl fmt::Display for Error {
             Error::UnknownParameter => write!(f, "unknown parameter name"),
             Error::StepSizeUnderflow => write!(f, "integrator step size underflow"),
             Error::TooManySteps => write!(f, "integrator exceeded its step budget"),
+            Error::WorkLimit { steps } => write!(
+                f,
+                "the solve spent its budget of {steps} integrator steps: the dynamics are too fast for the task's time scale (a stiff or tiny parameter), or the schedules far too long"
+            ),
             Error::Model { code } => write!(f, "the model reported failure (code {code})"),
             Error::ModelOutput { what } => write!(f, "non-finite number in {what}"),
             Error::InvalidSettings { reason } => write!(f, "invalid settings: {reason}"),

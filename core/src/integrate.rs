@@ -168,6 +168,10 @@ pub struct Integrator {
     tol: Tolerances,
     sensitivity: Sensitivity,
     h: f64,
+    /// Steps taken (accepted and rejected) over every call.
+    steps: u64,
+    /// Steps allowed over every call ([`Self::set_step_budget`]).
+    budget: u64,
 }
 
 impl Integrator {
@@ -178,7 +182,20 @@ impl Integrator {
             tol,
             sensitivity,
             h: 0.0,
+            steps: 0,
+            budget: u64::MAX,
         })
+    }
+
+    /// Steps taken (accepted and rejected) over every call so far.
+    pub fn steps_taken(&self) -> u64 {
+        self.steps
+    }
+
+    /// Allows `budget` steps over every call from now on, those taken
+    /// included: past it a call fails with [`Error::WorkLimit`].
+    pub fn set_step_budget(&mut self, budget: u64) {
+        self.budget = budget;
     }
 
     /// The tolerances in use.
@@ -262,6 +279,10 @@ impl Integrator {
             if stats.accepted + stats.rejected >= self.tol.max_steps {
                 return Err(Error::TooManySteps);
             }
+            if self.steps >= self.budget {
+                return Err(Error::WorkLimit { steps: self.budget });
+            }
+            self.steps += 1;
             let remaining = total - t;
             let mut h = self.h.min(self.tol.h_max);
             // Land exactly on the end; avoid a sliver of a last step.

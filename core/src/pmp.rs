@@ -147,6 +147,7 @@ where
     }
     let schedule = schedule.normalized();
     let mut integrator = Integrator::new(solver.tolerances, solver.sensitivity)?;
+    integrator.set_step_budget(solver.max_solve_steps);
     let mut eval = Evaluation::<N, K>::new();
     evaluate::<M, N, R, K>(
         problem.model,
@@ -384,9 +385,31 @@ where
     let mut start = initial.clone();
     let mut rejected_tf = Vec::new();
     let mut fallback: Option<(Solution<N, K>, PmpReport<N, K>, usize)> = None;
+    // One step budget for the searches and their checks together.
+    let mut budget = *settings;
     for restarts in 0..=settings.pmp_restarts {
-        let solution = solve_observed::<M, N, R, K>(problem, &start, settings, observer)?;
-        let report = check::<M, N, R, K>(problem, &solution.schedule, settings, pmp, &mut |_| {})?;
+        // A restart that runs out of budget leaves the best candidate so
+        // far; the first search's does not, and says the whole budget.
+        let out_of_budget = |e: &Error| matches!(e, Error::WorkLimit { .. });
+        let whole = |e: Error| match e {
+            Error::WorkLimit { .. } => Error::WorkLimit {
+                steps: settings.max_solve_steps,
+            },
+            e => e,
+        };
+        let solution = match solve_observed::<M, N, R, K>(problem, &start, &budget, observer) {
+            Err(e) if out_of_budget(&e) && fallback.is_some() => break,
+            other => other.map_err(whole)?,
+        };
+        budget.max_solve_steps = budget
+            .max_solve_steps
+            .saturating_sub(solution.integrator_steps)
+            .max(1);
+        let report =
+            match check::<M, N, R, K>(problem, &solution.schedule, &budget, pmp, &mut |_| {}) {
+                Err(e) if out_of_budget(&e) && fallback.is_some() => break,
+                other => other.map_err(whole)?,
+            };
         let converged = solution.status == Status::Converged;
         if report.verified && converged {
             return Ok(VerifiedSolution {

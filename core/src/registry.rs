@@ -56,6 +56,8 @@ pub struct Solved {
     pub iterations: usize,
     /// Restarts from (6) taken.
     pub restarts: usize,
+    /// Integrator steps of the last search.
+    pub integrator_steps: u64,
 }
 
 /// A boundary state at erased dimensions: the first `len` entries.
@@ -446,6 +448,7 @@ mod erased {
             terminal_error: v.solution.terminal_error,
             iterations: v.solution.iterations,
             restarts: v.restarts,
+            integrator_steps: v.solution.integrator_steps,
         })
     }
 

@@ -418,3 +418,83 @@ fn under_heavy_noise_the_exact_learner_converges_only_on_target() {
     }
     assert!(wrong.is_empty(), "{wrong:#?}");
 }
+
+/// The CPU time of the calling thread, where the system tells it.
+fn thread_cpu_time() -> Option<std::time::Duration> {
+    let stat = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: u64 = stat.split_whitespace().next()?.parse().ok()?;
+    Some(std::time::Duration::from_nanos(ns))
+}
+
+/// Issue 27, item 3: time bounded by the problem. Every built-in's
+/// verified solve, with each physical parameter at either end of what its
+/// table accepts (1e-9 for an open bound at 0), ends, converged or not or
+/// refused, within its step budget (`Settings::max_solve_steps`) and so in
+/// bounded time: `solve --model cart-pole --param l=1e-9` took 87 s before
+/// the budget, and now fails with `WorkLimit`. The CPU time of each solve
+/// is printed; the test holds it to 10 s, far above the ≈ 2 s the budget
+/// gives on a loaded 2-core machine, as a guard against a pass that is
+/// itself unbounded.
+#[test]
+fn every_solve_at_the_tables_bounds_ends_within_its_step_budget() {
+    let settings = Settings::default();
+    let mut slowest = (std::time::Duration::ZERO, String::new());
+    let mut over = Vec::new();
+    for model in MODELS {
+        for p in model
+            .parameters()
+            .iter()
+            .filter(|p| p.role == Role::Physical)
+        {
+            let low = if p.lower_open {
+                p.lower.max(0.0) + 1e-9
+            } else {
+                p.lower
+            };
+            for value in [low, p.upper] {
+                let case = format!("{} {}={value:e}", model.name(), p.name);
+                let Ok(values) = model.values_with(&[(p.name, value)]) else {
+                    continue; // the model's own checks refuse the combination
+                };
+                let (Ok((x0, xf)), Ok(guess)) = (model.task(&values), model.guess(&values)) else {
+                    continue;
+                };
+                let start = (std::time::Instant::now(), thread_cpu_time());
+                let solved = model.solve_verified(&values, &x0, &xf, &guess, &settings);
+                let took = match (start.1, thread_cpu_time()) {
+                    (Some(a), Some(b)) => b.saturating_sub(a),
+                    _ => start.0.elapsed(),
+                };
+                if took > slowest.0 {
+                    slowest = (took, case.clone());
+                }
+                if took > std::time::Duration::from_secs(10) {
+                    over.push(format!("{case}: {took:?}"));
+                }
+                if let Ok(s) = &solved {
+                    assert!(s.integrator_steps <= settings.max_solve_steps, "{case}");
+                }
+                if took > std::time::Duration::from_millis(300) {
+                    eprintln!(
+                        "{case}: {took:?}, {}",
+                        match &solved {
+                            Ok(s) => format!("{:?} after {} steps", s.status, s.integrator_steps),
+                            Err(e) => e.to_string(),
+                        }
+                    );
+                }
+            }
+        }
+    }
+    eprintln!("slowest: {} in {:?}", slowest.1, slowest.0);
+    assert!(over.is_empty(), "{over:#?}");
+    let cart_pole = MODELS.iter().find(|m| m.name() == "cart-pole").unwrap();
+    let values = cart_pole.values_with(&[("l", 1e-9)]).unwrap();
+    let (x0, xf) = cart_pole.task(&values).unwrap();
+    let guess = cart_pole.guess(&values).unwrap();
+    let refused = cart_pole.solve_verified(&values, &x0, &xf, &guess, &settings);
+    assert!(
+        matches!(refused, Err(mintime_core::Error::WorkLimit { steps }) if steps == settings.max_solve_steps),
+        "{refused:?}"
+    );
+}

@@ -131,7 +131,9 @@ pub(crate) fn status_of(error: &Error) -> mintime_status {
         Error::InvalidParameter { .. } => mintime_status::InvalidParameter,
         Error::SingularMassMatrix => mintime_status::SingularMassMatrix,
         Error::UnknownParameter => mintime_status::UnknownParameter,
-        Error::StepSizeUnderflow | Error::TooManySteps => mintime_status::IntegrationFailed,
+        Error::StepSizeUnderflow | Error::TooManySteps | Error::WorkLimit { .. } => {
+            mintime_status::IntegrationFailed
+        }
         Error::Model { .. } => mintime_status::ModelCallback,
         Error::InvalidSettings { .. } => mintime_status::InvalidSettings,
         Error::BadMeasurement { .. } => mintime_status::BadMeasurement,

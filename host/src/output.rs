@@ -198,6 +198,9 @@ pub struct SolveReport {
     pub iterations: usize,
     /// Trajectory passes of the final search.
     pub trajectory_passes: usize,
+    /// Integrator steps of those passes (bounded by the solver's
+    /// `max_solve_steps`).
+    pub integrator_steps: u64,
     /// The Pontryagin check of the answer.
     pub pmp: PmpSummary,
     /// Wall time of the whole search, restarts and checks included.

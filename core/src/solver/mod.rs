@@ -83,7 +83,26 @@ pub struct Settings {
     pub pmp_restarts: usize,
     /// Forward-difference step for the Newton strategy's Hessian.
     pub hessian_step: f64,
+    /// Integrator steps one solve may take over all its passes (a verified
+    /// solve: over its restarts too), so that its time is bounded by the
+    /// problem, not by luck: past it the solve fails with
+    /// [`Error::WorkLimit`].
+    #[serde(default = "default_max_solve_steps")]
+    pub max_solve_steps: u64,
 }
+
+/// The default [`Settings::max_solve_steps`]: see [`DEFAULT_MAX_SOLVE_STEPS`].
+fn default_max_solve_steps() -> u64 {
+    DEFAULT_MAX_SOLVE_STEPS
+}
+
+/// Integrator steps a solve may take by default: five times the most a
+/// built-in's solve takes with the paper's gains (the pendubot's, 1.1e5;
+/// the default Newton solves take at most 5e3). A step costs about
+/// 1–3 µs with the transition matrix on the machines here, so a solve
+/// fails within a second or two instead of running for minutes on a
+/// parameter that makes the dynamics far faster than the task.
+pub const DEFAULT_MAX_SOLVE_STEPS: u64 = 500_000;
 
 impl Default for Settings {
     fn default() -> Self {
@@ -98,6 +117,7 @@ impl Default for Settings {
             add_intervals: true,
             pmp_restarts: 3,
             hessian_step: 1e-4,
+            max_solve_steps: DEFAULT_MAX_SOLVE_STEPS,
         }
     }
 }
@@ -127,10 +147,11 @@ impl Settings {
             && positive(self.optimality_tol)
             && positive(self.rank_tol.0)
             && positive(self.hessian_step)
-            && self.max_iterations > 0)
+            && self.max_iterations > 0
+            && self.max_solve_steps > 0)
         {
             return Err(Error::InvalidSettings {
-                reason: "tolerances, rank threshold and Hessian step must be positive; max_iterations > 0",
+                reason: "tolerances, rank threshold and Hessian step must be positive; max_iterations > 0, max_solve_steps > 0",
             });
         }
         Ok(())
@@ -189,6 +210,8 @@ pub struct Solution<const N: usize, const K: usize> {
     pub iterations: usize,
     /// Trajectory passes (with and without the Jacobian).
     pub trajectory_passes: usize,
+    /// Integrator steps (accepted and rejected) of those passes.
+    pub integrator_steps: u64,
     /// Least-squares multipliers `ν` of the constraint rows.
     pub multipliers: Column<K>,
 }
@@ -310,6 +333,8 @@ struct Workspace<const N: usize, const K: usize> {
     hessian_integrator: Integrator,
     use_coarse: bool,
     passes: usize,
+    /// [`Settings::max_solve_steps`].
+    budget: u64,
 }
 
 fn max_abs<const K: usize>(v: &Column<K>, n: usize) -> f64 {
@@ -337,6 +362,21 @@ fn apply<const K: usize>(
 }
 
 impl<const N: usize, const K: usize> Workspace<N, K> {
+    /// Integrator steps of every pass so far.
+    fn steps_taken(&self) -> u64 {
+        self.integrator.steps_taken()
+            + self.coarse.steps_taken()
+            + self.hessian_integrator.steps_taken()
+    }
+
+    /// After a pass: the solve's step budget not yet spent.
+    fn within_budget(&self) -> Result<(), Error> {
+        if self.steps_taken() > self.budget {
+            return Err(Error::WorkLimit { steps: self.budget });
+        }
+        Ok(())
+    }
+
     fn residual<M, const R: usize>(
         &mut self,
         problem: &Problem<'_, M, N>,
@@ -347,6 +387,7 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
     {
         self.passes += 1;
         let x = simulate::<M, N, R, K>(problem.model, &problem.x0, s, &mut self.integrator)?;
+        self.within_budget()?;
         let mut e = Column::<K>::zeros();
         for r in 0..N {
             e[r] = x[r] - problem.xf[r];
@@ -379,7 +420,8 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
             integrator,
             None,
             &mut self.eval,
-        )
+        )?;
+        self.within_budget()
     }
 
     /// Forward-difference Hessian of the Lagrangian over the free intervals,
@@ -406,6 +448,7 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
             None,
             &mut self.probe,
         )?;
+        self.within_budget()?;
         let restricted = |eval: &Evaluation<N, K>| {
             let mut a = Block::<K>::zeros();
             for (cc, &ii) in lin.free.iter().enumerate() {
@@ -430,6 +473,7 @@ impl<const N: usize, const K: usize> Workspace<N, K> {
                 None,
                 &mut self.probe,
             )?;
+            self.within_budget()?;
             let g = lin.lagrangian_gradient(&restricted(&self.probe));
             for r in 0..lin.len() {
                 hess[(r, c)] = (g[r] - base[r]) / h;
@@ -705,7 +749,14 @@ where
         )?,
         use_coarse: false,
         passes: 0,
+        budget: settings.max_solve_steps,
     };
+    // One budget for the solve: each integrator stops at it, and their sum
+    // is checked after every pass.
+    ws.integrator.set_step_budget(settings.max_solve_steps);
+    ws.coarse.set_step_budget(settings.max_solve_steps);
+    ws.hessian_integrator
+        .set_step_budget(settings.max_solve_steps);
     let mut mu: f64 = 1.0;
     let mut best: Option<(f64, f64, Schedule<K>)> = None;
     let mut status = Status::IterationLimit;
@@ -924,6 +975,7 @@ where
         projected_gradient: last.1,
         iterations,
         trajectory_passes: ws.passes,
+        integrator_steps: ws.steps_taken(),
         multipliers: last.2,
     })
 }

@@ -138,6 +138,7 @@ where
         projected_gradient: sol.projected_gradient,
         iterations: sol.iterations,
         trajectory_passes: sol.trajectory_passes,
+        integrator_steps: sol.integrator_steps,
         pmp,
         solve_time_s,
     })
