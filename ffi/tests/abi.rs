@@ -29,6 +29,37 @@ fn last_error() -> String {
 const X0: [f64; 4] = [0.0; 4];
 const XF: [f64; 4] = [std::f64::consts::PI, 0.0, 0.0, 0.0];
 
+/// Runs the learner's next schedule on `plant` as trial `trial`: the
+/// samples in `times` and `states`, their number returned.
+///
+/// # Safety
+/// `learner` and `plant` are live handles.
+unsafe fn run_next_trial(
+    learner: *mut mintime_learner,
+    plant: *mut mintime_plant,
+    trial: usize,
+    times: &mut [f64],
+    states: &mut [f64],
+) -> usize {
+    let mut s = null_mut();
+    let mut samples = 0;
+    // SAFETY: the caller's handles; the buffers are live slices.
+    unsafe {
+        ok(mintime_learner_next_schedule(learner, &mut s));
+        ok(mintime_plant_run(
+            plant,
+            trial,
+            s,
+            times.as_mut_ptr(),
+            states.as_mut_ptr(),
+            times.len(),
+            &mut samples,
+        ));
+        mintime_schedule_free(s);
+    }
+    samples
+}
+
 /// The learning loop through the ABI with the built-in plant.
 fn abi_learned_tf(kind: u32, limit: usize) -> (f64, usize) {
     let mut guess = [0.0; MINTIME_MAX_INTERVALS];
@@ -70,19 +101,7 @@ fn abi_learned_tf(kind: u32, limit: usize) -> (f64, usize) {
         ));
         let mut result = None;
         for trial in 0..limit {
-            let mut s = null_mut();
-            ok(mintime_learner_next_schedule(learner, &mut s));
-            let mut samples = 0;
-            ok(mintime_plant_run(
-                plant,
-                trial,
-                s,
-                times.as_mut_ptr(),
-                states.as_mut_ptr(),
-                times.len(),
-                &mut samples,
-            ));
-            mintime_schedule_free(s);
+            let samples = run_next_trial(learner, plant, trial, &mut times, &mut states);
             let mut outcome = std::mem::MaybeUninit::<mintime_trial_outcome>::uninit();
             ok(mintime_learner_record(
                 learner,
@@ -229,19 +248,7 @@ fn abi_learn(
         let mut states = vec![0.0; n * MINTIME_MAX_SAMPLES];
         let mut last = None;
         for trial in 0..limit {
-            let mut s = null_mut();
-            ok(mintime_learner_next_schedule(learner, &mut s));
-            let mut samples = 0;
-            ok(mintime_plant_run(
-                plant,
-                trial,
-                s,
-                times.as_mut_ptr(),
-                states.as_mut_ptr(),
-                times.len(),
-                &mut samples,
-            ));
-            mintime_schedule_free(s);
+            let samples = run_next_trial(learner, plant, trial, &mut times, &mut states);
             let mut outcome = std::mem::MaybeUninit::<mintime_trial_outcome>::uninit();
             ok(mintime_learner_record(
                 learner,
@@ -1574,19 +1581,7 @@ fn learn_oscillator_with(
         ));
         let (mut run, mut failed) = (None, None);
         for trial in 0..limit {
-            let mut s = null_mut();
-            ok(mintime_learner_next_schedule(learner, &mut s));
-            let mut samples = 0;
-            ok(mintime_plant_run(
-                plant,
-                trial,
-                s,
-                times.as_mut_ptr(),
-                states.as_mut_ptr(),
-                times.len(),
-                &mut samples,
-            ));
-            mintime_schedule_free(s);
+            let samples = run_next_trial(learner, plant, trial, &mut times, &mut states);
             let mut outcome = std::mem::MaybeUninit::<mintime_trial_outcome>::uninit();
             let status = mintime_learner_record(
                 learner,
@@ -2116,19 +2111,7 @@ fn a_parametric_plants_failing_callbacks_reach_the_caller_with_their_codes() {
             7,
             &mut plant,
         ));
-        let mut s = null_mut();
-        ok(mintime_learner_next_schedule(learner, &mut s));
-        let mut samples = 0;
-        ok(mintime_plant_run(
-            plant,
-            0,
-            s,
-            times.as_mut_ptr(),
-            states.as_mut_ptr(),
-            times.len(),
-            &mut samples,
-        ));
-        mintime_schedule_free(s);
+        let samples = run_next_trial(learner, plant, 0, &mut times, &mut states);
         model_user.sensitivity_code.set(-4);
         assert_eq!(
             mintime_learner_record(
@@ -2404,19 +2387,7 @@ fn a_dead_sensor_or_a_wrong_start_is_a_bad_measurement() {
                 11,
                 &mut plant,
             ));
-            let mut s = null_mut();
-            ok(mintime_learner_next_schedule(learner, &mut s));
-            let mut samples = 0;
-            ok(mintime_plant_run(
-                plant,
-                0,
-                s,
-                times.as_mut_ptr(),
-                states.as_mut_ptr(),
-                times.len(),
-                &mut samples,
-            ));
-            mintime_schedule_free(s);
+            let samples = run_next_trial(learner, plant, 0, &mut times, &mut states);
             let measured = states[..4 * samples].to_vec();
             let cases: [(&str, Vec<f64>, &str); 3] = [
                 (
