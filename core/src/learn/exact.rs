@@ -274,9 +274,9 @@ where
             )?
             .solution;
         }
-        let next = prepare(&solution.schedule, &self.settings.solver)?;
+        let mut next = prepare(&solution.schedule, &self.settings.solver)?;
         let step = largest_change(&ran, &solution.schedule);
-        let (record, terminal_is_noise) = state.noise.after(noise.as_ref(), ran.tf());
+        let (mut record, terminal_is_noise) = state.noise.after(noise.as_ref(), ran.tf());
         // On target within the terminal tolerance and no longer moving:
         // the schedule that ran is the re-solve's within the step
         // tolerance, and is checked. Under noise neither the step nor the
@@ -288,10 +288,10 @@ where
         // that no longer drifts is not enough: under heavy noise the
         // identification can settle for a while on a model whose optimum
         // misses the target by far (issue 27, item 1).
-        let (converged, optimality) =
+        let (mut converged, mut optimality) =
             if e_max <= self.settings.terminal_tol && step <= self.settings.step_tol {
                 (true, self.optimality(&problem, &ran)?)
-            } else if noise.is_some() && terminal_is_noise {
+            } else if terminal_is_noise {
                 let optimality = self.optimality(&problem, &solution.schedule)?;
                 (optimality != Optimality::Unknown, optimality)
             } else {
@@ -303,8 +303,6 @@ where
         // the pendubot settled 74 % slower than its optimum). A verified
         // solve from the run's first schedule that is faster goes on
         // learning from there.
-        let (mut converged, mut optimality, mut next, mut record) =
-            (converged, optimality, next, record);
         if converged {
             if let Some(faster) = self.faster_from_the_start(&problem, state, ran.tf())? {
                 converged = false;
