@@ -25,8 +25,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use mintime_core::learn::{
-    JacobianSource, LearnSettings, LearnerState, Measurement, NoiseTest, Optimality, Plant,
-    TrialOutcome,
+    FitTest, JacobianSource, LearnSettings, LearnerState, Measurement, ModelFit, NoiseTest,
+    Optimality, Plant, TrialOutcome,
 };
 pub use mintime_core::limits::{CAPACITY, SAMPLES};
 use mintime_core::model::Parameters;
@@ -466,6 +466,33 @@ impl SavedState {
                     ));
                 }
             }
+            if let Some(t) = &outcome.fit_test {
+                let mismatch = t.ratio > t.threshold;
+                if !(t.ratio.is_finite() && t.ratio >= 0.0)
+                    || t.threshold != mintime_core::learn::fit::FIT_RATIO
+                    || mismatch != (t.fit == ModelFit::StructuralMismatch)
+                {
+                    return Err(format!(
+                        "{} does not hold together (ratio {}, threshold {}, fit {})",
+                        at("fit_test"),
+                        t.ratio,
+                        t.threshold,
+                        t.fit.as_str()
+                    ));
+                }
+                if mismatch && outcome.optimality == Optimality::Stationary {
+                    return Err(format!(
+                        "{} is stationary on a model that does not fit the plant",
+                        at("optimality")
+                    ));
+                }
+            }
+            if outcome.held && (outcome.converged || outcome.updated) {
+                return Err(format!(
+                    "{}: a held update is neither converged nor updated",
+                    at("held")
+                ));
+            }
             // Converged is the terminal test met, or the noise-aware stop,
             // whose χ² test must have passed (issue 27, item 1).
             if outcome.converged
@@ -601,6 +628,14 @@ pub struct LearnReport {
     /// The noise-aware stop's test on the last trial (`null` when the
     /// samples showed no noise above rounding).
     pub noise_test: Option<NoiseTest>,
+    /// The exact learner's structure test on the last trial: `consistent`
+    /// or `structural-mismatch` (`null` for the paper learner).
+    pub model_fit: Option<ModelFit>,
+    /// That test's figures: the identification residuals' ratio to the
+    /// noise and its threshold.
+    pub fit_test: Option<FitTest>,
+    /// Updates held by the run-away bound (all trials).
+    pub held_updates: usize,
     /// Trials recorded (resumed ones included).
     pub trials: usize,
     /// Trials this run (after a resume).
@@ -1030,6 +1065,9 @@ pub fn run_session(
         converged: state.converged,
         optimality: last.map_or(Optimality::Unknown, |o| o.optimality),
         noise_test: last.and_then(|o| o.noise_test),
+        model_fit: last.and_then(|o| o.fit_test).map(|t| t.fit),
+        fit_test: last.and_then(|o| o.fit_test),
+        held_updates: history.iter().filter(|o| o.held).count(),
         trials: state.trial,
         trials_this_run: state.trial - start_trials,
         failed_trials: failures.len(),

@@ -187,6 +187,8 @@ fn history(n: usize) -> Vec<TrialOutcome> {
                 converged: false,
                 optimality: mintime_core::learn::Optimality::Unknown,
                 noise_test: None,
+                fit_test: None,
+                held: false,
             }
         })
         .collect()

@@ -101,7 +101,9 @@ impl Visitor for Compare {
         let settings = IdentifySettings::default();
         let lanes = identify(&start, &guess, &measurement, &settings);
         let single = identify(&OneAtATime(start), &guess, &measurement, &settings);
-        let ((lanes, lanes_cost), (single, single_cost)) = (lanes.unwrap(), single.unwrap());
+        let (lanes, single) = (lanes.unwrap(), single.unwrap());
+        let (lanes_cost, single_cost) = (lanes.cost, single.cost);
+        let (lanes, single) = (lanes.theta, single.theta);
         assert_eq!(lanes_cost.to_bits(), single_cost.to_bits(), "{name}: cost");
         for p in 0..P {
             assert_eq!(lanes[p].to_bits(), single[p].to_bits(), "{name}: θ{p}");

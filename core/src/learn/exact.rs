@@ -32,7 +32,8 @@
 use heapless::Vec;
 use nalgebra::SVector;
 
-use super::identify::{identify, terminal_estimate, Identifiable};
+use super::fit::{corrected_shift, fit_test, newton_step, ModelFit};
+use super::identify::{identify, terminal_estimate, Estimate, Identifiable};
 use super::noise::{noise_level, terminal_test};
 use super::{norms, LearnSettings, Learner, LearnerState, Measurement, Optimality, TrialOutcome};
 use crate::integrate::Integrator;
@@ -40,13 +41,19 @@ use crate::limits::{MAX_PARAMETERS, MAX_STATES};
 use crate::pmp::{check, solve_verified, PmpSettings};
 use crate::schedule::Schedule;
 use crate::solver::{prepare, solve, Problem, Status};
-use crate::trajectory::{simulate, MeasuredStates, Plan};
+use crate::trajectory::{evaluate, simulate, Evaluation, MeasuredStates, Plan};
 use crate::Error;
 
 /// How much faster (relative) a verified solve from the run's first
 /// schedule must be for a converged schedule to be taken for a slower
 /// extremal: well above the jitter of `tf` under noise (≈ 0.2 %).
 const FASTER: f64 = 0.01;
+
+/// The run-away bound: no update may make `tf` more than this many times
+/// the run's first schedule's (the model's optimum, or the user's guess).
+pub const RUNAWAY: f64 = 2.0;
+/// Halvings of the shift's step before an update past [`RUNAWAY`] is held.
+const HALVINGS: usize = 4;
 
 /// The identify-and-re-solve learner: its configuration only (see
 /// [`Learner`]); the identified parameters, the bias and the working
@@ -177,6 +184,35 @@ where
         }
     }
 
+    /// The minimum-time solve of `model` to `xf − shift`, warm-started at
+    /// `warm`.
+    fn resolve<const K: usize>(
+        &self,
+        model: &M,
+        shift: &SVector<f64, N>,
+        warm: &Schedule<K>,
+    ) -> Result<crate::solver::Solution<N, K>, Error> {
+        let problem = Problem {
+            model,
+            x0: self.x0,
+            xf: self.xf - shift,
+        };
+        let solution = solve::<M, N, R, K>(&problem, warm, &self.settings.solver)?;
+        if solution.status == Status::Converged {
+            return Ok(solution);
+        }
+        // A warm start can stall (a faster axis that needs a third arc to
+        // be slowed, say): the verified search restarts from (6).
+        Ok(solve_verified::<M, N, R, K>(
+            &problem,
+            warm,
+            &self.settings.solver,
+            &PmpSettings::default(),
+            &mut |_| {},
+        )?
+        .solution)
+    }
+
     /// What a schedule not (or not successfully) checked is: collapsed
     /// when it has no more intervals than terminal constraints, unknown
     /// otherwise.
@@ -224,10 +260,24 @@ where
         let noise = sigma.map(|sigma| terminal_test(&(terminal - self.xf), &sigma));
         // 1. Identify, warm-started at the current estimate; running mean.
         let current = self.identified(state)?;
-        let (estimate, _) =
-            identify::<M, N, R, P, K, S>(&current, &ran, measurement, &self.settings.identify)?;
+        let Estimate {
+            theta: estimate,
+            cost,
+            windows,
+        } = identify::<M, N, R, P, K, S>(&current, &ran, measurement, &self.settings.identify)?;
+        let scale = measurement
+            .states()
+            .iter()
+            .fold(0.0f64, |m, x| m.max(x.amax()));
+        let fit = fit_test(cost, windows, sigma.as_ref(), scale);
         crate::error::check_finite(&estimate, "identified parameters")?;
-        let weight = 1.0 / (state.estimates + 1) as f64;
+        // Where the model's structure does not fit, each trial's estimate is
+        // the best local fit along its own trajectory, and estimates from
+        // far-off early schedules would linger in a mean for many trials.
+        let weight = match fit.fit {
+            ModelFit::Consistent => 1.0 / (state.estimates + 1) as f64,
+            ModelFit::StructuralMismatch => 1.0,
+        };
         let mut mean = [0.0; P];
         for (p, m) in mean.iter_mut().enumerate() {
             *m = state.parameters[p] + weight * (estimate[p] - state.parameters[p]);
@@ -255,27 +305,67 @@ where
             )?,
         };
         let bias = estimate_tf - predicted;
-        // 3. Re-solve with the shifted target.
+        // 3. The target shift: the bias where the model fits (Newton's step
+        // with ∂e/∂c = −I), the quasi-Newton landing where it does not.
+        let (shift, correction) = match fit.fit {
+            ModelFit::Consistent => (bias, None),
+            ModelFit::StructuralMismatch => {
+                let error = estimate_tf - self.xf;
+                let mut along_measured = Evaluation::new();
+                let mut along_model = Evaluation::new();
+                for (out, measured) in [
+                    (
+                        &mut along_measured,
+                        Some(measurement as &dyn MeasuredStates<N>),
+                    ),
+                    (&mut along_model, None),
+                ] {
+                    evaluate::<M, N, R, K>(
+                        &model,
+                        &self.x0,
+                        &self.xf,
+                        &ran,
+                        &mut integrator,
+                        measured,
+                        out,
+                    )?;
+                }
+                let step = newton_step(&along_measured, &along_model, &error);
+                let (shift, correction) = corrected_shift(
+                    state.correction.as_ref(),
+                    &(self.xf - predicted),
+                    &step,
+                    &error,
+                    sigma.map_or(0.0, |s| s.max()),
+                )?;
+                (shift, Some(correction))
+            }
+        };
+        // 4. Re-solve with the shifted target. A schedule past the run-away
+        // bound is re-solved with the shift's step halved, and past it still
+        // the update is held: the schedule that ran runs again.
+        let limit = RUNAWAY * state.initial.as_ref().map_or(ran.tf(), Schedule::tf);
+        let unmoved = self.xf - predicted;
+        let mut shift = shift;
+        let mut solution = self.resolve(&model, &shift, &state.schedule)?;
+        let mut halvings = 0;
+        while solution.schedule.tf() > limit && halvings < HALVINGS {
+            shift = unmoved + (shift - unmoved) * 0.5;
+            solution = self.resolve(&model, &shift, &state.schedule)?;
+            halvings += 1;
+        }
+        let held = solution.schedule.tf() > limit;
         let problem = Problem {
             model: &model,
             x0: self.x0,
-            xf: self.xf - bias,
+            xf: self.xf - shift,
         };
-        let mut solution = solve::<M, N, R, K>(&problem, &state.schedule, &self.settings.solver)?;
-        if solution.status != Status::Converged {
-            // A warm start can stall (a faster axis that needs a third arc
-            // to be slowed, say): the verified search restarts from (6).
-            solution = solve_verified::<M, N, R, K>(
-                &problem,
-                &state.schedule,
-                &self.settings.solver,
-                &PmpSettings::default(),
-                &mut |_| {},
-            )?
-            .solution;
-        }
-        let mut next = prepare(&solution.schedule, &self.settings.solver)?;
-        let step = largest_change(&ran, &solution.schedule);
+        let mut next = if held {
+            state.schedule.clone()
+        } else {
+            prepare(&solution.schedule, &self.settings.solver)?
+        };
+        let (step, _) = largest_change(&ran, &solution.schedule);
         let (mut record, terminal_is_noise) = state.noise.after(noise.as_ref(), ran.tf());
         // On target within the terminal tolerance and no longer moving:
         // the schedule that ran is the re-solve's within the step
@@ -288,15 +378,16 @@ where
         // that no longer drifts is not enough: under heavy noise the
         // identification can settle for a while on a model whose optimum
         // misses the target by far (issue 27, item 1).
-        let (mut converged, mut optimality) =
-            if e_max <= self.settings.terminal_tol && step <= self.settings.step_tol {
-                (true, self.optimality(&problem, &ran)?)
-            } else if terminal_is_noise {
-                let optimality = self.optimality(&problem, &solution.schedule)?;
-                (optimality != Optimality::Unknown, optimality)
-            } else {
-                (false, self.unchecked(&solution.schedule))
-            };
+        let (mut converged, mut optimality) = if held {
+            (false, self.unchecked(&ran))
+        } else if e_max <= self.settings.terminal_tol && step <= self.settings.step_tol {
+            (true, self.optimality(&problem, &ran)?)
+        } else if terminal_is_noise {
+            let optimality = self.optimality(&problem, &solution.schedule)?;
+            (optimality != Optimality::Unknown, optimality)
+        } else {
+            (false, self.unchecked(&solution.schedule))
+        };
         // A converged schedule must be the identified model's minimum: the
         // bias makes the learner land, not choose among extremals, and a
         // warm start keeps whichever the first trials led to (under noise
@@ -311,6 +402,11 @@ where
                 record.passed_in_a_row = 0;
             }
         }
+        // A check on a model that does not explain the plant certifies the
+        // model's optimum, not the plant's.
+        if fit.fit == ModelFit::StructuralMismatch && optimality == Optimality::Stationary {
+            optimality = Optimality::Unknown;
+        }
         let outcome = TrialOutcome {
             trial: state.trial,
             tf: ran.tf(),
@@ -318,10 +414,12 @@ where
             terminal_error: e_max,
             terminal_error_l1: e_l1,
             step,
-            updated: !converged,
+            updated: !converged && !held,
             converged,
             optimality,
             noise_test: noise,
+            fit_test: Some(fit),
+            held,
         };
         // Commit only now: every fallible step above leaves the state as it was.
         state.parameters.clear();
@@ -330,7 +428,7 @@ where
         }
         state.bias.clear();
         for r in 0..N {
-            state.bias.push(bias[r]).map_err(|_| Error::Capacity {
+            state.bias.push(shift[r]).map_err(|_| Error::Capacity {
                 what: "model bias",
                 capacity: MAX_STATES,
             })?;
@@ -342,22 +440,24 @@ where
         state.converged = converged;
         state.optimality = optimality;
         state.noise = record;
+        state.correction = correction;
         state.trial += 1;
         Ok(outcome)
     }
 }
 
-/// The largest change of an interval between two schedules; when the
-/// patterns differ (an interval appeared or vanished), the longest interval
-/// of either, since that whole interval changed.
-fn largest_change<const K: usize>(a: &Schedule<K>, b: &Schedule<K>) -> f64 {
+/// The largest change of an interval between two schedules, and whether
+/// they share one pattern (levels and inputs in order); when the patterns
+/// differ (an interval appeared or vanished), the longest interval of
+/// either, since that whole interval changed.
+fn largest_change<const K: usize>(a: &Schedule<K>, b: &Schedule<K>) -> (f64, bool) {
     let (a, b) = (a.normalized(), b.normalized());
     let same_pattern = a.len() == b.len()
         && a.arcs()
             .iter()
             .zip(b.arcs())
             .all(|(x, y)| x.level == y.level && x.input == y.input);
-    if same_pattern {
+    let change = if same_pattern {
         a.arcs()
             .iter()
             .zip(b.arcs())
@@ -369,5 +469,6 @@ fn largest_change<const K: usize>(a: &Schedule<K>, b: &Schedule<K>) -> f64 {
             .chain(b.arcs())
             .map(|x| x.duration)
             .fold(0.0, f64::max)
-    }
+    };
+    (change, same_pattern)
 }

@@ -418,14 +418,25 @@ where
     Ok(c)
 }
 
+/// What [`identify`] found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate<const P: usize> {
+    /// The parameters.
+    pub theta: [f64; P],
+    /// The residual cost `Σ_k ‖r_k(θ)‖²` at `theta`.
+    pub cost: f64,
+    /// The number of windows in the cost.
+    pub windows: usize,
+}
+
 /// Identifies `θ` from one measured trial of `schedule`, starting at the
-/// parameters of `model`. Returns the estimate and its residual cost.
+/// parameters of `model`.
 pub fn identify<M, const N: usize, const R: usize, const P: usize, const K: usize, const S: usize>(
     model: &M,
     schedule: &Schedule<K>,
     meas: &Measurement<N, S>,
     settings: &IdentifySettings,
-) -> Result<([f64; P], f64), Error>
+) -> Result<Estimate<P>, Error>
 where
     M: Identifiable<N, R, P>,
 {
@@ -557,7 +568,11 @@ where
             break;
         }
     }
-    Ok((theta, best))
+    Ok(Estimate {
+        theta,
+        cost: best,
+        windows: wins.len(),
+    })
 }
 
 /// The terminal state estimated from the last `count` samples that share
@@ -650,11 +665,13 @@ mod tests {
         let mut meas = Measurement::<4, 4096>::new();
         plant.run(0, &schedule, &mut meas).unwrap();
         let settings = IdentifySettings::default();
-        let (analytic, cost_a) =
+        let analytic =
             identify::<_, 4, 1, 5, 32, 4096>(&nominal, &schedule, &meas, &settings).unwrap();
-        let (differenced, cost_d) =
+        let differenced =
             identify::<_, 4, 1, 5, 32, 4096>(&Differenced(nominal), &schedule, &meas, &settings)
                 .unwrap();
+        let (cost_a, cost_d) = (analytic.cost, differenced.cost);
+        let (analytic, differenced) = (analytic.theta, differenced.theta);
         let truth = plant_model.parameters();
         let size = truth.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for p in 0..5 {

@@ -25,6 +25,7 @@
 //! (non-finite samples, wrong final time) is an error and changes nothing.
 
 pub mod exact;
+pub mod fit;
 pub mod identify;
 pub mod measurement;
 pub mod noise;
@@ -37,7 +38,8 @@ use crate::limits::{CAPACITY, MAX_PARAMETERS, MAX_STATES};
 use crate::schedule::Schedule;
 use crate::solver::Settings;
 use crate::Error;
-pub use identify::{Identifiable, IdentifySettings};
+pub use fit::{Correction, FitTest, ModelFit};
+pub use identify::{Estimate, Identifiable, IdentifySettings};
 pub use measurement::Measurement;
 pub use noise::{NoiseRecord, NoiseTest};
 pub use plant::{Plant, SimulatedPlant};
@@ -145,7 +147,8 @@ pub struct LearnerState<const K: usize> {
     pub optimality: Optimality,
     /// The exact learner's identified parameters (running mean).
     pub parameters: Vec<f64, MAX_PARAMETERS>,
-    /// The exact learner's last model bias `x̂_m(tf) − x_θ(tf)`.
+    /// The exact learner's target shift `c` of its last re-solve: the model
+    /// bias `x̂_m(tf) − x_θ(tf)` where the model fits ([`fit`]).
     pub bias: Vec<f64, MAX_STATES>,
     /// How many estimates the parameters' mean holds.
     pub estimates: usize,
@@ -161,6 +164,10 @@ pub struct LearnerState<const K: usize> {
     /// saved before it was kept).
     #[serde(default)]
     pub initial: Option<Schedule<K>>,
+    /// The exact learner's quasi-Newton landing under a structural
+    /// mismatch ([`fit`]); `None` while the model fits.
+    #[serde(default)]
+    pub correction: Option<Correction>,
 }
 
 impl<const K: usize> LearnerState<K> {
@@ -184,6 +191,7 @@ impl<const K: usize> LearnerState<K> {
             estimates: 0,
             round: None,
             noise: NoiseRecord::default(),
+            correction: None,
         })
     }
 
@@ -227,6 +235,9 @@ impl<const K: usize> LearnerState<K> {
             }
         }
         self.noise.check()?;
+        if let Some(correction) = &self.correction {
+            correction.check::<N>()?;
+        }
         Ok(())
     }
 }
@@ -289,6 +300,15 @@ pub struct TrialOutcome {
     /// no noise estimate above the floor).
     #[serde(default)]
     pub noise_test: Option<NoiseTest>,
+    /// The exact learner's structure test on this trial's identification
+    /// (`None` for the paper learner).
+    #[serde(default)]
+    pub fit_test: Option<FitTest>,
+    /// Whether the update was held: it would have made `tf` more than
+    /// [`exact::RUNAWAY`] times the run's first schedule's, and the
+    /// schedule that ran is run again (a run-away stopped).
+    #[serde(default)]
+    pub held: bool,
 }
 
 /// A learner: its configuration (model, boundary states, settings) only.

@@ -205,6 +205,8 @@ where
             converged: false,
             optimality: Optimality::Unknown,
             noise_test: noise,
+            fit_test: None,
+            held: false,
         };
         let mut next = state.clone();
         match self.settings.jacobian {

@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use mintime_core::learn::{JacobianSource, Optimality};
+use mintime_core::learn::{JacobianSource, ModelFit, Optimality};
 
 use crate::cli::{JacobianArg, LearnArgs, LearnerArg};
 use crate::error::CliError;
@@ -489,6 +489,27 @@ pub fn human_table(r: &LearnReport) -> String {
             t.threshold,
             t.dof,
             t.sigma
+        ));
+    }
+    if let Some(t) = &r.fit_test {
+        s.push_str(&match t.fit {
+            ModelFit::Consistent => format!(
+                "model fit: consistent (identification residuals {:.2e}× the noise, ≤ {})\n",
+                t.ratio, t.threshold
+            ),
+            ModelFit::StructuralMismatch => format!(
+                "model fit: structural-mismatch (identification residuals {:.3e}× the noise, > {}): \
+                 the plant has dynamics the model lacks; the learned schedule lands on the plant, \
+                 but its time is the identified model's optimum, not certified as the plant's\n",
+                t.ratio, t.threshold
+            ),
+        });
+    }
+    if r.held_updates > 0 {
+        s.push_str(&format!(
+            "run-away stopped: {} update(s) held (they would have made tf more than {}× the first schedule's)\n",
+            r.held_updates,
+            mintime_core::learn::exact::RUNAWAY
         ));
     }
     let list = |v: &[f64]| {
