@@ -28,6 +28,15 @@
 //! with the identified model equal to the plant (the structure is right)
 //! the schedule is the plant's own optimum; the bias shift makes the
 //! feasibility robust to whatever the identification misses.
+//!
+//! Where the plant has dynamics the family lacks (friction, a lag), the
+//! identification's residuals stay far above the noise: the structure test
+//! of [`super::fit`] reports `structural-mismatch`, the shift becomes a
+//! Newton step on the measured terminal error through the model's Jacobian
+//! along the measured trajectory, and a check that passes certifies the
+//! identified model's optimum only (optimality `unknown`). Every update is
+//! bounded: a re-solve past [`RUNAWAY`] times the first schedule's `tf` is
+//! re-solved with the shift's step halved, and past it still held.
 
 use heapless::Vec;
 use nalgebra::SVector;

@@ -24,29 +24,34 @@
 //!
 //! **Landing under a mismatch.** The exact learner re-solves on the
 //! identified model `θ` with the target shifted by `c`, `x_θ(tf) = xf − c`,
-//! which picks the schedule `s(c)`. The plant then lands at `xf + e(c)`.
-//! The learner wants `e(c) = 0`: a root of `N` equations in `N` unknowns,
-//! whatever the plant is. With the model's structure right, `∂e/∂c = −I`
-//! (the plant moves as the model does), and Newton's step is the bias
-//! shift, `c ← c̃ + ê = x̂_m(tf) − x_θ(tf)`, with `c̃ = xf − x_θ(s)` the
-//! shift that gives the schedule that ran on the current model and `ê` its
-//! measured terminal error. Where the structure is wrong, `∂e/∂c = D ≠ −I`
-//! and the same step converges slowly or runs away (the acrobot with joint
-//! friction). So under a mismatch the learner takes the quasi-Newton step
+//! which picks the schedule `s(c)`; the plant then lands at `xf + e(c)`.
+//! The learner wants `e(c) = 0`: `N` equations in `N` unknowns, whatever
+//! the plant is. Let `c̃ = xf − x_θ(s)` be the shift that gives the schedule
+//! that ran on the current model, and `ê` its measured terminal error.
+//! Where the model's structure is right the plant moves as the model does,
+//! and Newton's step is the bias shift `c = c̃ + ê = x̂_m(tf) − x_θ(tf)`
+//! ([`super::exact`]). Where it is wrong, that step converges slowly or
+//! runs away (the acrobot with joint friction), so the learner takes
 //!
 //! ```text
-//! c ← c̃ − D⁻¹ ê,        ‖D⁻¹ ê‖∞ ≤ Δ,
-//! D ← D + (δe − D δc) δcᵀ / (δcᵀ δc)        (Broyden)
+//! c = c̃ + α J_θ J_m⁺ ê,
 //! ```
 //!
-//! from `D = −I`, with `δc`, `δe` the changes of `c̃` and `ê` since the last
-//! trial, and a trust radius `Δ` halved (from the last step's length)
-//! when the measured error grew beyond its noise, doubled when it fell.
-//! The model is kept for the direction (the minimum-time schedule of the
-//! shifted problem) and for the optimality check; the landing comes from
-//! the measured errors alone, so it does not need the model to be exact.
-//! Secant pairs below the noise are skipped: they measure the noise, not
-//! `D`.
+//! with `J_m` the identified model's Jacobian (9)–(10) along the
+//! *measured* trajectory (as the paper learner's (12)), `J_θ` along the
+//! model's own, both at the schedule that ran: `−J_m⁺ ê` is the schedule
+//! step that lands the plant to first order, and `J_θ` turns it into the
+//! target shift that makes the model's re-solve take it. With the structure
+//! right `J_m = J_θ` and the step is the bias shift. The gain `α ∈ [0.05, 1]`
+//! is a secant estimate from the last step: `γ = −δeᵀ ê_prev / (α_prev
+//! ‖ê_prev‖²)` is the fraction of the predicted change the last step
+//! achieved, and `α = 1/γ` (halved when `γ ≤ 0`); errors within the noise
+//! leave it alone. The identified model is kept for the direction (the
+//! minimum-time schedule of the shifted problem) and the optimality check;
+//! the landing comes from the measured errors, so it does not need the
+//! model to be exact. Each trial's estimate replaces the last (no running
+//! mean): under a mismatch the best parameters depend on the trajectory,
+//! and estimates from far-off early schedules would linger in a mean.
 
 use nalgebra::SVector;
 
