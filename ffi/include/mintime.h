@@ -206,6 +206,39 @@ typedef uint32_t mintime_optimality;
 #endif // __cplusplus
 
 /**
+ * Whether the identified model explains the measured trajectory (the
+ * exact learner's structure test). Values fixed.
+ */
+enum mintime_model_fit
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  /**
+   * No test: the paper learner identifies nothing.
+   */
+  MINTIME_MODEL_FIT_NOT_TESTED = 0,
+  /**
+   * The identification's residuals are at the measurement noise: the
+   * plant differs from the model in parameter values only.
+   */
+  MINTIME_MODEL_FIT_CONSISTENT = 1,
+  /**
+   * The residuals are far above the noise: the plant has dynamics the
+   * model lacks. The learner still lands; its time is the identified
+   * model's optimum, not certified as the plant's.
+   */
+  MINTIME_MODEL_FIT_STRUCTURAL_MISMATCH = 2,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum mintime_model_fit mintime_model_fit;
+#else
+typedef uint32_t mintime_model_fit;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
+/**
  * How a search ended (values fixed).
  */
 enum mintime_outcome
@@ -359,6 +392,20 @@ typedef struct mintime_trial_outcome {
    * schedule has no free intervals left to tell, `_UNKNOWN` otherwise.
    */
   mintime_optimality optimality;
+  /**
+   * The exact learner's structure test on this trial.
+   */
+  mintime_model_fit model_fit;
+  /**
+   * Its figure: the identification residuals' root mean square over
+   * the noise's (0 without a test); a mismatch above 3.
+   */
+  double fit_ratio;
+  /**
+   * Whether the update was held: it would have made `tf` more than twice
+   * the first schedule's, and the schedule that ran is run again.
+   */
+  bool held;
 } mintime_trial_outcome;
 
 /**

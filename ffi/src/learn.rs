@@ -29,7 +29,7 @@
 use mintime_core::learn::exact::ExactLearner;
 use mintime_core::learn::paper::PaperLearner;
 use mintime_core::learn::{
-    LearnSettings, Learner, LearnerState, Measurement, Optimality, TrialOutcome,
+    LearnSettings, Learner, LearnerState, Measurement, ModelFit, Optimality, TrialOutcome,
 };
 use mintime_core::registry::LearnerKind;
 use mintime_core::schedule::Schedule;
@@ -84,6 +84,22 @@ impl From<Optimality> for mintime_optimality {
     }
 }
 
+/// Whether the identified model explains the measured trajectory (the
+/// exact learner's structure test). Values fixed.
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum mintime_model_fit {
+    /// No test: the paper learner identifies nothing.
+    NotTested = 0,
+    /// The identification's residuals are at the measurement noise: the
+    /// plant differs from the model in parameter values only.
+    Consistent = 1,
+    /// The residuals are far above the noise: the plant has dynamics the
+    /// model lacks. The learner still lands; its time is the identified
+    /// model's optimum, not certified as the plant's.
+    StructuralMismatch = 2,
+}
+
 /// What one recorded trial gave.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -109,6 +125,14 @@ pub struct mintime_trial_outcome {
     /// once converged to a stationary schedule, `_COLLAPSED` when the
     /// schedule has no free intervals left to tell, `_UNKNOWN` otherwise.
     pub optimality: mintime_optimality,
+    /// The exact learner's structure test on this trial.
+    pub model_fit: mintime_model_fit,
+    /// Its figure: the identification residuals' root mean square over
+    /// the noise's (0 without a test); a mismatch above 3.
+    pub fit_ratio: f64,
+    /// Whether the update was held: it would have made `tf` more than twice
+    /// the first schedule's, and the schedule that ran is run again.
+    pub held: bool,
 }
 
 impl From<TrialOutcome> for mintime_trial_outcome {
@@ -123,6 +147,13 @@ impl From<TrialOutcome> for mintime_trial_outcome {
             updated: o.updated,
             converged: o.converged,
             optimality: o.optimality.into(),
+            model_fit: match o.fit_test.map(|t| t.fit) {
+                None => mintime_model_fit::NotTested,
+                Some(ModelFit::Consistent) => mintime_model_fit::Consistent,
+                Some(ModelFit::StructuralMismatch) => mintime_model_fit::StructuralMismatch,
+            },
+            fit_ratio: o.fit_test.map_or(0.0, |t| t.ratio),
+            held: o.held,
         }
     }
 }

@@ -111,7 +111,16 @@ fn abi_learned_tf(kind: u32, limit: usize) -> (f64, usize) {
                 4 * samples,
                 outcome.as_mut_ptr(),
             ));
-            if outcome.assume_init().converged {
+            let outcome = outcome.assume_init();
+            // The plant differs from the model in parameter values only.
+            if kind == mintime_learner_kind::Exact as u32 {
+                assert_eq!(outcome.model_fit, mintime_model_fit::Consistent);
+                assert!(outcome.fit_ratio.is_finite() && outcome.fit_ratio < 1.0);
+            } else {
+                assert_eq!(outcome.model_fit, mintime_model_fit::NotTested);
+            }
+            assert!(!outcome.held);
+            if outcome.converged {
                 let mut s = null_mut();
                 ok(mintime_learner_next_schedule(learner, &mut s));
                 let mut tf = 0.0;
