@@ -32,9 +32,12 @@ fn plant(file: &str) -> String {
 /// never as a certified optimum.
 #[test]
 fn the_exact_learner_lands_on_plants_with_friction_and_reports_the_mismatch() {
-    let cases: [(&str, &str, &[&str]); 5] = [
+    let cases: [(&str, &str, &[&str]); 7] = [
         ("acrobot", "acrobot-friction.toml", &["bv=0.01"]),
         ("acrobot", "acrobot-friction.toml", &["bv=0.02"]),
+        ("acrobot", "acrobot-friction.toml", &["bv=0.04"]),
+        // The plant's optimum has 9 intervals here, the model's 8.
+        ("acrobot", "acrobot-friction.toml", &["bv=0.05"]),
         ("acrobot", "acrobot-friction.toml", &["bv=0", "bc=0.01"]),
         ("cart-pole", "cart-pole-friction.toml", &["bv=0.05"]),
         ("cart-pole", "cart-pole-friction.toml", &["bv=0.1"]),

@@ -61,6 +61,10 @@ const FASTER: f64 = 0.01;
 /// The run-away bound: no update may make `tf` more than this many times
 /// the run's first schedule's (the model's optimum, or the user's guess).
 pub const RUNAWAY: f64 = 2.0;
+/// Under a structural mismatch, the estimate replaces the identified
+/// parameters while the terminal error is above this (relative to the
+/// target's size), and moves them in proportion to the error below.
+const ADAPT: f64 = 0.1;
 /// Halvings of the shift's step before an update past [`RUNAWAY`] is held.
 const HALVINGS: usize = 4;
 
@@ -281,11 +285,16 @@ where
         let fit = fit_test(cost, windows, sigma.as_ref(), scale);
         crate::error::check_finite(&estimate, "identified parameters")?;
         // Where the model's structure does not fit, each trial's estimate is
-        // the best local fit along its own trajectory, and estimates from
-        // far-off early schedules would linger in a mean for many trials.
+        // the best local fit along its own trajectory: estimates from
+        // far-off early schedules would linger in a mean for many trials,
+        // so the estimate replaces the parameters while the error is large.
+        // Near the target the parameters settle (they move in proportion to
+        // the error): estimate and re-solve feed each other, and on a plant
+        // they cannot describe they can cycle (period 2 or 3 on the acrobot
+        // with friction 0.04) instead of letting the landing converge.
         let weight = match fit.fit {
             ModelFit::Consistent => 1.0 / (state.estimates + 1) as f64,
-            ModelFit::StructuralMismatch => 1.0,
+            ModelFit::StructuralMismatch => (e_max / (ADAPT * self.xf.amax().max(1.0))).min(1.0),
         };
         let mut mean = [0.0; P];
         for (p, m) in mean.iter_mut().enumerate() {

@@ -49,9 +49,11 @@
 //! leave it alone. The identified model is kept for the direction (the
 //! minimum-time schedule of the shifted problem) and the optimality check;
 //! the landing comes from the measured errors, so it does not need the
-//! model to be exact. Each trial's estimate replaces the last (no running
-//! mean): under a mismatch the best parameters depend on the trajectory,
-//! and estimates from far-off early schedules would linger in a mean.
+//! model to be exact. Far from the target each trial's estimate replaces
+//! the last (no running mean): under a mismatch the best parameters depend
+//! on the trajectory, and estimates from far-off early schedules would
+//! linger in a mean. Near it the parameters move in proportion to the
+//! error and so settle: the landing then converges on a fixed model.
 
 use nalgebra::SVector;
 
