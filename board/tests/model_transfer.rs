@@ -198,7 +198,7 @@ fn a_file_model_runs_on_the_virtual_board_as_its_f64_simulation() {
             &s.params,
             &s.x0,
             &schedule,
-            (0.01, 0.0, 1),
+            mintime_core::registry::Sampling::new(0.01, 0.0, 1),
             0,
             &mut times,
             &mut states,

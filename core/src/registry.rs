@@ -65,6 +65,33 @@ pub type State = heapless::Vec<f64, MAX_STATES>;
 /// Parameter values in table order.
 pub type Values = heapless::Vec<f64, MAX_PARAMETERS>;
 
+/// How a simulated plant is run and measured ([`AnyModel::simulate`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sampling {
+    /// Sample period (s).
+    pub period: f64,
+    /// Standard deviation of the measurement noise on every state.
+    pub noise: f64,
+    /// Seed of the noise.
+    pub seed: u64,
+    /// Time constant of a first-order lag of the plant's actuators (s; `0`:
+    /// none): an effect no model has ([`crate::trajectory::simulate_sampled_lagged`]).
+    pub input_lag: f64,
+}
+
+impl Sampling {
+    /// Sampled every `period` seconds with noise `noise` seeded by `seed`,
+    /// and no actuator lag.
+    pub fn new(period: f64, noise: f64, seed: u64) -> Self {
+        Self {
+            period,
+            noise,
+            seed,
+            input_lag: 0.0,
+        }
+    }
+}
+
 /// One model family at erased dimensions: what every front end does with
 /// a model, by name and parameter values, without a model type. Object
 /// safe; [`Entry`] implements it for every [`Family`].
@@ -102,8 +129,8 @@ pub trait AnyModel: Sync {
         settings: &crate::solver::Settings,
     ) -> Result<Solved, Error>;
     /// Runs `schedule` on a simulated plant with these values
-    /// ([`crate::learn::SimulatedPlant`], trial `trial`; `sampling` is
-    /// `(period, noise, seed)`), writing the
+    /// ([`crate::learn::SimulatedPlant`], trial `trial`, sampled as
+    /// `sampling` says), writing the
     /// sample times to `times` and the states row-major to `states`
     /// (`states[k * N + i]`); returns the number of samples.
     #[allow(clippy::too_many_arguments)]
@@ -112,7 +139,7 @@ pub trait AnyModel: Sync {
         values: &[f64],
         x0: &[f64],
         schedule: &Schedule<CAPACITY>,
-        sampling: (f64, f64, u64),
+        sampling: Sampling,
         trial: usize,
         times: &mut [f64],
         states: &mut [f64],
@@ -353,7 +380,7 @@ where
         values: &[f64],
         x0: &[f64],
         schedule: &Schedule<CAPACITY>,
-        sampling: (f64, f64, u64),
+        sampling: Sampling,
         trial: usize,
         times: &mut [f64],
         states: &mut [f64],
@@ -456,14 +483,21 @@ mod erased {
         model: M,
         x0: &[f64],
         schedule: &Schedule<CAPACITY>,
-        (period, noise, seed): (f64, f64, u64),
+        sampling: Sampling,
         trial: usize,
         (times, states): (&mut [f64], &mut [f64]),
     ) -> Result<usize, Error> {
         use crate::learn::Plant;
         let x0 = from_slice::<N>(x0, "initial state")?;
+        let Sampling {
+            period,
+            noise,
+            seed,
+            input_lag,
+        } = sampling;
         let mut plant =
-            crate::learn::SimulatedPlant::<M, N, R>::new(model, x0, period, noise, seed)?;
+            crate::learn::SimulatedPlant::<M, N, R>::new(model, x0, period, noise, seed)?
+                .with_input_lag(input_lag)?;
         let mut m = crate::learn::Measurement::<N, SAMPLES>::new();
         plant.run(trial, schedule, &mut m)?;
         if times.len() < m.len() || states.len() < m.len() * N {
@@ -777,7 +811,7 @@ impl AnyModel for CompiledEntry {
         values: &[f64],
         x0: &[f64],
         schedule: &Schedule<CAPACITY>,
-        sampling: (f64, f64, u64),
+        sampling: Sampling,
         trial: usize,
         times: &mut [f64],
         states: &mut [f64],

@@ -284,6 +284,33 @@ pub fn simulate_sampled<M, const N: usize, const R: usize, const K: usize>(
 where
     M: ControlAffine<f64, N, R>,
 {
+    simulate_sampled_lagged::<M, N, R, K>(model, x0, schedule, integrator, period, 0.0, sample)
+}
+
+/// [`simulate_sampled`] on a plant whose actuators lag: the dynamics see
+/// the schedule's input through a first-order filter of time constant
+/// `lag` (s), `τ u̇_a = u − u_a` from `u_a(0) = 0`, which within a segment
+/// of constant `u` is `u_a(t) = u + (u_a(t_s) − u) e^{−(t − t_s)/τ}` in
+/// closed form (`lag = 0`: no lag, the input as scheduled). An effect no
+/// model of the registry has: a plant the learners must land on without
+/// being able to identify it (issue 23).
+pub fn simulate_sampled_lagged<M, const N: usize, const R: usize, const K: usize>(
+    model: &M,
+    x0: &SVector<f64, N>,
+    schedule: &Schedule<K>,
+    integrator: &mut Integrator,
+    period: Option<f64>,
+    lag: f64,
+    sample: &mut SampleSink<'_, N>,
+) -> Result<Stats, Error>
+where
+    M: ControlAffine<f64, N, R>,
+{
+    if !(lag.is_finite() && lag >= 0.0) {
+        return Err(Error::InvalidSettings {
+            reason: "input lag must be finite and non-negative",
+        });
+    }
     crate::error::check_state(x0.as_slice(), "initial state")?;
     if let Some(p) = period {
         if !(p.is_finite() && p > 0.0) {
@@ -300,11 +327,23 @@ where
     let mut state = (*x0, SMatrix::<f64, N, 0>::zeros());
     sample(0.0, x0)?;
     let mut next_sample = 1usize;
+    // The actuators' output at the start of the segment.
+    let mut applied = SVector::<f64, R>::zeros();
     for (b, seg) in plan.segments.iter().enumerate() {
         let u = input_vector(&bounds, &seg.levels);
-        let mut rhs =
-            |_: f64, x: &SVector<f64, N>, m: &SMatrix<f64, N, 0>| Ok((model.dynamics(x, &u)?, *m));
+        let (start, from) = (seg.start, applied);
+        let actuated = |t: f64| {
+            if lag == 0.0 {
+                u
+            } else {
+                u + (from - u) * libm::exp(-(t - start) / lag)
+            }
+        };
+        let mut rhs = |t: f64, x: &SVector<f64, N>, m: &SMatrix<f64, N, 0>| {
+            Ok((model.dynamics(x, &actuated(t))?, *m))
+        };
         let stop = plan.end(b);
+        applied = actuated(stop);
         let mut t = seg.start;
         if let Some(p) = period {
             while (next_sample as f64) * p < stop - TIE * plan.tf.max(1.0) {

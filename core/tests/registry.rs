@@ -9,7 +9,7 @@
 use mintime_core::family::Role;
 use mintime_core::learn::{Identifiable, LearnSettings, Optimality};
 use mintime_core::limits::{CAPACITY, SAMPLES};
-use mintime_core::registry::{AnyModel, LearnerKind, Visitor, MODELS};
+use mintime_core::registry::{AnyModel, LearnerKind, Sampling, Visitor, MODELS};
 use mintime_core::schedule::Schedule;
 use mintime_core::solver::{Settings, Status};
 
@@ -59,7 +59,7 @@ fn learn_with_noise(model: &dyn AnyModel, learner: LearnerKind, limit: usize, si
                 &plant,
                 &x0,
                 &schedule,
-                (0.01, sigma, 1),
+                Sampling::new(0.01, sigma, 1),
                 trial,
                 &mut times,
                 &mut states,
@@ -353,7 +353,7 @@ fn noise_free_error(model: &dyn AnyModel, schedule: &Schedule<CAPACITY>) -> f64 
             &plant,
             &x0,
             schedule,
-            (0.01, 0.0, 1),
+            Sampling::new(0.01, 0.0, 1),
             0,
             &mut times,
             &mut states,

@@ -7,6 +7,7 @@
 //! registry (`AnyModel::simulate`), a user plant's at its dimensions.
 
 use mintime_core::learn::{Measurement, Plant, SimulatedPlant};
+use mintime_core::registry::Sampling;
 use mintime_core::schedule::Schedule;
 use mintime_core::{ControlAffine, Error};
 use nalgebra::SVector;
@@ -58,7 +59,7 @@ struct BuiltinPlant {
     model: Builtin,
     x0: [f64; MINTIME_MAX_STATES],
     n: usize,
-    sampling: (f64, f64, u64),
+    sampling: Sampling,
     times: Vec<f64>,
     states: Vec<f64>,
     len: usize,
@@ -161,7 +162,7 @@ pub unsafe extern "C" fn mintime_plant_new_simulated(
                 model: b,
                 x0,
                 n,
-                sampling: (period, noise, seed),
+                sampling: Sampling::new(period, noise, seed),
                 times: vec![0.0; MINTIME_MAX_SAMPLES],
                 states: vec![0.0; MINTIME_MAX_SAMPLES * n],
                 len: 0,

@@ -21,7 +21,7 @@
 
 use mintime_core::learn::LearnSettings;
 use mintime_core::limits::SAMPLES;
-use mintime_core::registry::{find, AnyModel, LearnerKind, MODELS};
+use mintime_core::registry::{find, AnyModel, LearnerKind, Sampling, MODELS};
 use mintime_fmu::tables;
 use serde_json::{json, Value};
 
@@ -39,7 +39,7 @@ fn model_json(model: &dyn AnyModel, period: f64) -> Result<Value, String> {
             &values,
             &x0,
             &guess,
-            (period, 0.0, 1),
+            Sampling::new(period, 0.0, 1),
             0,
             &mut times,
             &mut states,
@@ -89,7 +89,7 @@ fn learn(model: &dyn AnyModel, limit: usize) -> Result<Value, String> {
                 &plant,
                 &x0,
                 &schedule,
-                (0.01, 0.0, 1),
+                Sampling::new(0.01, 0.0, 1),
                 trial,
                 &mut times,
                 &mut states,

@@ -1704,7 +1704,7 @@ mod tests {
                         &values,
                         &x0,
                         &guess,
-                        (period, 0.0, 1),
+                        registry::Sampling::new(period, 0.0, 1),
                         0,
                         &mut times,
                         &mut states,

@@ -384,7 +384,7 @@ mod tests {
                     &values,
                     &x0,
                     &guess,
-                    (1e3, 0.0, 1),
+                    registry::Sampling::new(1e3, 0.0, 1),
                     0,
                     &mut times,
                     &mut states,

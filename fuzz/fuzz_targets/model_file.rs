@@ -72,7 +72,7 @@ fn evaluate(entry: &dyn AnyModel) {
         &values,
         &x0,
         &schedule,
-        (0.01, 0.0, 1),
+        mintime_core::registry::Sampling::new(0.01, 0.0, 1),
         0,
         &mut times,
         &mut states,

@@ -122,6 +122,11 @@ pub struct LearnArgs {
     /// Seed of the measurement noise (0 … 2⁶⁴ − 1).
     #[arg(long, default_value_t = 1, allow_hyphen_values = true)]
     pub seed: u64,
+    /// Time constant of a first-order lag of the simulated plant's
+    /// actuators (s, ≥ 0): the plant sees the schedule's input filtered, an
+    /// effect no model has.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_non_negative)]
+    pub plant_lag: f64,
     /// Sample period of the measurement (s); a trial holds at most 4096
     /// samples.
     #[arg(long, default_value_t = 0.01, allow_hyphen_values = true, value_parser = parse_positive)]

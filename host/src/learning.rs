@@ -31,8 +31,8 @@ use mintime_core::learn::{
 pub use mintime_core::limits::{CAPACITY, SAMPLES};
 use mintime_core::model::Parameters;
 use mintime_core::models::AcrobotParams;
-use mintime_core::registry::AnyModel;
 pub use mintime_core::registry::LearnerKind;
+use mintime_core::registry::{AnyModel, Sampling};
 use mintime_core::solver::{Settings, Status};
 use mintime_core::Schedule;
 use serde::{Deserialize, Serialize};
@@ -95,6 +95,10 @@ pub struct Experiment {
     /// update below the step tolerance.
     #[serde(default = "default_terminal_tol")]
     pub terminal_tol: f64,
+    /// The simulated plant's actuator lag (s; `0`: none): an effect the
+    /// model lacks.
+    #[serde(default)]
+    pub input_lag: f64,
 }
 
 fn default_terminal_tol() -> f64 {
@@ -137,6 +141,7 @@ impl Experiment {
                 .collect(),
             plant_kind: "sim".into(),
             terminal_tol: default_terminal_tol(),
+            input_lag: 0.0,
         })
     }
 
@@ -681,7 +686,7 @@ fn terminal_error_l1(
     plant: &dyn AnyModel,
     values: &[f64],
     schedule: &Sched,
-    period: f64,
+    sampling: Sampling,
 ) -> Result<f64, CliError> {
     let (x0, xf) = plant
         .task(values)
@@ -694,7 +699,7 @@ fn terminal_error_l1(
             values,
             &x0,
             schedule,
-            (period, 0.0, 0),
+            sampling,
             0,
             &mut sample_times,
             &mut sample_states,
@@ -806,7 +811,7 @@ pub struct RegistryPlant {
     model: &'static dyn AnyModel,
     values: Vec<f64>,
     x0: Vec<f64>,
-    sampling: (f64, f64, u64),
+    sampling: Sampling,
 }
 
 impl RegistryPlant {
@@ -821,7 +826,10 @@ impl RegistryPlant {
             model,
             values: experiment.plant_params.clone(),
             x0: x0.to_vec(),
-            sampling: (experiment.period, experiment.noise, experiment.seed),
+            sampling: Sampling {
+                input_lag: experiment.input_lag,
+                ..Sampling::new(experiment.period, experiment.noise, experiment.seed)
+            },
         })
     }
 }
@@ -1046,17 +1054,32 @@ pub fn run_session(
             .map_err(|e| warnings.push(format!("{e}: its reference rows are empty")))
             .ok()
     };
-    let true_schedule = reference(plant_model, &experiment.plant_params, "plant");
+    // An actuator lag is in no model: the plant's own optimum cannot be
+    // solved, and the plant model's would be another plant's.
+    let true_schedule = if experiment.input_lag > 0.0 {
+        None
+    } else {
+        reference(plant_model, &experiment.plant_params, "plant")
+    };
     let model_schedule = reference(model, values, "model");
     let model_based_terminal_error_l1 = match &model_schedule {
         Some(schedule) => Some(terminal_error_l1(
             plant_model,
             &experiment.plant_params,
             schedule,
-            experiment.period,
+            Sampling {
+                input_lag: experiment.input_lag,
+                ..Sampling::new(experiment.period, 0.0, 0)
+            },
         )?),
         None => None,
     };
+    if experiment.input_lag > 0.0 {
+        warnings.push(format!(
+            "the plant's actuator lag ({} s) is in no model: its own minimum time is not solved, and its reference rows are empty",
+            experiment.input_lag
+        ));
+    }
     let last = history.last();
     let true_tf = true_schedule.as_ref().map(Sched::tf);
     Ok(LearnReport {

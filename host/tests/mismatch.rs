@@ -57,6 +57,7 @@ fn the_exact_learner_lands_on_plants_with_friction_and_reports_the_mismatch() {
         }
         let r = learn(&args);
         let case = format!("{model} {effect:?}");
+        within_the_run_away_bound(&r, &case);
         assert_eq!(r["converged"], true, "{case}: {r}");
         assert!(r["trials"].as_u64().unwrap() <= 30, "{case}");
         assert!(r["terminal_error"].as_f64().unwrap() <= 1e-9, "{case}");
@@ -70,6 +71,61 @@ fn the_exact_learner_lands_on_plants_with_friction_and_reports_the_mismatch() {
             assert!(gap.abs() <= 0.5, "{case}: {gap} %");
         }
     }
+}
+
+/// No update made `tf` more than twice the model's optimum or the first
+/// trial's, whichever is longer, nor less than half the model's optimum.
+fn within_the_run_away_bound(r: &Value, case: &str) {
+    let history = r["history"].as_array().unwrap();
+    let first = history[0]["tf"].as_f64().unwrap();
+    let reference = r["model_tf"].as_f64().unwrap().max(first);
+    for t in history {
+        let tf = t["tf"].as_f64().unwrap();
+        assert!(
+            tf <= 2.0 * reference && tf >= 0.5 * r["model_tf"].as_f64().unwrap(),
+            "{case}: tf {tf}, reference {reference}"
+        );
+    }
+}
+
+/// A first-order lag of the actuators (the plant sees the schedule's input
+/// filtered), which no model has: landed as friction is, with no reference
+/// optimum (no model can solve the lagged plant's).
+#[test]
+fn the_exact_learner_lands_on_plants_whose_actuators_lag() {
+    for (model, lag) in [
+        ("acrobot", "0.01"),
+        ("acrobot", "0.02"),
+        ("cart-pole", "0.01"),
+        ("cart-pole", "0.05"),
+    ] {
+        let r = learn(&["--model", model, "--plant-lag", lag, "--trials", "30"]);
+        let case = format!("{model} lag {lag}");
+        within_the_run_away_bound(&r, &case);
+        assert_eq!(r["converged"], true, "{case}: {r}");
+        assert!(r["terminal_error"].as_f64().unwrap() <= 1e-9, "{case}");
+        assert_eq!(r["model_fit"], "structural-mismatch", "{case}");
+        assert!(r["true_tf"].is_null(), "{case}");
+        let warned = r["warnings"].as_array().unwrap();
+        assert!(
+            warned
+                .iter()
+                .any(|w| w.as_str().unwrap().contains("actuator lag")),
+            "{case}: {warned:?}"
+        );
+    }
+}
+
+/// A lag the task does not survive (0.2 s on the acrobot's 0.6 s swings):
+/// the updates that would run away are held, the run ends NOT converged
+/// with its result reported, and no trial leaves the run-away bound.
+#[test]
+fn a_run_away_is_held_and_reported() {
+    let r = learn(&["--plant-lag", "0.2", "--trials", "30"]);
+    within_the_run_away_bound(&r, "acrobot lag 0.2");
+    assert_eq!(r["converged"], false);
+    assert!(r["held_updates"].as_u64().unwrap() > 0, "{r}");
+    assert_eq!(r["trials"], 30);
 }
 
 /// Every built-in model's default experiment differs from its model in

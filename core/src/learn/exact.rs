@@ -35,7 +35,9 @@
 //! Newton step on the measured terminal error through the model's Jacobian
 //! along the measured trajectory, and a check that passes certifies the
 //! identified model's optimum only (optimality `unknown`). Every update is
-//! bounded: a re-solve past [`RUNAWAY`] times the first schedule's `tf` is
+//! bounded: a re-solve past [`RUNAWAY`] times the nominal model's optimum
+//! (or the first schedule's `tf`, if longer), below that optimum over
+//! [`RUNAWAY`], or one that fails, is
 //! re-solved with the shift's step halved, and past it still held.
 
 use heapless::Vec;
@@ -59,7 +61,8 @@ use crate::Error;
 const FASTER: f64 = 0.01;
 
 /// The run-away bound: no update may make `tf` more than this many times
-/// the run's first schedule's (the model's optimum, or the user's guess).
+/// the nominal model's optimum or the run's first schedule's, whichever is
+/// longer, nor shorter than the model's optimum over it (a collapse).
 pub const RUNAWAY: f64 = 2.0;
 /// Under a structural mismatch, the estimate replaces the identified
 /// parameters while the terminal error is above this (relative to the
@@ -251,7 +254,26 @@ where
                 capacity: MAX_PARAMETERS,
             })?;
         }
-        LearnerState::start(initial, &self.settings, parameters)
+        let mut state = LearnerState::start(initial, &self.settings, parameters)?;
+        // The run-away bound's reference: the nominal model's optimum.
+        let problem = Problem {
+            model: self.nominal,
+            x0: self.x0,
+            xf: self.xf,
+        };
+        state.reference_tf = match solve_verified::<M, N, R, K>(
+            &problem,
+            &state.schedule,
+            &self.settings.solver,
+            &PmpSettings::default(),
+            &mut |_| {},
+        ) {
+            Ok(v) => Some(v.solution.schedule.tf()),
+            Err(e) if e.is_model_failure() => return Err(e),
+            // Without it the first schedule is the reference.
+            Err(_) => None,
+        };
+        Ok(state)
     }
 
     fn next_schedule(&self, state: &LearnerState<K>) -> Schedule<K> {
@@ -362,28 +384,44 @@ where
         // 4. Re-solve with the shifted target. A schedule past the run-away
         // bound is re-solved with the shift's step halved, and past it still
         // the update is held: the schedule that ran runs again.
-        let limit = RUNAWAY * state.initial.as_ref().map_or(ran.tf(), Schedule::tf);
+        let reference = state.reference_tf.unwrap_or(0.0);
+        let bounds = (
+            reference / RUNAWAY,
+            RUNAWAY * reference.max(state.initial.as_ref().map_or(ran.tf(), Schedule::tf)),
+        );
         let unmoved = self.xf - predicted;
         let mut shift = shift;
-        let mut solution = self.resolve(&model, &shift, &state.schedule)?;
         let mut halvings = 0;
-        while solution.schedule.tf() > limit && halvings < HALVINGS {
+        let solution = loop {
+            let within = match self.resolve(&model, &shift, &state.schedule) {
+                Ok(s) if (bounds.0..=bounds.1).contains(&s.schedule.tf()) => Some(s),
+                Ok(_) => None,
+                Err(e) if e.is_model_failure() => return Err(e),
+                // A shifted target that the solve cannot reach (or reaches
+                // by a schedule of no time at all) is a step too long too.
+                Err(_) => None,
+            };
+            if within.is_some() || halvings == HALVINGS {
+                break within;
+            }
             shift = unmoved + (shift - unmoved) * 0.5;
-            solution = self.resolve(&model, &shift, &state.schedule)?;
             halvings += 1;
-        }
-        let held = solution.schedule.tf() > limit;
+        };
+        let held = solution.is_none();
+        let solution_schedule = match solution {
+            Some(s) => s.schedule,
+            None => {
+                shift = unmoved;
+                state.schedule.clone()
+            }
+        };
         let problem = Problem {
             model: &model,
             x0: self.x0,
             xf: self.xf - shift,
         };
-        let mut next = if held {
-            state.schedule.clone()
-        } else {
-            prepare(&solution.schedule, &self.settings.solver)?
-        };
-        let (step, _) = largest_change(&ran, &solution.schedule);
+        let mut next = prepare(&solution_schedule, &self.settings.solver)?;
+        let (step, _) = largest_change(&ran, &solution_schedule);
         let (mut record, terminal_is_noise) = state.noise.after(noise.as_ref(), ran.tf());
         // On target within the terminal tolerance and no longer moving:
         // the schedule that ran is the re-solve's within the step
@@ -401,10 +439,10 @@ where
         } else if e_max <= self.settings.terminal_tol && step <= self.settings.step_tol {
             (true, self.optimality(&problem, &ran)?)
         } else if terminal_is_noise {
-            let optimality = self.optimality(&problem, &solution.schedule)?;
+            let optimality = self.optimality(&problem, &solution_schedule)?;
             (optimality != Optimality::Unknown, optimality)
         } else {
-            (false, self.unchecked(&solution.schedule))
+            (false, self.unchecked(&solution_schedule))
         };
         // A converged schedule must be the identified model's minimum: the
         // bias makes the learner land, not choose among extremals, and a

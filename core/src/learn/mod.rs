@@ -168,6 +168,11 @@ pub struct LearnerState<const K: usize> {
     /// mismatch ([`fit`]); `None` while the model fits.
     #[serde(default)]
     pub correction: Option<Correction>,
+    /// The exact learner's reference for its run-away bound: the nominal
+    /// model's minimum time (`None`: that solve failed, or a state saved
+    /// before it was kept; the first schedule's `tf` then).
+    #[serde(default)]
+    pub reference_tf: Option<f64>,
 }
 
 impl<const K: usize> LearnerState<K> {
@@ -192,6 +197,7 @@ impl<const K: usize> LearnerState<K> {
             round: None,
             noise: NoiseRecord::default(),
             correction: None,
+            reference_tf: None,
         })
     }
 
@@ -237,6 +243,14 @@ impl<const K: usize> LearnerState<K> {
         self.noise.check()?;
         if let Some(correction) = &self.correction {
             correction.check::<N>()?;
+        }
+        if self
+            .reference_tf
+            .is_some_and(|t| !(t.is_finite() && t > 0.0))
+        {
+            return Err(Error::InvalidSchedule {
+                reason: "saved reference time is not positive and finite",
+            });
         }
         Ok(())
     }

@@ -8,7 +8,7 @@ use nalgebra::SVector;
 use super::measurement::Measurement;
 use crate::integrate::{Integrator, Sensitivity, Tolerances};
 use crate::schedule::Schedule;
-use crate::trajectory::{sample_count, simulate_sampled};
+use crate::trajectory::{sample_count, simulate_sampled_lagged};
 use crate::{ControlAffine, Error};
 
 /// Executes a schedule and measures it.
@@ -80,6 +80,7 @@ pub struct SimulatedPlant<M, const N: usize, const R: usize> {
     period: f64,
     noise: f64,
     seed: u64,
+    input_lag: f64,
     inputs: core::marker::PhantomData<[(); R]>,
 }
 
@@ -116,8 +117,22 @@ impl<M, const N: usize, const R: usize> SimulatedPlant<M, N, R> {
             period,
             noise,
             seed,
+            input_lag: 0.0,
             inputs: core::marker::PhantomData,
         })
+    }
+
+    /// The plant with actuators that lag behind the schedule by a
+    /// first-order filter of time constant `lag` seconds
+    /// ([`crate::trajectory::simulate_sampled_lagged`]; `0`: none).
+    pub fn with_input_lag(mut self, lag: f64) -> Result<Self, Error> {
+        if !(lag.is_finite() && lag >= 0.0) {
+            return Err(Error::InvalidSettings {
+                reason: "input lag must be finite and non-negative",
+            });
+        }
+        self.input_lag = lag;
+        Ok(self)
     }
 
     /// The plant's model.
@@ -150,12 +165,13 @@ where
         let mut rng =
             SplitMix64::new(self.seed ^ (trial as u64).wrapping_mul(0xD1B5_4A32_D192_ED03));
         let noise = self.noise;
-        simulate_sampled::<M, N, R, K>(
+        simulate_sampled_lagged::<M, N, R, K>(
             &self.model,
             &self.x0,
             &schedule,
             &mut self.integrator,
             Some(self.period),
+            self.input_lag,
             &mut |t, x| {
                 let measured = if noise > 0.0 {
                     x.map(|v| v + noise * rng.next_gaussian())

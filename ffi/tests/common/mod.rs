@@ -66,7 +66,7 @@ pub fn rust_learned_tf(kind: Kind) -> (f64, usize) {
 /// `(learned tf, trials)`.
 pub fn registry_learned_tf(name: &str) -> (f64, usize) {
     use mintime_core::limits::SAMPLES;
-    use mintime_core::registry::{find, LearnerKind};
+    use mintime_core::registry::{find, LearnerKind, Sampling};
     let model = find(name).unwrap();
     let values = model.values_with(&[]).unwrap();
     let plant = model.plant_values().unwrap();
@@ -93,7 +93,7 @@ pub fn registry_learned_tf(name: &str) -> (f64, usize) {
                 &plant,
                 &x0,
                 &schedule,
-                (0.01, 0.0, 1),
+                Sampling::new(0.01, 0.0, 1),
                 trial,
                 &mut times,
                 &mut states,

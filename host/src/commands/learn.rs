@@ -103,6 +103,13 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
             args.noise
         )));
     }
+    if args.plant_lag > 0.0 && !matches!(args.plant, crate::link::PlantSpec::Sim) {
+        return Err(CliError::Usage(format!(
+            "--plant-lag {}: only the simulated plant (--plant sim) has a lag option; a board's actuators are its own",
+            args.plant_lag
+        )));
+    }
+    e.input_lag = args.plant_lag;
     e.noise = args.noise;
     e.seed = args.seed;
     e.period = args.period;

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use mintime_core::learn::LearnSettings;
 use mintime_core::limits::SAMPLES;
-use mintime_core::registry::{AnyModel, LearnerKind};
+use mintime_core::registry::{AnyModel, LearnerKind, Sampling};
 use mintime_core::solver::Settings;
 
 /// `models/NAME.toml`.
@@ -94,7 +94,7 @@ pub fn learn(model: &dyn AnyModel) -> Learned {
                 &plant,
                 &x0,
                 &schedule,
-                (0.01, 0.0, 1),
+                Sampling::new(0.01, 0.0, 1),
                 trial,
                 &mut times,
                 &mut states,
