@@ -420,8 +420,12 @@ where
             x0: self.x0,
             xf: self.xf - shift,
         };
-        let mut next = prepare(&solution_schedule, &self.settings.solver)?;
-        let (step, _) = largest_change(&ran, &solution_schedule);
+        let mut next = if held {
+            state.schedule.clone()
+        } else {
+            prepare(&solution_schedule, &self.settings.solver)?
+        };
+        let step = largest_change(&ran, &solution_schedule);
         let (mut record, terminal_is_noise) = state.noise.after(noise.as_ref(), ran.tf());
         // On target within the terminal tolerance and no longer moving:
         // the schedule that ran is the re-solve's within the step
@@ -502,18 +506,17 @@ where
     }
 }
 
-/// The largest change of an interval between two schedules, and whether
-/// they share one pattern (levels and inputs in order); when the patterns
-/// differ (an interval appeared or vanished), the longest interval of
-/// either, since that whole interval changed.
-fn largest_change<const K: usize>(a: &Schedule<K>, b: &Schedule<K>) -> (f64, bool) {
+/// The largest change of an interval between two schedules; when the
+/// patterns differ (an interval appeared or vanished), the longest interval
+/// of either, since that whole interval changed.
+fn largest_change<const K: usize>(a: &Schedule<K>, b: &Schedule<K>) -> f64 {
     let (a, b) = (a.normalized(), b.normalized());
     let same_pattern = a.len() == b.len()
         && a.arcs()
             .iter()
             .zip(b.arcs())
             .all(|(x, y)| x.level == y.level && x.input == y.input);
-    let change = if same_pattern {
+    if same_pattern {
         a.arcs()
             .iter()
             .zip(b.arcs())
@@ -525,6 +528,5 @@ fn largest_change<const K: usize>(a: &Schedule<K>, b: &Schedule<K>) -> (f64, boo
             .chain(b.arcs())
             .map(|x| x.duration)
             .fold(0.0, f64::max)
-    };
-    (change, same_pattern)
+    }
 }

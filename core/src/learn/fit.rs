@@ -68,7 +68,8 @@ pub const FIT_RATIO: f64 = 3.0;
 /// Without measurement noise, the residuals' expected root mean square per
 /// state, relative to the size of the state (`max(1, ‖x‖∞)`): the
 /// integration error of the windows' predictions and of the plant's own
-/// samples is orders of magnitude below it.
+/// samples is below it (at most a fifth of it, on the pendubot's fast
+/// swing, of the built-in models' default experiments).
 pub const FIT_FLOOR: f64 = 1e-7;
 
 /// The smallest gain of the landing's step.
