@@ -393,6 +393,42 @@ impl SavedState {
     }
 
     fn consistent_with(&self, model: &dyn AnyModel) -> Result<(), String> {
+        self.consistent_parts(model)?;
+        // What the learner derives at its start is derived again, not
+        // trusted: the run-away bound's reference time.
+        let e = &self.experiment;
+        let fresh = e
+            .initial_schedule()
+            .map_err(|err| format!("experiment.initial: {err}"))
+            .and_then(|initial| {
+                let (x0, xf) = model
+                    .task(&e.model_params)
+                    .map_err(|err| format!("experiment.model_params: {err}"))?;
+                model
+                    .learn_start(
+                        e.learner,
+                        &e.model_params,
+                        (&x0, &xf),
+                        &initial,
+                        &e.settings(),
+                    )
+                    .map_err(|err| format!("learner: {err}"))
+            })?;
+        // A state saved before the reference was kept has none, and its
+        // learner bounds by the first schedule alone.
+        let bits = |t: Option<f64>| t.map(f64::to_bits);
+        if self.learner.reference_tf.is_some()
+            && bits(fresh.reference_tf) != bits(self.learner.reference_tf)
+        {
+            return Err(format!(
+                "learner.reference_tf is {:?}, the model's optimum from the experiment's initial schedule is {:?}",
+                self.learner.reference_tf, fresh.reference_tf
+            ));
+        }
+        Ok(())
+    }
+
+    fn consistent_parts(&self, model: &dyn AnyModel) -> Result<(), String> {
         let learner = &self.learner;
         let schedule = &learner.schedule;
         schedule

@@ -363,6 +363,31 @@ const MUTATIONS: &[Mutation] = &[
         "noise_test does not hold together",
     ),
     (
+        "run-away reference edited",
+        |v| set(v, "/learner/reference_tf", json!(100.0)),
+        "learner.reference_tf",
+    ),
+    (
+        "structure test flipped",
+        |v| {
+            let k = last(v);
+            set(
+                v,
+                &format!("/history/{k}/fit_test/fit"),
+                json!("structural-mismatch"),
+            )
+        },
+        "fit_test does not hold together",
+    ),
+    (
+        "held update marked converged",
+        |v| {
+            let k = last(v);
+            set(v, &format!("/history/{k}/held"), json!(true));
+        },
+        "a held update is neither converged nor updated",
+    ),
+    (
         "initial schedule of two inputs",
         |v| set(v, "/learner/initial/inputs", json!(2)),
         "learner.initial",
@@ -422,7 +447,7 @@ fn every_altered_state_file_is_refused_naming_the_field() {
     let saved: Value = serde_json::from_str(&text).unwrap();
     assert_eq!(saved["learner"]["trial"], 2);
     assert_eq!(saved["learner"]["converged"], false);
-    assert!(MUTATIONS.len() >= 62, "{}", MUTATIONS.len());
+    assert!(MUTATIONS.len() >= 65, "{}", MUTATIONS.len());
     let altered = temp("altered.json");
     let plots = temp("plots");
     let mut failures = Vec::new();
