@@ -128,6 +128,148 @@ fn a_run_away_is_held_and_reported() {
     assert_eq!(r["trials"], 30);
 }
 
+/// Twenty combinations of parameter mismatch, viscous and Coulomb friction
+/// and actuator lag, drawn once with Python's `random.Random(23)`
+/// (acrobot: m1, m2 ∈ [0.8, 1.5], bv ∈ [0, 0.02], bc ∈ [0, 0.01]; cart-pole:
+/// mp ∈ [0.4, 0.7], mc ∈ [0.8, 1.3], bv ∈ [0, 0.1], bc ∈ [0, 0.05]; lag ∈
+/// [0, 0.02] s) and listed here.
+const COMBINATIONS: [(&str, [&str; 4], &str); 20] = [
+    (
+        "acrobot",
+        ["m1=1.447", "m2=1.464", "bv=0.0178", "bc=0.0008"],
+        "0.0118",
+    ),
+    (
+        "cart-pole",
+        ["mp=0.527", "mc=1.065", "bv=0.013", "bc=0.0096"],
+        "0.0089",
+    ),
+    (
+        "acrobot",
+        ["m1=0.955", "m2=1.119", "bv=0.0005", "bc=0.0009"],
+        "0.0142",
+    ),
+    (
+        "cart-pole",
+        ["mp=0.526", "mc=1.056", "bv=0.0734", "bc=0.0179"],
+        "0.0012",
+    ),
+    (
+        "acrobot",
+        ["m1=1.348", "m2=1.212", "bv=0.0132", "bc=0.0062"],
+        "0.0194",
+    ),
+    (
+        "cart-pole",
+        ["mp=0.509", "mc=1.18", "bv=0.0369", "bc=0.0286"],
+        "0.0132",
+    ),
+    (
+        "acrobot",
+        ["m1=1.02", "m2=0.86", "bv=0.0095", "bc=0.0072"],
+        "0.0118",
+    ),
+    (
+        "cart-pole",
+        ["mp=0.534", "mc=1.121", "bv=0.0182", "bc=0.0089"],
+        "0.0065",
+    ),
+    (
+        "acrobot",
+        ["m1=1.371", "m2=0.937", "bv=0.0023", "bc=0.001"],
+        "0.0008",
+    ),
+    (
+        "cart-pole",
+        ["mp=0.483", "mc=1.086", "bv=0.0821", "bc=0.0165"],
+        "0.0074",
+    ),
+    (
+        "acrobot",
+        ["m1=1.002", "m2=1.013", "bv=0.0156", "bc=0.0055"],
+        "0.0052",
+    ),
+    (
+        "cart-pole",
+        ["mp=0.432", "mc=1.192", "bv=0.0707", "bc=0.0414"],
+        "0.0048",
+    ),
+    (
+        "acrobot",
+        ["m1=1.182", "m2=1.443", "bv=0.0119", "bc=0.0095"],
+        "0.0033",
+    ),
+    (
+        "cart-pole",
+        ["mp=0.693", "mc=0.828", "bv=0.0416", "bc=0.0012"],
+        "0.0162",
+    ),
+    (
+        "acrobot",
+        ["m1=1.281", "m2=1.482", "bv=0.0161", "bc=0.0095"],
+        "0.0108",
+    ),
+    (
+        "cart-pole",
+        ["mp=0.696", "mc=1.175", "bv=0.0346", "bc=0.0487"],
+        "0.0075",
+    ),
+    (
+        "acrobot",
+        ["m1=0.935", "m2=0.853", "bv=0.0093", "bc=0.002"],
+        "0.0187",
+    ),
+    (
+        "cart-pole",
+        ["mp=0.685", "mc=0.908", "bv=0.0104", "bc=0.0264"],
+        "0.0034",
+    ),
+    (
+        "acrobot",
+        ["m1=1.181", "m2=1.369", "bv=0.0051", "bc=0.0042"],
+        "0.018",
+    ),
+    (
+        "cart-pole",
+        ["mp=0.533", "mc=0.971", "bv=0.0892", "bc=0.0407"],
+        "0.0179",
+    ),
+];
+
+/// The combinations the exact learner does not land on in 30 trials today:
+/// number 4 settles near 1e-3 and then drifts (its identification
+/// alternates between two fits). A regression test of what holds now, so
+/// that a change in either direction is seen.
+const NOT_LANDED: [usize; 1] = [4];
+
+/// Every combination is reported as a mismatch and stays within the
+/// run-away bound; all but [`NOT_LANDED`] land within 30 trials to 1e-9,
+/// and those end NOT converged, never falsely converged.
+#[test]
+fn twenty_combinations_of_effects_and_mismatches() {
+    for (i, (model, params, lag)) in COMBINATIONS.iter().enumerate() {
+        let path = plant(&format!("{model}-friction.toml"));
+        let mut args = vec!["--model", model, "--trials", "30", "--plant-file", &path];
+        for p in params {
+            args.extend(["--plant-param", p]);
+        }
+        args.extend(["--plant-lag", lag]);
+        let r = learn(&args);
+        let case = format!("{i}: {model} {params:?} lag {lag}");
+        within_the_run_away_bound(&r, &case);
+        assert_eq!(r["model_fit"], "structural-mismatch", "{case}");
+        let error = r["terminal_error"].as_f64().unwrap();
+        if NOT_LANDED.contains(&i) {
+            assert_eq!(r["converged"], false, "{case}");
+            assert!(error > 1e-9, "{case}");
+        } else {
+            assert_eq!(r["converged"], true, "{case}: {error:e}");
+            assert!(error <= 1e-9, "{case}");
+            assert!(r["trials"].as_u64().unwrap() <= 30, "{case}");
+        }
+    }
+}
+
 /// Every built-in model's default experiment differs from its model in
 /// parameter values only: the structure test says the model fits.
 #[test]
