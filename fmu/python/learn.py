@@ -274,6 +274,8 @@ class Trial:
     step: float
     status: int
     converged: bool
+    model_fit: int
+    fit_ratio: float
     next_tf: float
     n_samples: int
     steps: int
@@ -348,6 +350,7 @@ class Session:
         self.v_next_n = lv(*_names(learner_fmu, lambda v: v.name.startswith("next_n_intervals")))
         self.v_int_results = lv("next_trial", "next_estimates", "status", "n_samples", "intervals")
         self.v_converged = lv("converged")
+        self.v_fit = (lv("model_fit"), lv("fit_ratio"))
         self.v_schedule = lv(*_names(learner_fmu, lambda v: re.fullmatch(r"schedule(_u\d+)?(\[\d+\])?", v.name)))
         self.v_n = lv(*_names(learner_fmu, lambda v: v.name.startswith("n_intervals")))
         self.v_theta = lv(*_names(learner_fmu, lambda v: v.name == "theta" or v.name.startswith("theta[")))
@@ -468,6 +471,8 @@ class Session:
         n_next = learner.get_int(self.v_next_n)
         next_trial, next_estimates, status, n_samples, intervals = learner.get_int(self.v_int_results)
         converged = bool(learner.get_bool(self.v_converged)[0])
+        model_fit = learner.get_int(self.v_fit[0])[0]
+        fit_ratio = learner.get_real(self.v_fit[1])[0]
         for s in (learner, plant):
             s.terminate()
         result = Trial(
@@ -479,6 +484,8 @@ class Session:
             step=step,
             status=status,
             converged=converged,
+            model_fit=model_fit,
+            fit_ratio=fit_ratio,
             next_tf=next_tf,
             n_samples=n_samples,
             steps=self.steps,
@@ -539,6 +546,8 @@ def learn(
     return {
         "learner": learner,
         "converged": final.converged,
+        "model_fit": {0: None, 1: "consistent", 2: "structural-mismatch"}[final.model_fit],
+        "fit_ratio": final.fit_ratio,
         "trials": len(history),
         "learned_tf": final.next_tf,
         "intervals": [v for v in final.next_schedule if v != 0.0],

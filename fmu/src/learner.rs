@@ -47,7 +47,7 @@ use core::cmp::Ordering;
 
 use mintime_core::integrate::{Integrator, Sensitivity, Tolerances};
 use mintime_core::learn::Identifiable;
-use mintime_core::learn::{LearnSettings, LearnerState, TrialOutcome};
+use mintime_core::learn::{LearnSettings, LearnerState, ModelFit, TrialOutcome};
 use mintime_core::models::acrobot::Acrobot;
 use mintime_core::registry::{self, AnyModel, LearnerKind, Visitor, MODELS};
 use mintime_core::schedule::Schedule;
@@ -153,6 +153,11 @@ pub mod vr {
     /// Parameter `schedule_capacity` (Integer; FMI 3.0: the structural
     /// parameter sizing `schedule` and `next_schedule`).
     pub const SCHEDULE_CAPACITY: u32 = 115;
+    /// Output `model_fit` (Integer: 0 not tested, 1 consistent, 2
+    /// structural mismatch).
+    pub const MODEL_FIT: u32 = 116;
+    /// Output `fit_ratio`.
+    pub const FIT_RATIO: u32 = 117;
 }
 
 /// Values of the `status` output.
@@ -217,6 +222,8 @@ pub struct Layout {
     pub trial_done: u32,
     pub converged: u32,
     pub schedule_capacity: u32,
+    pub model_fit: u32,
+    pub fit_ratio: u32,
 }
 
 /// `base[i]` for one input, `base_u1[i]`, `base_u2[i]`, … for several.
@@ -533,6 +540,23 @@ pub fn table(model: &dyn AnyModel) -> (Table, Layout) {
             "Entries of each schedule array (FMI 3.0: the dimension of schedule and next_schedule; 1..={CAPACITY}); an update needing more intervals fails"
         ),
     );
+    // After it, so that every value reference before stays where it was.
+    let model_fit = t.output(
+        "model_fit",
+        Variability::Discrete,
+        Value::Integer(0),
+        None,
+        false,
+        "The exact learner's structure test on the last trial: 0 not tested (paper learner), 1 consistent, 2 structural mismatch (the plant has dynamics the model lacks: the learned time is the identified model's optimum, not certified as the plant's)",
+    );
+    let fit_ratio = t.output(
+        "fit_ratio",
+        Variability::Discrete,
+        Value::Real(0.0),
+        None,
+        false,
+        "That test's figure: the identification residuals' root mean square over the noise's (0 without a test); a mismatch above 3",
+    );
     let extent = Extent::Structural {
         vr: schedule_capacity,
         capacity: CAPACITY,
@@ -586,6 +610,8 @@ pub fn table(model: &dyn AnyModel) -> (Table, Layout) {
         trial_done,
         converged,
         schedule_capacity,
+        model_fit,
+        fit_ratio,
     };
     (t, layout)
 }
@@ -1257,6 +1283,15 @@ impl LearnerFmu {
                 values.set_real(l.step, o.step);
                 values.set_boolean(l.converged, o.converged);
                 values.set_integer(
+                    l.model_fit,
+                    match o.fit_test.map(|t| t.fit) {
+                        None => 0,
+                        Some(ModelFit::Consistent) => 1,
+                        Some(ModelFit::StructuralMismatch) => 2,
+                    },
+                );
+                values.set_real(l.fit_ratio, o.fit_test.map_or(0.0, |t| t.ratio));
+                values.set_integer(
                     l.status,
                     if o.converged {
                         status::CONVERGED
@@ -1282,6 +1317,8 @@ impl LearnerFmu {
                 self.write_state(values, &start);
                 values.set_real(l.step, f64::NAN);
                 values.set_boolean(l.converged, false);
+                values.set_integer(l.model_fit, 0);
+                values.set_real(l.fit_ratio, 0.0);
                 values.set_integer(l.status, code);
                 log.warning(&format!(
                     "trial {}: {reason}; status = {code}, next_… hold this trial's schedule to run it again",
@@ -1432,6 +1469,8 @@ impl Model for LearnerFmu {
         values.set_integer(l.intervals, running as i32);
         values.set_integer(l.status, status::RUNNING);
         values.set_boolean(l.converged, false);
+        values.set_integer(l.model_fit, 0);
+        values.set_real(l.fit_ratio, 0.0);
         fmu.write_time_outputs(values, 0.0);
         log.event(&format!(
             "trial {}: {} learner, {running} intervals, tf = {}, {} communication points ({})",
@@ -1880,7 +1919,9 @@ mod tests {
         assert_eq!(name(vr::INTERVALS), "intervals");
         assert_eq!(name(vr::CONVERGED), "converged");
         assert_eq!(name(vr::SCHEDULE_CAPACITY), "schedule_capacity");
-        assert_eq!(t.variables().len() as u32, vr::SCHEDULE_CAPACITY + 1);
+        assert_eq!(name(vr::MODEL_FIT), "model_fit");
+        assert_eq!(name(vr::FIT_RATIO), "fit_ratio");
+        assert_eq!(t.variables().len() as u32, vr::FIT_RATIO + 1);
         let (_, l) = table(acrobot_model());
         let expected = [
             (l.params, vr::PARAMS),
@@ -1915,6 +1956,9 @@ mod tests {
             (l.intervals, vr::INTERVALS),
             (l.trial_done, vr::TRIAL_DONE),
             (l.converged, vr::CONVERGED),
+            (l.schedule_capacity, vr::SCHEDULE_CAPACITY),
+            (l.model_fit, vr::MODEL_FIT),
+            (l.fit_ratio, vr::FIT_RATIO),
         ];
         for (a, b) in expected {
             assert_eq!(a, b, "{}", name(b));
@@ -1989,7 +2033,9 @@ mod tests {
             assert_eq!(name(l.converged), "converged");
             assert_eq!(name(l.schedule_capacity), "schedule_capacity");
             assert_eq!(l.schedule_capacity, l.converged + 1);
-            assert_eq!(t.variables().len() as u32, l.schedule_capacity + 1);
+            assert_eq!(name(l.model_fit), "model_fit");
+            assert_eq!(name(l.fit_ratio), "fit_ratio");
+            assert_eq!(t.variables().len() as u32, l.fit_ratio + 1);
             t.check().unwrap();
             assert_eq!(info.identifier, tables::learner_identifier(*model));
         }

@@ -29,6 +29,8 @@ def test_exact_learner_matches_the_reference(acrobot_path, learner_path, tmp_pat
     print(f"exact: FMU {report['learned_tf']!r} vs {ref['source']} {ref['learned_tf']!r} (diff {diff:.2e}), "
           f"{report['trials']} trials, {report['wall_time_s']:.2f} s")
     assert report["converged"] and report["trials"] <= 30
+    # The plant differs from the model in parameter values only.
+    assert report["model_fit"] == "consistent" and report["fit_ratio"] < 1.0
     assert report["learned_tf"] == ref["learned_tf"]
     assert report["intervals"] == ref["intervals"]
     assert report["trials"] == ref["trials"]
