@@ -126,7 +126,7 @@ pub fn fit_test<const N: usize>(
             2.0 * s * s
         })
         .sum();
-    let ratio = (cost / (windows.max(1) as f64 * variance)).sqrt();
+    let ratio = libm::sqrt(cost / (windows.max(1) as f64 * variance));
     // A non-finite cost is no evidence of a fit.
     let ratio = if ratio.is_finite() { ratio } else { f64::MAX };
     FitTest {
