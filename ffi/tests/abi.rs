@@ -2304,18 +2304,7 @@ fn the_exact_learner_of_a_parametric_plant_runs_at_every_supported_dimension() {
                     &mut plant,
                 ));
                 for trial in 0..10 {
-                    let (mut s, mut samples) = (null_mut(), 0);
-                    ok(mintime_learner_next_schedule(learner, &mut s));
-                    ok(mintime_plant_run(
-                        plant,
-                        trial,
-                        s,
-                        times.as_mut_ptr(),
-                        states.as_mut_ptr(),
-                        times.len(),
-                        &mut samples,
-                    ));
-                    mintime_schedule_free(s);
+                    let samples = run_next_trial(learner, plant, trial, &mut times, &mut states);
                     let mut outcome = std::mem::MaybeUninit::<mintime_trial_outcome>::uninit();
                     ok(mintime_learner_record(
                         learner,
