@@ -329,6 +329,8 @@ where
             self.settings.solver.sensitivity,
         )?;
         let predicted = simulate::<M, N, R, K>(&model, &self.x0, &ran, &mut integrator)?;
+        // The shift that gives the schedule that ran on this model (`c̃`).
+        let unmoved = self.xf - predicted;
         // With measurement noise the terminal state is estimated from the
         // last samples, each carried to tf by the identified model: the
         // noise of one sample is averaged down without lagging behind the
@@ -373,7 +375,7 @@ where
                 let step = newton_step(&along_measured, &along_model, &error);
                 let (shift, correction) = corrected_shift(
                     state.correction.as_ref(),
-                    &(self.xf - predicted),
+                    &unmoved,
                     &step,
                     &error,
                     sigma.map_or(0.0, |s| s.max()),
@@ -389,7 +391,6 @@ where
             reference / RUNAWAY,
             RUNAWAY * reference.max(state.initial.as_ref().map_or(ran.tf(), Schedule::tf)),
         );
-        let unmoved = self.xf - predicted;
         let mut shift = shift;
         let mut halvings = 0;
         let solution = loop {
