@@ -165,6 +165,12 @@ print(f"qemu exact learner: converged={q['converged']} after {q['trials']} trial
       f"{q['terminal_error_l1']:.3e}; learned tf {q['learned_tf']:.9f} vs f64 optimum {q['true_tf']:.9f}; "
       f"board: {b['deadline_misses']} missed deadlines, switching error {b['max_switch_error_s']:.3e} s, "
       f"{b['tick_instructions_max']} instructions in the busiest 1 ms tick")
+if not (q["converged"] and q["trials"] <= 10):
+    # What each trial did, for the log: the schedule, the board's timing.
+    for h, t in zip(q["history"], b["trials"]):
+        print(f"  trial {h['trial']}: tf {h['tf']:.9f} s, {h['intervals']} intervals, terminal error "
+              f"{h['terminal_error']:.3e}, fit {h.get('fit_test')}, held {h.get('held')}; board {t}")
+    print(f"  failed trials {q['failed_trials']}, warnings {q['warnings']}")
 assert q["converged"] and q["trials"] <= 10, "not converged in 10 trials"
 assert q["terminal_error_l1"] <= 1e-4, "terminal error (1-norm) above 1e-4"
 assert abs(q["learned_tf"] - q["true_tf"]) <= 1e-5, "learned tf more than 1e-5 s from the optimum"

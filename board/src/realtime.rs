@@ -363,6 +363,14 @@ impl<const R: usize, const K: usize> Executor<R, K> {
             .map_or(self.plan.end, |s| s.at)
     }
 
+    /// Whether the next event is still more than `tolerance` counts ahead
+    /// at count `now`: an interrupt this early is not its timer's expiry
+    /// (a spurious or stale one), and applying the event then would switch
+    /// a whole interval early. The handler re-arms and applies nothing.
+    pub fn early(&self, now: u32, tolerance: u32) -> bool {
+        self.state == ExecState::Running && self.scheduled() > now.saturating_add(tolerance)
+    }
+
     /// The inputs the next event applies.
     pub fn due(&self) -> &[f32; R] {
         self.plan
@@ -847,6 +855,25 @@ mod tests {
         e.start();
         assert_eq!(e.applied(6_250_000, 7_600_000), Next::At(7_600_000));
         assert_eq!(e.misses(), 1);
+    }
+
+    #[test]
+    fn an_interrupt_before_the_next_event_is_early() {
+        let mut e = Executor::new(plan(&[0.25, -0.05, 0.4]).unwrap());
+        assert!(!e.early(0, 50), "not running: nothing is due");
+        e.start();
+        // The first switch is due at count 6,250,000.
+        assert!(e.early(0, 50));
+        assert!(e.early(6_249_949, 50));
+        assert!(!e.early(6_249_950, 50), "within the lead");
+        assert!(!e.early(6_250_100, 50), "late is not early");
+        e.applied(6_250_000, 6_250_030);
+        // Right after a switch, the next (count 7,500,000) is a whole
+        // interval ahead: a second interrupt now is early.
+        assert!(e.early(6_250_040, 50));
+        e.applied(7_500_000, 7_500_030);
+        e.applied(17_500_000, 0);
+        assert!(!e.early(0, 50), "finished");
     }
 
     #[test]

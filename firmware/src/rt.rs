@@ -202,13 +202,22 @@ pub unsafe extern "C" fn switch_task() {
     let (Some(executor), Some(actuator)) = (s.executor.as_mut(), s.actuator.as_mut()) else {
         return;
     };
-    actuator.apply(executor.due(), applied);
-    let now = hw::now().wrapping_sub(s.t0);
-    match executor.applied(applied, now + ARM_MARGIN) {
-        Next::At(at) => arm(s, at),
-        Next::Finished => {
-            TIMER0.stop();
-            NVIC::pend(Irq::End);
+    // An interrupt well before the armed instant is not the timer's expiry
+    // (a stale or spurious one; its lead above is far past `LEAD_MAX`, so
+    // not learned): applying the event now would switch a whole interval
+    // early. Arm again and apply nothing.
+    if executor.early(applied, LEAD_MAX) {
+        let at = executor.scheduled();
+        arm(s, at);
+    } else {
+        actuator.apply(executor.due(), applied);
+        let now = hw::now().wrapping_sub(s.t0);
+        match executor.applied(applied, now + ARM_MARGIN) {
+            Next::At(at) => arm(s, at),
+            Next::Finished => {
+                TIMER0.stop();
+                NVIC::pend(Irq::End);
+            }
         }
     }
     // The only writer: a load and a store are enough.

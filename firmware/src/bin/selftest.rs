@@ -9,7 +9,9 @@
 //!   periods 10 ms and 10.5 ms; a period of no whole number of counts and
 //!   switches 5 µs apart refused): the trial lasts `tf` of guest time, no
 //!   missed deadline, every switch within 1 µs, at most 5,000 guest
-//!   instructions in one 1 ms tick (`-icount shift=6`);
+//!   instructions in one 1 ms tick (`-icount shift=6`); the same with
+//!   spurious switch interrupts pended every 0.35 s (ignored: the same
+//!   terminal state);
 //! - the instructions of one plant step and one `sincosf`;
 //! - the golden vectors.
 #![no_std]
@@ -284,7 +286,15 @@ fn trial_checks(t: &mut Checks, board: &mut FirmwareBoard) -> usize {
         .iter()
         .map(|&v| WireArc(0, if v > 0.0 { 1 } else { -1 }, libm_abs(v)))
         .collect();
-    for (period, want_samples) in [(0.01, 761u32), (0.0105, 725)] {
+    // The third trial is the first again with spurious switch interrupts
+    // pended while it runs: the switch task must ignore them (a stale
+    // timer interrupt once switched a whole interval early).
+    let mut clean_terminal = None;
+    for (period, want_samples, spurious) in [
+        (0.01, 761u32, false),
+        (0.0105, 725, false),
+        (0.01, 761, true),
+    ] {
         let c = ask(
             board,
             next(),
@@ -332,7 +342,14 @@ fn trial_checks(t: &mut Checks, board: &mut FirmwareBoard) -> usize {
         let c = ask(board, run_seq, &Request::Run { id: 9, trial: 0 });
         t.check(c.frames == 0, "Run is answered when the trial ends");
         let mut done = Capture::new();
+        let mut pended = 0u32;
         while !board.poll(&mut done) {
+            // Every 0.35 s of guest time: between switches, never on one.
+            let at = mintime_firmware::hw::now().wrapping_sub(start) / 8_750_000;
+            if spurious && at > pended {
+                pended = at;
+                cortex_m::peripheral::NVIC::pend(mintime_firmware::hw::Irq::Timer0);
+            }
             core::hint::spin_loop();
         }
         let elapsed = mintime_firmware::hw::now().wrapping_sub(start);
@@ -372,9 +389,32 @@ fn trial_checks(t: &mut Checks, board: &mut FirmwareBoard) -> usize {
         );
         let busy = instructions(libm::round(timing.tick_busy_max_s * 25e6) as u32);
         t.check(busy <= 5000, "at most 5000 instructions in one 1 ms tick");
+        if spurious {
+            t.check(
+                pended >= 20,
+                "spurious switch interrupts pended during the trial",
+            );
+            let close = match (&clean_terminal, &terminal) {
+                (
+                    Some(mintime_board::protocol::Sample(_, a)),
+                    mintime_board::protocol::Sample(_, b),
+                ) => {
+                    a.len() == b.len()
+                        && a.iter().zip(b.iter()).all(|(a, b)| libm_abs(a - b) <= 1e-4)
+                }
+                _ => false,
+            };
+            t.check(
+                close,
+                "spurious switch interrupts leave the terminal state as it was",
+            );
+        } else if period == 0.01 {
+            clean_terminal = Some(terminal.clone());
+        }
         hprintln!(
-            "bench trial period={} samples={} guest_s={:.6} misses={} switch_error_s={:e} tick_busy_s={:e} tick_instructions={}",
+            "bench trial period={} spurious={} samples={} guest_s={:.6} misses={} switch_error_s={:e} tick_busy_s={:e} tick_instructions={}",
             period,
+            spurious,
             samples,
             guest_s,
             timing.deadline_misses,
