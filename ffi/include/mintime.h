@@ -63,6 +63,14 @@
 #define MINTIME_WORK_STACK_SIZE (4 << 20)
 
 /**
+ * What a callback returns to stop the call that is running: the call
+ * returns `MINTIME_STATUS_CANCELLED` at once and changes nothing (a
+ * learner keeps its state; record the trial again to go on). Any other
+ * non-zero code is a failure (`MINTIME_STATUS_MODEL_CALLBACK`).
+ */
+#define MINTIME_CALLBACK_STOP 1398034256
+
+/**
  * The outcome of a call. The values are fixed: new codes are only ever
  * appended.
  */
@@ -158,6 +166,12 @@ enum mintime_status
    * Another failure of the core.
    */
   MINTIME_STATUS_CORE_ERROR = 19,
+  /**
+   * The call was stopped before it finished, and changed nothing: a
+   * user callback returned `MINTIME_CALLBACK_STOP`, or the call passed
+   * the deadline of its settings (`mintime_settings_set_deadline`).
+   */
+  MINTIME_STATUS_CANCELLED = 20,
   /**
    * A panic inside the library was caught at the boundary (a bug).
    */
@@ -1293,6 +1307,25 @@ mintime_status mintime_settings_set_pmp_restarts(struct mintime_settings *settin
 mintime_status mintime_settings_set_learn_tolerances(struct mintime_settings *settings,
                                                      double terminal_tol,
                                                      double step_tol);
+
+/**
+ * Sets a deadline of `seconds` of wall time on every call that takes
+ * these settings and runs a user plant's callbacks
+ * ([`crate::mintime_solve`], [`crate::mintime_solve_verified`],
+ * [`crate::mintime_check`], [`crate::mintime_learner_new`],
+ * [`crate::mintime_learner_record`]): each callback's return checks it,
+ * and past it the call returns `MINTIME_STATUS_CANCELLED` and changes
+ * nothing, so a call ends within the deadline plus one callback's time.
+ * `0` removes the deadline (the default). A callback can also stop the
+ * call itself by returning `MINTIME_CALLBACK_STOP`. Built-in models run
+ * no callbacks: their calls are bounded by the solver's integrator step
+ * budget instead.
+ *
+ * # Safety
+ *
+ * `settings` is NULL or live and not in use elsewhere.
+ */
+mintime_status mintime_settings_set_deadline(struct mintime_settings *settings, double seconds);
 
 /**
  * Searches for the minimum-time schedule of `model` from `x0` to `xf`

@@ -63,6 +63,10 @@ pub enum mintime_status {
     BadBounds = 18,
     /// Another failure of the core.
     CoreError = 19,
+    /// The call was stopped before it finished, and changed nothing: a
+    /// user callback returned `MINTIME_CALLBACK_STOP`, or the call passed
+    /// the deadline of its settings (`mintime_settings_set_deadline`).
+    Cancelled = 20,
     /// A panic inside the library was caught at the boundary (a bug).
     Panic = 100,
 }
@@ -91,13 +95,14 @@ impl mintime_status {
             Self::BadMeasurement => c"MINTIME_STATUS_BAD_MEASUREMENT",
             Self::BadBounds => c"MINTIME_STATUS_BAD_BOUNDS",
             Self::CoreError => c"MINTIME_STATUS_CORE_ERROR",
+            Self::Cancelled => c"MINTIME_STATUS_CANCELLED",
             Self::Panic => c"MINTIME_STATUS_PANIC",
         }
     }
 }
 
 /// Every code, for the name lookup and the tests.
-pub(crate) const ALL_STATUSES: [mintime_status; 21] = [
+pub(crate) const ALL_STATUSES: [mintime_status; 22] = [
     mintime_status::Ok,
     mintime_status::NullArgument,
     mintime_status::InvalidArgument,
@@ -118,6 +123,7 @@ pub(crate) const ALL_STATUSES: [mintime_status; 21] = [
     mintime_status::BadMeasurement,
     mintime_status::BadBounds,
     mintime_status::CoreError,
+    mintime_status::Cancelled,
     mintime_status::Panic,
 ];
 

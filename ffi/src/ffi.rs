@@ -7,6 +7,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use mintime_core::Error;
 
 use crate::error::{mintime_status, set_last_error, status_of};
+use crate::model::Stop;
 
 /// A failure on its way to the caller: a status and a message.
 #[derive(Clone, Debug)]
@@ -29,16 +30,33 @@ impl Failure {
 
 impl From<Error> for Failure {
     fn from(error: Error) -> Self {
-        let mut message = error.to_string();
-        if error.is_model_failure() {
-            // Which callback failed, and where (recorded where it was
-            // called; the core's error is `Copy` and holds no point).
-            if let Some(at) = crate::model::last_callback_failure() {
-                message = format!("{message}: {at}");
+        // Which callback failed, and where (recorded where it was called;
+        // the core's error is `Copy` and holds no point).
+        let recorded = if error.is_model_failure() {
+            crate::model::last_callback_failure()
+        } else {
+            None
+        };
+        let stop = recorded.as_ref().and_then(|r| r.stop);
+        let message = match (&recorded, stop) {
+            (Some(r), Some(Stop::Requested)) => {
+                format!("cancelled: {} returned MINTIME_CALLBACK_STOP", r.at)
             }
-        }
-        let mut failure = Self::new(status_of(&error), message);
-        if let Error::Model { code } = error {
+            (Some(r), Some(Stop::Deadline(limit))) => format!(
+                "cancelled: the call passed its deadline of {} s (mintime_settings_set_deadline), at {}",
+                limit.as_secs_f64(),
+                r.at
+            ),
+            (Some(r), None) => format!("{error}: {}", r.at),
+            (None, _) => error.to_string(),
+        };
+        let status = if stop.is_some() {
+            mintime_status::Cancelled
+        } else {
+            status_of(&error)
+        };
+        let mut failure = Self::new(status, message);
+        if let (Error::Model { code }, None | Some(Stop::Requested)) = (error, stop) {
             failure.callback_code = Some(code);
         }
         failure

@@ -27,6 +27,8 @@
 //! measurement that is refused leaves the learner unchanged.
 
 use mintime_core::learn::exact::ExactLearner;
+use std::time::Duration;
+
 use mintime_core::learn::paper::PaperLearner;
 use mintime_core::learn::{
     LearnSettings, Learner, LearnerState, Measurement, ModelFit, Optimality, TrialOutcome,
@@ -39,8 +41,8 @@ use nalgebra::SVector;
 use crate::error::mintime_status;
 use crate::ffi::{self, Failure, Opaque};
 use crate::model::{
-    mintime_model, visit, visit_parametric, Builtin, CallbackModel, Model, Visit, VisitParametric,
-    PMAX,
+    mintime_model, visit, visit_parametric, Builtin, CallDeadline, CallbackModel, Model, Visit,
+    VisitParametric, PMAX,
 };
 use crate::schedule::{mintime_schedule, ScheduleData};
 use crate::settings::{mintime_settings, or_default};
@@ -200,6 +202,8 @@ pub(crate) struct LearnerData {
     inner: Inner,
     n: usize,
     bounds: ([f64; MINTIME_MAX_INPUTS], [f64; MINTIME_MAX_INPUTS]),
+    /// The settings' deadline on each `mintime_learner_record`.
+    deadline: Option<Duration>,
 }
 
 impl Opaque for mintime_learner {
@@ -413,6 +417,8 @@ pub unsafe extern "C" fn mintime_learner_new(
         crate::schedule::same_inputs(r, initial.schedule.inputs())?;
         // SAFETY: forwarded contract.
         let settings = unsafe { or_default(settings) };
+        let _deadline = CallDeadline::arm(settings.deadline);
+        let (deadline, settings) = (settings.deadline, settings.learn);
         let kind = match kind {
             k if k == mintime_learner_kind::Paper as u32 => LearnerKind::Paper,
             k if k == mintime_learner_kind::Exact as u32 => LearnerKind::Exact,
@@ -461,6 +467,7 @@ pub unsafe extern "C" fn mintime_learner_new(
             inner,
             n,
             bounds: model.bounds()?,
+            deadline,
         }));
         Ok(())
     })
@@ -547,6 +554,7 @@ pub unsafe extern "C" fn mintime_learner_record(
         let times = unsafe { ffi::finite_slice(times, n_samples, "times") }?;
         // SAFETY: forwarded contract.
         let states = unsafe { ffi::finite_slice(states, states_len, "states") }?;
+        let _deadline = CallDeadline::arm(l.deadline);
         let o = l.record(times, states)?;
         if let Some(out) = outcome {
             out.write(o.into());

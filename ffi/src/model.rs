@@ -24,7 +24,11 @@
 //! step of it the callback ran (a learner's identification and Pontryagin
 //! check included: the core never takes a callback's failure for a step
 //! to reject), and the message names the callback and the point: "… the
-//! drift callback at x = [3.0, 0.0]".
+//! drift callback at x = [3.0, 0.0]". A callback returning
+//! [`MINTIME_CALLBACK_STOP`], or any callback returning after the
+//! settings' deadline ([`crate::mintime_settings_set_deadline`], armed per
+//! call), ends the call with
+//! `MINTIME_STATUS_CANCELLED` instead.
 //!
 //! A parametric user plant's callbacks get `θ` (its `P` values) besides
 //! `x`; the optional `∂(f + G u)/∂θ` is row-major `N × P`
@@ -367,42 +371,104 @@ impl Model {
 #[derive(Clone, Debug)]
 pub(crate) struct CallbackModel<const N: usize, const R: usize>(pub UserPlant);
 
+/// What a callback returns to stop the call that is running: the call
+/// returns `MINTIME_STATUS_CANCELLED` at once and changes nothing (a
+/// learner keeps its state; record the trial again to go on). Any other
+/// non-zero code is a failure (`MINTIME_STATUS_MODEL_CALLBACK`).
+pub const MINTIME_CALLBACK_STOP: c_int = 0x5354_4F50;
+
+/// Why a call on a user plant stopped early.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Stop {
+    /// A callback returned [`MINTIME_CALLBACK_STOP`].
+    Requested,
+    /// The settings' deadline passed (`mintime_settings_set_deadline`).
+    Deadline(std::time::Duration),
+}
+
+/// The last failed callback and the point it was called at, for the
+/// message of the failure it becomes.
+pub(crate) struct CallbackFailure {
+    /// "the drift callback at x = [3.0, 0.0]".
+    pub at: String,
+    /// Set when the call was stopped rather than failed.
+    pub stop: Option<Stop>,
+}
+
 thread_local! {
-    /// The last failed callback and the point it was called at, for the
-    /// message of the failure it becomes (taken by
-    /// [`last_callback_failure`]).
-    static CALLBACK_FAILURE: std::cell::RefCell<Option<String>> =
+    /// Taken by [`last_callback_failure`].
+    static CALLBACK_FAILURE: std::cell::RefCell<Option<CallbackFailure>> =
         const { std::cell::RefCell::new(None) };
+    /// The running call's deadline: its instant and the limit it came
+    /// from (armed by [`CallDeadline::arm`]).
+    static DEADLINE: std::cell::Cell<Option<(std::time::Instant, std::time::Duration)>> =
+        const { std::cell::Cell::new(None) };
 }
 
 /// Takes the description of the last callback failure on this thread.
-pub(crate) fn last_callback_failure() -> Option<String> {
+pub(crate) fn last_callback_failure() -> Option<CallbackFailure> {
     CALLBACK_FAILURE.with(|f| f.borrow_mut().take())
 }
 
-fn failed_at(callback: &str, x: &[f64], u: Option<&[f64]>) {
+/// The deadline of one ABI call on this thread: every user callback the
+/// call makes checks it when it returns, so a call ends within the
+/// deadline plus one callback's time. Dropping the guard disarms it.
+pub(crate) struct CallDeadline(Option<(std::time::Instant, std::time::Duration)>);
+
+impl CallDeadline {
+    /// Arms `limit` from now (`None`: no deadline).
+    pub(crate) fn arm(limit: Option<std::time::Duration>) -> Self {
+        let armed = limit.and_then(|d| std::time::Instant::now().checked_add(d).map(|t| (t, d)));
+        Self(DEADLINE.with(|c| c.replace(armed)))
+    }
+}
+
+impl Drop for CallDeadline {
+    fn drop(&mut self) {
+        DEADLINE.with(|c| c.set(self.0));
+    }
+}
+
+fn failed_at(callback: &str, x: &[f64], u: Option<&[f64]>, stop: Option<Stop>) {
     let mut at = format!("the {callback} callback at x = {x:?}");
     if let Some(u) = u {
         at.push_str(&format!(", u = {u:?}"));
     }
-    CALLBACK_FAILURE.with(|f| *f.borrow_mut() = Some(at));
+    CALLBACK_FAILURE.with(|f| *f.borrow_mut() = Some(CallbackFailure { at, stop }));
 }
 
 /// A callback's return code `rc` and its outputs `out`: `Error::Model` for
 /// a non-zero code, `Error::ModelOutput` for a NaN or an infinity (never a
 /// step to reject: the learners report both), recorded with the point.
+/// A stop code, or a deadline passed by the time the callback returned,
+/// is `Error::Model { code: MINTIME_CALLBACK_STOP }`: the core passes it
+/// up like a failure, and the boundary reports it as a cancellation.
 fn checked(
     (rc, out): (c_int, &[f64]),
     callback: &'static str,
     x: &[f64],
     u: Option<&[f64]>,
 ) -> std::result::Result<(), Error> {
+    let stop = if rc == MINTIME_CALLBACK_STOP {
+        Some(Stop::Requested)
+    } else {
+        DEADLINE
+            .with(std::cell::Cell::get)
+            .filter(|(at, _)| std::time::Instant::now() >= *at)
+            .map(|(_, limit)| Stop::Deadline(limit))
+    };
+    if stop.is_some() {
+        failed_at(callback, x, u, stop);
+        return Err(Error::Model {
+            code: MINTIME_CALLBACK_STOP,
+        });
+    }
     if rc != 0 {
-        failed_at(callback, x, u);
+        failed_at(callback, x, u, None);
         return Err(Error::Model { code: rc });
     }
     if out.iter().any(|v| !v.is_finite()) {
-        failed_at(callback, x, u);
+        failed_at(callback, x, u, None);
         return Err(Error::ModelOutput {
             what: match callback {
                 "drift" => "the drift callback's output",

@@ -6,6 +6,8 @@
 //! (`MINTIME_STATUS_INVALID_SETTINGS`). Functions taking a settings
 //! pointer accept NULL for the defaults.
 
+use std::time::Duration;
+
 use mintime_core::learn::LearnSettings;
 use mintime_core::solver::{Settings, Strategy};
 
@@ -28,8 +30,18 @@ pub struct mintime_settings {
     _private: [u8; 0],
 }
 
+/// The value behind a `mintime_settings`: the core's settings and the
+/// ABI's own deadline.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct SettingsData {
+    pub learn: LearnSettings,
+    /// The wall time one call on a user plant may take
+    /// ([`mintime_settings_set_deadline`]).
+    pub deadline: Option<Duration>,
+}
+
 impl Opaque for mintime_settings {
-    type Inner = LearnSettings;
+    type Inner = SettingsData;
 }
 
 /// The settings behind an optional pointer: NULL gives the defaults.
@@ -37,11 +49,11 @@ impl Opaque for mintime_settings {
 /// # Safety
 ///
 /// `settings` is NULL or a live handle.
-pub(crate) unsafe fn or_default(settings: *const mintime_settings) -> LearnSettings {
+pub(crate) unsafe fn or_default(settings: *const mintime_settings) -> SettingsData {
     // SAFETY: NULL or live (contract).
     match unsafe { ffi::borrow(settings, "settings") } {
         Ok(s) => *s,
-        Err(_) => LearnSettings::default(),
+        Err(_) => SettingsData::default(),
     }
 }
 
@@ -57,7 +69,7 @@ pub(crate) unsafe fn or_default(settings: *const mintime_settings) -> LearnSetti
 pub unsafe extern "C" fn mintime_settings_new(out: *mut *mut mintime_settings) -> mintime_status {
     ffi::boundary("mintime_settings_new", || {
         let out = ffi::out(out, "out")?;
-        out.write(ffi::into_handle(LearnSettings::default()));
+        out.write(ffi::into_handle(SettingsData::default()));
         Ok(())
     })
 }
@@ -86,10 +98,10 @@ unsafe fn update(
     ffi::boundary(function, || {
         // SAFETY: forwarded contract.
         let settings = unsafe { ffi::borrow_mut(settings, "settings") }?;
-        let mut copy = *settings;
+        let mut copy = settings.learn;
         change(&mut copy)?;
         copy.validate()?;
-        *settings = copy;
+        settings.learn = copy;
         Ok(())
     })
 }
@@ -265,4 +277,41 @@ pub unsafe extern "C" fn mintime_settings_set_learn_tolerances(
             Ok(())
         })
     }
+}
+
+/// Sets a deadline of `seconds` of wall time on every call that takes
+/// these settings and runs a user plant's callbacks
+/// ([`crate::mintime_solve`], [`crate::mintime_solve_verified`],
+/// [`crate::mintime_check`], [`crate::mintime_learner_new`],
+/// [`crate::mintime_learner_record`]): each callback's return checks it,
+/// and past it the call returns `MINTIME_STATUS_CANCELLED` and changes
+/// nothing, so a call ends within the deadline plus one callback's time.
+/// `0` removes the deadline (the default). A callback can also stop the
+/// call itself by returning `MINTIME_CALLBACK_STOP`. Built-in models run
+/// no callbacks: their calls are bounded by the solver's integrator step
+/// budget instead.
+///
+/// # Safety
+///
+/// `settings` is NULL or live and not in use elsewhere.
+#[no_mangle]
+pub unsafe extern "C" fn mintime_settings_set_deadline(
+    settings: *mut mintime_settings,
+    seconds: f64,
+) -> mintime_status {
+    ffi::boundary("mintime_settings_set_deadline", || {
+        // SAFETY: forwarded contract.
+        let settings = unsafe { ffi::borrow_mut(settings, "settings") }?;
+        ffi::finite_args(&[("seconds", seconds)])?;
+        settings.deadline = match seconds {
+            0.0 => None,
+            s if s > 0.0 => Some(Duration::try_from_secs_f64(s).map_err(|_| {
+                ffi::invalid(format!(
+                    "a deadline of {s} s is beyond what a duration holds"
+                ))
+            })?),
+            s => return Err(ffi::invalid(format!("a deadline must be ≥ 0 s, got {s}"))),
+        };
+        Ok(())
+    })
 }

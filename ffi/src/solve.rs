@@ -20,6 +20,7 @@ use nalgebra::SVector;
 
 use crate::error::mintime_status;
 use crate::ffi::{self, Failure, Opaque, Result};
+use crate::model::CallDeadline;
 use crate::model::{mintime_model, visit, Model, Visit};
 use crate::schedule::{mintime_schedule, ScheduleData};
 use crate::settings::{mintime_settings, or_default};
@@ -261,7 +262,9 @@ unsafe fn solve_common(
         // SAFETY: forwarded contract.
         let args = unsafe { problem_args(model, x0, xf, n_states, initial, "initial") }?;
         // SAFETY: forwarded contract.
-        let settings = unsafe { or_default(settings) }.solver;
+        let settings = unsafe { or_default(settings) };
+        let _deadline = CallDeadline::arm(settings.deadline);
+        let settings = settings.learn.solver;
         let bounds = args.model.bounds()?;
         let (schedule, summary, pmp) = visit(
             &args.model,
@@ -481,7 +484,9 @@ pub unsafe extern "C" fn mintime_check(
         // SAFETY: forwarded contract.
         let args = unsafe { problem_args(model, x0, xf, n_states, schedule, "schedule") }?;
         // SAFETY: forwarded contract.
-        let settings = unsafe { or_default(settings) }.solver;
+        let settings = unsafe { or_default(settings) };
+        let _deadline = CallDeadline::arm(settings.deadline);
+        let settings = settings.learn.solver;
         let pmp = visit(
             &args.model,
             CheckVisit {

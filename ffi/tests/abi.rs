@@ -957,7 +957,7 @@ fn every_supported_dimension_dispatches_and_others_are_refused() {
 
 #[test]
 fn status_values_and_names_are_fixed() {
-    let expected: [(mintime_status, u32, &str); 21] = [
+    let expected: [(mintime_status, u32, &str); 22] = [
         (mintime_status::Ok, 0, "MINTIME_STATUS_OK"),
         (
             mintime_status::NullArgument,
@@ -1030,6 +1030,7 @@ fn status_values_and_names_are_fixed() {
         ),
         (mintime_status::BadBounds, 18, "MINTIME_STATUS_BAD_BOUNDS"),
         (mintime_status::CoreError, 19, "MINTIME_STATUS_CORE_ERROR"),
+        (mintime_status::Cancelled, 20, "MINTIME_STATUS_CANCELLED"),
         (mintime_status::Panic, 100, "MINTIME_STATUS_PANIC"),
     ];
     for (status, value, name) in expected {
@@ -1048,6 +1049,7 @@ fn status_values_and_names_are_fixed() {
     assert_eq!(mintime_optimality::Stationary as u32, 0);
     assert_eq!(mintime_optimality::Collapsed as u32, 1);
     assert_eq!(mintime_optimality::Unknown as u32, 2);
+    assert_eq!(MINTIME_CALLBACK_STOP, 0x5354_4F50, "'STOP'");
 }
 
 #[test]
@@ -1335,6 +1337,10 @@ struct OscillatorUser {
     /// that is 0) instead of succeeding.
     fails_above: Cell<f64>,
     code_above: Cell<c_int>,
+    /// How long each drift call sleeps (a slow plant model).
+    delay: Cell<std::time::Duration>,
+    /// Drift calls counted.
+    calls: Cell<usize>,
 }
 
 impl OscillatorUser {
@@ -1344,6 +1350,8 @@ impl OscillatorUser {
             sensitivity_code: Cell::new(0),
             fails_above: Cell::new(f64::INFINITY),
             code_above: Cell::new(0),
+            delay: Cell::new(std::time::Duration::ZERO),
+            calls: Cell::new(0),
         }
     }
 }
@@ -1359,6 +1367,10 @@ extern "C" fn osc_drift(
     // `x` and `xdot` N = 2 values.
     unsafe {
         let user = &*(user as *const OscillatorUser);
+        user.calls.set(user.calls.get() + 1);
+        if !user.delay.get().is_zero() {
+            std::thread::sleep(user.delay.get());
+        }
         let code = user.drift_code.get();
         if *theta > user.fails_above.get() {
             if user.code_above.get() != 0 {
@@ -1718,6 +1730,241 @@ fn a_callback_failing_inside_the_exact_learners_record_reaches_the_caller() {
         } else {
             assert!(message.contains("the drift callback's output"), "{message}");
         }
+    }
+}
+
+/// A callback that returns `MINTIME_CALLBACK_STOP` cancels the record it
+/// runs in: `MINTIME_STATUS_CANCELLED`, the callback and the point named,
+/// the learner as it was (checked by `learn_oscillator_with`).
+#[test]
+fn a_callback_returning_the_stop_code_cancels_the_record() {
+    let (model_user, plant_user) = (OscillatorUser::new(), OscillatorUser::new());
+    model_user.code_above.set(MINTIME_CALLBACK_STOP);
+    model_user.fails_above.set(1.1);
+    let result = learn_oscillator_with(
+        (&model_user, &plant_user),
+        mintime_learner_kind::Exact,
+        true,
+        10,
+    );
+    let Err((status, trial, message)) = result else {
+        panic!("no record was cancelled: {result:?}");
+    };
+    println!("trial {trial}: {status:?}: {message}");
+    assert_eq!(status, mintime_status::Cancelled, "{message}");
+    assert!(
+        message.starts_with("mintime_learner_record: cancelled: the drift callback at x = [")
+            && message.ends_with("returned MINTIME_CALLBACK_STOP"),
+        "{message}"
+    );
+    let mut code = 0;
+    // SAFETY: a writable local.
+    ok(unsafe { mintime_last_error_callback_code(&mut code) });
+    assert_eq!(code, MINTIME_CALLBACK_STOP);
+}
+
+/// Settings with `deadline` seconds.
+fn settings_with_deadline(deadline: f64) -> *mut mintime_settings {
+    let mut settings = null_mut();
+    // SAFETY: a writable local, then the handle made here.
+    unsafe {
+        ok(mintime_settings_new(&mut settings));
+        ok(mintime_settings_set_deadline(settings, deadline));
+    }
+    settings
+}
+
+/// The slow callback (1 ms a call): without a deadline a verified
+/// solve of the 2-state oscillator takes about a minute; with one it ends
+/// at the deadline, and the same call without the delay succeeds.
+#[test]
+fn a_deadline_bounds_a_solve_on_a_slow_callback() {
+    let user = OscillatorUser::new();
+    let model = oscillator(&user, true);
+    let h = std::f64::consts::FRAC_PI_2;
+    let mut guess = null_mut();
+    // SAFETY: live locals and handles made here.
+    unsafe {
+        ok(mintime_schedule_new(
+            [-h, h, -h, h].as_ptr(),
+            [4].as_ptr(),
+            1,
+            &mut guess,
+        ));
+        let solve = |settings: *const mintime_settings| {
+            let mut sol = null_mut();
+            let started = std::time::Instant::now();
+            let status = mintime_solve_verified(
+                model,
+                [3.0, 0.0].as_ptr(),
+                [0.0, 0.0].as_ptr(),
+                2,
+                guess,
+                settings,
+                &mut sol,
+            );
+            let elapsed = started.elapsed().as_secs_f64();
+            let message = last_error();
+            mintime_solution_free(sol);
+            (status, elapsed, message, sol.is_null())
+        };
+        user.delay.set(std::time::Duration::from_millis(1));
+        for deadline in [0.05, 0.25] {
+            let settings = settings_with_deadline(deadline);
+            user.calls.set(0);
+            let (status, elapsed, message, untouched) = solve(settings);
+            println!(
+                "deadline {deadline} s: {status:?} after {elapsed:.3} s, {} drift calls: {message}",
+                user.calls.get()
+            );
+            assert_eq!(status, mintime_status::Cancelled, "{message}");
+            assert!(untouched, "no solution is handed out");
+            assert!(
+                message.starts_with(&format!(
+                    "mintime_solve_verified: cancelled: the call passed its deadline of {deadline} s"
+                )) && message.contains("the drift callback at x = ["),
+                "{message}"
+            );
+            // One callback past the deadline, and the unwinding: 1 ms and
+            // a little, measured 0.1 ms; 50 ms leaves room for a loaded machine.
+            assert!(
+                elapsed >= deadline && elapsed <= deadline + 0.05,
+                "{elapsed} s"
+            );
+            let mut code = 0;
+            assert_eq!(
+                mintime_last_error_callback_code(&mut code),
+                mintime_status::Unavailable,
+                "a deadline is not a callback's code"
+            );
+            mintime_settings_free(settings);
+        }
+        user.delay.set(std::time::Duration::ZERO);
+        let settings = settings_with_deadline(10.0);
+        let (status, _, message, _) = solve(settings);
+        assert_eq!(status, mintime_status::Ok, "{message}");
+        // `0` removes the deadline; negative and non-finite ones are refused
+        // and leave the settings as they were.
+        ok(mintime_settings_set_deadline(settings, 0.0));
+        for (bad, want) in [
+            (-1.0, mintime_status::InvalidArgument),
+            (f64::NAN, mintime_status::NonFinite),
+            (f64::INFINITY, mintime_status::NonFinite),
+            (1e300, mintime_status::InvalidArgument),
+        ] {
+            assert_eq!(mintime_settings_set_deadline(settings, bad), want, "{bad}");
+            assert!(last_error().contains("seconds") || last_error().contains("deadline"));
+        }
+        user.delay.set(std::time::Duration::from_millis(1));
+        user.calls.set(0);
+        let started = std::time::Instant::now();
+        // Without a deadline the slow solve runs on: stop it after 300
+        // calls through the callback's own stop code.
+        user.drift_code.set(0);
+        user.fails_above.set(0.0);
+        user.code_above.set(MINTIME_CALLBACK_STOP);
+        let (status, _, message, _) = solve(settings);
+        assert_eq!(status, mintime_status::Cancelled, "{message}");
+        assert!(started.elapsed().as_secs_f64() < 1.0);
+        mintime_settings_free(settings);
+        mintime_schedule_free(guess);
+        mintime_model_free(model);
+    }
+}
+
+/// A record cancelled at its deadline leaves the learner as it was: the
+/// same measurement recorded again without the delay gives the same next
+/// schedule, to the bit, as a learner that was never cancelled.
+#[test]
+fn a_record_cancelled_at_its_deadline_changes_nothing() {
+    let (model_user, plant_user) = (OscillatorUser::new(), OscillatorUser::new());
+    let model = oscillator(&model_user, true);
+    let actual = oscillator(&plant_user, true);
+    let (x0, xf) = ([3.0, 0.0], [0.0, 0.0]);
+    let mut times = vec![0.0; MINTIME_MAX_SAMPLES];
+    let mut states = vec![0.0; 2 * MINTIME_MAX_SAMPLES];
+    // SAFETY: live locals and handles made here; the users outlive them.
+    unsafe {
+        ok(set_param(actual, "k", 1.2));
+        let (initial, _) = verified_optimum(model);
+        let settings = settings_with_deadline(0.1);
+        let (mut cancelled, mut reference, mut plant) = (null_mut(), null_mut(), null_mut());
+        for (learner, s) in [
+            (&mut cancelled, settings.cast_const()),
+            (&mut reference, null()),
+        ] {
+            ok(mintime_learner_new(
+                model,
+                x0.as_ptr(),
+                xf.as_ptr(),
+                2,
+                initial,
+                mintime_learner_kind::Exact as u32,
+                s,
+                learner,
+            ));
+        }
+        ok(mintime_plant_new_simulated(
+            actual,
+            x0.as_ptr(),
+            2,
+            0.01,
+            0.0,
+            7,
+            &mut plant,
+        ));
+        let samples = run_next_trial(cancelled, plant, 0, &mut times, &mut states);
+        let record = |learner| {
+            mintime_learner_record(
+                learner,
+                times.as_ptr(),
+                samples,
+                states.as_ptr(),
+                2 * samples,
+                null_mut(),
+            )
+        };
+        model_user.delay.set(std::time::Duration::from_millis(1));
+        let started = std::time::Instant::now();
+        let status = record(cancelled);
+        let elapsed = started.elapsed().as_secs_f64();
+        let message = last_error();
+        println!("{status:?} after {elapsed:.3} s: {message}");
+        assert_eq!(status, mintime_status::Cancelled, "{message}");
+        assert!(elapsed <= 0.15, "{elapsed} s");
+        let (mut trials, mut converged) = (usize::MAX, true);
+        ok(mintime_learner_progress(
+            cancelled,
+            &mut trials,
+            &mut converged,
+        ));
+        assert_eq!((trials, converged), (0, false));
+        model_user.delay.set(std::time::Duration::ZERO);
+        ok(record(cancelled));
+        ok(record(reference));
+        let signed = |learner| {
+            let mut s = null_mut();
+            ok(mintime_learner_next_schedule(learner, &mut s));
+            let mut out = [0.0; 64];
+            let mut len = 0;
+            ok(mintime_schedule_signed(
+                s,
+                0,
+                out.as_mut_ptr(),
+                out.len(),
+                &mut len,
+            ));
+            mintime_schedule_free(s);
+            out[..len].to_vec()
+        };
+        assert_eq!(signed(cancelled), signed(reference));
+        mintime_plant_free(plant);
+        mintime_learner_free(cancelled);
+        mintime_learner_free(reference);
+        mintime_settings_free(settings);
+        mintime_schedule_free(initial);
+        mintime_model_free(actual);
+        mintime_model_free(model);
     }
 }
 
