@@ -92,6 +92,9 @@ pub enum Error {
         /// Why.
         reason: &'static str,
     },
+    /// The initial state is the target: the minimum time is 0, there is
+    /// no switching schedule to search for or learn.
+    NothingToDo,
 }
 
 impl fmt::Display for Error {
@@ -128,6 +131,10 @@ impl fmt::Display for Error {
             Error::InvalidSettings { reason } => write!(f, "invalid settings: {reason}"),
             Error::BadMeasurement { reason } => write!(f, "unusable measurement: {reason}"),
             Error::Unreachable { reason } => write!(f, "plant unreachable: {reason}"),
+            Error::NothingToDo => write!(
+                f,
+                "the initial state equals the target: the minimum time is 0 and there is nothing to solve or learn"
+            ),
             Error::OutOfRange { what } => {
                 write!(f, "{what} has an entry beyond 1e9 in magnitude")
             }
@@ -160,6 +167,17 @@ pub fn check_state<T: crate::Real>(values: &[T], what: &'static str) -> Result<(
     } else {
         Err(Error::OutOfRange { what })
     }
+}
+
+/// Checks a task's initial and target states ([`check_state`] each), and
+/// that they differ ([`Error::NothingToDo`]).
+pub fn check_task<T: crate::Real>(x0: &[T], xf: &[T]) -> Result<(), Error> {
+    check_state(x0, "initial state")?;
+    check_state(xf, "target state")?;
+    if x0 == xf {
+        return Err(Error::NothingToDo);
+    }
+    Ok(())
 }
 
 /// Returns `Err(NonFinite)` unless every entry is finite.

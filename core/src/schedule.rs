@@ -218,6 +218,18 @@ impl<const K: usize> Schedule<K> {
         self.arcs_of(j).iter().map(|a| a.duration).sum()
     }
 
+    /// The first input `j ≥ 1` whose intervals do not end at input 0's
+    /// final time (beyond `1e-12` relative), and how long it lasts. A
+    /// schedule a user gives must have none: the solver's own may let an
+    /// input other than 0 end early or late, but a plant runs every input
+    /// until `tf`.
+    pub fn mismatched_end(&self) -> Option<(usize, f64)> {
+        let tf = self.tf();
+        (1..self.inputs)
+            .map(|j| (j, self.tf_of(j)))
+            .find(|&(_, t)| libm::fabs(t - tf) > 1e-12 * tf.max(1.0))
+    }
+
     /// The final time: input 0's total duration.
     pub fn tf(&self) -> f64 {
         self.tf_of(0)

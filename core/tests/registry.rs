@@ -205,7 +205,7 @@ fn the_exact_learner_reaches_every_plants_own_optimum_in_ten_trials() {
 }
 
 #[test]
-fn the_paper_learner_reaches_every_target_or_says_it_collapsed() {
+fn the_paper_learner_reaches_every_target() {
     for model in MODELS {
         let run = learn(*model, LearnerKind::Paper, 3000);
         eprintln!(
@@ -218,14 +218,11 @@ fn the_paper_learner_reaches_every_target_or_says_it_collapsed() {
             run.optimality
         );
         assert!(
-            (run.converged && run.terminal_error <= 1e-9)
-                || run.optimality == Optimality::Collapsed,
+            run.converged && run.terminal_error <= 1e-9,
             "{}",
             model.name()
         );
-        if run.converged {
-            assert_ne!(run.optimality, Optimality::Unknown, "{}", model.name());
-        }
+        assert_ne!(run.optimality, Optimality::Unknown, "{}", model.name());
     }
 }
 

@@ -201,13 +201,13 @@ enum mintime_optimality
    */
   MINTIME_OPTIMALITY_STATIONARY = 0,
   /**
-   * The schedule has no more free intervals than terminal constraints:
-   * the update can only restore feasibility, and whether the time is
-   * optimal cannot be told.
+   * The schedule lands on target but has no more free intervals than
+   * terminal constraints: the update can only restore feasibility, and
+   * whether the time is optimal cannot be told.
    */
   MINTIME_OPTIMALITY_COLLAPSED = 1,
   /**
-   * Neither can be said (yet): before convergence, typically.
+   * Neither can be said (yet): every trial off target is this.
    */
   MINTIME_OPTIMALITY_UNKNOWN = 2,
 };

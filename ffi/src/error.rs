@@ -143,7 +143,7 @@ pub(crate) fn status_of(error: &Error) -> mintime_status {
         Error::Model { .. } => mintime_status::ModelCallback,
         Error::InvalidSettings { .. } => mintime_status::InvalidSettings,
         Error::BadMeasurement { .. } => mintime_status::BadMeasurement,
-        Error::OutOfRange { .. } => mintime_status::InvalidArgument,
+        Error::OutOfRange { .. } | Error::NothingToDo => mintime_status::InvalidArgument,
         _ => mintime_status::CoreError,
     }
 }

@@ -68,11 +68,11 @@ pub enum mintime_optimality {
     /// than terminal constraints); for the exact learner the Pontryagin
     /// check on the identified model passes too: a stationary point.
     Stationary = 0,
-    /// The schedule has no more free intervals than terminal constraints:
-    /// the update can only restore feasibility, and whether the time is
-    /// optimal cannot be told.
+    /// The schedule lands on target but has no more free intervals than
+    /// terminal constraints: the update can only restore feasibility, and
+    /// whether the time is optimal cannot be told.
     Collapsed = 1,
-    /// Neither can be said (yet): before convergence, typically.
+    /// Neither can be said (yet): every trial off target is this.
     Unknown = 2,
 }
 

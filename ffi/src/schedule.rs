@@ -109,14 +109,12 @@ pub unsafe extern "C" fn mintime_schedule_new(
             start += c;
         }
         let schedule = Schedule::<K>::from_signed_inputs(&lists[..n_inputs])?;
-        for j in 1..n_inputs {
-            let (a, b) = (schedule.tf_of(0), schedule.tf_of(j));
-            if (a - b).abs() > 1e-12 * a.max(1.0) {
-                return Err(Failure::new(
-                    mintime_status::InvalidSchedule,
-                    format!("input {j} lasts {b} s, input 0 lasts {a} s: every input must end at the same tf"),
-                ));
-            }
+        if let Some((j, b)) = schedule.mismatched_end() {
+            let a = schedule.tf();
+            return Err(Failure::new(
+                mintime_status::InvalidSchedule,
+                format!("input {j} lasts {b} s, input 0 lasts {a} s: every input must end at the same tf"),
+            ));
         }
         out.write(ffi::into_handle(ScheduleData::with_bounds(
             schedule,

@@ -1341,6 +1341,8 @@ struct OscillatorUser {
     delay: Cell<std::time::Duration>,
     /// Drift calls counted.
     calls: Cell<usize>,
+    /// The drift returns 77 from this many calls on.
+    fails_after_calls: Cell<usize>,
 }
 
 impl OscillatorUser {
@@ -1352,6 +1354,7 @@ impl OscillatorUser {
             code_above: Cell::new(0),
             delay: Cell::new(std::time::Duration::ZERO),
             calls: Cell::new(0),
+            fails_after_calls: Cell::new(usize::MAX),
         }
     }
 }
@@ -1368,6 +1371,9 @@ extern "C" fn osc_drift(
     unsafe {
         let user = &*(user as *const OscillatorUser);
         user.calls.set(user.calls.get() + 1);
+        if user.calls.get() > user.fails_after_calls.get() {
+            return 77;
+        }
         if !user.delay.get().is_zero() {
             std::thread::sleep(user.delay.get());
         }
@@ -1761,6 +1767,95 @@ fn a_callback_returning_the_stop_code_cancels_the_record() {
     // SAFETY: a writable local.
     ok(unsafe { mintime_last_error_callback_code(&mut code) });
     assert_eq!(code, MINTIME_CALLBACK_STOP);
+}
+
+/// A callback that fails only inside the Pontryagin check: the verified
+/// solve of the oscillator makes the plain solve's drift calls first
+/// (counted), then the check's; failing from the first call past the
+/// solve's fails the check alone (the plain solve with the same failure
+/// still succeeds), and the verified solve returns the failure with its
+/// code, never a solution marked unverified. `mintime_check` on the
+/// solved schedule fails the same way.
+#[test]
+fn a_callback_failing_only_inside_the_pontryagin_check_reaches_the_caller() {
+    let user = OscillatorUser::new();
+    let model = oscillator(&user, true);
+    let h = std::f64::consts::FRAC_PI_2;
+    let (x0, xf) = ([3.0, 0.0], [0.0, 0.0]);
+    let mut guess = null_mut();
+    // SAFETY: live locals and handles made here; `user` outlives them.
+    unsafe {
+        ok(mintime_schedule_new(
+            [-h, h, -h, h].as_ptr(),
+            [4].as_ptr(),
+            1,
+            &mut guess,
+        ));
+        let solve = |verified: bool| {
+            let mut sol = null_mut();
+            user.calls.set(0);
+            let f = if verified {
+                mintime_solve_verified
+            } else {
+                mintime_solve
+            };
+            let status = f(model, x0.as_ptr(), xf.as_ptr(), 2, guess, null(), &mut sol);
+            (status, sol, user.calls.get())
+        };
+        let (status, sol, solve_calls) = solve(false);
+        ok(status);
+        let mut solved = null_mut();
+        ok(mintime_solution_schedule(sol, &mut solved));
+        mintime_solution_free(sol);
+        let (status, sol, verified_calls) = solve(true);
+        ok(status);
+        mintime_solution_free(sol);
+        println!("drift calls: solve {solve_calls}, verified solve {verified_calls}");
+        assert!(verified_calls > solve_calls, "the check calls the drift");
+        user.fails_after_calls.set(solve_calls);
+        let (status, sol, _) = solve(false);
+        ok(status);
+        mintime_solution_free(sol);
+        let (status, sol, calls) = solve(true);
+        let message = last_error();
+        println!(
+            "failing from call {}: {status:?} after {calls} calls: {message}",
+            solve_calls + 1
+        );
+        assert_eq!(status, mintime_status::ModelCallback, "{message}");
+        assert!(sol.is_null());
+        assert!(
+            message.contains("code 77") && message.contains("the drift callback at x = ["),
+            "{message}"
+        );
+        let mut summary = std::mem::MaybeUninit::<mintime_pmp_summary>::uninit();
+        user.calls.set(0);
+        user.fails_after_calls.set(0);
+        let status = mintime_check(
+            model,
+            x0.as_ptr(),
+            xf.as_ptr(),
+            2,
+            solved,
+            null(),
+            summary.as_mut_ptr(),
+        );
+        assert_eq!(status, mintime_status::ModelCallback, "{}", last_error());
+        user.fails_after_calls.set(usize::MAX);
+        ok(mintime_check(
+            model,
+            x0.as_ptr(),
+            xf.as_ptr(),
+            2,
+            solved,
+            null(),
+            summary.as_mut_ptr(),
+        ));
+        assert!(summary.assume_init().verified);
+        mintime_schedule_free(solved);
+        mintime_schedule_free(guess);
+        mintime_model_free(model);
+    }
 }
 
 /// Settings with `deadline` seconds.

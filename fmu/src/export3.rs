@@ -288,7 +288,7 @@ pub unsafe fn set<M: Model, T: Copy>(
     nvr: usize,
     values: *const T,
     n_values: usize,
-    convert: fn(T) -> Option<Value>,
+    convert: fn(T) -> Result<Value, String>,
 ) -> fmi3Status {
     let body = |inst: &mut Instance<M>| {
         // SAFETY: by this function's contract `vr` is NULL or `nvr` value
@@ -339,29 +339,32 @@ pub fn to_boolean(v: Value) -> fmi3Boolean {
 }
 
 /// A Float64 value.
-pub fn from_float64(x: fmi3Float64) -> Option<Value> {
-    Some(Value::Real(x))
+pub fn from_float64(x: fmi3Float64) -> Result<Value, String> {
+    Ok(Value::Real(x))
 }
 
 /// An Int32 value.
-pub fn from_int32(x: fmi3Int32) -> Option<Value> {
-    Some(Value::Integer(x))
+pub fn from_int32(x: fmi3Int32) -> Result<Value, String> {
+    Ok(Value::Integer(x))
 }
 
-/// A UInt64 value, if the storage (an Integer) holds it.
-pub fn from_uint64(x: fmi3UInt64) -> Option<Value> {
-    i32::try_from(x).ok().map(Value::Integer)
+/// A UInt64 value, if the storage (an Integer) holds it; the refusal
+/// names the value.
+pub fn from_uint64(x: fmi3UInt64) -> Result<Value, String> {
+    i32::try_from(x)
+        .map(Value::Integer)
+        .map_err(|_| format!("{x} is above {}, the largest value it holds", i32::MAX))
 }
 
 /// A Boolean value.
-pub fn from_boolean(x: fmi3Boolean) -> Option<Value> {
-    Some(Value::Boolean(x))
+pub fn from_boolean(x: fmi3Boolean) -> Result<Value, String> {
+    Ok(Value::Boolean(x))
 }
 
 /// A value of a type no variable has (never called: the type check
 /// refuses every value reference first).
-pub fn never<T>(_: T) -> Option<Value> {
-    None
+pub fn never<T>(_: T) -> Result<Value, String> {
+    Err("no variable has this type".into())
 }
 
 /// The default of a type no variable has (never called, as [`never()`]).

@@ -963,7 +963,7 @@ impl<M: Model> Instance<M> {
         ty: Type3,
         vrs: &[u32],
         n_values: usize,
-        value: &dyn Fn(usize) -> Option<Value>,
+        value: &dyn Fn(usize) -> Result<Value, String>,
     ) -> fmi2Status {
         if !self.allowed(fname, mask::SET3) {
             return fmi2Error;
@@ -981,11 +981,14 @@ impl<M: Model> Instance<M> {
             let name = &self.info.table.variables()[vr as usize].name;
             let dimension = self.info.table.dimension_capacity(vr);
             for k in 0..n {
-                let Some(v) = value(i) else {
-                    return self.fail(
-                        fname,
-                        &format!("value {i} is out of range for {name} (value reference {vr})"),
-                    );
+                let v = match value(i) {
+                    Ok(v) => v,
+                    Err(why) => {
+                        return self.fail(
+                            fname,
+                            &format!("values[{i}] for {name} (value reference {vr}): {why}"),
+                        )
+                    }
                 };
                 if let Some(capacity) = dimension {
                     match v {

@@ -379,7 +379,7 @@ fn the_schedule_is_an_array_sized_by_its_structural_parameter() {
     assert!(logged(from, "schedule_capacity = 33 must be in 1..=32"));
     assert!(logged(
         from,
-        "value 0 is out of range for schedule_capacity"
+        "values[0] for schedule_capacity (value reference 115): 1099511627776 is above 2147483647, the largest value it holds"
     ));
     // Only structural parameters in configuration mode.
     assert_eq!(s.set_f64(&[vr::SAMPLE_PERIOD], &[0.02]), fmi3Error);

@@ -32,7 +32,13 @@ impl CliError {
     /// The process exit code.
     pub fn exit_code(&self) -> u8 {
         match self {
-            CliError::Usage(_) => EXIT_USAGE,
+            // A task with nothing to do comes from the arguments (the
+            // model's values, a model file), whichever call found it.
+            CliError::Usage(_)
+            | CliError::Core {
+                source: mintime_core::Error::NothingToDo,
+                ..
+            } => EXIT_USAGE,
             _ => EXIT_FAILURE,
         }
     }

@@ -315,15 +315,94 @@ fn check_state_path(path: &Path) -> Result<Option<std::fs::Metadata>, CliError> 
 /// later one is written under it.
 pub static SAVE_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-/// Writes the state atomically (temporary file, then rename).
+/// The file a state path names: a symbolic link is followed (to its
+/// target, which the atomic rename then replaces, not the link), also when
+/// the target does not exist yet.
+fn resolve_state_path(path: &Path) -> PathBuf {
+    let mut resolved = path.to_path_buf();
+    // A bounded walk: a loop of links ends as the path it reached.
+    for _ in 0..40 {
+        match std::fs::read_link(&resolved) {
+            Ok(target) => {
+                resolved = match resolved.parent() {
+                    Some(dir) if target.is_relative() => dir.join(target),
+                    _ => target,
+                }
+            }
+            Err(_) => break,
+        }
+    }
+    resolved
+}
+
+/// `name` with `suffix` appended (`run.json` → `run.json.tmp`).
+fn sibling(path: &Path, suffix: &str) -> PathBuf {
+    let mut name = path.as_os_str().to_owned();
+    name.push(suffix);
+    PathBuf::from(name)
+}
+
+/// The lock a session holds on its state file for as long as it runs: an
+/// advisory lock (`flock`) on `FILE.lock`, which the system releases when
+/// the process ends, however it ends. A second session on the same file
+/// is refused at once (exit 2), instead of both writing it.
+#[derive(Debug)]
+pub struct StateLock {
+    _held: std::fs::File,
+}
+
+/// Takes the state file's lock, and refuses a state file the user made
+/// read-only (writing it by a rename would change it anyway).
+pub fn lock_state(path: &Path) -> Result<StateLock, CliError> {
+    let target = resolve_state_path(path);
+    if let Ok(meta) = std::fs::metadata(&target) {
+        if meta.permissions().readonly() {
+            return Err(CliError::Usage(format!(
+                "{} is read-only: a learning session writes its state after every trial (make it writable, or give another --state)",
+                path.display()
+            )));
+        }
+    }
+    let lock_path = sibling(&target, ".lock");
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock_path)
+        .map_err(|e| CliError::Usage(format!("locking {}: {e}", lock_path.display())))?;
+    use std::os::fd::AsRawFd;
+    // SAFETY: `flock` on a descriptor this function owns (open above);
+    // it touches no memory. (`File::try_lock` needs Rust 1.89, above the
+    // workspace's MSRV.)
+    let locked = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+    if locked == 0 {
+        return Ok(StateLock { _held: file });
+    }
+    let e = std::io::Error::last_os_error();
+    Err(CliError::Usage(match e.raw_os_error() {
+        Some(libc::EWOULDBLOCK) => format!(
+            "{} is in use by another mintime learn (its lock {} is held); wait for it to end, or give another --state",
+            path.display(),
+            lock_path.display()
+        ),
+        _ => format!("locking {}: {e}", lock_path.display()),
+    }))
+}
+
+/// Writes the state atomically (temporary file, then rename) to the file
+/// `path` names (a symbolic link's target), keeping its permissions.
 pub fn save_state(path: &Path, state: &SavedState) -> Result<(), CliError> {
     let _saving = SAVE_LOCK.lock().unwrap_or_else(|e| e.into_inner());
-    check_state_path(path)?;
+    let target = resolve_state_path(path);
+    let existing = check_state_path(&target)?;
     let text = serde_json::to_string_pretty(state).map_err(CliError::Json)?;
-    let tmp = path.with_extension("tmp");
+    let tmp = sibling(&target, ".tmp");
     let io = |e: std::io::Error| CliError::State(format!("saving {}: {e}", path.display()));
     std::fs::write(&tmp, text).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    if let Some(meta) = existing {
+        std::fs::set_permissions(&tmp, meta.permissions()).map_err(io)?;
+    }
+    std::fs::rename(&tmp, &target).map_err(io)
 }
 
 /// Reads a state file; `None` when it does not exist. Only a regular file
@@ -627,6 +706,48 @@ pub fn check_samples(schedule: &Sched, period: f64) -> Result<(), String> {
             ),
             e => e.to_string(),
         })
+}
+
+/// Whether the exact learner can identify `model`'s parameters from a
+/// trial of `schedule` sampled every `period`: its identification predicts
+/// over `horizon` sample steps inside one interval, and needs `N ·
+/// windows ≥ q` for `q` parameters and `N` states. The message names a
+/// period that would do, when a finer one within the sample capacity does.
+pub fn check_windows(
+    model: &dyn AnyModel,
+    schedule: &Sched,
+    period: f64,
+    horizon: usize,
+) -> Result<(), String> {
+    let (n, q) = (model.states().len(), model.identified());
+    let enough = |p: f64| {
+        mintime_core::learn::identify::uniform_windows(schedule, p, horizon, SAMPLES)
+            .map(|w| (w, w * n >= q))
+    };
+    let windows = match enough(period) {
+        Ok((_, true)) => return Ok(()),
+        Ok((w, false)) => w,
+        Err(e) => return Err(e.to_string()),
+    };
+    // Halving: finitely many steps, since a period fine enough to exceed
+    // the sample capacity is an error.
+    let mut finer = period / 2.0;
+    let works = loop {
+        match enough(finer) {
+            Ok((_, true)) => break Some(finer),
+            Ok((_, false)) => finer /= 2.0,
+            Err(_) => break None,
+        }
+    };
+    Err(format!(
+        "the exact learner identifies {q} parameters from predictions over {horizon} sample steps within one interval; \
+         the {}-interval schedule of tf = {} s sampled every {period:e} s has {windows} such windows of {n} states, \
+         fewer than the {} it needs{}",
+        schedule.len(),
+        crate::output::compact(schedule.tf()),
+        q.div_ceil(n),
+        works.map_or(String::new(), |p| format!(" (every {p:e} s gives enough)"))
+    ))
 }
 
 /// What a session tells its observer.
@@ -950,6 +1071,7 @@ pub fn run_session(
     let values = experiment.model_params.as_slice();
     let (x0, xf) = model.task(values).map_err(core())?;
     let boundary = (x0.as_slice(), xf.as_slice());
+    let _lock = options.state.as_deref().map(lock_state).transpose()?;
     let saved = match &options.state {
         Some(path) => load_state(path)?,
         None => None,
@@ -1020,6 +1142,21 @@ pub fn run_session(
         // measurement cannot fit is refused, not retried.
         check_samples(&schedule, experiment.period)
             .map_err(|e| CliError::State(format!("trial {trial}: {e}")))?;
+        // Refused before it runs, not retried: the same schedule and period
+        // give the same too few windows every time. On the first trial it
+        // is the period's fault, a usage error.
+        if kind == LearnerKind::Exact {
+            check_windows(
+                model,
+                &schedule,
+                experiment.period,
+                settings.identify.horizon,
+            )
+            .map_err(|e| match trial {
+                0 => CliError::Usage(format!("--period {:e}: {e}", experiment.period)),
+                _ => CliError::State(format!("trial {trial}: {e}")),
+            })?;
+        }
         for attempt in 0..options.retries.max(1) {
             let result = match plant.run(trial, &schedule, &mut times, &mut states) {
                 // The plant cannot execute this schedule or setup at all.

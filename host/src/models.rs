@@ -306,7 +306,16 @@ pub fn schedule(
         )));
     }
     let refs: Vec<&[f64]> = lists.iter().map(Vec::as_slice).collect();
-    Sched::from_signed_inputs(&refs).map_err(CliError::usage(what))
+    let schedule = Sched::from_signed_inputs(&refs).map_err(CliError::usage(what))?;
+    if let Some((j, t)) = schedule.mismatched_end() {
+        return Err(CliError::Usage(format!(
+            "{what}: input {} lasts {} s, input 1 lasts {} s: every input must end at the same tf",
+            j + 1,
+            crate::output::compact(t),
+            crate::output::compact(schedule.tf())
+        )));
+    }
+    Ok(schedule)
 }
 
 #[cfg(test)]

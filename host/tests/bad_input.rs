@@ -194,6 +194,155 @@ fn messages_name_the_real_cause() {
     }
 }
 
+/// Issue 27's minor items: what the arguments make impossible is a usage
+/// error (exit 2) before any trial, not a run that fails its attempts.
+#[test]
+fn impossible_tasks_are_usage_errors_before_any_trial() {
+    // Too coarse a period for the exact learner's identification; the
+    // message names one that works.
+    refused(
+        &["learn", "--learner", "exact", "--period", "1"],
+        2,
+        &[
+            "--period 1e0",
+            "has 0 such windows",
+            "fewer than the 2 it needs",
+            "every 1.25e-1 s gives enough",
+        ],
+    );
+    // The initial state is the target: nothing to solve or learn.
+    for args in [
+        &["solve", "--model", "double-integrator", "--param", "x0_1=0"][..],
+        &[
+            "learn",
+            "--model",
+            "double-integrator",
+            "--model-param",
+            "x0_1=0",
+            "--plant-param",
+            "x0_1=0",
+        ][..],
+    ] {
+        refused(args, 2, &["the initial state equals the target"]);
+    }
+    // Two inputs that do not end together.
+    refused(
+        &[
+            "simulate",
+            "--model",
+            "planar-double-integrator",
+            "--schedule=-1,1;-1,1.5",
+        ],
+        2,
+        &["input 2 lasts 2.5 s, input 1 lasts 2 s", "the same tf"],
+    );
+    // A figure directory that cannot be written, for `plot --out` as for
+    // `learn --plot` and `solve --plot`.
+    let file = scratch("plain-file");
+    std::fs::write(&file, b"").unwrap();
+    let under = file.join("figures");
+    let under = under.to_str().unwrap();
+    refused(
+        &[
+            "plot",
+            "--schedule=-0.5,0.5",
+            "--model",
+            "double-integrator",
+            "--out",
+            under,
+        ],
+        2,
+        &["--out", "cannot write figures there"],
+    );
+    refused(
+        &["solve", "--model", "double-integrator", "--plot", under],
+        2,
+        &["--plot", "cannot write figures there"],
+    );
+}
+
+/// A state file in use by another run is refused (its lock is held); a
+/// symbolic link is followed and stays a link; permissions are kept; a
+/// read-only state file is refused, not silently made writable.
+#[test]
+fn state_files_are_locked_followed_and_keep_their_permissions() {
+    use std::os::unix::fs::PermissionsExt;
+    let state = scratch("locked.json");
+    let _ = std::fs::remove_file(&state);
+    let path = state.to_str().unwrap();
+    let mut first = Command::new(BIN)
+        .args(["learn", "--state", path, "--trials", "3000"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("the binary starts");
+    // The first run holds the lock from before it writes the state.
+    let started = Instant::now();
+    while !state.exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(20),
+            "no state written"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    refused(
+        &["learn", "--state", path, "--trials", "3000"],
+        2,
+        &["is in use by another mintime learn", "locked.json.lock"],
+    );
+    let _ = first.kill();
+    let _ = first.wait();
+    // Killed: the system released its lock, and the state resumes.
+    let (out, _) = run_within(
+        &["learn", "--state", path, "--trials", "1", "--json"],
+        Duration::from_secs(60),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let target = scratch("target.json");
+    let link = scratch("link.json");
+    let _ = std::fs::remove_file(&target);
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink("target.json", &link).unwrap();
+    let link_path = link.to_str().unwrap();
+    let learn = |trials: &str| {
+        run_within(
+            &["learn", "--state", link_path, "--trials", trials],
+            Duration::from_secs(60),
+        )
+        .0
+    };
+    assert!(learn("2").status.success());
+    assert!(std::fs::symlink_metadata(&link)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    assert!(target.is_file(), "the link's target holds the state");
+    std::fs::set_permissions(&target, std::fs::Permissions::from_mode(0o600)).unwrap();
+    assert!(learn("3").status.success());
+    let mode = std::fs::metadata(&target).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o600, "permissions kept");
+    assert!(std::fs::symlink_metadata(&link)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    std::fs::set_permissions(&target, std::fs::Permissions::from_mode(0o444)).unwrap();
+    let before = std::fs::read(&target).unwrap();
+    refused(
+        &["learn", "--state", link_path, "--trials", "4"],
+        2,
+        &["is read-only"],
+    );
+    assert_eq!(std::fs::read(&target).unwrap(), before, "left as it was");
+    let mode = std::fs::metadata(&target).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o444);
+}
+
 #[test]
 fn nothing_is_said_to_be_saved_without_a_state_file() {
     let line = refused(

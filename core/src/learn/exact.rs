@@ -95,8 +95,7 @@ where
         settings: LearnSettings,
     ) -> Result<Self, Error> {
         settings.validate()?;
-        crate::error::check_state(x0.as_slice(), "initial state")?;
-        crate::error::check_state(xf.as_slice(), "target state")?;
+        crate::error::check_task(x0.as_slice(), xf.as_slice())?;
         if P > MAX_PARAMETERS {
             return Err(Error::Capacity {
                 what: "identified parameters",
@@ -229,9 +228,10 @@ where
         .solution)
     }
 
-    /// What a schedule not (or not successfully) checked is: collapsed
+    /// What a converged schedule whose check did not pass is: collapsed
     /// when it has no more intervals than terminal constraints, unknown
-    /// otherwise.
+    /// otherwise. (A schedule off target is always unknown: optimality is
+    /// a verdict on a schedule that lands.)
     fn unchecked<const K: usize>(&self, schedule: &Schedule<K>) -> Optimality {
         if schedule.normalized().len() < N + R {
             Optimality::Collapsed
@@ -440,14 +440,14 @@ where
         // identification can settle for a while on a model whose optimum
         // misses the target by far (issue 27, item 1).
         let (mut converged, mut optimality) = if held {
-            (false, self.unchecked(&ran))
+            (false, Optimality::Unknown)
         } else if e_max <= self.settings.terminal_tol && step <= self.settings.step_tol {
             (true, self.optimality(&problem, &ran)?)
         } else if terminal_is_noise {
             let optimality = self.optimality(&problem, &solution_schedule)?;
             (optimality != Optimality::Unknown, optimality)
         } else {
-            (false, self.unchecked(&solution_schedule))
+            (false, Optimality::Unknown)
         };
         // A converged schedule must be the identified model's minimum: the
         // bias makes the learner land, not choose among extremals, and a
@@ -458,7 +458,7 @@ where
         if converged {
             if let Some(faster) = self.faster_from_the_start(&problem, state, ran.tf())? {
                 converged = false;
-                optimality = self.unchecked(&faster);
+                optimality = Optimality::Unknown;
                 next = faster;
                 record.passed_in_a_row = 0;
             }

@@ -26,9 +26,10 @@ use nalgebra::{SMatrix, SVector};
 
 use super::measurement::Measurement;
 use crate::integrate::rk4_step;
+use crate::limits::MAX_INPUTS;
 use crate::linalg::{symmetric_eigen, Block, Column};
 use crate::schedule::Schedule;
-use crate::trajectory::{input_vector, Plan};
+use crate::trajectory::{input_vector, sample_count, Plan, Segment};
 use crate::{ControlAffine, Error};
 
 /// A model family with `P` identifiable parameters.
@@ -166,6 +167,32 @@ impl Default for IdentifySettings {
     }
 }
 
+/// Calls `visit(k, segment)` for every window start `k` of the `samples`
+/// sample times `time(0), time(1), …`: `horizon` sample steps from
+/// `time(k)` lying inside one segment, windows not overlapping.
+fn each_window<const R: usize, const K: usize>(
+    plan: &Plan<R, K>,
+    (samples, time): (usize, impl Fn(usize) -> f64),
+    horizon: usize,
+    mut visit: impl FnMut(usize, &Segment<R>),
+) {
+    let mut k = 0;
+    while k + horizon < samples {
+        let (t0, t1) = (time(k), time(k + horizon));
+        let seg = plan
+            .segments
+            .iter()
+            .find(|s| t0 >= s.start - 1e-12 && t1 <= s.start + s.duration + 1e-12);
+        match seg {
+            Some(seg) => {
+                visit(k, seg);
+                k += horizon;
+            }
+            None => k += 1,
+        }
+    }
+}
+
 /// Window starts `k` (and their input) lying inside one segment.
 fn windows<const N: usize, const R: usize, const K: usize, const S: usize>(
     bounds: &(SVector<f64, R>, SVector<f64, R>),
@@ -173,24 +200,58 @@ fn windows<const N: usize, const R: usize, const K: usize, const S: usize>(
     meas: &Measurement<N, S>,
     horizon: usize,
 ) -> heapless::Vec<(usize, SVector<f64, R>), S> {
-    let times = meas.times();
     let mut out = heapless::Vec::new();
-    let mut k = 0;
-    while k + horizon < times.len() {
-        let (t0, t1) = (times[k], times[k + horizon]);
-        let seg = plan
-            .segments
-            .iter()
-            .find(|s| t0 >= s.start - 1e-12 && t1 <= s.start + s.duration + 1e-12);
-        match seg {
-            Some(seg) => {
-                let _ = out.push((k, input_vector(bounds, &seg.levels))); // ≤ one per sample
-                k += horizon;
-            }
-            None => k += 1,
-        }
-    }
+    let times = meas.times();
+    each_window(plan, (times.len(), |k| times[k]), horizon, |k, seg| {
+        let _ = out.push((k, input_vector(bounds, &seg.levels))); // ≤ one per sample
+    });
     out
+}
+
+/// How many prediction windows [`identify`] finds in a trial of `schedule`
+/// sampled every `period` from `t = 0` as the plants sample
+/// ([`sample_count`]: every `j·period < tf`, and `tf`), with windows of
+/// `horizon` steps. A model with `q` identified parameters and `N` states
+/// needs `N · windows ≥ q`; a front end checks this before the first trial,
+/// so that a period too coarse for the exact learner is refused as a
+/// setting, not met as a failed trial. More than `limit` samples is
+/// [`Error::Capacity`], before any is counted.
+pub fn uniform_windows<const K: usize>(
+    schedule: &Schedule<K>,
+    period: f64,
+    horizon: usize,
+    limit: usize,
+) -> Result<usize, Error> {
+    fn count<const R: usize, const K: usize>(
+        schedule: &Schedule<K>,
+        period: f64,
+        horizon: usize,
+        samples: usize,
+    ) -> Result<usize, Error> {
+        let plan = Plan::<R, K>::new(schedule)?;
+        // The sample times, as the simulated plant takes them.
+        let tf = plan.tf;
+        let time = |j: usize| {
+            if j + 1 == samples {
+                tf
+            } else {
+                j as f64 * period
+            }
+        };
+        let mut windows = 0;
+        each_window(&plan, (samples, time), horizon, |_, _| windows += 1);
+        Ok(windows)
+    }
+    let schedule = schedule.normalized();
+    let samples = sample_count(schedule.tf(), period, limit, "samples")?;
+    match schedule.inputs() {
+        1 => count::<1, K>(&schedule, period, horizon, samples),
+        2 => count::<2, K>(&schedule, period, horizon, samples),
+        _ => Err(Error::Capacity {
+            what: "inputs",
+            capacity: MAX_INPUTS,
+        }),
+    }
 }
 
 /// The prediction residual of one window.

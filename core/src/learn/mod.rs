@@ -210,8 +210,7 @@ impl<const K: usize> LearnerState<K> {
         xf: &nalgebra::SVector<f64, N>,
     ) -> Result<(), Error> {
         settings.validate()?;
-        crate::error::check_state(x0.as_slice(), "initial state")?;
-        crate::error::check_state(xf.as_slice(), "target state")?;
+        crate::error::check_task(x0.as_slice(), xf.as_slice())?;
         self.schedule.validate()?;
         if let Some(initial) = &self.initial {
             initial.validate()?;
@@ -265,11 +264,12 @@ pub enum Optimality {
     /// free intervals than terminal constraints); for the exact learner the
     /// Pontryagin check on the identified model passes too.
     Stationary,
-    /// The schedule has no more free intervals than terminal constraints:
-    /// the null space is empty, the step can only restore feasibility, and
-    /// whether the time is optimal cannot be told.
+    /// The schedule lands on target but has no more free intervals than
+    /// terminal constraints: the null space is empty, the step can only
+    /// restore feasibility, and whether the time is optimal cannot be
+    /// told.
     Collapsed,
-    /// Neither can be said (yet).
+    /// Neither can be said (yet): every trial off target is this.
     #[default]
     Unknown,
 }

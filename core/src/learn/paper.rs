@@ -36,8 +36,7 @@ where
         settings: LearnSettings,
     ) -> Result<Self, Error> {
         settings.validate()?;
-        crate::error::check_state(x0.as_slice(), "initial state")?;
-        crate::error::check_state(xf.as_slice(), "target state")?;
+        crate::error::check_task(x0.as_slice(), xf.as_slice())?;
         Ok(Self {
             model,
             x0,
@@ -83,12 +82,13 @@ where
         let step_small = pg <= self.settings.step_tol
             || (noise.is_some() && record.drift_is_noise(self.settings.step_tol));
         let on_target = e <= self.settings.terminal_tol || noise_stop;
-        outcome.optimality = if collapsed {
-            Optimality::Collapsed
-        } else if step_small && on_target {
-            Optimality::Stationary
-        } else {
-            Optimality::Unknown
+        // A verdict on a schedule that lands: off target it is unknown,
+        // whatever the null space (issue 27: "collapsed" was reported at
+        // a terminal error of 1.3).
+        outcome.optimality = match (on_target, collapsed, step_small) {
+            (true, true, _) => Optimality::Collapsed,
+            (true, false, true) => Optimality::Stationary,
+            _ => Optimality::Unknown,
         };
         let next = if on_target && (step_small || collapsed) {
             None

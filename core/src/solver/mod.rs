@@ -711,8 +711,7 @@ where
     M: ControlAffine<f64, N, R>,
 {
     settings.validate()?;
-    crate::error::check_state(problem.x0.as_slice(), "initial state")?;
-    crate::error::check_state(problem.xf.as_slice(), "target state")?;
+    crate::error::check_task(problem.x0.as_slice(), problem.xf.as_slice())?;
     crate::model::validate_bounds(&problem.model.input_bounds())?;
     initial.validate()?;
     if initial.inputs() != R {

@@ -130,21 +130,6 @@ pub fn experiment(args: &LearnArgs) -> Result<Experiment, CliError> {
     Ok(e)
 }
 
-/// Checks `--plot DIR` before the run: the directory is created and must
-/// take a file, so that a run's figures are not lost at its end.
-pub fn check_plot_dir(dir: &std::path::Path) -> Result<(), CliError> {
-    let refuse = |e: std::io::Error| {
-        CliError::Usage(format!(
-            "--plot {}: cannot write figures there: {e}",
-            dir.display()
-        ))
-    };
-    std::fs::create_dir_all(dir).map_err(refuse)?;
-    let probe = dir.join(".mintime-write-test");
-    std::fs::write(&probe, b"").map_err(refuse)?;
-    std::fs::remove_file(&probe).map_err(refuse)
-}
-
 /// On SIGINT (Ctrl-C) or SIGTERM, says where the run's work is and how to
 /// resume, then exits with `128 + signal` (QEMU, if any, dies with us by
 /// its death signal). The state file is always whole: it is replaced by a
@@ -192,7 +177,7 @@ fn report_signals(
 pub fn run(args: &LearnArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let experiment = experiment(args)?;
     if let Some(dir) = &args.plot {
-        check_plot_dir(dir)?;
+        super::plot::check_plot_dir("--plot", dir)?;
     }
     let options = SessionOptions {
         trials: args.trials,

@@ -394,8 +394,31 @@ pub fn learning_figures_with(
     Ok(vec!["learning_tf".into(), "learning_terminal_error".into()])
 }
 
+/// Checks a figure directory (`flag DIR`) before any work: the directory
+/// is created and must take a file, so that figures are not lost at the
+/// end of a run, and a directory that cannot be written is a usage error
+/// (exit 2) for every command that writes figures.
+pub fn check_plot_dir(flag: &str, dir: &std::path::Path) -> Result<(), CliError> {
+    let refuse = |e: std::io::Error| {
+        CliError::Usage(format!(
+            "{flag} {}: cannot write figures there: {e}",
+            dir.display()
+        ))
+    };
+    std::fs::create_dir_all(dir).map_err(refuse)?;
+    let probe = dir.join(".mintime-write-test");
+    std::fs::write(&probe, b"").map_err(refuse)?;
+    std::fs::remove_file(&probe).map_err(refuse)
+}
+
 /// Runs the subcommand.
 pub fn run(args: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
+    if args.state.is_none() && args.schedule.is_none() {
+        return Err(CliError::Usage(
+            "give --schedule LIST or --state FILE".into(),
+        ));
+    }
+    check_plot_dir("--out", &args.out)?;
     let mut settings = Settings::default();
     apply_integrator(&mut settings, &args.integrator);
     let mut written = Vec::new();
@@ -430,10 +453,7 @@ pub fn run(args: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
             },
         )??);
     } else {
-        let lists = args
-            .schedule
-            .clone()
-            .ok_or_else(|| CliError::Usage("give --schedule LIST or --state FILE".into()))?;
+        let lists = args.schedule.clone().unwrap_or_default();
         let loaded = args.model.load()?;
         let schedule = models::schedule(&loaded, &lists, "schedule")?;
         written.extend(models::visit(

@@ -53,6 +53,9 @@ pub fn settings(args: &SolveArgs) -> Result<Settings, CliError> {
 pub fn run(args: &SolveArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let loaded = args.model.load()?;
     let settings = settings(args)?;
+    if let Some(dir) = &args.plot {
+        super::plot::check_plot_dir("--plot", dir)?;
+    }
     let lists = match &args.initial {
         Initial::Paper => loaded.guess()?,
         Initial::List(lists) => lists.clone(),
