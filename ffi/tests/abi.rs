@@ -1704,7 +1704,7 @@ fn the_exact_learner_reaches_a_parametric_user_oscillators_true_optimum() {
 }
 
 /// The reproduction: the model's drift callback fails for
-/// `k > 1.1` (code 77, or NaN outputs), the plant's `k` is 1.2, so the
+/// `k > 1.1` (code 77, NaN outputs, or the stop code), the plant's `k` is 1.2, so the
 /// identification's steps towards it call the callback where it fails.
 /// The record that meets the failure returns its status, names the
 /// callback and the point, and leaves the learner as it was; before, every
@@ -1714,6 +1714,8 @@ fn a_callback_failing_inside_the_exact_learners_record_reaches_the_caller() {
     for (code, status) in [
         (77, mintime_status::ModelCallback),
         (0, mintime_status::NonFinite),
+        // The stop code cancels the record instead.
+        (MINTIME_CALLBACK_STOP, mintime_status::Cancelled),
     ] {
         let (model_user, plant_user) = (OscillatorUser::new(), OscillatorUser::new());
         model_user.code_above.set(code);
@@ -1731,42 +1733,22 @@ fn a_callback_failing_inside_the_exact_learners_record_reaches_the_caller() {
         println!("code {code}: trial {trial}: {got:?}: {message}");
         assert_eq!(got, status, "{message}");
         assert!(message.contains("the drift callback at x = ["), "{message}");
+        match code {
+            0 => assert!(message.contains("the drift callback's output"), "{message}"),
+            MINTIME_CALLBACK_STOP => assert!(
+                message.starts_with("mintime_learner_record: cancelled: the drift callback")
+                    && message.ends_with("returned MINTIME_CALLBACK_STOP"),
+                "{message}"
+            ),
+            _ => assert!(message.contains("code 77"), "{message}"),
+        }
         if code != 0 {
-            assert!(message.contains("code 77"), "{message}");
-        } else {
-            assert!(message.contains("the drift callback's output"), "{message}");
+            let mut got = 0;
+            // SAFETY: a writable local.
+            ok(unsafe { mintime_last_error_callback_code(&mut got) });
+            assert_eq!(got, code);
         }
     }
-}
-
-/// A callback that returns `MINTIME_CALLBACK_STOP` cancels the record it
-/// runs in: `MINTIME_STATUS_CANCELLED`, the callback and the point named,
-/// the learner as it was (checked by `learn_oscillator_with`).
-#[test]
-fn a_callback_returning_the_stop_code_cancels_the_record() {
-    let (model_user, plant_user) = (OscillatorUser::new(), OscillatorUser::new());
-    model_user.code_above.set(MINTIME_CALLBACK_STOP);
-    model_user.fails_above.set(1.1);
-    let result = learn_oscillator_with(
-        (&model_user, &plant_user),
-        mintime_learner_kind::Exact,
-        true,
-        10,
-    );
-    let Err((status, trial, message)) = result else {
-        panic!("no record was cancelled: {result:?}");
-    };
-    println!("trial {trial}: {status:?}: {message}");
-    assert_eq!(status, mintime_status::Cancelled, "{message}");
-    assert!(
-        message.starts_with("mintime_learner_record: cancelled: the drift callback at x = [")
-            && message.ends_with("returned MINTIME_CALLBACK_STOP"),
-        "{message}"
-    );
-    let mut code = 0;
-    // SAFETY: a writable local.
-    ok(unsafe { mintime_last_error_callback_code(&mut code) });
-    assert_eq!(code, MINTIME_CALLBACK_STOP);
 }
 
 /// A callback that fails only inside the Pontryagin check: the verified

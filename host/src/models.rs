@@ -306,7 +306,19 @@ pub fn schedule(
         )));
     }
     let refs: Vec<&[f64]> = lists.iter().map(Vec::as_slice).collect();
-    let schedule = Sched::from_signed_inputs(&refs).map_err(CliError::usage(what))?;
+    Sched::from_signed_inputs(&refs).map_err(CliError::usage(what))
+}
+
+/// [`schedule`] for a schedule that runs as given (`simulate`, `verify`,
+/// `plot`): every input must end at the same `tf`, since an input whose
+/// list ends early would otherwise run at its upper bound to `tf`. (A
+/// solver's initial guess may end unevenly: the search reshapes it.)
+pub fn schedule_to_run(
+    loaded: &Loaded,
+    lists: &SignedLists,
+    what: &'static str,
+) -> Result<Sched, CliError> {
+    let schedule = schedule(loaded, lists, what)?;
     if let Some((j, t)) = schedule.mismatched_end() {
         return Err(CliError::Usage(format!(
             "{what}: input {} lasts {} s, input 1 lasts {} s: every input must end at the same tf",

@@ -154,7 +154,7 @@ fn plot_schedule_of_other_models_marks_their_bounds() {
         "planar-double-integrator",
         "--param",
         "b2=2",
-        "--schedule=-1,1;-0.5,0.5",
+        "--schedule=-1,1;-0.5,1.5",
         "--out",
         d,
     ]);

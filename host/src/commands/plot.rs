@@ -455,7 +455,7 @@ pub fn run(args: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
     } else {
         let lists = args.schedule.clone().unwrap_or_default();
         let loaded = args.model.load()?;
-        let schedule = models::schedule(&loaded, &lists, "schedule")?;
+        let schedule = models::schedule_to_run(&loaded, &lists, "schedule")?;
         written.extend(models::visit(
             &loaded,
             ScheduleFigures {

@@ -19,7 +19,7 @@ use crate::output::{emit, human_verify, Intervals, ParamMap, PmpSummary, VerifyR
 /// Runs the subcommand.
 pub fn run(args: &ScheduleArgs, out: &mut dyn Write) -> Result<(), CliError> {
     let loaded = args.model.load()?;
-    let schedule = models::schedule(&loaded, &args.schedule, "schedule")?;
+    let schedule = models::schedule_to_run(&loaded, &args.schedule, "schedule")?;
     let mut settings = Settings::default();
     apply_integrator(&mut settings, &args.integrator);
     let report = models::visit(
