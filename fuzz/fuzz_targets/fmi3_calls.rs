@@ -1745,7 +1745,7 @@ impl World {
         raw: &[Num],
         refs: Refs,
         count: Count,
-        convert: fn(T) -> Option<Value>,
+        convert: fn(T) -> Result<Value, String>,
         back: Option<Getter<T>>,
     ) {
         // SAFETY: a live instance.
