@@ -1503,21 +1503,24 @@ fn oscillator_min_time(k: f64, a: f64) -> f64 {
 /// The issue's printed optimum of the plant (`k = 1.2`, from `(3, 0)`).
 const ISSUE_OPTIMUM: f64 = 4.97151;
 
-/// Solves a model from the four half-period arcs of the built-in
-/// oscillator's default guess, `u = −1` first: the verified optimum.
-fn verified_optimum(model: *const mintime_model) -> (*mut mintime_schedule, f64) {
+/// The four arcs of π/2 s of the built-in oscillator's default guess,
+/// `u = −1` first.
+fn oscillator_guess() -> *mut mintime_schedule {
     let h = std::f64::consts::FRAC_PI_2;
-    let (mut guess, mut sol, mut sched) = (null_mut(), null_mut(), null_mut());
+    let mut guess = null_mut();
+    // SAFETY: live locals.
+    ok(unsafe { mintime_schedule_new([-h, h, -h, h].as_ptr(), [4].as_ptr(), 1, &mut guess) });
+    guess
+}
+
+/// Solves a model from [`oscillator_guess`]: the verified optimum.
+fn verified_optimum(model: *const mintime_model) -> (*mut mintime_schedule, f64) {
+    let guess = oscillator_guess();
+    let (mut sol, mut sched) = (null_mut(), null_mut());
     let mut summary = std::mem::MaybeUninit::<mintime_solution_summary>::uninit();
     let mut pmp = std::mem::MaybeUninit::<mintime_pmp_summary>::uninit();
     // SAFETY: live locals and handles made here.
     unsafe {
-        ok(mintime_schedule_new(
-            [-h, h, -h, h].as_ptr(),
-            [4].as_ptr(),
-            1,
-            &mut guess,
-        ));
         ok(mintime_solve_verified(
             model,
             [3.0, 0.0].as_ptr(),
@@ -1762,17 +1765,10 @@ fn a_callback_failing_inside_the_exact_learners_record_reaches_the_caller() {
 fn a_callback_failing_only_inside_the_pontryagin_check_reaches_the_caller() {
     let user = OscillatorUser::new();
     let model = oscillator(&user, true);
-    let h = std::f64::consts::FRAC_PI_2;
     let (x0, xf) = ([3.0, 0.0], [0.0, 0.0]);
-    let mut guess = null_mut();
+    let guess = oscillator_guess();
     // SAFETY: live locals and handles made here; `user` outlives them.
     unsafe {
-        ok(mintime_schedule_new(
-            [-h, h, -h, h].as_ptr(),
-            [4].as_ptr(),
-            1,
-            &mut guess,
-        ));
         let solve = |verified: bool| {
             let mut sol = null_mut();
             user.calls.set(0);
@@ -1858,16 +1854,9 @@ fn settings_with_deadline(deadline: f64) -> *mut mintime_settings {
 fn a_deadline_bounds_a_solve_on_a_slow_callback() {
     let user = OscillatorUser::new();
     let model = oscillator(&user, true);
-    let h = std::f64::consts::FRAC_PI_2;
-    let mut guess = null_mut();
+    let guess = oscillator_guess();
     // SAFETY: live locals and handles made here.
     unsafe {
-        ok(mintime_schedule_new(
-            [-h, h, -h, h].as_ptr(),
-            [4].as_ptr(),
-            1,
-            &mut guess,
-        ));
         let solve = |settings: *const mintime_settings| {
             let mut sol = null_mut();
             let started = std::time::Instant::now();
