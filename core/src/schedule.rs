@@ -220,9 +220,9 @@ impl<const K: usize> Schedule<K> {
 
     /// The first input `j ≥ 1` whose intervals do not end at input 0's
     /// final time (beyond `1e-12` relative), and how long it lasts. A
-    /// schedule a user gives must have none: the solver's own may let an
-    /// input other than 0 end early or late, but a plant runs every input
-    /// until `tf`.
+    /// schedule that runs as given on a plant must have none (a plant runs
+    /// every input until `tf`); a solver's guess, or its own intermediate
+    /// schedule, may let an input other than 0 end early or late.
     pub fn mismatched_end(&self) -> Option<(usize, f64)> {
         let tf = self.tf();
         (1..self.inputs)

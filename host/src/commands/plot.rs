@@ -452,10 +452,9 @@ pub fn run(args: &PlotArgs, out: &mut dyn Write) -> Result<(), CliError> {
                 acrobot: plant.name() == "acrobot",
             },
         )??);
-    } else {
-        let lists = args.schedule.clone().unwrap_or_default();
+    } else if let Some(lists) = &args.schedule {
         let loaded = args.model.load()?;
-        let schedule = models::schedule_to_run(&loaded, &lists, "schedule")?;
+        let schedule = models::schedule_to_run(&loaded, lists, "schedule")?;
         written.extend(models::visit(
             &loaded,
             ScheduleFigures {
